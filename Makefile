@@ -1,0 +1,37 @@
+# vservo-sim: two commands do everything on a fresh machine: `make run` and `make test`.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+
+.PHONY: setup run test test-fast bench lint clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+run: setup
+	$(BIN)/vservo-sim run cylinder --out out/cylinder --rrd out/cylinder/cylinder.rrd
+
+test: setup
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -q
+
+test-fast: setup
+	$(BIN)/python -m pytest -q -m "not slow"
+
+lint: setup
+	$(BIN)/ruff check .
+
+bench: setup
+	$(BIN)/python benchmarks/bench_features.py
+	@for f in benchmarks/bench_ideal.py benchmarks/bench_loop.py; do \
+		if [ -f $$f ]; then $(BIN)/python $$f; fi; done
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache

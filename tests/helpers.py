@@ -1,0 +1,26 @@
+"""Shared test helpers: seeded random poses and the finite-difference comparison."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vservo_sim.features import Feature, numerical_interaction
+from vservo_sim.geometry import pose
+
+
+def random_pose(rng: np.random.Generator, depth=(0.8, 3.0), lateral=0.4, max_angle_deg=35.0) -> np.ndarray:
+    """A pose cMo with the object origin in front of the camera, near the optical axis."""
+    t = [rng.uniform(-lateral, lateral), rng.uniform(-lateral, lateral), rng.uniform(*depth)]
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    angle = np.deg2rad(rng.uniform(0, max_angle_deg))
+    return pose(t, axis * angle)
+
+
+def assert_interaction_matches_fd(feature: Feature, cMo: np.ndarray, rtol=1e-6, h=1e-6) -> None:
+    """L equals the central finite difference of project() to a relative ``rtol`` (of the largest entry)."""
+    L = feature.interaction(cMo)
+    L_fd = numerical_interaction(feature, cMo, h=h)
+    scale = max(1.0, np.abs(L_fd).max())
+    err = np.abs(L - L_fd).max() / scale
+    assert err < rtol, f"{feature.describe()}: max |L - L_fd| / scale = {err:.3g}\nL=\n{L}\nL_fd=\n{L_fd}"

@@ -1,0 +1,74 @@
+"""The ``vservo-sim`` command: ``run``, ``list``, ``linkage``, ``replay``.
+
+Each subcommand's work lives in its own module; this file only parses arguments. Errors in user input
+(a bad scenario file, an unknown name) print one line naming the problem and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+__all__ = ["main", "UserError"]
+
+
+class UserError(Exception):
+    """A problem with what the user asked for; printed as one line, exit status 2."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="vservo-sim",
+        description="Visual servoing after Chaumette, Rives and Espiau (1993).",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a scenario (a name from scenarios/ or a path)")
+    r.add_argument("scenario")
+    r.add_argument("--ideal", action="store_true", help="free-flying camera with exact features (ground truth)")
+    r.add_argument("--out", metavar="DIR", help="write summary.json and trace.csv here")
+    r.add_argument("--rrd", metavar="FILE", help="record the run to this Rerun file")
+    r.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
+    r.add_argument("--quiet", action="store_true", help="no progress display, no summary table")
+
+    sub.add_parser("list", help="list the shipped scenarios")
+
+    k = sub.add_parser("linkage", help="virtual-linkage report of a scenario's features or a canonical example")
+    k.add_argument("what", help="a scenario name or path, or a canonical example (see --examples)")
+    k.add_argument("--json", action="store_true", help="print the report as JSON")
+    k.add_argument("--examples", action="store_true", help="list the canonical examples and exit")
+
+    y = sub.add_parser("replay", help="summarise (or open in the viewer) a recording")
+    y.add_argument("rrd", help="a .rrd file written by `run --rrd`")
+    y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            from .runner import cmd_run
+
+            return cmd_run(args)
+        if args.command == "list":
+            from .runner import cmd_list
+
+            return cmd_list(args)
+        if args.command == "linkage":
+            from .linkage_report import cmd_linkage
+
+            return cmd_linkage(args)
+        if args.command == "replay":
+            from .record import cmd_replay
+
+            return cmd_replay(args)
+    except UserError as exc:
+        print(f"vservo-sim: {exc}", file=sys.stderr)
+        return 2
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,80 @@
+"""A stack of features with their desired values (the ``s`` and ``s_d`` of Eq. 43)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..geometry import as_matrix
+from .base import Feature
+
+__all__ = ["FeatureSet"]
+
+
+class FeatureSet:
+    """Several features stacked: ``s = (s_1, ..., s_p)``, ``L = [L_1; ...; L_p]``.
+
+    Args:
+        features: the primitives, in stacking order.
+        s_d: optional desired features (or use :meth:`set_desired_pose`).
+    """
+
+    def __init__(self, features: Sequence[Feature], s_d: np.ndarray | None = None) -> None:
+        if not features:
+            raise ValueError("a FeatureSet needs at least one feature")
+        self.features: list[Feature] = list(features)
+        self.slices: list[slice] = []
+        i = 0
+        for f in self.features:
+            self.slices.append(slice(i, i + f.size))
+            i += f.size
+        self.size = i
+        self.angle_mask = np.concatenate([f.angle_mask for f in self.features])
+        self.labels: list[str] = []
+        for k, f in enumerate(self.features):
+            self.labels += [f"{f.kind}{k}.{lab}" for lab in f.labels]
+        self.s_d: np.ndarray | None = None
+        if s_d is not None:
+            self.set_desired(s_d)
+
+    def set_desired(self, s_d: np.ndarray) -> None:
+        s_d = np.asarray(s_d, dtype=float).reshape(-1)
+        if s_d.shape != (self.size,):
+            raise ValueError(f"desired features: expected {self.size} values ({self.labels}), got {s_d.size}")
+        self.s_d = s_d
+
+    def set_desired_pose(self, cdMo: np.ndarray) -> None:
+        """Set ``s_d`` to the features seen from the desired pose ``cdMo``."""
+        self.s_d = self.project(cdMo)
+
+    def project(self, cMo: np.ndarray) -> np.ndarray:
+        cMo = as_matrix(cMo)
+        return np.concatenate([f.project(cMo) for f in self.features])
+
+    def terms(self, cMo: np.ndarray) -> list[dict[str, Any]]:
+        cMo = as_matrix(cMo)
+        return [f.terms(cMo) for f in self.features]
+
+    def interaction_from(self, s: np.ndarray, terms: Sequence[dict[str, Any]]) -> np.ndarray:
+        return np.vstack([f.interaction_from(s[sl], **t) for f, sl, t in zip(self.features, self.slices, terms)])
+
+    def interaction(self, cMo: np.ndarray) -> np.ndarray:
+        cMo = as_matrix(cMo)
+        return np.vstack([f.interaction(cMo) for f in self.features])
+
+    def error(self, s: np.ndarray, s_d: np.ndarray | None = None) -> np.ndarray:
+        """``s - s_d`` with the angle components wrapped to (-pi, pi]."""
+        if s_d is None:
+            if self.s_d is None:
+                raise ValueError("no desired features set: call set_desired or set_desired_pose first")
+            s_d = self.s_d
+        e = np.asarray(s, dtype=float) - s_d
+        if self.angle_mask.any():
+            m = self.angle_mask
+            e[m] = np.pi - np.mod(np.pi - e[m], 2.0 * np.pi)
+        return e
+
+    def __len__(self) -> int:
+        return self.size

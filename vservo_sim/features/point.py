@@ -1,0 +1,65 @@
+"""Image point (paper §2.2.1, Eqs. 4-5)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..geometry import as_matrix
+from .base import DegenerateGeometryError, Feature
+
+__all__ = ["Point", "point_interaction"]
+
+#: Smallest depth (m) in front of the image plane that is accepted.
+MIN_DEPTH = 1e-9
+
+
+def point_interaction(X: float, Y: float, z: float) -> np.ndarray:
+    """Interaction matrix of an image point (Eq. 5; its two rows are ``L_X`` and ``L_Y``).
+
+    Raises:
+        DegenerateGeometryError: ``z <= 0`` (the point is on or behind the image plane).
+    """
+    if not z > MIN_DEPTH:
+        raise DegenerateGeometryError(f"point depth z={z:g} m: the point is on or behind the image plane")
+    iz = 1.0 / z
+    return np.array(
+        [
+            [-iz, 0.0, X * iz, X * Y, -(1.0 + X * X), Y],
+            [0.0, -iz, Y * iz, 1.0 + Y * Y, -X * Y, -X],
+        ]
+    )
+
+
+class Point(Feature):
+    """A 3D point ``xyz`` of the object frame, seen as ``s = (X, Y) = (x/z, y/z)`` (Eq. 4)."""
+
+    kind: ClassVar[str] = "point"
+    labels: ClassVar[tuple[str, ...]] = ("X", "Y")
+    angles: ClassVar[tuple[bool, ...]] = (False, False)
+
+    def __init__(self, xyz) -> None:
+        self.xyz = np.asarray(xyz, dtype=float).reshape(3)
+
+    def camera_point(self, cMo: np.ndarray) -> np.ndarray:
+        M = as_matrix(cMo)
+        return M[:3, :3] @ self.xyz + M[:3, 3]
+
+    def project(self, cMo: np.ndarray) -> np.ndarray:
+        x, y, z = self.camera_point(cMo)
+        if not z > MIN_DEPTH:
+            raise DegenerateGeometryError(
+                f"point {self.xyz.tolist()} has depth z={z:g} m: it is on or behind the image plane"
+            )
+        return np.array([x / z, y / z])
+
+    def terms(self, cMo: np.ndarray) -> dict[str, Any]:
+        return {"z": float(self.camera_point(cMo)[2])}
+
+    def interaction_from(self, s: np.ndarray, *, z: float) -> np.ndarray:
+        """Eq. 5 from the measured ``(X, Y)`` and a depth ``z`` (m)."""
+        return point_interaction(float(s[0]), float(s[1]), z)
+
+    def describe(self) -> str:
+        return f"point at {np.round(self.xyz, 4).tolist()}"
