@@ -1,0 +1,97 @@
+"""What the control loop needs from a simulated system (the ideal camera, the UR5, the cart).
+
+The runner (``vservo_sim.runner``) drives any :class:`Plant`: each control period it calls
+``observe()`` (features measured now), computes ``T_S`` and calls ``apply(T_S)`` (advance one period).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+__all__ = ["Observation", "StepInfo", "Plant", "FeatureLost"]
+
+
+class FeatureLost(RuntimeError):
+    """A feature could not be measured (left the image, occluded, tracking failed)."""
+
+
+@dataclass
+class Observation:
+    """What the camera gives at one control instant.
+
+    Attributes:
+        s: the measured features (stacked like the scenario's FeatureSet), or ``None`` when ``status`` is
+            ``"lost"``.
+        status: ``"ok"`` or ``"lost"``.
+        message: why it was lost (names the feature and the frame), empty when ok.
+        terms: 3D terms for the *current* interaction matrix, one dict per feature (see
+            ``Feature.terms``), or ``None`` if the plant cannot supply them. ``terms_source`` says where they
+            come from: ``"ground_truth"`` (simulator poses, labelled as such) or ``"estimated"``.
+        cMo_true: the simulator's true pose of the target in the camera frame (ground truth: for
+            metrics and recording only, never for control outside the ideal mode).
+        s_true: the exact projection at the same instant (ground truth), for extraction error.
+        image: the rendered RGB image (H, W, 3) uint8, if any.
+        extras: anything else worth recording (extraction errors, timings, ...).
+    """
+
+    s: np.ndarray | None
+    cMo_true: np.ndarray
+    status: Literal["ok", "lost"] = "ok"
+    message: str = ""
+    terms: list[dict[str, Any]] | None = None
+    terms_source: Literal["ground_truth", "estimated", "none"] = "none"
+    s_true: np.ndarray | None = None
+    image: np.ndarray | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class StepInfo:
+    """What happened when a twist was applied.
+
+    Attributes:
+        T_S_applied: the camera twist actually produced (after robot limits), 6-vector.
+        wMc: the camera pose in the world after the period.
+        q: joint positions after the period (robots only).
+        qdot: joint velocities commanded (robots only).
+        cond: condition number of the camera Jacobian (robots only).
+        limited: True when a velocity limit scaled the command (recorded, never silent).
+        status: ``"ok"`` or a stop reason such as ``"joint_limit"`` or ``"singular"``.
+        message: human-readable reason when status is not ok.
+    """
+
+    T_S_applied: np.ndarray
+    wMc: np.ndarray
+    q: np.ndarray | None = None
+    qdot: np.ndarray | None = None
+    cond: float | None = None
+    limited: bool = False
+    status: str = "ok"
+    message: str = ""
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+class Plant(Protocol):
+    """A camera-carrying system advanced one control period at a time."""
+
+    dt: float
+
+    def reset(self) -> None:
+        """Go back to the scenario's initial state (deterministic for a given seed)."""
+
+    def observe(self) -> Observation:
+        """Measure the features now."""
+
+    def apply(self, T_S: np.ndarray) -> StepInfo:
+        """Command the camera twist ``T_S`` (camera frame, (v, omega)) for one control period."""
+
+    @property
+    def wMc(self) -> np.ndarray:
+        """Camera pose in the world (vision frame)."""
+
+    @property
+    def wMo(self) -> np.ndarray:
+        """Target (object frame) pose in the world."""
