@@ -1,0 +1,145 @@
+"""Offscreen MuJoCo camera: rendered RGB images, the camera pose in the vision frame, its intrinsics.
+
+MuJoCo cameras look along their -z with y up; the vision frame (DESIGN.md) has z forward, x right,
+y down, so ``R_world_cv = cam_xmat @ diag(1, -1, -1)``. Intrinsics of a ``fovy`` camera follow
+:meth:`vservo_sim.intrinsics.Intrinsics.from_fovy` (pixel centres at integers).
+
+Only :meth:`OffscreenCamera.rgb` is meant for feature extraction; :meth:`OffscreenCamera.depth` and
+:meth:`OffscreenCamera.segmentation` are ground truth, for evaluation and tests.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..intrinsics import Intrinsics  # noqa: E402
+
+__all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV"]
+
+#: Rotation from the vision camera frame to MuJoCo's camera frame (and back: it is its own inverse).
+R_MJ_CV = np.diag([1.0, -1.0, -1.0])
+
+
+class CameraSizeError(ValueError):
+    """The requested image is larger than the model's offscreen buffer (``<visual><global offwidth/offheight>``)."""
+
+
+class OffscreenCamera:
+    """A named (or numbered) MuJoCo camera rendered offscreen with :class:`mujoco.Renderer`.
+
+    Args:
+        model: the compiled model.
+        camera: camera name or id.
+        width, height: image size in pixels; at most the model's ``offwidth`` x ``offheight``.
+
+    Raises:
+        ValueError: unknown camera, or a camera without a ``fovy`` projection (``sensorsize`` cameras).
+        CameraSizeError: the size exceeds the offscreen buffer.
+    """
+
+    def __init__(self, model: mujoco.MjModel, camera: str | int, width: int = 640, height: int = 480) -> None:
+        if isinstance(camera, str):
+            cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+            if cam_id < 0:
+                names = [model.camera(i).name for i in range(model.ncam)]
+                raise ValueError(f"no camera named {camera!r} in the model (cameras: {names})")
+        else:
+            cam_id = int(camera)
+            if not 0 <= cam_id < model.ncam:
+                raise ValueError(f"camera id {cam_id} out of range: the model has {model.ncam} cameras")
+        if width <= 0 or height <= 0:
+            raise CameraSizeError(f"image size must be positive, got {width}x{height}")
+        offw, offh = int(model.vis.global_.offwidth), int(model.vis.global_.offheight)
+        if width > offw or height > offh:
+            raise CameraSizeError(
+                f"image {width}x{height} exceeds the model's offscreen buffer {offw}x{offh}: "
+                f'add <visual><global offwidth="{width}" offheight="{height}"/></visual> to the model'
+            )
+        if np.any(model.cam_sensorsize[cam_id] > 0):
+            raise ValueError(
+                f"camera {camera!r} uses sensorsize/principalpixel; only fovy cameras are supported (STACK-NOTES.md)"
+            )
+        self._model = model
+        self._cam_id = cam_id
+        self._width, self._height = int(width), int(height)
+        self._intrinsics = Intrinsics.from_fovy(float(model.cam_fovy[cam_id]), self._width, self._height)
+        self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=self._height, width=self._width)
+
+    @property
+    def camera_id(self) -> int:
+        return self._cam_id
+
+    @property
+    def width(self) -> int:
+        return self._width
+
+    @property
+    def height(self) -> int:
+        return self._height
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        """Pinhole intrinsics from the camera's ``fovy``: ``c = ((W-1)/2, (H-1)/2)``."""
+        return self._intrinsics
+
+    def wMc(self, data: mujoco.MjData) -> np.ndarray:
+        """The camera pose in the world (4x4), camera axes in the vision convention (z forward, y down).
+
+        Needs ``mj_forward`` (or a step) to have run on ``data``.
+        """
+        M = np.eye(4)
+        M[:3, :3] = data.cam_xmat[self._cam_id].reshape(3, 3) @ R_MJ_CV
+        M[:3, 3] = data.cam_xpos[self._cam_id]
+        return M
+
+    def _open_renderer(self) -> mujoco.Renderer:
+        if self._renderer is None:
+            raise RuntimeError("the camera has been closed")
+        return self._renderer
+
+    def _render(self, data: mujoco.MjData) -> np.ndarray:
+        r = self._open_renderer()
+        r.update_scene(data, camera=self._cam_id)
+        return r.render()
+
+    def rgb(self, data: mujoco.MjData) -> np.ndarray:
+        """The rendered colour image, ``(H, W, 3)`` uint8: the only input of feature extraction."""
+        return self._render(data).copy()
+
+    def depth(self, data: mujoco.MjData) -> np.ndarray:
+        """Ground truth only: metric depth z along the optical axis, ``(H, W)`` float (m)."""
+        r = self._open_renderer()
+        r.enable_depth_rendering()
+        try:
+            return np.asarray(self._render(data), dtype=float).copy()
+        finally:
+            r.disable_depth_rendering()
+
+    def segmentation(self, data: mujoco.MjData) -> np.ndarray:
+        """Ground truth only: ``(H, W, 2)`` int of ``[object id, object type]``, ``-1`` for the background.
+
+        Never to be used for feature extraction (the vision pipeline works on :meth:`rgb`).
+        """
+        r = self._open_renderer()
+        r.enable_segmentation_rendering()
+        try:
+            return np.asarray(self._render(data)).copy()
+        finally:
+            r.disable_segmentation_rendering()
+
+    def close(self) -> None:
+        """Release the GL context (idempotent)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> OffscreenCamera:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
