@@ -1,0 +1,130 @@
+"""Cylinder (paper §2.2.6, Eqs. 20-22): its two limb lines.
+
+In the camera frame the cylinder of radius ``r`` has unit axis direction ``u = (a, b, c)`` and
+``x0 = (x0, y0, z0)``, the point of its axis nearest the optical centre (Eq. 20). With
+``A = sqrt(|x0|^2 - r^2)`` and ``(alpha, beta, gamma) = x0 x u`` (Eq. 21), the two planes through the
+optical centre tangent to the cylinder have the normals
+
+    n1 = r x0 / A - x0 x u,        n2 = r x0 / A + x0 x u,
+
+and their images are the limb lines ``D1`` and ``D2``, each read through Eq. 8 (``cos theta, sin theta,
+-rho`` proportional to ``n`` with a positive factor). This is Eq. 21's labelling and its ``theta``, but
+Eq. 21 prints ``rho_i = +(r z0/A -+ gamma)/...``: with Eq. 8 the sign is ``-``, which gives the lines of
+Eqs. 31 and 49 (and Eq. 49's ``s_d``). Both limb lines lie in the plane ``x0 . x = A^2`` (the limb points
+of the cylinder), which is the second plane of Eq. 7 behind the lambdas of Eq. 22.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..geometry import as_matrix
+from .base import DegenerateGeometryError, Feature
+from .line import MIN_DISTANCE, MIN_IMAGE_SLOPE, line_from_normal, line_interaction, line_lambdas
+
+__all__ = ["Cylinder", "cylinder_interaction"]
+
+
+def _limb_depth2(x0: Sequence[float], radius: float) -> float:
+    """``A^2 = |x0|^2 - r^2`` (Eq. 21), checked positive."""
+    d2 = float(x0[0]) ** 2 + float(x0[1]) ** 2 + float(x0[2]) ** 2
+    if d2 < MIN_DISTANCE**2:
+        raise DegenerateGeometryError("the cylinder axis passes through the optical centre: it has no limb lines")
+    A2 = d2 - radius * radius
+    if not A2 > 0.0:
+        raise DegenerateGeometryError(
+            f"the camera is inside or on the cylinder (axis at {math.sqrt(d2):g} m, radius {radius:g} m): no limb lines"
+        )
+    return A2
+
+
+def cylinder_interaction(s: Sequence[float], x0: Sequence[float], radius: float) -> np.ndarray:
+    """Interaction matrix of a cylinder's limb lines (Eq. 22), rows ``(rho1, theta1, rho2, theta2)``.
+
+    Each pair of rows is Eq. 9 with ``lambda_theta_i = (y0 cos theta_i - x0 sin theta_i) / A^2`` and
+    ``lambda_rho_i = -(x0 rho_i cos theta_i + y0 rho_i sin theta_i + z0) / A^2``: Eq. 9's lambdas for the
+    plane ``x0 x + y0 y + z0 z - A^2 = 0`` that holds both limbs.
+
+    Args:
+        s: ``(rho1, theta1, rho2, theta2)``.
+        x0: the axis point nearest the optical centre, camera frame (m).
+        radius: the cylinder radius (m).
+
+    Raises:
+        DegenerateGeometryError: the camera is inside or on the cylinder, or the axis meets the optical centre.
+    """
+    A2 = _limb_depth2(x0, radius)
+    plane = (float(x0[0]), float(x0[1]), float(x0[2]), -A2)
+    L = np.empty((4, 6))
+    for i in (0, 2):
+        s_i = (s[i], s[i + 1])
+        L[i : i + 2] = line_interaction(s_i, *line_lambdas(s_i, plane))
+    return L
+
+
+class Cylinder(Feature):
+    """An infinite circular cylinder (object frame: a point of its axis, the axis direction, the radius), seen as
+    its two limb lines ``s = (rho1, theta1, rho2, theta2)`` (Eq. 21).
+
+    The direction's orientation fixes which limb is ``D1``: reversing it swaps the two lines.
+
+    Raises:
+        DegenerateGeometryError: a zero direction or a radius that is not positive.
+    """
+
+    kind: ClassVar[str] = "cylinder"
+    labels: ClassVar[tuple[str, ...]] = ("rho1", "theta1", "rho2", "theta2")
+    angles: ClassVar[tuple[bool, ...]] = (False, True, False, True)
+
+    def __init__(self, point, direction, radius: float) -> None:
+        self.point = np.asarray(point, dtype=float).reshape(3)
+        u = np.asarray(direction, dtype=float).reshape(3)
+        norm = float(np.linalg.norm(u))
+        if not (norm > 0.0 and math.isfinite(norm)):
+            raise DegenerateGeometryError(f"cylinder axis direction {u.tolist()} is zero or not finite")
+        self.direction = u / norm
+        self.radius = float(radius)
+        if not (self.radius > 0.0 and math.isfinite(self.radius)):
+            raise DegenerateGeometryError(f"cylinder radius {radius!r} must be positive and finite")
+
+    def axis(self, cMo: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """``(x0, u)`` in the camera frame: the axis point nearest the optical centre and the unit direction."""
+        M = as_matrix(cMo)
+        R = M[:3, :3]
+        px, py, pz = (R @ self.point + M[:3, 3]).tolist()
+        ux, uy, uz = (R @ self.direction).tolist()
+        k = px * ux + py * uy + pz * uz
+        return (px - k * ux, py - k * uy, pz - k * uz), (ux, uy, uz)
+
+    def limb_planes(self, cMo: np.ndarray) -> np.ndarray:
+        """The normals ``n1, n2`` (2x3) of the tangent planes through the optical centre (Eq. 21)."""
+        (x, y, z), (a, b, c) = self.axis(cMo)
+        A2 = _limb_depth2((x, y, z), self.radius)
+        if abs(c) < MIN_IMAGE_SLOPE and z <= 0.0:
+            raise DegenerateGeometryError(
+                f"the cylinder is parallel to the image plane at depth z={z:g} m: it is behind the camera"
+            )
+        k = self.radius / math.sqrt(A2)
+        al, be, ga = y * c - z * b, z * a - x * c, x * b - y * a
+        return np.array([[k * x - al, k * y - be, k * z - ga], [k * x + al, k * y + be, k * z + ga]])
+
+    def project(self, cMo: np.ndarray) -> np.ndarray:
+        n1, n2 = self.limb_planes(cMo).tolist()
+        return np.array([*line_from_normal(*n1), *line_from_normal(*n2)])
+
+    def terms(self, cMo: np.ndarray) -> dict[str, Any]:
+        return {"x0": self.axis(cMo)[0], "radius": self.radius}
+
+    def interaction_from(self, s: np.ndarray, *, x0: Sequence[float], radius: float) -> np.ndarray:
+        """Eq. 22 from the measured limb lines, the nearest axis point ``x0`` (camera frame, m) and ``radius``."""
+        return cylinder_interaction(s, x0, radius)
+
+    def describe(self) -> str:
+        return (
+            f"cylinder r={self.radius:g} through {np.round(self.point, 4).tolist()} "
+            f"along {np.round(self.direction, 4).tolist()}"
+        )
