@@ -1,0 +1,239 @@
+"""An eye-in-hand arm: camera Jacobian, resolved-rate control of the camera twist, inverse kinematics.
+
+The Pinocchio model is built from the same MJCF that MuJoCo simulates (``pin.buildModelFromMJCF``),
+so the kinematics agree by construction (tests/test_arm.py checks them against ``mj_jacSite``).
+
+The camera Jacobian ``J_c(q)`` maps ``qdot`` to the camera's twist ``T_S = (v, omega)`` expressed in
+the camera's own (vision) frame: Pinocchio's ``LOCAL`` frame Jacobian of the ``camera`` site. The
+control (DESIGN.md, "the loop") is ``qdot = J_c+ T_S``, damped near singularities, scaled as a whole
+to respect the joint velocity limits, and stopped (with a status and reason) before a joint limit.
+"""
+
+from __future__ import annotations
+
+import logging
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..geometry import as_matrix, as_se3
+
+__all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOME"]
+
+log = logging.getLogger(__name__)
+
+#: The generated UR5 model (models/make_ur5.py).
+UR5_MJCF = Path(__file__).resolve().parents[2] / "models" / "ur5" / "ur5.xml"
+#: A UR5 configuration with the camera looking straight down, elbow up, away from singularities.
+UR5_HOME = np.array([0.0, -1.9, 1.9, -1.57079632679, -1.57079632679, 0.0])
+
+
+class ArmModelError(ValueError):
+    """The arm model cannot be used (missing camera frame, unreadable file, wrong sizes)."""
+
+
+class IKError(ValueError):
+    """Inverse kinematics found no configuration reaching the requested camera pose within the joint limits."""
+
+
+@dataclass(frozen=True)
+class ArmCommand:
+    """The joint velocities chosen for a camera twist, and what limited them.
+
+    Attributes:
+        qdot: joint velocities (rad/s).
+        T_S_applied: the camera twist those velocities produce, ``J_c qdot`` (camera frame, (v, omega)).
+        cond: condition number of ``J_c`` (sigma_max / sigma_min).
+        damping: the damped-least-squares factor used (0 away from singularities).
+        limited: the velocity limits scaled the whole command down.
+        status: ``"ok"``, ``"joint_limit"`` or ``"singular"``; when not ok, ``qdot`` is zero.
+        message: why, when the status is not ok.
+    """
+
+    qdot: np.ndarray
+    T_S_applied: np.ndarray
+    cond: float
+    damping: float = 0.0
+    limited: bool = False
+    status: str = "ok"
+    message: str = ""
+
+
+class Arm:
+    """Kinematics of a camera-carrying arm loaded from an MJCF file.
+
+    Args:
+        mjcf: path of the robot MJCF (the robot only, at the world origin: the base pose is ``wMb``).
+        camera_frame: name of the site at the camera, in the vision frame (z forward, x right, y down).
+        wMb: pose of the model's world (the robot base) in the simulation world.
+        qdot_max: joint velocity limits (rad/s); default: the model's ``<numeric name="*velocity_limit">``.
+        sigma_damp: below this smallest singular value of ``J_c``, damped least squares is used (Nakamura's
+            variable damping, ``lambda^2 = (1 - (sigma/sigma_damp)^2) damping_max^2``).
+        damping_max: the largest damping factor (at sigma_min = 0).
+        sigma_stop: below this smallest singular value the arm is declared singular and stops.
+        joint_margin: a joint closer than this (rad) to a limit, and commanded towards it, stops the arm.
+    """
+
+    def __init__(
+        self,
+        mjcf: str | Path = UR5_MJCF,
+        camera_frame: str = "camera",
+        *,
+        wMb: np.ndarray | None = None,
+        qdot_max: np.ndarray | None = None,
+        sigma_damp: float = 0.02,
+        damping_max: float = 0.02,
+        sigma_stop: float = 1e-5,
+        joint_margin: float = 0.02,
+    ) -> None:
+        mjcf = Path(mjcf).resolve()
+        if not mjcf.is_file():
+            raise ArmModelError(f"no MJCF file at {mjcf}")
+        self.model = pin.buildModelFromMJCF(str(mjcf))
+        self.data = self.model.createData()
+        if not self.model.existFrame(camera_frame):
+            raise ArmModelError(f"the model {mjcf.name} has no frame (site) named {camera_frame!r}")
+        self.camera_frame = camera_frame
+        self._fid = self.model.getFrameId(camera_frame)
+        self.nq = int(self.model.nq)
+        if self.model.nv != self.nq:
+            raise ArmModelError(f"only revolute/prismatic arms are supported (nq={self.nq}, nv={self.model.nv})")
+        self.joint_names = [self.model.names[j] for j in range(1, self.model.njoints)]
+        self.q_lower = np.array(self.model.lowerPositionLimit, dtype=float)
+        self.q_upper = np.array(self.model.upperPositionLimit, dtype=float)
+        self.qdot_max = np.asarray(qdot_max, dtype=float) if qdot_max is not None else _velocity_limits(mjcf, self.nq)
+        if self.qdot_max.shape != (self.nq,) or np.any(self.qdot_max <= 0):
+            raise ArmModelError(f"qdot_max must be {self.nq} positive values, got {self.qdot_max}")
+        self.wMb = np.eye(4) if wMb is None else as_matrix(wMb).copy()
+        self.sigma_damp, self.damping_max, self.sigma_stop = float(sigma_damp), float(damping_max), float(sigma_stop)
+        self.joint_margin = float(joint_margin)
+
+    # -- kinematics --------------------------------------------------------------------------------------
+
+    def _check_q(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape != (self.nq,):
+            raise ValueError(f"q must have {self.nq} joint values, got {q.shape[0]}")
+        return q
+
+    def camera_pose(self, q: np.ndarray) -> np.ndarray:
+        """``wMc``: the camera (vision frame) pose in the world at ``q``."""
+        q = self._check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.wMb @ np.array(self.data.oMf[self._fid].homogeneous)
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``J_c(q)`` (6 x nq): ``T_S = J_c qdot``, the camera twist in the camera frame (Pinocchio LOCAL)."""
+        q = self._check_q(q)
+        return np.array(pin.computeFrameJacobian(self.model, self.data, q, self._fid, pin.LOCAL))
+
+    # -- resolved-rate control ---------------------------------------------------------------------------
+
+    def velocity(self, q: np.ndarray, T_S: np.ndarray, dt: float | None = None) -> ArmCommand:
+        """Joint velocities realising the camera twist ``T_S``: ``qdot = J_c+ T_S``.
+
+        Damped least squares ``qdot = J^T (J J^T + lambda^2 I)^-1 T_S`` when the smallest singular value
+        of ``J_c`` drops below ``sigma_damp``; the whole ``qdot`` is scaled down if any joint would exceed
+        its velocity limit (the twist keeps its direction). The arm stops (``qdot = 0``) when ``J_c`` is
+        singular, or when a joint within ``joint_margin`` of a limit (or one that would cross it within
+        ``dt``) is driven towards it.
+        """
+        q = self._check_q(q)
+        T_S = np.asarray(T_S, dtype=float).reshape(6)
+        J = self.jacobian(q)
+        U, sig, Vt = np.linalg.svd(J, full_matrices=False)
+        cond = float(sig[0] / sig[-1]) if sig[-1] > 0 else float("inf")
+        zero = np.zeros(self.nq)
+        if sig[-1] < self.sigma_stop:
+            msg = f"camera Jacobian singular: sigma_min = {sig[-1]:.2e} < {self.sigma_stop:.1e} (cond {cond:.3g})"
+            return ArmCommand(zero, np.zeros(6), cond, status="singular", message=msg)
+        lam2 = 0.0
+        if sig[-1] < self.sigma_damp:
+            lam2 = (1.0 - (sig[-1] / self.sigma_damp) ** 2) * self.damping_max**2
+        qdot = Vt.T @ ((sig / (sig**2 + lam2)) * (U.T @ T_S))
+        ratio = float(np.max(np.abs(qdot) / self.qdot_max))
+        limited = ratio > 1.0
+        if limited:
+            qdot = qdot / ratio
+        horizon = 0.0 if dt is None else float(dt)
+        q_next = q + qdot * horizon
+        low = (q_next < self.q_lower + self.joint_margin) & (qdot < 0)
+        high = (q_next > self.q_upper - self.joint_margin) & (qdot > 0)
+        if np.any(low | high):
+            j = int(np.flatnonzero(low | high)[0])
+            bound = self.q_lower[j] if low[j] else self.q_upper[j]
+            msg = (
+                f"joint {self.joint_names[j]} at {q[j]:.4f} rad would reach its limit {bound:.4f} rad "
+                f"(margin {self.joint_margin} rad)"
+            )
+            return ArmCommand(zero, np.zeros(6), cond, float(np.sqrt(lam2)), limited, "joint_limit", msg)
+        return ArmCommand(qdot, J @ qdot, cond, float(np.sqrt(lam2)), limited)
+
+    # -- inverse kinematics ------------------------------------------------------------------------------
+
+    def ik(
+        self,
+        wMc: np.ndarray,
+        q_init: np.ndarray | None = None,
+        *,
+        tol: float = 1e-10,
+        max_iter: int = 200,
+        restarts: int = 20,
+        seed: int = 0,
+    ) -> np.ndarray:
+        """A configuration placing the camera at ``wMc`` (damped Newton on ``log6``, in the camera frame).
+
+        Starts from ``q_init`` (default :data:`UR5_HOME` when it fits), then from seeded random
+        configurations; keeps the first solution within the joint limits with a non-singular Jacobian.
+
+        Raises:
+            IKError: no solution to ``tol`` was found.
+        """
+        target = as_se3(np.linalg.solve(self.wMb, as_matrix(wMc)))
+        rng = np.random.default_rng(seed)
+        starts = [self._check_q(q_init)] if q_init is not None else []
+        if self.nq == UR5_HOME.size:
+            starts.append(UR5_HOME.copy())
+        best = np.inf
+        for k in range(restarts + len(starts)):
+            q = starts[k] if k < len(starts) else rng.uniform(np.maximum(self.q_lower, -np.pi),
+                                                                np.minimum(self.q_upper, np.pi))
+            for _ in range(max_iter):
+                pin.framesForwardKinematics(self.model, self.data, q)
+                err = np.array(pin.log6(self.data.oMf[self._fid].actInv(target)).vector)
+                if np.linalg.norm(err) < tol:
+                    break
+                J = self.jacobian(q)
+                q = q + J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(6), err)
+            norm = float(np.linalg.norm(err))
+            best = min(best, norm)
+            q = self._wrap_into_limits(q)
+            if norm < tol and q is not None and np.linalg.svd(self.jacobian(q), compute_uv=False)[-1] > self.sigma_damp:
+                log.debug("IK converged from start %d to %.2e", k, norm)
+                return q
+        raise IKError(f"no IK solution for the camera pose within the joint limits (best residual {best:.2e})")
+
+    def _wrap_into_limits(self, q: np.ndarray) -> np.ndarray | None:
+        """Shift each revolute angle by multiples of 2 pi into the limits (closest to zero); None if impossible."""
+        out = q.copy()
+        for j in range(self.nq):
+            candidates = out[j] + 2.0 * np.pi * np.arange(-3, 4)
+            ok = candidates[(candidates >= self.q_lower[j] + self.joint_margin)
+                            & (candidates <= self.q_upper[j] - self.joint_margin)]
+            if ok.size == 0:
+                return None
+            out[j] = ok[np.argmin(np.abs(ok))]
+        return out
+
+
+def _velocity_limits(mjcf: Path, nq: int) -> np.ndarray:
+    """The ``<custom><numeric name="..velocity_limit" data=".."/>`` of the MJCF (rad/s)."""
+    for numeric in ET.parse(mjcf).getroot().iter("numeric"):
+        if numeric.get("name", "").endswith("velocity_limit"):
+            values = np.array([float(v) for v in numeric.get("data", "").split()])
+            if values.shape == (nq,):
+                return values
+    raise ArmModelError(f"{mjcf.name} has no <numeric name='*velocity_limit'> with {nq} values: pass qdot_max")
