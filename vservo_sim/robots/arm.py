@@ -199,8 +199,11 @@ class Arm:
             starts.append(UR5_HOME.copy())
         best = np.inf
         for k in range(restarts + len(starts)):
-            q = starts[k] if k < len(starts) else rng.uniform(np.maximum(self.q_lower, -np.pi),
-                                                                np.minimum(self.q_upper, np.pi))
+            q = (
+                starts[k]
+                if k < len(starts)
+                else rng.uniform(np.maximum(self.q_lower, -np.pi), np.minimum(self.q_upper, np.pi))
+            )
             for _ in range(max_iter):
                 pin.framesForwardKinematics(self.model, self.data, q)
                 err = np.array(pin.log6(self.data.oMf[self._fid].actInv(target)).vector)
@@ -221,8 +224,10 @@ class Arm:
         out = q.copy()
         for j in range(self.nq):
             candidates = out[j] + 2.0 * np.pi * np.arange(-3, 4)
-            ok = candidates[(candidates >= self.q_lower[j] + self.joint_margin)
-                            & (candidates <= self.q_upper[j] - self.joint_margin)]
+            ok = candidates[
+                (candidates >= self.q_lower[j] + self.joint_margin)
+                & (candidates <= self.q_upper[j] - self.joint_margin)
+            ]
             if ok.size == 0:
                 return None
             out[j] = ok[np.argmin(np.abs(ok))]
