@@ -104,7 +104,7 @@ class Cylinder(Feature):
         """The normals ``n1, n2`` (2x3) of the tangent planes through the optical centre (Eq. 21)."""
         (x, y, z), (a, b, c) = self.axis(cMo)
         A2 = _limb_depth2((x, y, z), self.radius)
-        if abs(c) < MIN_IMAGE_SLOPE and z <= 0.0:
+        if abs(c) < MIN_IMAGE_SLOPE and z < 0.0:
             raise DegenerateGeometryError(
                 f"the cylinder is parallel to the image plane at depth z={z:g} m: it is behind the camera"
             )

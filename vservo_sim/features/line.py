@@ -129,7 +129,7 @@ class Line(Feature):
             raise DegenerateGeometryError(
                 "the line passes through the optical centre: its image is a point, (rho, theta) is undefined"
             )
-        if abs(uz) < MIN_IMAGE_SLOPE and pz <= 0.0:
+        if abs(uz) < MIN_IMAGE_SLOPE and pz < 0.0:
             raise DegenerateGeometryError(
                 f"the line is parallel to the image plane at depth z={pz:g} m: it is behind the camera"
             )
