@@ -1,0 +1,452 @@
+"""The Rerun recording of a run, read back from the file, and the drawing of features it relies on."""
+
+from __future__ import annotations
+
+import argparse
+
+import cv2
+import numpy as np
+import pytest
+import rerun as rr
+
+from vservo_sim.cli import UserError
+from vservo_sim.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
+from vservo_sim.features import FeatureSet, Point
+from vservo_sim.features.circle import Circle
+from vservo_sim.features.cylinder import Cylinder
+from vservo_sim.features.line import Line
+from vservo_sim.features.segment import Segment
+from vservo_sim.geometry import inverse, pose
+from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.record import DEFAULT_INTRINSICS, TWIST_LABELS, Recorder, RecordingError, cmd_replay, summarize
+
+K = Intrinsics.from_fovy(60.0, 640, 480)
+STEPS = 12
+wMo = pose([0.3, -0.2, 0.1], [0.0, 0.0, 0.4])
+SQUARE = [Point(p) for p in ([-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0])]
+
+
+def camera_at(i: int) -> np.ndarray:
+    """cMo of step i: the camera approaching the object."""
+    return pose([0.05, 0.02, 1.2 - 0.03 * i], [0.1, -0.05, 0.2])
+
+
+def frame(i: int) -> np.ndarray:
+    """A distinct RGB image for step i (red disc on a blue background)."""
+    img = np.zeros((K.height, K.width, 3), np.uint8)
+    img[...] = (20, 40, 200)
+    cv2.circle(img, (200 + 10 * i, 240), 60, (230, 30, 30), -1)
+    return img
+
+
+def record_run(path, features: FeatureSet, targets, *, images: bool, intrinsics=K, s_true: bool = False) -> list[dict]:
+    """Record STEPS steps; return what was logged at each step."""
+    logged = []
+    with Recorder(
+        path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo
+    ) as rec:
+        for i in range(STEPS):
+            cMo = camera_at(i)
+            s = features.project(cMo)
+            e = features.error(s)
+            step = dict(
+                iteration=i,
+                t=0.05 * i,
+                s=s,
+                s_d=features.s_d,
+                error=e,
+                error_norm=float(np.linalg.norm(e)),
+                T_S=0.01 * np.arange(1, 7) * (i + 1),
+                wMc=wMo @ inverse(cMo),
+                image=frame(i) if images and i % 2 == 0 else None,
+                scalars={"cond_J": 2.0 + i, "qdot/0": -0.1 * i},
+                s_true=s + 1e-3 if s_true else None,
+            )
+            rec.log_step(**step)
+            logged.append(step)
+    return logged
+
+
+def columns(path, entity: str, component: str) -> tuple[list[int], list]:
+    """The (iteration, value) rows of one component of one entity, straight from rr.chunk.RrdReader."""
+    its, vals = [], []
+    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
+        if ch.entity_path != entity or ch.is_static:
+            continue
+        b = ch.to_record_batch()
+        if component in b.schema.names:
+            its += b.column("iteration").to_pylist()
+            vals += b.column(component).to_pylist()
+    order = np.argsort(its)
+    return [its[k] for k in order], [vals[k] for k in order]
+
+
+@pytest.fixture(scope="module")
+def square_run(tmp_path_factory):
+    """A recorded run of four points with images on even steps, and what was logged."""
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    path = tmp_path_factory.mktemp("rec") / "square.rrd"
+    return path, fs, record_run(path, fs, SQUARE, images=True, s_true=True)
+
+
+# --- what a recording holds -----------------------------------------------------------------------------
+
+
+def test_each_error_component_is_one_entity_with_one_row_per_step(square_run):
+    """plots/error/<label> exists for every FeatureSet label, with one row per logged step."""
+    path, fs, _ = square_run
+    entities = summarize(path).entities
+    for lab in fs.labels:
+        assert entities[f"/plots/error/{lab}"].rows == STEPS
+
+
+def test_error_series_equal_the_logged_errors(square_run):
+    """The s_i - s_di series read back equal the error vectors that were logged."""
+    path, fs, logged = square_run
+    for k, lab in enumerate(fs.labels):
+        its, vals = columns(path, f"/plots/error/{lab}", "Scalars:scalars")
+        assert its == list(range(STEPS))
+        np.testing.assert_allclose([v[0] for v in vals], [st["error"][k] for st in logged])
+
+
+def test_error_norm_series_equals_the_logged_norms(square_run):
+    """plots/error_norm read back equals ||s - s_d|| as logged, step by step."""
+    path, _, logged = square_run
+    _, vals = columns(path, "/plots/error_norm", "Scalars:scalars")
+    np.testing.assert_allclose([v[0] for v in vals], [st["error_norm"] for st in logged])
+
+
+def test_twist_components_are_six_series_of_T_S(square_run):
+    """plots/T_S/<vx..wz> hold the six components of T_S, in order (linear first)."""
+    path, _, logged = square_run
+    for j, lab in enumerate(TWIST_LABELS):
+        _, vals = columns(path, f"/plots/T_S/{lab}", "Scalars:scalars")
+        np.testing.assert_allclose([v[0] for v in vals], [st["T_S"][j] for st in logged])
+
+
+def test_extra_scalars_are_series_under_plots_extra(square_run):
+    """A scalar named "qdot/0" becomes the series plots/extra/qdot/0 with the logged values."""
+    path, _, logged = square_run
+    _, vals = columns(path, "/plots/extra/qdot/0", "Scalars:scalars")
+    np.testing.assert_allclose([v[0] for v in vals], [st["scalars"]["qdot/0"] for st in logged])
+
+
+def test_measurement_error_series_is_s_minus_s_true(square_run):
+    """With s_true given, plots/measurement_error/<label> holds s - s_true."""
+    path, fs, logged = square_run
+    _, vals = columns(path, f"/plots/measurement_error/{fs.labels[0]}", "Scalars:scalars")
+    np.testing.assert_allclose([v[0] for v in vals], [st["s"][0] - st["s_true"][0] for st in logged])
+
+
+def test_image_rows_equal_the_steps_that_had_an_image(square_run):
+    """The image entity has one row per step given an image, at those iterations."""
+    path, _, logged = square_run
+    its, _ = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
+    assert its == [st["iteration"] for st in logged if st["image"] is not None]
+
+
+def test_images_are_jpeg_that_decode_to_the_logged_rgb_frame(square_run):
+    """Each image is stored as JPEG and decodes (BGR->RGB) to the logged frame up to JPEG loss."""
+    path, _, logged = square_run
+    its, blobs = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
+    _, media = columns(path, "/world/camera/image/rgb", "EncodedImage:media_type")
+    assert all(m == ["image/jpeg"] for m in media)
+    for it, blob in zip(its, blobs):
+        decoded = cv2.cvtColor(
+            cv2.imdecode(np.frombuffer(bytes(blob[0]), np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB
+        )
+        assert np.abs(decoded.astype(float) - logged[it]["image"]).mean() < 3.0
+
+
+def test_camera_transform_is_wMc(square_run):
+    """world/camera holds wMc's translation and rotation at every step."""
+    path, _, logged = square_run
+    _, t = columns(path, "/world/camera", "Transform3D:translation")
+    _, R = columns(path, "/world/camera", "Transform3D:mat3x3")
+    np.testing.assert_allclose(np.array(t)[:, 0], [st["wMc"][:3, 3] for st in logged], atol=1e-6)
+    # Rerun stores a Mat3x3 column-major.
+    R_read = np.array(R)[:, 0].reshape(-1, 3, 3).transpose(0, 2, 1)
+    np.testing.assert_allclose(R_read, [st["wMc"][:3, :3] for st in logged], atol=1e-6)
+
+
+def test_camera_path_grows_by_one_centre_per_step(square_run):
+    """The camera path's last strip passes through every camera centre logged."""
+    path, _, logged = square_run
+    _, strips = columns(path, "/world/camera_path", "LineStrips3D:strips")
+    np.testing.assert_allclose(np.array(strips[-1][0]), [st["wMc"][:3, 3] for st in logged], atol=1e-6)
+
+
+def test_pinhole_is_static_with_the_intrinsics_and_rdf_convention(tmp_path):
+    """The frustum is a static Pinhole with K, the image size and camera_xyz RDF (our x right, y down, z fwd)."""
+    path = tmp_path / "p.rrd"
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    with Recorder(path, scenario_name="p", features=fs, targets=SQUARE, intrinsics=K, wMo=wMo):
+        pass
+    store = rr.chunk.RrdReader(path).stream().collect()
+    (ch,) = [c for c in store.stream() if c.entity_path == "/world/camera/image" and c.is_static]
+    b = ch.to_record_batch()
+    K_read = np.array(b.column("Pinhole:image_from_camera").to_pylist()[0][0]).reshape(3, 3).T
+    np.testing.assert_allclose(K_read, K.K, rtol=1e-6)
+    np.testing.assert_allclose(b.column("Pinhole:resolution").to_pylist()[0][0], [K.width, K.height])
+    rdf = [d.value for d in rr.components.ViewCoordinates.RDF.coordinates]  # Right, Down, Forward
+    assert b.column("Pinhole:camera_xyz").to_pylist()[0][0] == rdf
+
+
+def test_default_image_plane_is_640x480_fovy_60():
+    """Without intrinsics (ideal mode) features are drawn on a 640x480, fovy 60 deg image plane."""
+    assert DEFAULT_INTRINSICS == Intrinsics.from_fovy(60.0, 640, 480)
+
+
+def test_every_target_is_drawn_statically_in_the_world(square_run):
+    """Each target primitive gives a static entity under world/targets, at wMo times its object-frame position."""
+    path, _, _ = square_run
+    for k, p in enumerate(SQUARE):
+        store = rr.chunk.RrdReader(path).stream().collect()
+        (ch,) = [c for c in store.stream() if c.entity_path == f"/world/targets/{k}_point/points"]
+        assert ch.is_static
+        xyz = ch.to_record_batch().column("Points3D:positions").to_pylist()[0][0]
+        np.testing.assert_allclose(xyz, wMo[:3, :3] @ p.xyz + wMo[:3, 3], atol=1e-6)
+
+
+def test_blueprint_is_sent_with_the_recording(square_run):
+    """The file holds a blueprint store beside the recording (the Figure 6 layout)."""
+    path, _, _ = square_run
+    reader = rr.chunk.RrdReader(path)
+    assert len(reader.recordings()) == 1
+    assert len(reader.blueprints()) == 1
+
+
+def test_summary_counts_iterations_and_reports_the_final_error_norm(square_run):
+    """summarize() finds STEPS iterations, both timelines, and the last logged error norm."""
+    path, _, logged = square_run
+    s = summarize(path)
+    assert s.iterations == STEPS
+    assert {"iteration", "time"} <= s.timelines
+    assert s.final_error_norm == pytest.approx(logged[-1]["error_norm"])
+    assert s.scenario == "four-points"
+
+
+def test_features_of_every_kind_are_drawn_each_step(tmp_path):
+    """A set of point, line, segment, circle and cylinder draws one strip per line/curve each step (2 for
+    the cylinder), and points for the point and the centres."""
+    targets = [
+        Point([0.0, 0.0, 0.0]),
+        Line([0.0, 0.05, 0.0], [1.0, 0.2, 0.0]),
+        Segment([-0.1, -0.1, 0.0], [0.1, -0.12, 0.0]),
+        Circle([0.05, 0.05, 0.0], [0.0, 0.0, 1.0], 0.05),
+        Cylinder([0.0, 0.0, 0.3], [0.0, 1.0, 0.0], 0.04),
+    ]
+    fs = FeatureSet(targets)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.9]))
+    path = tmp_path / "kinds.rrd"
+    record_run(path, fs, targets, images=False)
+    _, strips = columns(str(path), "/world/camera/image/features/current/lines", "LineStrips2D:strips")
+    _, points = columns(str(path), "/world/camera/image/features/current/points", "Points2D:positions")
+    assert [len(x) for x in strips] == [1 + 1 + 1 + 2] * STEPS  # line, segment, circle, two limbs
+    assert [len(x) for x in points] == [1 + 1 + 1] * STEPS  # the point, the segment's and circle's centres
+
+
+def test_targets_of_every_kind_are_static_line_strips_in_the_world(tmp_path):
+    """Line, segment, circle, cylinder targets each give a static LineStrips3D entity under world/targets."""
+    targets = [
+        Line([0.0, 0.05, 0.0], [1.0, 0.2, 0.0]),
+        Segment([-0.1, -0.1, 0.0], [0.1, -0.12, 0.0]),
+        Circle([0.05, 0.05, 0.0], [0.0, 0.0, 1.0], 0.05),
+        Cylinder([0.0, 0.0, 0.3], [0.0, 1.0, 0.0], 0.04),
+    ]
+    fs = FeatureSet(targets)
+    path = tmp_path / "targets.rrd"
+    with Recorder(path, scenario_name="t", features=fs, targets=targets, intrinsics=K, wMo=wMo):
+        pass
+    entities = summarize(path).entities
+    for k, t in enumerate(targets):
+        e = entities[f"/world/targets/{k}_{t.kind}/lines"]
+        assert e.static and "LineStrips3D:strips" in e.components
+
+
+# --- bad input and the replay command -------------------------------------------------------------------
+
+
+def test_features_of_the_wrong_size_are_rejected(tmp_path):
+    """log_step with an s of the wrong length raises RecordingError naming s."""
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    with Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
+        with pytest.raises(RecordingError, match="s: expected 8 values"):
+            rec.log_step(
+                iteration=0,
+                t=0.0,
+                s=np.zeros(6),
+                s_d=np.zeros(8),
+                error=np.zeros(8),
+                error_norm=0.0,
+                T_S=np.zeros(6),
+                wMc=np.eye(4),
+            )
+
+
+def test_an_image_of_another_size_than_the_intrinsics_is_rejected(tmp_path):
+    """An image whose size differs from the intrinsics' raises RecordingError naming both sizes."""
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    with Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
+        with pytest.raises(RecordingError, match="expected 480x640"):
+            rec.log_step(
+                iteration=0,
+                t=0.0,
+                s=np.zeros(8),
+                s_d=np.zeros(8),
+                error=np.zeros(8),
+                error_norm=0.0,
+                T_S=np.zeros(6),
+                wMc=np.eye(4),
+                image=np.zeros((240, 320, 3), np.uint8),
+            )
+
+
+def test_logging_after_close_is_an_error(tmp_path):
+    """log_step on a closed Recorder raises RecordingError."""
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    rec = Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo)
+    rec.close()
+    with pytest.raises(RecordingError, match="closed"):
+        rec.log_step(
+            iteration=0,
+            t=0.0,
+            s=np.zeros(8),
+            s_d=np.zeros(8),
+            error=np.zeros(8),
+            error_norm=0.0,
+            T_S=np.zeros(6),
+            wMc=np.eye(4),
+        )
+
+
+def test_replay_prints_iterations_final_error_and_entities(square_run, capsys):
+    """`vservo-sim replay FILE` prints the number of iterations, the final error norm and the entity paths."""
+    path, _, logged = square_run
+    assert cmd_replay(argparse.Namespace(rrd=str(path), viewer=False)) == 0
+    out = capsys.readouterr().out
+    assert f"iterations: {STEPS}" in out
+    assert f"final error norm: {logged[-1]['error_norm']:.6g}" in out
+    assert "/world/camera/image/rgb" in out and "/plots/error_norm" in out
+
+
+def test_replay_of_a_missing_file_is_a_user_error(tmp_path):
+    """A path that does not exist raises UserError naming it."""
+    missing = tmp_path / "nope.rrd"
+    with pytest.raises(UserError, match="nope.rrd"):
+        cmd_replay(argparse.Namespace(rrd=str(missing), viewer=False))
+
+
+def test_replay_of_a_file_that_is_not_a_recording_is_a_user_error(tmp_path):
+    """A file that is not an .rrd raises UserError naming it."""
+    bad = tmp_path / "bad.rrd"
+    bad.write_text("not a recording\n")
+    with pytest.raises(UserError, match="bad.rrd"):
+        cmd_replay(argparse.Namespace(rrd=str(bad), viewer=False))
+
+
+def test_viewer_without_a_display_is_a_user_error_that_says_so(square_run, monkeypatch):
+    """--viewer with neither DISPLAY nor WAYLAND_DISPLAY raises UserError saying a display is needed."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    path, _, _ = square_run
+    with pytest.raises(UserError, match="needs a display"):
+        cmd_replay(argparse.Namespace(rrd=str(path), viewer=True))
+
+
+# --- drawing --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("rho, theta", [(0.1, 0.3), (-0.2, 2.5), (0.0, np.pi), (0.3, -1.2), (0.05, np.pi / 2)])
+def test_a_clipped_line_lies_on_the_line_and_ends_on_the_image_border(rho, theta):
+    """Both end points satisfy X cos(theta) + Y sin(theta) = rho (Eq. 8) and lie on the image rectangle."""
+    ends = clip_line_to_image(rho, theta, K)
+    XY = K.to_normalized(ends)
+    np.testing.assert_allclose(XY @ [np.cos(theta), np.sin(theta)], rho, atol=1e-9)
+    on_x = np.isclose(ends[:, 0], -0.5) | np.isclose(ends[:, 0], K.width - 0.5)
+    on_y = np.isclose(ends[:, 1], -0.5) | np.isclose(ends[:, 1], K.height - 0.5)
+    assert np.all(on_x | on_y) and np.all(K.in_image(ends, margin=-1e-6))
+
+
+def test_a_line_outside_the_image_draws_nothing():
+    """A line that misses the image rectangle gives None."""
+    assert clip_line_to_image(5.0, 0.0, K) is None
+
+
+def test_ellipse_polyline_satisfies_the_moment_equation():
+    """Every vertex satisfies (X - c)^T mu^-1 (X - c) = 1 (the Eq. 14 convention)."""
+    c, mu = np.array([0.1, -0.05]), np.array([[0.04, 0.01], [0.01, 0.02]])
+    d = ellipse_polyline(c, mu) - c
+    np.testing.assert_allclose(np.einsum("ni,ij,nj->n", d, np.linalg.inv(mu), d), 1.0)
+
+
+def test_drawn_circle_passes_through_the_projected_3d_circle():
+    """Projected points of a 3D circle lie on the ellipse drawn from its moments (Eqs. 11-14)."""
+    circle = Circle([0.02, -0.03, 0.0], [0.2, 0.1, 1.0], 0.08)
+    cMo = pose([0.05, 0.02, 0.8], [0.3, -0.2, 0.1])
+    s = circle.project(cMo)
+    (strip,) = draw_feature(circle.labels, s, K).strips
+    c, mu = s[:2], np.array([[s[2], s[3]], [s[3], s[4]]])
+    d = K.to_normalized(strip) - c
+    np.testing.assert_allclose(np.einsum("ni,ij,nj->n", d, np.linalg.inv(mu), d), 1.0, rtol=1e-9)
+    target = draw_target(circle, cMo)  # the 3D circle, in the camera frame
+    P = target.strips[0]
+    XY = P[:, :2] / P[:, 2:]
+    d = XY - c
+    np.testing.assert_allclose(np.einsum("ni,ij,nj->n", d, np.linalg.inv(mu), d), 1.0, rtol=1e-6)
+
+
+def test_drawn_segment_joins_the_projected_end_points():
+    """The segment drawn from (Xc, Yc, l, alpha) ends at the projections of p1 and p2, in that order."""
+    seg = Segment([-0.1, 0.02, 0.0], [0.12, -0.03, 0.05])
+    cMo = pose([0.0, 0.05, 1.0], [0.1, 0.2, -0.3])
+    (strip,) = draw_feature(seg.labels, seg.project(cMo), K).strips
+    ends = [Point(p).project(cMo) for p in (seg.p1, seg.p2)]
+    np.testing.assert_allclose(K.to_normalized(strip), ends, atol=1e-12)
+
+
+def test_a_cylinder_draws_its_two_limb_lines():
+    """(rho1, theta1, rho2, theta2) draws two clipped lines."""
+    cyl = Cylinder([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.05)
+    d = draw_feature(cyl.labels, cyl.project(pose([0.0, 0.0, 0.8])), K)
+    assert len(d.strips) == 2 and not d.points
+
+
+def test_a_reduced_sphere_draws_a_circle_of_radius_sqrt_mu():
+    """(Xc, Yc, mu) draws a circle of normalized radius sqrt(mu) around (Xc, Yc)."""
+    (strip,) = draw_feature(("Xc", "Yc", "mu"), np.array([0.1, 0.05, 0.0225]), K).strips
+    np.testing.assert_allclose(np.linalg.norm(K.to_normalized(strip) - [0.1, 0.05], axis=1), 0.15)
+
+
+def test_components_that_cannot_be_drawn_draw_nothing():
+    """A feature reduced to a segment's length alone draws nothing (and does not raise)."""
+    d = draw_feature(("l",), np.array([0.2]), K)
+    assert d.strips == [] and d.points == []
+
+
+def test_a_target_of_unknown_kind_draws_nothing():
+    """An object without a known kind gives an empty 3D drawing, not an exception."""
+    d = draw_target(object(), np.eye(4))
+    assert d.strips == [] and d.points == []
+
+
+def test_a_cylinder_target_is_drawn_at_its_radius_around_its_axis():
+    """Every drawn vertex of a cylinder except its axis is at the radius from the (world) axis."""
+    cyl = Cylinder([0.1, 0.0, 0.2], [0.0, 0.6, 0.8], 0.05)
+    d = draw_target(cyl, wMo)
+    a = wMo[:3, :3] @ cyl.direction
+    p = wMo[:3, :3] @ cyl.point + wMo[:3, 3]
+    for strip in d.strips[1:]:
+        r = np.linalg.norm(np.cross(strip - p, a), axis=1)
+        np.testing.assert_allclose(r, 0.05, atol=1e-12)
+
+
+def test_a_sphere_target_is_drawn_as_great_circles_on_its_surface():
+    """Every drawn vertex of a sphere lies at its radius from its (world) centre."""
+    sphere = pytest.importorskip("vservo_sim.features.sphere").Sphere([0.1, 0.2, 0.3], 0.07)
+    d = draw_target(sphere, wMo)
+    c = wMo[:3, :3] @ sphere.center + wMo[:3, 3]
+    assert len(d.strips) == 3
+    for strip in d.strips:
+        np.testing.assert_allclose(np.linalg.norm(strip - c, axis=1), 0.07, atol=1e-12)
