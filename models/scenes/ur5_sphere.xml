@@ -1,0 +1,25 @@
+<!-- The UR5 with its eye-in-hand camera facing a motionless sphere resting on the floor (paper §5.2).
+     The target body's frame is the scenario's object frame: the sphere is centred at its origin
+     (scenarios/sphere.toml: center [0, 0, 0]); its axes are those of the cylinder scene (z down). -->
+<mujoco model="ur5_sphere">
+  <include file="../ur5/ur5.xml"/>
+  <option timestep="0.002" integrator="implicitfast">
+    <flag contact="disable"/>
+  </option>
+  <visual>
+    <global offwidth="1280" offheight="960"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
+    <quality shadowsize="0"/>
+  </visual>
+  <asset>
+    <material name="floor_matte" rgba="0.22 0.23 0.25 1" specular="0" shininess="0"/>
+    <material name="target_white" rgba="0.92 0.92 0.90 1" specular="0" shininess="0" emission="0.4"/>
+  </asset>
+  <worldbody>
+    <light name="sun" directional="true" pos="0 0 3" dir="0 0 -1" castshadow="false" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
+    <geom name="floor" type="plane" size="3 3 0.1" material="floor_matte"/>
+    <body name="target" pos="0.55 0.1 0.05" quat="0 0 1 0">
+      <geom name="target_sphere" type="sphere" size="0.05" material="target_white"/>
+    </body>
+  </worldbody>
+</mujoco>
