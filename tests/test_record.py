@@ -450,3 +450,27 @@ def test_a_sphere_target_is_drawn_as_great_circles_on_its_surface():
     assert len(d.strips) == 3
     for strip in d.strips:
         np.testing.assert_allclose(np.linalg.norm(strip - c, axis=1), 0.07, atol=1e-12)
+
+
+def test_robot_links_are_logged_as_frames_and_a_stick_figure(tmp_path):
+    """log_robot gives one Transform3D per link at its pose and a strip through the link origins, in order."""
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    links = {"base": np.eye(4), "shoulder": pose([0.0, 0.0, 0.3]), "tool0": pose([0.2, 0.1, 0.5], [0.0, 0.5, 0.0])}
+    path = tmp_path / "robot.rrd"
+    with Recorder(path, scenario_name="r", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
+        rec.log_step(
+            iteration=0,
+            t=0.0,
+            s=np.zeros(8),
+            s_d=np.zeros(8),
+            error=np.zeros(8),
+            error_norm=0.0,
+            T_S=np.zeros(6),
+            wMc=links["tool0"],
+        )
+        rec.log_robot(links)
+    its, t = columns(path, "/world/robot/tool0", "Transform3D:translation")
+    assert its == [0]
+    np.testing.assert_allclose(t[0][0], [0.2, 0.1, 0.5])
+    _, strips = columns(path, "/world/robot/skeleton", "LineStrips3D:strips")
+    np.testing.assert_allclose(strips[0][0], [M[:3, 3] for M in links.values()])
