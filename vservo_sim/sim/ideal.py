@@ -1,0 +1,164 @@
+"""The ideal free-flying camera: moves exactly as commanded and sees the exact projection (issue 3 §2).
+
+Each period ``wMc <- wMc exp(T_S dt)`` (Pinocchio's ``exp6``). The world is the object frame at t = 0; a
+target may move with a known law (``wMo(t)``). Optional perturbations, all seeded by the scenario's seed:
+
+- image noise: Gaussian, ``sigma`` pixels, i.e. ``sigma / f`` in normalized units on every positional
+  component (exact for points; an isotropic approximation for the other features);
+- an intrinsics error: the controller believes the focal length is ``focal_scale * f``. Normalized image
+  coordinates then shrink by ``1/focal_scale`` (about the principal point): positions (X, Y, Xc, Yc, rho, l)
+  scale by ``1/k`` and second moments (mu..) by ``1/k^2``, angles are unchanged (exact for ``fx = fy``);
+- latency: the features observed are those of ``latency_frames`` periods earlier.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from ..features import DegenerateGeometryError, FeatureSet, Point
+from ..features.point import MIN_DEPTH
+from ..geometry import inverse
+from ..intrinsics import Intrinsics
+from .plant import Observation, StepInfo
+
+__all__ = ["IdealPlant", "target_motion_law"]
+
+_POSITIONAL = {"X", "Y", "Xc", "Yc", "rho", "rho1", "rho2", "l"}
+_SECOND_MOMENTS = {"mu", "mu20", "mu11", "mu02"}
+
+
+def target_motion_law(spec: dict | None) -> Callable[[float], np.ndarray] | None:
+    """``wMo(t)`` for a scenario's ``[target_motion]``: ``constant`` ``exp(V t)`` or ``sinusoid``
+    ``exp(A sin(2 pi f t))`` (V, A: 6-vector twists of the object in the world frame); None when static."""
+    if spec is None:
+        return None
+    if spec["law"] == "constant":
+        V = np.asarray(spec["velocity"], dtype=float)
+        return lambda t: np.array(pin.exp6(V * t).homogeneous)
+    A, f = np.asarray(spec["amplitude"], dtype=float), float(spec["frequency"])
+    return lambda t: np.array(pin.exp6(A * np.sin(2.0 * np.pi * f * t)).homogeneous)
+
+
+class IdealPlant:
+    """A camera that integrates ``T_S`` exactly and observes the exact features (a :class:`Plant`).
+
+    Args:
+        features: the scenario's feature set.
+        start_cMo: the initial pose of the object in the camera frame.
+        dt: control period (s).
+        wMo_law: ``t -> wMo`` for a moving target, or None (``wMo = I``).
+        intrinsics: the true camera (needed for noise, optional otherwise).
+        noise_px: standard deviation of the image noise, pixels.
+        focal_scale: the controller's focal length over the true one (1 = exact intrinsics).
+        latency_frames: frames of delay between the projection and its observation.
+        seed: seeds the noise.
+        supply_terms: also return the ground-truth 3D terms (for a ``current`` or ``mean`` L).
+    """
+
+    def __init__(
+        self,
+        features: FeatureSet,
+        start_cMo: np.ndarray,
+        dt: float,
+        *,
+        wMo_law: Callable[[float], np.ndarray] | None = None,
+        intrinsics: Intrinsics | None = None,
+        noise_px: float = 0.0,
+        focal_scale: float = 1.0,
+        latency_frames: int = 0,
+        seed: int = 0,
+        supply_terms: bool = False,
+    ) -> None:
+        if noise_px > 0 and intrinsics is None:
+            raise ValueError("image noise in pixels needs the camera intrinsics")
+        if not dt > 0 or latency_frames < 0 or not focal_scale > 0:
+            raise ValueError(f"bad plant settings: dt={dt}, latency_frames={latency_frames}, focal_scale={focal_scale}")
+        self.features, self.dt = features, float(dt)
+        self.start_cMo = np.array(start_cMo, dtype=float)
+        self.wMo_law, self.intrinsics = wMo_law, intrinsics
+        self.noise_px, self.focal_scale, self.latency_frames = float(noise_px), float(focal_scale), int(latency_frames)
+        self.seed, self.supply_terms = int(seed), supply_terms
+        self.noise_n = 0.0 if intrinsics is None else self.noise_px / intrinsics.fx
+        labels = [lab.split(".")[-1] for lab in features.labels]
+        self._pos = np.array([lab in _POSITIONAL for lab in labels])
+        self._mom = np.array([lab in _SECOND_MOMENTS for lab in labels])
+        self._scale = np.where(self._pos, 1.0 / focal_scale, np.where(self._mom, focal_scale**-2, 1.0))
+        self._perturbed = self.noise_px > 0 or focal_scale != 1.0
+        # fast path: a set made only of points is projected in one vectorised step
+        self._points = None
+        if all(type(f) is Point for f in features.features):
+            self._points = np.stack([f.xyz for f in features.features], axis=1)
+        self.reset()
+
+    def reset(self) -> None:
+        self.t = 0.0
+        self.rng = np.random.default_rng(self.seed)
+        wMo0 = np.eye(4) if self.wMo_law is None else self.wMo_law(0.0)
+        self._wMo = wMo0
+        self._wMc = wMo0 @ inverse(self.start_cMo)
+        self._buffer: deque = deque(maxlen=self.latency_frames + 1)
+
+    @property
+    def wMc(self) -> np.ndarray:
+        return self._wMc
+
+    @property
+    def wMo(self) -> np.ndarray:
+        return self._wMo
+
+    def cMo(self) -> np.ndarray:
+        """The true pose of the object in the camera frame now."""
+        M = self._wMc
+        R, t = M[:3, :3], M[:3, 3]
+        cMo = np.empty((4, 4))
+        cMo[:3, :3] = R.T
+        cMo[:3, 3] = -R.T @ t
+        cMo[3] = (0.0, 0.0, 0.0, 1.0)
+        return cMo if self.wMo_law is None else cMo @ self._wMo
+
+    def _project(self, cMo: np.ndarray) -> np.ndarray:
+        if self._points is None:
+            return self.features.project(cMo)
+        c = cMo[:3, :3] @ self._points + cMo[:3, 3:4]
+        z = c[2]
+        if not (z > MIN_DEPTH).all():
+            i = int(np.argmin(z))
+            raise DegenerateGeometryError(f"point {i} has depth z={z[i]:g} m: it is on or behind the image plane")
+        s = np.empty(self.features.size)
+        s[0::2] = c[0] / z
+        s[1::2] = c[1] / z
+        return s
+
+    def observe(self) -> Observation:
+        cMo = self.cMo()
+        try:
+            s_true = self._project(cMo)
+            terms = self.features.terms(cMo) if self.supply_terms else None
+        except DegenerateGeometryError as exc:
+            return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {exc}")
+        s = s_true
+        if self._perturbed:
+            s = s_true * self._scale
+            if self.noise_n > 0:
+                s = s + self.noise_n * self.rng.standard_normal(s.size)
+        if self.latency_frames:
+            self._buffer.append((s, terms))
+            s, terms = self._buffer[0]
+        return Observation(
+            s=s,
+            cMo_true=cMo,
+            terms=terms,
+            terms_source="ground_truth" if terms is not None else "none",
+            s_true=s_true,
+        )
+
+    def apply(self, T_S: np.ndarray) -> StepInfo:
+        self._wMc = self._wMc @ pin.exp6(T_S * self.dt).homogeneous
+        self.t += self.dt
+        if self.wMo_law is not None:
+            self._wMo = self.wMo_law(self.t)
+        return StepInfo(T_S_applied=T_S, wMc=self._wMc)

@@ -1,0 +1,313 @@
+"""The task function and its control law (paper §4, Eqs. 42-47).
+
+With ``L`` the interaction matrix (k x 6, or k x n when some camera DOFs are fixed), the vision-based task is
+``e1 = C (s - s_d)`` (Eq. 43), the task function ``e = W+ e1 + (I - W+ W) g_s`` (Eq. 42) and the camera screw
+``T_S = -lambda e - de/dt_hat`` with ``de/dt_hat = W+ C ds/dt_hat + (I - W+ W) dg_s/dt`` (Eqs. 46-47).
+
+Choice of W (documented in docs/scenarios.md): when ``L`` has full row rank, ``W = L`` (so ``C = L L+ = I``,
+as in §5); otherwise ``W`` is the orthonormal basis of the row space of ``L`` given by its SVD, so that
+``Ker W = Ker L`` and W has full rank. In both cases ``W+ C = L+`` and ``I - W+ W = I - L+ L``; the loop uses
+those two precomputed products.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "TaskError",
+    "Decomposition",
+    "decompose",
+    "kernel_basis",
+    "SecondaryTask",
+    "TrajectoryTracking",
+    "ScrewMotion",
+    "GeneralCost",
+    "VelocityLimits",
+    "TaskFunction",
+]
+
+#: Singular values below ``RANK_RTOL * sigma_max`` count as zero (rank and kernel of L).
+RANK_RTOL = 1e-9
+
+
+class TaskError(ValueError):
+    """The task cannot be built as asked (a bad matrix shape, a secondary task along a constrained axis, ...)."""
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """``W``, ``C``, ``W+`` for one interaction matrix, and the two products the control law uses."""
+
+    W: np.ndarray
+    C: np.ndarray
+    W_pinv: np.ndarray
+    K: np.ndarray  #: ``W+ C`` (= ``L+``)
+    P: np.ndarray  #: ``I - W+ W``, the orthogonal projector on ``Ker L``
+    rank: int
+
+
+def decompose(L: np.ndarray, rtol: float = RANK_RTOL) -> Decomposition:
+    """W, C = W L+ and W+ for ``L`` (Eqs. 42-43): W = L if L has full row rank, else an orthonormal row-space basis."""
+    L = np.asarray(L, dtype=float)
+    if L.ndim != 2 or L.shape[0] == 0:
+        raise TaskError(f"interaction matrix must be k x n with k >= 1, got shape {L.shape}")
+    U, sv, Vt = np.linalg.svd(L, full_matrices=False)
+    rank = int((sv > rtol * max(sv[0], 1e-300)).sum()) if sv.size else 0
+    if rank == 0:
+        raise TaskError("interaction matrix is zero: the features do not constrain the camera")
+    L_pinv = (Vt[:rank].T / sv[:rank]) @ U[:, :rank].T
+    if rank == L.shape[0]:
+        W = L
+        W_pinv = L_pinv
+    else:
+        W = Vt[:rank]
+        W_pinv = W.T
+    C = W @ L_pinv
+    n = L.shape[1]
+    P = np.eye(n) - Vt[:rank].T @ Vt[:rank]
+    return Decomposition(W=W, C=C, W_pinv=W_pinv, K=W_pinv @ C, P=P, rank=rank)
+
+
+def kernel_basis(L: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
+    """An orthonormal basis of ``Ker L`` (n x N), each column signed so its largest entry is positive."""
+    L = np.asarray(L, dtype=float)
+    _, sv, Vt = np.linalg.svd(L, full_matrices=True)
+    rank = int((sv > rtol * max(sv[0] if sv.size else 0.0, 1e-300)).sum())
+    Kb = Vt[rank:].T.copy()
+    for j in range(Kb.shape[1]):
+        i = np.argmax(np.abs(Kb[:, j]))
+        if Kb[i, j] < 0:
+            Kb[:, j] *= -1
+    return Kb
+
+
+class SecondaryTask:
+    """A secondary cost h_s given by its gradient ``g_s(t, x)`` and ``dg_s/dt(t, x)`` (Eq. 42, 47).
+
+    ``t`` is the time since the start and ``x`` the camera displacement integrated from the commanded twist
+    along each of the six camera axes (``x(0) = 0``).
+    """
+
+    def bind(self, P: np.ndarray) -> None:
+        """Called once with the 6x6 projector ``I - W+ W`` at ``s_d`` (for weights that depend on it)."""
+
+    def g(self, t: float, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def dg_dt(self, t: float, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class TrajectoryTracking(SecondaryTask):
+    """Constant velocities ``V`` along the camera axes (Eqs. 52-53): ``g_s = beta (x - V t)``, ``dg_s/dt = -beta V``.
+
+    Args:
+        V: the 6 desired velocities (m/s, rad/s), 0 where no motion is asked.
+        beta: the 6 weights, or None for ``beta_i = 1 / P_ii`` on the axes where ``V_i != 0`` (and 0 elsewhere),
+            which makes the velocity along axis i equal ``V_i`` once ``e = 0`` (for the cylinder of §5.1 this is
+            ``beta_x = l / (1 + rho_d^2)^2`` and ``beta_y = 1``, Eq. 54).
+    """
+
+    def __init__(self, V: np.ndarray, beta: np.ndarray | None = None) -> None:
+        self.V = np.asarray(V, dtype=float).reshape(6)
+        self.beta = None if beta is None else np.asarray(beta, dtype=float).reshape(6)
+        self._bV = None if self.beta is None else self.beta * self.V
+
+    def bind(self, P: np.ndarray) -> None:
+        if self.beta is not None:
+            return
+        d = np.diag(P)
+        moving = self.V != 0
+        if (d[moving] < 1e-9).any():
+            bad = [i for i in np.flatnonzero(moving) if d[i] < 1e-9]
+            raise TaskError(f"trajectory tracking along camera axes {bad}: those motions are constrained by the task")
+        self.beta = np.where(moving, 1.0 / np.where(moving, d, 1.0), 0.0)
+        self._bV = self.beta * self.V
+
+    def g(self, t: float, x: np.ndarray) -> np.ndarray:
+        return self.beta * (x - self.V * t)
+
+    def dg_dt(self, t: float, x: np.ndarray) -> np.ndarray:
+        return -self._bV
+
+
+class ScrewMotion(SecondaryTask):
+    """Drive the camera along a screw ``(V, omega)`` given at ``point`` (camera frame): ``g_s = 0``,
+    ``dg_s/dt = -speed * screw(O)``, so that ``T_S = speed * (I - W+ W) screw(O)`` once ``e1 = 0``."""
+
+    def __init__(self, screw: np.ndarray, point: np.ndarray | None = None, speed: float = 1.0) -> None:
+        S = np.asarray(screw, dtype=float).reshape(6).copy()
+        if point is not None:
+            S[:3] = S[:3] - np.cross(S[3:], np.asarray(point, dtype=float).reshape(3))  # V(O) = V(m) + omega x mO
+        self.screw = S
+        self._dg = -speed * S
+        self._zero = np.zeros(6)
+
+    def g(self, t: float, x: np.ndarray) -> np.ndarray:
+        return self._zero
+
+    def dg_dt(self, t: float, x: np.ndarray) -> np.ndarray:
+        return self._dg
+
+
+class GeneralCost(SecondaryTask):
+    """Any secondary cost, given by the callables ``g_s(t, x)`` and ``dg_s/dt(t, x)`` (6-vectors)."""
+
+    def __init__(self, g: Callable[[float, np.ndarray], np.ndarray], dg_dt: Callable[[float, np.ndarray], np.ndarray]):
+        self._g, self._dg = g, dg_dt
+
+    def g(self, t: float, x: np.ndarray) -> np.ndarray:
+        return np.asarray(self._g(t, x), dtype=float).reshape(6)
+
+    def dg_dt(self, t: float, x: np.ndarray) -> np.ndarray:
+        return np.asarray(self._dg(t, x), dtype=float).reshape(6)
+
+
+class VelocityLimits:
+    """Bounds on ``|T_S_i|``. ``mode="clip"`` clips each component; ``"scale"`` scales the whole twist so that
+    every component is within its bound (direction kept). Each hit is counted (``hits``) and flagged."""
+
+    def __init__(self, vmax: np.ndarray, mode: str = "scale") -> None:
+        self.vmax = np.asarray(vmax, dtype=float).reshape(6)
+        if not (self.vmax > 0).all():
+            raise TaskError(f"velocity limits must be positive, got {self.vmax.tolist()}")
+        if mode not in ("clip", "scale"):
+            raise TaskError(f"velocity limit mode must be clip or scale, got {mode!r}")
+        self.mode = mode
+        self.hits = 0
+
+    def apply(self, T_S: np.ndarray) -> tuple[np.ndarray, bool]:
+        ratio = np.abs(T_S) / self.vmax
+        r = ratio.max()
+        if r <= 1.0:
+            return T_S, False
+        self.hits += 1
+        if self.mode == "scale":
+            return T_S / r, True
+        return np.clip(T_S, -self.vmax, self.vmax), True
+
+
+class TaskFunction:
+    """The control law of Eqs. 42-47 for one feature set.
+
+    Args:
+        L_d: interaction matrix at ``s_d`` (k x 6), used in ``desired`` and ``mean`` modes and for the secondary
+            task's weights.
+        lam: the gain lambda of Eq. 44 (1/s).
+        dt: control period (s), for the integrated displacement ``x`` and the target-motion estimate.
+        mode: ``desired`` (L at s_d, computed once), ``current`` (L at each step), ``mean`` (their mean).
+        secondary: a :class:`SecondaryTask`, or None.
+        limits: :class:`VelocityLimits`, or None.
+        estimator: a filter from :mod:`vservo_sim.filters` for ``ds/dt hat`` (Eq. 47), or None.
+        allowed: 6 x n basis of the camera motions allowed (fixed DOFs removed), or None for all six.
+        angle_mask: which components of ``s`` are angles (their differences are wrapped).
+    """
+
+    def __init__(
+        self,
+        L_d: np.ndarray,
+        lam: float,
+        dt: float,
+        *,
+        mode: str = "desired",
+        secondary: SecondaryTask | None = None,
+        limits: VelocityLimits | None = None,
+        estimator=None,
+        allowed: np.ndarray | None = None,
+        angle_mask: np.ndarray | None = None,
+    ) -> None:
+        if mode not in ("desired", "current", "mean"):
+            raise TaskError(f"interaction mode must be desired, current or mean, got {mode!r}")
+        if not lam > 0 or not dt > 0:
+            raise TaskError(f"lambda and dt must be positive, got lambda={lam}, dt={dt}")
+        self.L_d = np.asarray(L_d, dtype=float)
+        if self.L_d.ndim != 2 or self.L_d.shape[1] != 6:
+            raise TaskError(f"L at s_d must be k x 6, got shape {self.L_d.shape}")
+        self.lam, self.dt, self.mode = float(lam), float(dt), mode
+        self.S = None if allowed is None else np.asarray(allowed, dtype=float)
+        self.secondary, self.limits, self.estimator = secondary, limits, estimator
+        k = self.L_d.shape[0]
+        self.angle_mask = np.zeros(k, bool) if angle_mask is None else np.asarray(angle_mask, bool)
+        self._has_angles = bool(self.angle_mask.any())
+        self.desired = decompose(self._reduce(self.L_d))
+        if secondary is not None:
+            secondary.bind(self._full_projector(self.desired.P))
+        self.reset()
+
+    def _reduce(self, L: np.ndarray) -> np.ndarray:
+        return L if self.S is None else L @ self.S
+
+    def _full_projector(self, P: np.ndarray) -> np.ndarray:
+        return P if self.S is None else self.S @ P @ self.S.T
+
+    @property
+    def projector(self) -> np.ndarray:
+        """``I - W+ W`` at s_d, as a 6x6 matrix acting on camera twists."""
+        return self._full_projector(self.desired.P)
+
+    def reset(self) -> None:
+        """Back to t = 0, zero integrated displacement, filters emptied."""
+        self.t = 0.0
+        self.x = np.zeros(6)
+        self.limited = False
+        self._prev_e: np.ndarray | None = None
+        self._prev_move: np.ndarray | None = None
+        self.ds_hat = np.zeros(self.L_d.shape[0])
+        if self.limits is not None:
+            self.limits.hits = 0
+        if self.estimator is not None:
+            self.estimator.reset()
+
+    def _matrices(self, L_c: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.mode == "desired":
+            return self.desired.K, self.desired.P, self.L_d
+        if L_c is None:
+            raise TaskError(f"interaction mode {self.mode!r} needs the current L (features and 3D terms)")
+        L = L_c if self.mode == "current" else 0.5 * (self.L_d + L_c)
+        d = decompose(self._reduce(L))
+        return d.K, d.P, L
+
+    def step(self, e_s: np.ndarray, L_c: np.ndarray | None = None) -> np.ndarray:
+        """The twist ``T_S`` (Eq. 46) for the feature error ``e_s = s - s_d`` (angles wrapped).
+
+        ``L_c`` is the current interaction matrix (needed in ``current`` and ``mean`` modes). Call
+        :meth:`commit` with the twist actually applied before the next step.
+        """
+        K, P, L = self._matrices(L_c)
+        e = K @ e_s
+        dedt = None
+        if self.estimator is not None:
+            if self._prev_e is not None:
+                de = e_s - self._prev_e
+                if self._has_angles:
+                    m = self.angle_mask
+                    de[m] = np.pi - np.mod(np.pi - de[m], 2.0 * np.pi)
+                self.ds_hat = self.estimator.update(de / self.dt - self._prev_move)
+            self._prev_e = e_s.copy()
+            dedt = K @ self.ds_hat
+        sec = self.secondary
+        if sec is not None:
+            gs, dg = sec.g(self.t, self.x), sec.dg_dt(self.t, self.x)
+            if self.S is not None:
+                gs, dg = self.S.T @ gs, self.S.T @ dg
+            e = e + P @ gs
+            dedt = P @ dg if dedt is None else dedt + P @ dg
+        T = -self.lam * e if dedt is None else -self.lam * e - dedt
+        if self.S is not None:
+            T = self.S @ T
+        if self.limits is not None:
+            T, self.limited = self.limits.apply(T)
+        if self.estimator is not None:
+            self._L_last = L
+        return T
+
+    def commit(self, T_S_applied: np.ndarray) -> None:
+        """Advance time by dt with the twist that was applied (integrates ``x``; feeds the estimator)."""
+        self.t += self.dt
+        self.x += T_S_applied * self.dt
+        if self.estimator is not None:
+            self._prev_move = self._L_last @ T_S_applied
