@@ -40,6 +40,20 @@ def test_circle_interaction_matches_finite_differences_at_200_random_poses():
         assert_interaction_matches_fd(random_circle(rng), random_pose(rng))
 
 
+def test_circle_interaction_matches_finite_differences_a_tenth_of_a_degree_from_edge_on():
+    """Eq. 15 and the projection stay accurate when the line of sight is 0.1 degree off the circle's plane."""
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        cMo, center = random_pose(rng), rng.uniform(-0.2, 0.2, size=3)
+        x0 = to_camera(cMo, center)
+        u = x0 / np.linalg.norm(x0)
+        e = np.cross(u, rng.normal(size=3))
+        e /= np.linalg.norm(e)
+        n_cam = np.cos(np.deg2rad(0.1)) * e + np.sin(np.deg2rad(0.1)) * u
+        circle = Circle(center, cMo[:3, :3].T @ n_cam, rng.uniform(0.03, 0.1))
+        assert_interaction_matches_fd(circle, cMo)
+
+
 def test_points_of_the_circle_lie_on_the_projected_ellipse():
     """Every projected point x/z of the 3D circle satisfies (X - Xc)^T mu^-1 (X - Xc) = 1."""
     rng = np.random.default_rng(2)

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
-from .ellipse import ELLIPSE_LABELS, conic_moments, ellipse_interaction
+from .ellipse import ELLIPSE_LABELS, ellipse_interaction
 
 __all__ = ["Circle"]
 
@@ -23,8 +23,9 @@ class Circle(Feature):
     """A circle of the object frame: ``center``, unit ``normal`` of its plane and ``radius`` (m) (Eq. 10).
 
     Its image is the ellipse ``s = (Xc, Yc, mu20, mu11, mu02)`` (Eqs. 11-14): the moments of the conic of
-    Eq. 12 with the coefficients of Eq. 13. The 3D terms of ``L`` (Eq. 15) are the circle's plane
-    ``1/z = aX + bY + c`` with ``(a, b, c) = n / (n . x0)`` in the camera frame (after Eq. 13).
+    Eq. 12 with the coefficients of Eq. 13 (computed through the dual conic, see :meth:`project`). The 3D
+    terms of ``L`` (Eq. 15) are the circle's plane ``1/z = aX + bY + c`` with ``(a, b, c) = n / (n . x0)``
+    in the camera frame (after Eq. 13).
 
     Raises:
         DegenerateGeometryError: ``radius <= 0`` or a null ``normal``; at a pose, the circle seen edge-on
@@ -69,18 +70,34 @@ class Circle(Feature):
         return n[0] / d, n[1] / d, n[2] / d
 
     def project(self, cMo: np.ndarray) -> np.ndarray:
-        """``(Xc, Yc, mu20, mu11, mu02)`` from the conic of Eqs. 12-13."""
+        """``(Xc, Yc, mu20, mu11, mu02)`` of the circle's image (the ellipse of Eqs. 11-14).
+
+        Computed from the dual image conic ``C* = r^2 (I - n n^T) - x0 x0^T`` (the circle's dual conic
+        carried by the plane-to-image homography ``[u v x0]``), which equals Eq. 13's conic but keeps its
+        precision near edge-on views: with ``m = (nx, ny)``, ``q = (x0, y0)`` and
+        ``w = z0^2 - r^2 |m|^2 > 0``,
+        ``Xc = (q z0 + r^2 nz m) / w`` and
+        ``mu = r^2 / w^2 [w (I - m m^T) + |m|^2 q q^T + nz z0 (q m^T + m q^T) + r^2 nz^2 m m^T]``.
+        """
         x0, n = self.camera_geometry(cMo)
-        a, b, c = self._plane(x0, n)
+        self._plane(x0, n)
         x, y, z = (float(v) for v in x0)
-        D = x * x + y * y + z * z - self.radius**2
-        return conic_moments(
-            a * a * D + 1.0 - 2.0 * a * x,
-            b * b * D + 1.0 - 2.0 * b * y,
-            a * b * D - b * x - a * y,
-            a * c * D - c * x - a * z,
-            b * c * D - c * y - b * z,
-            c * c * D + 1.0 - 2.0 * c * z,
+        nx, ny, nz = (float(v) for v in n)
+        r2 = self.radius**2
+        m2 = nx * nx + ny * ny
+        sm = math.sqrt(m2)
+        w = (z - self.radius * sm) * (z + self.radius * sm)
+        f = r2 / (w * w)
+        g = nz * z
+        h = r2 * nz * nz
+        return np.array(
+            [
+                (x * z + r2 * nz * nx) / w,
+                (y * z + r2 * nz * ny) / w,
+                f * (w * (1.0 - nx * nx) + m2 * x * x + 2.0 * g * x * nx + h * nx * nx),
+                f * (-w * nx * ny + m2 * x * y + g * (x * ny + y * nx) + h * nx * ny),
+                f * (w * (1.0 - ny * ny) + m2 * y * y + 2.0 * g * y * ny + h * ny * ny),
+            ]
         )
 
     def terms(self, cMo: np.ndarray) -> dict[str, Any]:
