@@ -101,9 +101,13 @@ def test_end_on_or_behind_the_image_plane_is_rejected(z):
         Segment([0.1, 0.2, 1.0], [0.3, 0.0, z]).project(np.eye(4))
 
 
-def test_interaction_with_a_nonpositive_depth_or_length_is_rejected():
-    """segment_interaction refuses z <= 0 and l = 0."""
+def test_interaction_with_a_nonpositive_depth_is_rejected():
+    """segment_interaction refuses an end depth z <= 0."""
     with pytest.raises(DegenerateGeometryError, match="end 1"):
         segment_interaction([0.0, 0.0, 0.1, 0.0], -1.0, 1.0)
+
+
+def test_interaction_with_zero_image_length_is_rejected():
+    """segment_interaction refuses l = 0 (alpha's row divides by l)."""
     with pytest.raises(DegenerateGeometryError, match="length"):
         segment_interaction([0.0, 0.0, 0.0, 0.0], 1.0, 1.0)
