@@ -6,6 +6,7 @@ import pytest
 from helpers import assert_interaction_matches_fd, random_pose
 from vservo_sim.features.base import DegenerateGeometryError, to_camera
 from vservo_sim.features.circle import Circle
+from vservo_sim.features.ellipse import ellipse_interaction
 from vservo_sim.geometry import pose
 
 
@@ -138,3 +139,10 @@ def test_circle_with_null_normal_is_rejected():
     """A null normal raises DegenerateGeometryError: the circle has no plane."""
     with pytest.raises(DegenerateGeometryError, match="normal"):
         Circle([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.1)
+
+
+def test_ellipse_interaction_with_plane_behind_the_camera_is_rejected():
+    """Eq. 15 with 1/z_c = a Xc + b Yc + c <= 0 raises DegenerateGeometryError naming the plane."""
+    s = np.array([0.1, 0.0, 0.01, 0.0, 0.01])
+    with pytest.raises(DegenerateGeometryError, match="plane is not in front"):
+        ellipse_interaction(s, a=-1.0, b=0.0, c=0.05)
