@@ -1,0 +1,53 @@
+"""Feature extraction and tracking in rendered RGB images (OpenCV only; never depth or segmentation).
+
+Usage, once per control period::
+
+    from vservo_sim.vision import FeatureTracker, extraction_error
+
+    tracker = FeatureTracker(feature_set, camera.intrinsics)   # or kinds: ["cylinder"], ["point"] * 4
+    res = tracker.init(rgb0, s_guess)          # frame 0, from a rough guess of the stacked s
+    res = tracker.update(rgb, s_pred=None)     # next frames; s_pred optional (else constant velocity)
+    if res.ok:
+        s = res.s                              # stacked like the FeatureSet, normalized coordinates
+    else:
+        res.message                            # "frame 12: feature 0 (sphere) lost: the ellipse leaves the image"
+    extraction_error(feature_set, s_measured, s_exact, camera.intrinsics)  # for summary.json
+
+Kinds (:data:`KIND_SIZES`): ``"point"`` (X, Y), ``"segment"`` (Xc, Yc, l, alpha), ``"line"``
+(rho, theta), ``"cylinder"`` (rho1, theta1, rho2, theta2: two limbs, kept in the predicted order),
+``"circle"`` / ``"sphere"`` / ``"ellipse"`` (Xc, Yc, mu20, mu11, mu02, Eq. 14) and ``"sphere_reduced"``
+(Xc, Yc, mu = (mu20 + mu02) / 2; a ``Sphere(..., reduced=True)`` in a FeatureSet). Lines follow Eq. 8,
+``X cos(theta) + Y sin(theta) = rho``, oriented like the prediction (theta continuous from frame to
+frame). A lost feature is reported with ``status == "lost"``, the frame index and the reason; ``s`` is then
+``None``.
+
+Modules: :mod:`.lines` (sub-pixel edges, line fits, LSD initialisation), :mod:`.ellipses`,
+:mod:`.segments`, :mod:`.points` (blob centroids), :mod:`.tracker`.
+"""
+
+from .ellipses import EllipseFit, fit_ellipse, reduced_sphere
+from .lines import EdgeMap, LineFit, edge_map, fit_line, snap_to_lsd
+from .points import BlobFit, fit_blob
+from .segments import SegmentFit, fit_segment
+from .tracker import KIND_SIZES, FeatureReport, FeatureTracker, TrackResult, UnknownFeatureKind, extraction_error
+
+__all__ = [
+    "KIND_SIZES",
+    "BlobFit",
+    "EdgeMap",
+    "EllipseFit",
+    "FeatureReport",
+    "FeatureTracker",
+    "LineFit",
+    "SegmentFit",
+    "TrackResult",
+    "UnknownFeatureKind",
+    "edge_map",
+    "extraction_error",
+    "fit_blob",
+    "fit_ellipse",
+    "fit_line",
+    "fit_segment",
+    "reduced_sphere",
+    "snap_to_lsd",
+]

@@ -1,0 +1,87 @@
+"""Image segments ``(Xc, Yc, l, alpha)``, alpha the direction from end point 1 to end point 2.
+
+A segment is measured as its supporting line (:func:`vservo_sim.vision.lines.fit_line`, restricted to a
+window along the predicted segment) plus the extent of its edge points: the longest run of inliers, with
+no gap over ``max_gap`` px, that overlaps the prediction. End points are ordered so that ``alpha`` is the
+closest to the predicted one. The end points of a step edge are only as sharp as Canny's response at the
+corners (about a pixel); the line itself is sub-pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..features.base import wrap_angle
+from ..intrinsics import Intrinsics
+from .lines import EdgeMap, fit_line
+
+__all__ = ["SegmentFit", "fit_segment", "segment_end_points", "segment_from_end_points"]
+
+
+def segment_end_points(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Normalized end points 1 and 2 of ``s = (Xc, Yc, l, alpha)``."""
+    c = np.asarray(s[:2], dtype=float)
+    d = 0.5 * float(s[2]) * np.array([np.cos(s[3]), np.sin(s[3])])
+    return c - d, c + d
+
+
+def segment_from_end_points(p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
+    """``(Xc, Yc, l, alpha)`` of the segment from normalized ``p1`` to ``p2``."""
+    d = np.asarray(p2, dtype=float) - np.asarray(p1, dtype=float)
+    c = 0.5 * (np.asarray(p1, dtype=float) + np.asarray(p2, dtype=float))
+    return np.array([c[0], c[1], np.hypot(*d), np.arctan2(d[1], d[0])])
+
+
+@dataclass(frozen=True)
+class SegmentFit:
+    """A segment measured in one frame: ``s`` normalized, end points in pixels, line residual (px)."""
+
+    s: np.ndarray
+    end_points_px: tuple[np.ndarray, np.ndarray]
+    residual: float
+    support: int
+    expected: float
+
+
+def fit_segment(
+    edges: EdgeMap, s_pred: np.ndarray, K: Intrinsics, *, band: float = 4.0, max_gap: float = 4.0
+) -> tuple[SegmentFit | None, str]:
+    """Measure the segment near ``s_pred``; returns ``(fit, "")`` or ``(None, reason)``."""
+    p1, p2 = (K.to_pixels(p) for p in segment_end_points(s_pred))
+    l_px = float(np.linalg.norm(p2 - p1))
+    if l_px < 3.0:
+        return None, f"predicted segment {l_px:.1f} px long: too short to measure"
+    if not (K.in_image(p1, margin=1.0) and K.in_image(p2, margin=1.0)):
+        return None, "an end point of the predicted segment is outside the image"
+    X1, X2 = segment_end_points(s_pred)
+    d_n = (X2 - X1) / np.linalg.norm(X2 - X1)
+    theta = float(np.arctan2(d_n[0], -d_n[1]))  # the normal (-dy, dx): X cos + Y sin = rho
+    rho = float(np.array([np.cos(theta), np.sin(theta)]) @ X1)
+    d_px = (p2 - p1) / l_px
+    margin = max(8.0, 0.25 * l_px)
+    line = fit_line(edges, rho, theta, K, band=band, extent=(p1 - margin * d_px, p2 + margin * d_px))
+    if line is None:
+        return None, "no edge points along the predicted segment"
+    t_dir = np.array([-line.n[1], line.n[0]])
+    if t_dir @ d_px < 0:
+        t_dir = -t_dir
+    t = np.sort(line.inliers @ t_dir)
+    breaks = np.flatnonzero(np.diff(t) > max_gap)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [len(t) - 1]])
+    t_lo, t_hi = sorted((float(p1 @ t_dir), float(p2 @ t_dir)))
+    overlap = np.minimum(t[ends], t_hi) - np.maximum(t[starts], t_lo)
+    k = int(np.argmax(overlap))
+    if overlap[k] <= 0:
+        return None, "no run of edge points overlaps the predicted segment"
+    foot = line.n * line.r
+    q1 = foot + t[starts[k]] * t_dir
+    q2 = foot + t[ends[k]] * t_dir
+    s = segment_from_end_points(K.to_normalized(q1), K.to_normalized(q2))
+    if abs(wrap_angle(s[3] - s_pred[3])) > np.pi / 2:
+        q1, q2 = q2, q1
+        s = segment_from_end_points(K.to_normalized(q1), K.to_normalized(q2))
+    support = int(ends[k] - starts[k] + 1)
+    return SegmentFit(s=s, end_points_px=(q1, q2), residual=line.residual, support=support, expected=l_px), ""
