@@ -10,11 +10,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from .errors import UserError
+
 __all__ = ["main", "UserError"]
-
-
-class UserError(Exception):
-    """A problem with what the user asked for; printed as one line, exit status 2."""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -71,4 +69,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from vservo_sim.cli import main as _main  # the package's module, so its UserError is the one raised
+
+    sys.exit(_main())
