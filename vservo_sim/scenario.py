@@ -340,10 +340,14 @@ def list_scenarios() -> list[tuple[str, str]]:
 
 
 def _set_dotted(d: dict, key: str, value: Any) -> None:
+    """Set ``d["a"]["b"] = value`` for ``key = "a.b"``; ``value = None`` removes the key."""
     parts = key.split(".")
     for p in parts[:-1]:
         d = d.setdefault(p, {})
-    d[parts[-1]] = value
+    if value is None:
+        d.pop(parts[-1], None)
+    else:
+        d[parts[-1]] = value
 
 
 def _display(path: Path) -> str:
@@ -361,7 +365,8 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
 
     Args:
         name_or_path: a file stem in ``scenarios/`` or a path to a TOML file.
-        overrides: dotted keys set before validation, e.g. ``{"task.interaction": "current"}``.
+        overrides: dotted keys set before validation, e.g. ``{"task.interaction": "current"}`` (None removes
+            the key, e.g. ``{"target_motion": None}``).
 
     Raises:
         ScenarioError: the file is missing, unreadable or invalid (the message names the file and key).
