@@ -18,13 +18,17 @@ BACKGROUND = """
 
 
 def scene(objects_xml: str, width: int = 640, height: int = 480, fovy: float = 50.0):
-    """A free (mocap) camera ``cam`` above a bright floor ``z = -0.02`` with the given objects."""
+    """A free (mocap) camera ``cam`` above a bright floor ``z = -0.02`` with the given objects.
+
+    Spheres and cylinders are tessellated finely (128 slices): with MuJoCo's default 28 their outline is
+    a polygon whose mean radius is about 0.6 % short, which the accuracy tests would measure.
+    """
     xml = f"""
     <mujoco>
       <visual>
         <global offwidth="{width}" offheight="{height}"/>
         <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
-        <quality shadowsize="0"/>
+        <quality shadowsize="0" numslices="128" numstacks="64"/>
       </visual>
       <worldbody>
         <light pos="0.3 -0.4 2" dir="-0.15 0.2 -1" diffuse="0.3 0.3 0.3" castshadow="false"/>

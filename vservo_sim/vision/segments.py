@@ -15,7 +15,7 @@ import numpy as np
 
 from ..features.base import wrap_angle
 from ..intrinsics import Intrinsics
-from .lines import EdgeMap, fit_line
+from .lines import EdgeMap, _bilinear, fit_line
 
 __all__ = ["SegmentFit", "fit_segment", "segment_end_points", "segment_from_end_points"]
 
@@ -43,6 +43,31 @@ class SegmentFit:
     residual: float
     support: int
     expected: float
+
+
+def _refine_ends(
+    grey: np.ndarray, foot: np.ndarray, t_dir: np.ndarray, n: np.ndarray, t1: float, t2: float, offset: float = 1.5
+) -> tuple[float, float]:
+    """Sub-pixel end points: where the step across the line (grey levels ``offset`` px on each side)
+    falls to half its median along the run, searched within 6 px of the run's ends."""
+    if t2 - t1 < 8.0:
+        return t1, t2
+    ts = np.arange(t1 - 6.0, t2 + 6.0, 0.25)
+    pts = foot + ts[:, None] * t_dir
+    step = np.abs(_bilinear(grey, pts + offset * n) - _bilinear(grey, pts - offset * n))
+    half = 0.5 * np.median(step[(ts > t1 + 3.0) & (ts < t2 - 3.0)])
+    out = []
+    for t_end, sgn in ((t1, -1.0), (t2, 1.0)):
+        idx = np.flatnonzero((sgn * (ts - t_end) >= -3.0) & (sgn * (ts - t_end) <= 6.0))
+        idx = idx if sgn > 0 else idx[::-1]
+        below = np.flatnonzero(step[idx] < half)
+        if below.size == 0 or below[0] == 0:
+            out.append(t_end)
+            continue
+        j, i = idx[below[0]], idx[below[0] - 1]
+        w = (step[i] - half) / (step[i] - step[j])
+        out.append(float(ts[i] + w * (ts[j] - ts[i])))
+    return out[0], out[1]
 
 
 def fit_segment(
@@ -77,8 +102,8 @@ def fit_segment(
     if overlap[k] <= 0:
         return None, "no run of edge points overlaps the predicted segment"
     foot = line.n * line.r
-    q1 = foot + t[starts[k]] * t_dir
-    q2 = foot + t[ends[k]] * t_dir
+    t1, t2 = _refine_ends(edges.grey, foot, t_dir, line.n, float(t[starts[k]]), float(t[ends[k]]))
+    q1, q2 = foot + t1 * t_dir, foot + t2 * t_dir
     s = segment_from_end_points(K.to_normalized(q1), K.to_normalized(q2))
     if abs(wrap_angle(s[3] - s_pred[3])) > np.pi / 2:
         q1, q2 = q2, q1

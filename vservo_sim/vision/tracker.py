@@ -355,6 +355,10 @@ def extraction_error(spec: Any, s_measured: np.ndarray, s_exact: np.ndarray, K: 
         raise ValueError(f"measured and exact features differ in shape: {sm.shape} vs {se.shape}")
     good = np.isfinite(sm).all(axis=1) & np.isfinite(se).all(axis=1)
     sm, se = sm[good], se[good]
+    if sm.shape[1] != sum(KIND_SIZES[k] for k in kinds):
+        raise ValueError(
+            f"features have {sm.shape[1]} components, the kinds {kinds} need {sum(KIND_SIZES[k] for k in kinds)}"
+        )
     errs: dict[str, dict[str, list[np.ndarray]]] = {}
     i = 0
     for kind in kinds:
