@@ -3,8 +3,8 @@ the same frame (vservo_sim.features), over a few seeded camera poses."""
 
 import numpy as np
 import pytest
-
 from test_vision_support import inverse, look_at, place_camera, scene
+
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.circle import Circle
 from vservo_sim.features.cylinder import Cylinder

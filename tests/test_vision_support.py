@@ -47,8 +47,9 @@ def place_camera(model, data, wMc: np.ndarray) -> None:
     """Put the camera at ``wMc`` (vision frame) and run ``mj_forward``."""
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, (wMc[:3, :3] @ R_MJ_CV).ravel())
-    data.mocap_pos[0] = wMc[:3, 3]
-    data.mocap_quat[0] = q
+    i = int(model.body("rig").mocapid[0])
+    data.mocap_pos[i] = wMc[:3, 3]
+    data.mocap_quat[i] = q
     mujoco.mj_forward(model, data)
 
 
