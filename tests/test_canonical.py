@@ -48,6 +48,15 @@ def test_example_matrices_are_the_finite_difference_derivative(name):
     np.testing.assert_allclose(real.L, L_fd, atol=1e-6 * max(1.0, np.abs(L_fd).max()))
 
 
+@pytest.mark.parametrize("name", C.names())
+def test_examples_printed_to_six_significant_digits_keep_their_linkage(name):
+    """L of each example rounded to 6 significant digits (as a paper prints it) has the same name and class."""
+    task = C.get(name)
+    L6 = np.vectorize(lambda x: float(f"{x:.6g}"))(task.interaction())
+    exact, printed = task.analyse(), analyse(L6, allowed=task.allowed)
+    assert (printed.name, printed.linkage_class) == (exact.name, exact.linkage_class)
+
+
 def test_unknown_example_lists_the_names():
     """get() of an unknown name raises UnknownExampleError listing the examples."""
     with pytest.raises(C.UnknownExampleError, match="examples: point, four-points"):
