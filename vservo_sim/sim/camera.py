@@ -84,7 +84,7 @@ class OffscreenCamera:
 
     @property
     def intrinsics(self) -> Intrinsics:
-        """Pinhole intrinsics from the camera's ``fovy``: ``c = ((W-1)/2, (H-1)/2)``."""
+        """From ``fovy``: ``fx = fy = (H/2)/tan(fovy/2)``, ``cx = (W-1)/2``, ``cy = (H-1)/2``."""
         return self._intrinsics
 
     def wMc(self, data: mujoco.MjData) -> np.ndarray:
