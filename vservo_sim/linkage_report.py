@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import canonical
-from .cli import UserError
+from .errors import UserError
 from .linkage import Linkage, analyse
 
 __all__ = ["cmd_linkage", "resolve", "Subject", "render_text", "report_dict"]
