@@ -1,0 +1,157 @@
+"""`vservo-sim run` and `list`: outputs, exit statuses, the plant registry."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vservo_sim import cli
+from vservo_sim.geometry import pose, thetau
+from vservo_sim.runner import PLANTS, ideal_plant, make_plant, register_plant, run
+from vservo_sim.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+
+
+def robot_variant(tmp_path: Path, robot: str) -> Path:
+    p = tmp_path / "variant.toml"
+    p.write_text((SCENARIO_DIR / "rigid.toml").read_text().replace('robot = "ideal"', f'robot = "{robot}"'))
+    return p
+
+
+def test_list_prints_each_shipped_scenario_with_its_description(capsys):
+    """One line per scenario file: its name, then its description."""
+    assert cli.main(["list"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == len(list(SCENARIO_DIR.glob("*.toml")))
+    cyl = next(line for line in lines if line.startswith("cylinder "))
+    assert "5.1" in cyl
+
+
+def test_run_writes_summary_and_trace(tmp_path):
+    """--out writes summary.json with the listed keys and trace.csv with the listed columns."""
+    out = tmp_path / "o"
+    assert cli.main(["run", "rigid", "--quiet", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("scenario", "status", "iterations", "sim_time", "final_error_norm", "final_cMo", "wall_time",
+                "seconds_per_iteration", "limits", "plant"):
+        assert key in s
+    assert s["status"] == "converged" and set(s["final_cMo"]) == {"t", "thetau_deg"}
+    with (out / "trace.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    cols = ["iter", "t"] + [f"e_{i}" for i in range(8)] + ["error_norm", "vx", "vy", "vz", "wx", "wy", "wz"]
+    cols += ["tx", "ty", "tz", "tux", "tuy", "tuz"]
+    assert all(c in rows[0] for c in cols)
+    assert len(rows) == s["iterations"] + 1
+    assert float(rows[-1]["error_norm"]) == pytest.approx(s["final_error_norm"])
+
+
+def test_trace_rows_hold_the_pose_before_the_twist_and_the_wrapped_error():
+    """Row 0 has the start pose and s - s_d; rows i+1 follow from row i's twist."""
+    sc = load_scenario("rigid")
+    r = run(sc, max_iterations=3)
+    np.testing.assert_allclose(r.cMo[0], sc.start_cMo, atol=1e-14)
+    np.testing.assert_allclose(r.error[0], sc.features.project(sc.start_cMo) - sc.s_d, atol=1e-14)
+    np.testing.assert_allclose(r.cMo_tu()[0, 3:], thetau(sc.start_cMo), atol=1e-12)
+    from vservo_sim.geometry import move_camera
+
+    np.testing.assert_allclose(r.cMo[1], move_camera(r.cMo[0], r.T_S[0], sc.dt), atol=1e-12)
+
+
+def test_bad_scenario_exits_with_status_2(tmp_path, capsys):
+    """A scenario error is one line on stderr and exit status 2."""
+    p = tmp_path / "bad.toml"
+    p.write_text((SCENARIO_DIR / "rigid.toml").read_text().replace("lambda = 1.0", 'lambda = "fast"'))
+    assert cli.main(["run", str(p), "--quiet"]) == 2
+    assert 'task.lambda: expected a positive number, got "fast"' in capsys.readouterr().err
+
+
+def test_unregistered_robot_is_a_clear_error_and_ideal_overrides_it(tmp_path, capsys):
+    """robot with no plant: exit 2 naming the robot; --ideal runs it on the free-flying camera."""
+    p = robot_variant(tmp_path, "hexapod")
+    assert cli.main(["run", str(p), "--quiet"]) == 2
+    assert "hexapod" in capsys.readouterr().err
+    assert cli.main(["run", str(p), "--quiet", "--ideal"]) == 0
+
+
+def test_registered_plant_is_used_for_its_robot(tmp_path):
+    """register_plant(name, factory) makes robot = name scenarios run on that factory's plant."""
+    built = []
+
+    def factory(sc):
+        built.append(sc.name)
+        return ideal_plant(sc)
+
+    register_plant("test_bot", factory)
+    try:
+        sc = load_scenario(robot_variant(tmp_path, "test_bot"))
+        make_plant(sc)
+        assert built == ["variant"]
+    finally:
+        PLANTS.pop("test_bot")
+
+
+def test_make_plant_without_registration_raises_scenario_error(tmp_path):
+    """The registry miss is a ScenarioError (so the CLI exits 2)."""
+    with pytest.raises(ScenarioError, match="no plant registered"):
+        make_plant(load_scenario(robot_variant(tmp_path, "hexapod")))
+
+
+def test_lost_run_exits_with_status_1(tmp_path):
+    """A run that loses its features (camera_retreat with the desired L) exits with status 1."""
+    p = tmp_path / "cr.toml"
+    p.write_text((SCENARIO_DIR / "camera_retreat.toml").read_text().replace('"current"', '"desired"', 1))
+    out = tmp_path / "o"
+    assert cli.main(["run", str(p), "--quiet", "--out", str(out)]) == 1
+    assert json.loads((out / "summary.json").read_text())["status"] == "lost"
+
+
+def test_max_iter_overrides_the_scenario(tmp_path):
+    """--max-iter N stops after N twists with status max_iterations."""
+    out = tmp_path / "o"
+    assert cli.main(["run", "cylinder", "--quiet", "--max-iter", "7", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["iterations"] == 7 and s["status"] == "max_iterations"
+
+
+def test_limit_hits_are_counted_in_summary_and_trace(tmp_path):
+    """Velocity-limit hits appear as a count in the summary and a flag per trace row."""
+    out = tmp_path / "o"
+    assert cli.main(["run", "camera_retreat", "--quiet", "--max-iter", "20", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    with (out / "trace.csv").open() as fh:
+        flags = [int(r["limited"]) for r in csv.DictReader(fh)]
+    assert s["limits"]["hits"] == sum(flags) > 0
+
+
+def test_progress_display_and_summary_table_are_printed(capsys):
+    """Without --quiet the summary table is printed."""
+    assert cli.main(["run", "rigid", "--max-iter", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "final ||s - s_d||" in out and "status" in out
+
+
+def test_rrd_recording_is_written(tmp_path):
+    """--rrd FILE writes a Rerun recording of the run."""
+    pytest.importorskip("vservo_sim.record")
+    f = tmp_path / "run.rrd"
+    assert cli.main(["run", "rigid", "--quiet", "--max-iter", "5", "--rrd", str(f)]) == 0
+    assert f.stat().st_size > 0
+
+
+def test_current_mode_needs_terms_from_the_plant():
+    """A plant that gives no 3D terms cannot run a 'current' task: status error, not a crash."""
+    sc = load_scenario("rigid", {"task.interaction": "current"})
+    plant = ideal_plant(sc)
+    plant.supply_terms = False
+    r = run(sc, plant=plant)
+    assert r.status == "error" and "3D terms" in r.summary["message"]
+
+
+def test_start_pose_is_that_of_the_scenario():
+    """The ideal plant starts at [start].cMo."""
+    sc = load_scenario("rigid", {"start.cMo": {"t": [0.0, 0.1, 2.0], "thetau_deg": [0.0, 0.0, 10.0]}})
+    expected = pose([0, 0.1, 2.0], [0, 0, 10.0], degrees=True)
+    np.testing.assert_allclose(ideal_plant(sc).observe().cMo_true, expected, atol=1e-14)
