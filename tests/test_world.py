@@ -33,7 +33,7 @@ def test_site_pose_matches_pinocchio(world):
 
 def test_reset_to_cMo_places_the_camera(world):
     """After reset_to_cMo the true cMo is the requested one."""
-    cMo = pose([0.03, -0.02, 0.45], [0.1, -0.05, 0.4])
+    cMo = pose([0.03, -0.02, 0.9], [0.1, -0.05, 0.4])
     world.reset_to_cMo(cMo)
     assert np.allclose(world.cMo_true, cMo, atol=1e-9)
 
@@ -69,8 +69,8 @@ def test_fovy_override_sets_intrinsics(world):
 
 
 def test_scene_target_matches_sphere_scenario(world):
-    """The sphere scene's target is the scenario's sphere (centre at the object origin, radius 5 cm)."""
-    world.check_targets([Sphere([0.0, 0.0, 0.0], 0.05)])
+    """The sphere scene's target is the scenario's sphere (centre at the object origin, radius 10 cm)."""
+    world.check_targets([Sphere([0.0, 0.0, 0.0], 0.1)])
 
 
 def test_mismatched_target_is_rejected(world):
@@ -82,14 +82,14 @@ def test_mismatched_target_is_rejected(world):
 def test_cylinder_scene_target_matches_axis():
     """The cylinder scene holds a cylinder along the object y axis; one along x is rejected."""
     with World("ur5_cylinder", width=64, height=48) as w:
-        w.check_targets([Cylinder([0.0, 0.3, 0.0], [0.0, -1.0, 0.0], 0.04)])
+        w.check_targets([Cylinder([0.0, 0.3, 0.0], [0.0, -1.0, 0.0], 0.1)])
         with pytest.raises(TargetMismatchError):
-            w.check_targets([Cylinder([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.04)])
+            w.check_targets([Cylinder([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.1)])
 
 
 def test_target_is_bright_where_it_projects(world):
     """The rendered sphere covers the pixel where its centre projects; the floor far from it is darker."""
-    cMo = pose([0.02, 0.01, 0.5], [0.0, 0.0, 0.3])
+    cMo = pose([0.02, 0.01, 0.9], [0.0, 0.0, 0.3])
     world.reset_to_cMo(cMo)
     img = world.render().astype(float).mean(axis=2)
     K = world.camera.intrinsics

@@ -1,0 +1,97 @@
+"""The UR5 plant closes the loop on rendered images: it converges like the ideal run, losing nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vservo_sim import runner
+from vservo_sim.scenario import load_scenario
+from vservo_sim.sim.arm_plant import ArmConfigError, ArmPlant, arm_plant
+
+SMALL = {"robot": "ur5", "camera.width": 320, "camera.height": 240, "camera.fovy_deg": 45.0}
+
+
+@pytest.fixture(scope="module")
+def sphere_runs():
+    sc = load_scenario("sphere", overrides=SMALL)
+    plant = arm_plant(sc)
+    rendered = runner.run(sc, plant=plant, max_iterations=60)
+    ideal = runner.run(sc, plant=runner.make_plant(sc, ideal=True), max_iterations=60)
+    yield sc, plant, rendered, ideal
+    plant.close()
+
+
+def test_ur5_is_registered_with_the_runner():
+    """Importing the plant module registers robot = "ur5" in the runner's plant registry."""
+    assert runner.PLANTS["ur5"] is arm_plant
+
+
+def test_starts_at_the_scenario_start_pose(sphere_runs):
+    """The arm's reset puts the camera at the scenario's start cMo (by IK)."""
+    sc, _, rendered, _ = sphere_runs
+    assert np.allclose(rendered.cMo[0], sc.start_cMo, atol=1e-6)
+
+
+def test_nothing_is_lost_and_error_decays(sphere_runs):
+    """On rendered images the sphere is tracked through the run and ||s - s_d|| decays as in the ideal run."""
+    _, _, rendered, ideal = sphere_runs
+    assert rendered.status == "max_iterations", rendered.summary["message"]
+    assert rendered.error_norm[-1] < 0.7 * rendered.error_norm[0]
+    assert rendered.error_norm[-1] == pytest.approx(ideal.error_norm[-1], rel=0.1)
+
+
+def test_camera_follows_the_ideal_trajectory(sphere_runs):
+    """After 60 rendered iterations the true camera pose is within 1 cm of the ideal run's."""
+    _, _, rendered, ideal = sphere_runs
+    assert np.linalg.norm(rendered.cMo[-1][:3, 3] - ideal.cMo[-1][:3, 3]) < 0.01
+
+
+def test_summary_reports_extraction_error_and_conditioning(sphere_runs):
+    """The plant summary has the Jacobian's worst condition number and per-type extraction errors."""
+    _, plant, rendered, _ = sphere_runs
+    summary = rendered.summary["plant"]
+    assert summary["cond_max"] >= 1.0
+    err = summary["extraction_error"]["sphere_reduced"]
+    assert err["centre_px"]["median"] <= err["centre_px"]["max"]
+    assert len(plant.timings["render"]) == rendered.summary["iterations"] + 1
+
+
+def test_apply_reports_joint_velocities(sphere_runs):
+    """apply() returns the commanded qdot, the condition number and J_c qdot as the applied twist."""
+    _, plant, _, _ = sphere_runs
+    plant.reset()
+    plant.observe()
+    T_S = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.02])
+    info = plant.apply(T_S)
+    assert info.status == "ok" and info.cond > 1.0
+    assert np.allclose(info.T_S_applied, T_S, atol=1e-9)
+    assert info.qdot.shape == (6,)
+
+
+def test_unknown_arm_key_is_rejected():
+    """An [arm] key the plant does not know is a configuration error naming it."""
+    sc = load_scenario("sphere", overrides={**SMALL, "arm.gripper": True})
+    with pytest.raises(ArmConfigError, match="gripper"):
+        arm_plant(sc)
+
+
+def test_plant_needs_a_start():
+    """A plant without q0 nor start_cMo is a configuration error."""
+    with pytest.raises(ArmConfigError):
+        ArmPlant(None, None, 0.04)
+
+
+@pytest.mark.slow
+def test_cylinder_rendered_run_matches_ideal():
+    """The cylinder task on 640x480 rendered images, 600 iterations: no loss, true features near the ideal run's."""
+    sc = load_scenario("cylinder", overrides={"robot": "ur5"})
+    plant = arm_plant(sc)
+    try:
+        rendered = runner.run(sc, plant=plant, max_iterations=600)
+    finally:
+        plant.close()
+    ideal = runner.run(sc, plant=runner.make_plant(sc, ideal=True), max_iterations=600)
+    assert rendered.status == "max_iterations", rendered.summary["message"]
+    s_r, s_i = sc.features.project(rendered.cMo[-1]), sc.features.project(ideal.cMo[-1])
+    assert np.abs(s_r - s_i).max() < 5e-3

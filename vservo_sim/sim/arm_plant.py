@@ -1,0 +1,263 @@
+"""The UR5 plant: the loop closed on rendered images (DESIGN.md, "the loop").
+
+Each control period (the scenario's ``task.dt``, the camera period):
+
+- ``observe()`` renders the eye-in-hand camera, and the vision tracker measures ``s`` from the RGB image
+  only; the simulator's poses give ``cMo_true`` and the exact ``s_true`` of the same instant (ground
+  truth, labelled, for the extraction error and the recording);
+- ``apply(T_S)`` maps the camera twist to joint velocities through the Pinocchio camera Jacobian
+  (:meth:`vservo_sim.robots.Arm.velocity`) and holds them for one period of physics.
+
+Scenario keys read here (all optional)::
+
+    [camera]  width, height, fovy_deg                 # image size (px), vertical field of view (deg)
+    [arm]     scene = "ur5_cylinder"                  # models/scenes/<scene>.xml (default from the target)
+              q0 = [6 joint angles, rad]              # initial joints; default: IK of [start] cMo
+              physics_dt = 0.002                      # physics step (s)
+              joint_margin = 0.02                     # stop this close (rad) to a joint limit
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..features.base import DegenerateGeometryError
+from .plant import Observation, StepInfo
+from .world import World
+
+__all__ = ["ArmPlant", "ArmConfigError", "arm_plant"]
+
+log = logging.getLogger(__name__)
+
+#: Scene used for a scenario whose [arm] names none, by the kind of its first target.
+DEFAULT_SCENES = {"cylinder": "ur5_cylinder", "sphere": "ur5_sphere"}
+#: Camera defaults when the scenario has no [camera] section.
+DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 45.0}
+
+
+class ArmConfigError(ValueError):
+    """The scenario's [arm] / [camera] sections cannot drive the arm (unknown key, bad q0, no scene)."""
+
+
+class ArmPlant:
+    """A scenario's features, seen by the UR5's eye-in-hand camera in a MuJoCo scene.
+
+    Args:
+        world: the MuJoCo world (scene, arm, camera).
+        features: the scenario's FeatureSet (primitives in the object frame, ``s_d``).
+        dt: the control (camera) period (s).
+        tracker_factory: ``tracker_factory(features, intrinsics)`` -> a tracker with the interface of
+            :class:`vservo_sim.vision.FeatureTracker` (``init(image, s_guess)``, ``update(image)``, each
+            returning a result with ``ok``, ``s``, ``message``); default: that class.
+        start_cMo: where the camera starts (IK), unless ``q0`` is given.
+        q0: initial joint configuration.
+        supply_terms: also return the 3D terms of the current pose (ground truth, labelled).
+    """
+
+    robot = "ur5"
+
+    def __init__(
+        self,
+        world: World,
+        features,
+        dt: float,
+        tracker_factory: Callable[..., Any] | None = None,
+        *,
+        start_cMo: np.ndarray | None = None,
+        q0: np.ndarray | None = None,
+        supply_terms: bool = False,
+    ) -> None:
+        if not dt > 0:
+            raise ArmConfigError(f"the control period must be positive, got {dt}")
+        if start_cMo is None and q0 is None:
+            raise ArmConfigError("give the arm's start: q0 or start_cMo")
+        self.world = world
+        self.features = features
+        self.dt = float(dt)
+        self.supply_terms = bool(supply_terms)
+        self._start_cMo = None if start_cMo is None else np.asarray(start_cMo, dtype=float)
+        self._q0 = None if q0 is None else np.asarray(q0, dtype=float)
+        if tracker_factory is None:
+            from ..vision import FeatureTracker
+
+            tracker_factory = FeatureTracker
+        self._make_tracker = tracker_factory
+        self.tracker = None
+        self.timings: dict[str, list[float]] = {}
+        self._s_meas: list[np.ndarray] = []
+        self._s_true: list[np.ndarray] = []
+        self._frame = 0
+        self._cond_max = 0.0
+        self.reset()
+
+    # -- Plant protocol ----------------------------------------------------------------------------------
+
+    @property
+    def wMc(self) -> np.ndarray:
+        return self.world.wMc
+
+    @property
+    def wMo(self) -> np.ndarray:
+        return self.world.wMo
+
+    def reset(self) -> None:
+        if self._q0 is not None:
+            self.world.reset(self._q0)
+        else:
+            self.world.reset_to_cMo(self._start_cMo)
+        self.q0 = self.world.q
+        self.tracker = self._make_tracker(self.features, self.world.camera.intrinsics)
+        self.timings = {k: [] for k in ("render", "extract", "control", "physics")}
+        self._s_meas, self._s_true = [], []
+        self._frame = 0
+        self._cond_max = 0.0
+
+    def observe(self) -> Observation:
+        t0 = time.perf_counter()
+        image = self.world.render()
+        t1 = time.perf_counter()
+        if self._frame == 0:
+            # Initialisation, as a user clicking the features on the first image: the exact projection
+            # of the start pose is the guess the tracker refines (within its init band) on the image.
+            res = self.tracker.init(image, self.features.project(self.world.cMo_true))
+        else:
+            res = self.tracker.update(image)
+        t2 = time.perf_counter()
+        s = res.s if res.ok else None
+        self.timings["render"].append(t1 - t0)
+        self.timings["extract"].append(t2 - t1)
+        cMo = self.world.cMo_true
+        try:
+            s_true = self.features.project(cMo)
+        except DegenerateGeometryError:
+            s_true = None
+        frame = self._frame
+        self._frame += 1
+        if s is None:
+            msg = res.message or f"frame {frame}: feature lost"
+            log.warning("tracking lost: %s", msg)
+            return Observation(None, cMo, status="lost", message=msg, s_true=s_true, image=image)
+        extras: dict[str, Any] = {"frame": frame}
+        if s_true is not None:
+            self._s_meas.append(np.asarray(s, dtype=float))
+            self._s_true.append(s_true)
+        terms = self.features.terms(cMo) if self.supply_terms else None
+        return Observation(
+            np.asarray(s, dtype=float),
+            cMo,
+            terms=terms,
+            terms_source="ground_truth" if terms is not None else "none",
+            s_true=s_true,
+            image=image,
+            extras=extras,
+        )
+
+    def apply(self, T_S: np.ndarray) -> StepInfo:
+        t0 = time.perf_counter()
+        cmd = self.world.arm.velocity(self.world.q, T_S, self.dt)
+        t1 = time.perf_counter()
+        self.world.step(cmd.qdot, self.dt)
+        t2 = time.perf_counter()
+        self.timings["control"].append(t1 - t0)
+        self.timings["physics"].append(t2 - t1)
+        self._cond_max = max(self._cond_max, cmd.cond)
+        if cmd.status != "ok":
+            log.warning("arm stopped: %s: %s", cmd.status, cmd.message)
+        return StepInfo(
+            T_S_applied=cmd.T_S_applied,
+            wMc=self.world.wMc,
+            q=self.world.q,
+            qdot=cmd.qdot,
+            cond=cmd.cond,
+            limited=cmd.limited,
+            status=cmd.status,
+            message=cmd.message,
+            extras={"damping": cmd.damping, "q_measured_dot": self.world.qdot},
+        )
+
+    # -- reporting ---------------------------------------------------------------------------------------
+
+    def extraction_summary(self) -> dict[str, Any]:
+        """Median and max over the run of each parameter's extraction error, per feature type (px, deg,
+        relative): :func:`vservo_sim.vision.extraction_error` of the measured vs. exact features."""
+        if not self._s_meas:
+            return {}
+        from ..vision import extraction_error
+
+        return extraction_error(
+            self.features, np.array(self._s_meas), np.array(self._s_true), self.world.camera.intrinsics
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """Merged into the run summary's ``plant`` entry by the runner."""
+        timing = {k: float(np.mean(v)) if v else 0.0 for k, v in self.timings.items()}
+        return {
+            "scene": self.world.scene.stem,
+            "image_size": [self.world.camera.width, self.world.camera.height],
+            "fovy_deg": float(self.world.model.cam_fovy[self.world.camera.camera_id]),
+            "q0": self.q0.tolist(),
+            "q_final": self.world.q.tolist(),
+            "cond_max": self._cond_max,
+            "frames": self._frame,
+            "extraction_error": self.extraction_summary(),
+            "mean_seconds": timing,
+        }
+
+    def close(self) -> None:
+        self.world.close()
+
+
+ARM_KEYS = {"scene", "q0", "physics_dt", "joint_margin"}
+
+
+def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant:
+    """Build the UR5 plant of a scenario (the factory registered as ``robot = "ur5"``)."""
+    arm_cfg = dict(sc.raw.get("arm", {}) or {})
+    unknown = set(arm_cfg) - ARM_KEYS
+    if unknown:
+        raise ArmConfigError(f"{sc.path}: arm: unknown key(s) {sorted(unknown)} (known: {sorted(ARM_KEYS)})")
+    cam = {**DEFAULT_CAMERA, **(sc.camera or {})}
+    scene = arm_cfg.get("scene")
+    if scene is None:
+        kind = getattr(getattr(sc.targets[0], "base", sc.targets[0]), "kind", "")
+        if kind not in DEFAULT_SCENES:
+            raise ArmConfigError(f"{sc.path}: arm.scene: no default scene for a {kind!r} target: name one")
+        scene = DEFAULT_SCENES[kind]
+    world = World(
+        scene,
+        width=int(cam["width"]),
+        height=int(cam["height"]),
+        fovy_deg=float(cam["fovy_deg"]),
+        physics_dt=arm_cfg.get("physics_dt"),
+    )
+    if "joint_margin" in arm_cfg:
+        world.arm.joint_margin = float(arm_cfg["joint_margin"])
+    world.check_targets(sc.targets)
+    q0 = arm_cfg.get("q0")
+    if q0 is not None:
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (world.arm.nq,):
+            raise ArmConfigError(f"{sc.path}: arm.q0: expected {world.arm.nq} joint angles, got {q0.tolist()}")
+    return ArmPlant(
+        world,
+        sc.features,
+        sc.dt,
+        tracker_factory,
+        start_cMo=sc.start_cMo,
+        q0=q0,
+        supply_terms=sc.interaction != "desired",
+    )
+
+
+def _register() -> None:
+    from ..runner import register_plant
+
+    register_plant("ur5", arm_plant)
+
+
+_register()
