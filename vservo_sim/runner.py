@@ -58,7 +58,7 @@ PlantFactory = Callable[[Scenario], Plant]
 #: robot name -> factory building its plant from a scenario.
 PLANTS: dict[str, PlantFactory] = {}
 #: robot name -> module imported on demand, expected to call :func:`register_plant` for that robot.
-PLANT_MODULES: dict[str, str] = {"ur5": "vservo_sim.sim.arm", "cart": "vservo_sim.sim.cart"}
+PLANT_MODULES: dict[str, str] = {"ur5": "vservo_sim.sim.arm_plant", "cart": "vservo_sim.sim.cart"}
 #: run status -> exit status of ``vservo-sim run``.
 EXIT_CODES = {"converged": 0, "max_iterations": 0, "lost": 1, "diverged": 1, "error": 1}
 
