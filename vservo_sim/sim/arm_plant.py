@@ -105,6 +105,11 @@ class ArmPlant:
     def wMo(self) -> np.ndarray:
         return self.world.wMo
 
+    @property
+    def intrinsics(self):
+        """The camera's :class:`vservo_sim.intrinsics.Intrinsics` (for the recorder)."""
+        return self.world.camera.intrinsics
+
     def reset(self) -> None:
         if self._q0 is not None:
             self.world.reset(self._q0)
