@@ -265,7 +265,7 @@ def run(
             if recorder is not None:
                 recorder.log_step(
                     iteration=it, t=it * plant.dt, s=obs.s, s_d=s_d, error=e_s, error_norm=en, T_S=T,
-                    wMc=plant.wMc, image=obs.image, s_true=obs.s_true,
+                    wMc=plant.wMc, image=obs.image, s_true=None if obs.s_true is obs.s else obs.s_true,
                 )
             info = plant.apply(T)
             plant_limited += bool(info.limited)
