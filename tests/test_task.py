@@ -34,7 +34,7 @@ def cylinder_L(z_d: float = 1.0, r: float = 0.1) -> tuple[np.ndarray, float, flo
 
 
 def sphere_L(z_d: float = 0.8, mu: float = 0.02) -> np.ndarray:
-    """Eq. 55: L at s_d = (0, 0, mu_d) for the sphere of §5.2."""
+    """Eq. 55 as printed (docs/errata.md corrects 1/z_d to (1 + mu_d)/z_d): the W that Eq. 57 inverts."""
     return np.array([[-1 / z_d, 0, 0, 0, -1 - mu, 0], [0, -1 / z_d, 0, 1 + mu, 0, 0], [0, 0, 2 * mu / z_d, 0, 0, 0]])
 
 
