@@ -84,7 +84,7 @@ def test_plant_needs_a_start():
 
 @pytest.mark.slow
 def test_cylinder_rendered_run_matches_ideal():
-    """The cylinder task on 640x480 rendered images, 600 iterations: no loss, true features near the ideal run's."""
+    """Cylinder on 640x480 rendered images, 600 iterations: nothing lost, true features within 1e-3 of ideal."""
     sc = load_scenario("cylinder", overrides={"robot": "ur5"})
     plant = arm_plant(sc)
     try:
@@ -94,4 +94,4 @@ def test_cylinder_rendered_run_matches_ideal():
     ideal = runner.run(sc, plant=runner.make_plant(sc, ideal=True), max_iterations=600)
     assert rendered.status == "max_iterations", rendered.summary["message"]
     s_r, s_i = sc.features.project(rendered.cMo[-1]), sc.features.project(ideal.cMo[-1])
-    assert np.abs(s_r - s_i).max() < 5e-3
+    assert np.abs(sc.features.error(s_r, s_i)).max() < 1e-3
