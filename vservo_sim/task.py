@@ -12,6 +12,7 @@ those two precomputed products.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -85,7 +86,7 @@ def kernel_basis(L: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
     return Kb
 
 
-class SecondaryTask:
+class SecondaryTask(ABC):
     """A secondary cost h_s given by its gradient ``g_s(t, x)`` and ``dg_s/dt(t, x)`` (Eq. 42, 47).
 
     ``t`` is the time since the start and ``x`` the camera displacement integrated from the commanded twist
@@ -93,13 +94,19 @@ class SecondaryTask:
     """
 
     def bind(self, P: np.ndarray) -> None:
-        """Called once with the 6x6 projector ``I - W+ W`` at ``s_d`` (for weights that depend on it)."""
+        """Called once with the 6x6 projector ``I - W+ W`` at ``s_d`` (for weights that depend on it).
 
+        The default keeps no state; :class:`TrajectoryTracking` derives its automatic weights here.
+        """
+        return None
+
+    @abstractmethod
     def g(self, t: float, x: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """The gradient ``g_s`` of the secondary cost (6-vector)."""
 
+    @abstractmethod
     def dg_dt(self, t: float, x: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """Its partial derivative in time ``dg_s/dt`` (6-vector)."""
 
 
 class TrajectoryTracking(SecondaryTask):
