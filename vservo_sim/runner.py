@@ -262,12 +262,18 @@ def run(
             T = task.step(e_s, L_c)
             TS[n], LIM[n] = T, task.limited
             n += 1
+            if recorder is not None:  # the state the image was taken in, before the twist moves it
+                wMc_obs = plant.wMc
+                links = plant.link_poses() if hasattr(plant, "link_poses") else None
+            info = plant.apply(T)
             if recorder is not None:
                 recorder.log_step(
                     iteration=it, t=it * plant.dt, s=obs.s, s_d=s_d, error=e_s, error_norm=en, T_S=T,
-                    wMc=plant.wMc, image=obs.image, s_true=None if obs.s_true is obs.s else obs.s_true,
+                    wMc=wMc_obs, image=obs.image, s_true=None if obs.s_true is obs.s else obs.s_true,
+                    scalars=_step_scalars(info),
                 )
-            info = plant.apply(T)
+                if links:
+                    recorder.log_robot(links)
             plant_limited += bool(info.limited)
             task.commit(info.T_S_applied)
             if info.status != "ok":
@@ -308,7 +314,20 @@ def run(
     }
     if hasattr(plant, "summary"):
         summary["plant"].update(plant.summary())
+    if summary["plant"].get("extraction_error") is not None:
+        # measured (image) vs exact features of the same frames: median and max per feature type
+        summary["extraction_error"] = summary["plant"]["extraction_error"]
     return RunResult(summary, feats.labels, np.arange(n), np.arange(n) * sc.dt, E[:n], EN[:n], TS[:n], CM[:n], LIM[:n])
+
+
+def _step_scalars(info) -> dict[str, float] | None:
+    """What a robot plant reports per step, for the recording: joint velocities and cond(J)."""
+    out: dict[str, float] = {}
+    if info.qdot is not None:
+        out.update({f"qdot/{j}": float(v) for j, v in enumerate(info.qdot)})
+    if info.cond is not None:
+        out["cond_J"] = float(info.cond)
+    return out or None
 
 
 def write_outputs(result: RunResult, out: str | Path) -> tuple[Path, Path]:
@@ -405,6 +424,8 @@ def cmd_run(args) -> int:
     finally:
         if recorder is not None:
             recorder.close()
+        if hasattr(plant, "close"):
+            plant.close()
     if args.out:
         write_outputs(result, args.out)
     if not args.quiet:

@@ -110,6 +110,10 @@ class ArmPlant:
         """The camera's :class:`vservo_sim.intrinsics.Intrinsics` (for the recorder)."""
         return self.world.camera.intrinsics
 
+    def link_poses(self) -> dict[str, np.ndarray]:
+        """World poses of the arm's links and camera now (for the recording's 3D view)."""
+        return self.world.link_poses()
+
     def reset(self) -> None:
         if self._q0 is not None:
             self.world.reset(self._q0)

@@ -211,6 +211,18 @@ class World:
         M[:3, 3] = self.data.xpos[bid]
         return M
 
+    def link_poses(self) -> dict[str, np.ndarray]:
+        """World poses (4x4) of the arm's moving bodies, base to flange, then the camera (for recording)."""
+        out: dict[str, np.ndarray] = {}
+        for name in self.arm.joint_names:
+            bid = int(self.model.jnt_bodyid[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)])
+            M = np.eye(4)
+            M[:3, :3] = self.data.xmat[bid].reshape(3, 3)
+            M[:3, 3] = self.data.xpos[bid]
+            out[self.model.body(bid).name] = M
+        out["camera"] = self.wMc
+        return out
+
     @property
     def cMo_true(self) -> np.ndarray:
         """Ground truth ``cMo`` at this instant: for exact features and metrics, never for vision-based control."""
