@@ -15,6 +15,11 @@ from vservo_sim.runner import run, write_outputs
 from vservo_sim.scenario import SCENARIO_DIR, load_scenario
 
 
+def load_ideal(name, overrides: dict | None = None):
+    """A shipped scenario on the ideal free-flying camera (exact features), whatever its robot."""
+    return load_scenario(name, {**(overrides or {}), "robot": "ideal"})
+
+
 def linkage_report(name: str, capsys) -> dict:
     """What `vservo-sim linkage NAME --json` says."""
     assert cli.main(["linkage", name, "--json"]) == 0
@@ -31,7 +36,7 @@ def camera_path(r) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def cylinder_run():
-    sc = load_scenario("cylinder")
+    sc = load_ideal("cylinder")
     return sc, run(sc)
 
 
@@ -66,7 +71,7 @@ def test_cylinder_linkage_is_named(capsys):
 
 def test_sphere_converges_to_the_desired_distance_from_the_centre():
     """Ball-and-socket: the run converges and the camera ends at the desired distance from the centre."""
-    sc = load_scenario("sphere")
+    sc = load_ideal("sphere")
     r = run(sc)
     assert r.status == "converged"
     centre = sc.raw["targets"][0]["center"]
@@ -97,9 +102,9 @@ AT_S_D = {"tracking": {"t": [0.0, 0.0, 1.2], "thetau_deg": [0.0, 0.0, 0.0]}}
 @pytest.mark.parametrize(("name", "cls", "linkage"), CANONICAL)
 def test_canonical_scenario_converges(name, cls, linkage):
     """From its start pose, the task converges to s = s_d (target held still for tracking)."""
-    r = run(load_scenario(name, STATIC | {"task.stop.at_convergence": True}))
+    r = run(load_ideal(name, STATIC | {"task.stop.at_convergence": True}))
     assert r.status == "converged"
-    assert r.error_norm[-1] ** 2 < load_scenario(name).stop.error_sq_below
+    assert r.error_norm[-1] ** 2 < load_ideal(name).stop.error_sq_below
 
 
 @pytest.mark.parametrize(("name", "cls", "linkage"), CANONICAL)
@@ -112,14 +117,14 @@ def test_linkage_command_names_the_canonical_linkage(name, cls, linkage, capsys)
 @pytest.mark.parametrize(("name", "cls", "linkage"), [c for c in CANONICAL if c[1] > 0])
 def test_secondary_task_along_the_kernel_moves_the_camera_while_s_stays(name, cls, linkage):
     """Started at s_d, a secondary task along each kernel screw moves the camera, and s stays at s_d."""
-    base = load_scenario(name, STATIC)
+    base = load_ideal(name, STATIC)
     desired = base.raw["task"]["desired"]
     start = desired["cMo"] if "cMo" in desired else AT_S_D[name]
     K = analyse(base.L_desired()).kernel
     assert K.shape[1] == cls
     for j in range(cls):
         sec = {"type": "screw", "screw": K[:, j].tolist(), "speed": 0.05}
-        sc = load_scenario(
+        sc = load_ideal(
             name,
             STATIC
             | {
@@ -139,8 +144,8 @@ def test_secondary_task_along_the_kernel_moves_the_camera_while_s_stays(name, cl
 
 def test_rigid_kernel_is_empty_so_a_secondary_task_cannot_move_the_camera():
     """Class 0: I - W+ W = 0, so any secondary cost leaves the camera where s = s_d."""
-    desired = load_scenario("rigid").raw["task"]["desired"]["cMo"]
-    sc = load_scenario(
+    desired = load_ideal("rigid").raw["task"]["desired"]["cMo"]
+    sc = load_ideal(
         "rigid",
         {
             "start.cMo": desired,
@@ -167,7 +172,7 @@ def test_feedforward_reduces_the_tracking_error(law):
     )
     err = {}
     for f in ("none", "abg", "kalman"):
-        r = run(load_scenario("tracking", ov | {"task.feedforward.filter": f}))
+        r = run(load_ideal("tracking", ov | {"task.feedforward.filter": f}))
         err[f] = r.error_norm[len(r.error_norm) // 2 :].mean()
     assert err["abg"] < 0.1 * err["none"]
     assert err["kalman"] < 0.1 * err["none"]
@@ -177,7 +182,7 @@ def test_feedforward_reduces_the_tracking_error(law):
 
 
 def retreat(mode: str, angle_deg: float = 180.0):
-    sc = load_scenario("camera_retreat", {"task.interaction": mode, "start.cMo.thetau_deg": [0.0, 0.0, angle_deg]})
+    sc = load_ideal("camera_retreat", {"task.interaction": mode, "start.cMo.thetau_deg": [0.0, 0.0, angle_deg]})
     return sc, run(sc)
 
 
@@ -225,9 +230,9 @@ def test_same_scenario_and_seed_write_identical_traces(tmp_path: Path):
     p.write_text(text)
     traces = []
     for k in range(2):
-        write_outputs(run(load_scenario(p)), tmp_path / f"o{k}")
+        write_outputs(run(load_ideal(p)), tmp_path / f"o{k}")
         traces.append((tmp_path / f"o{k}" / "trace.csv").read_bytes())
     assert traces[0] == traces[1]
-    other = load_scenario(p, {"seed": 1})
+    other = load_ideal(p, {"seed": 1})
     write_outputs(run(other), tmp_path / "o2")
     assert (tmp_path / "o2" / "trace.csv").read_bytes() != traces[0]
