@@ -4,25 +4,38 @@ A recording (one ``.rrd`` file, written offline) holds, on the timelines ``itera
 ``time`` (duration):
 
 - ``world/targets/<k>_<kind>``: the target primitives in world coordinates (static);
-- ``world/camera``: the camera pose ``wMc``; ``world/camera/image``: its pinhole (frustum, RDF = our
-  x right, y down, z forward), the JPEG image and the current / desired features drawn in pixels;
-  ``world/camera_start``: the initial frustum; ``world/camera_path``: the path of the camera centre;
-- ``world/robot``: link frames, when the runner gives them;
+- ``world/camera``: the camera pose ``wMc`` (with its axes); ``world/camera/image``: its pinhole (frustum,
+  RDF = our x right, y down, z forward), the JPEG image and the current / desired / true features drawn in
+  pixels; ``world/camera_start``: the initial frustum; ``world/camera_path``: the path of the camera centre;
+- ``world/robot/<link>``: link frames (with their axes), ``world/robot/skeleton`` and ``world/robot/joints``:
+  a stick figure through the link origins, when the runner gives them (:meth:`Recorder.log_robot`);
 - ``plots/error/<label>`` (``s_i - s_di``), ``plots/error_norm`` (``||s - s_d||``), ``plots/T_S/<vx..wz>``,
-  ``plots/extra/<name>`` (any extra scalars), ``plots/measurement_error/<label>`` (``s - s_true``).
+  ``plots/extra/<name>`` (any extra scalars: ``qdot/<j>``, ``cond_J``, ...),
+  ``plots/measurement_error/<label>`` (``s - s_true``).
 
 Figure 6 of the paper shows top the 3D scene, middle the image, bottom the three plots: the blueprint sent
-with the recording does the same.
+with the recording does the same, with the joint velocities and ``cond(J)`` in tabs beside ``T_S``.
+
+Cost on the control loop: :meth:`Recorder.log_step` only checks and copies its inputs (the image buffer
+included) into a bounded queue. A worker thread draws the features, encodes the JPEG (``cv2.imencode``
+releases the GIL) and buffers every series; the buffers go to the file as columns (``send_columns``) every
+:data:`FLUSH_EVERY` steps and at :meth:`Recorder.close`, which drains the queue and finishes the file. The
+queue is processed in order, so the content does not depend on thread timing; a full queue blocks the
+caller rather than dropping a frame. A failure in the worker is raised as :class:`RecordingError` by the
+next ``log_*`` call or by ``close``.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import queue
 import shutil
 import subprocess
 import sys
-from collections.abc import Mapping, Sequence
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,6 +58,7 @@ __all__ = [
     "format_summary",
     "read_scalars",
     "cmd_replay",
+    "blueprint",
     "DEFAULT_INTRINSICS",
 ]
 
@@ -56,23 +70,233 @@ DEFAULT_INTRINSICS = Intrinsics.from_fovy(60.0, 640, 480)
 TWIST_LABELS = ("vx", "vy", "vz", "wx", "wy", "wz")
 #: Most vertices kept in the drawn camera path (older vertices are subsampled so a step costs O(1)).
 MAX_PATH_VERTICES = 256
+#: Steps waiting in the queue before log_step blocks (640x480 RGB: about 0.9 MB each).
+QUEUE_STEPS = 32
+#: Steps buffered by the worker between two writes of the series to the file.
+FLUSH_EVERY = 200
+#: Length (m) of the axes drawn at the camera and at each robot link.
+AXIS_LENGTH = 0.08
 
 CURRENT_COLOR = (40, 220, 60)
 DESIRED_COLOR = (230, 40, 40)
 TRUE_COLOR = (250, 250, 250, 160)
 TARGET_COLOR = (240, 170, 30)
 PATH_COLOR = (80, 160, 255)
+ROBOT_COLOR = (200, 200, 200)
 TWIST_COLORS = ((230, 60, 60), (60, 200, 60), (60, 100, 240), (240, 160, 40), (170, 80, 220), (40, 200, 200))
+#: (colour, line radius in pixels) of each drawn feature set; points are drawn 2.5 times wider.
+DRAWINGS = {"current": (CURRENT_COLOR, 1.5), "desired": (DESIRED_COLOR, 1.5), "true": (TRUE_COLOR, 0.75)}
 
 IMAGE = "world/camera/image"
 
 
 class RecordingError(ValueError):
-    """Input that cannot be recorded (wrong sizes, an image of the wrong shape, a closed recorder)."""
+    """Input that cannot be recorded (wrong sizes, an image of the wrong shape, a closed recorder), or a
+    failure of the recording worker."""
 
 
 def _entity_part(name: str) -> str:
     return "/".join(rr.escape_entity_path_part(p) for p in str(name).split("/") if p)
+
+
+# --- what log_step hands to the worker ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Step:
+    """One control period, copied: the caller may reuse its buffers once log_step returns."""
+
+    iteration: int
+    t: float
+    s: np.ndarray
+    s_d: np.ndarray
+    error: np.ndarray
+    error_norm: float
+    T_S: np.ndarray
+    wMc: np.ndarray
+    image: np.ndarray | None
+    scalars: tuple[tuple[str, float], ...]
+    s_true: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class _Links:
+    """World poses ``(n, 4, 4)`` of the named robot links, at the latest step's time."""
+
+    names: tuple[str, ...]
+    poses: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Series:
+    """Extra scalars at the latest step's time."""
+
+    items: tuple[tuple[str, float], ...]
+
+
+_STOP = object()
+
+
+# --- column builders: the buffered rows of one entity as Rerun component columns ---------------------
+
+
+def _scalar_columns(rows: list[float]):
+    return rr.Scalars.columns(scalars=np.asarray(rows, dtype=float))
+
+
+def _transform_columns(rows: list[np.ndarray]):
+    M = np.asarray(rows)
+    return rr.Transform3D.columns(translation=M[:, :3, 3], mat3x3=M[:, :3, :3])
+
+
+def _strips2d_columns(rows: list[list[np.ndarray]]):
+    return rr.LineStrips2D.columns(strips=[s for r in rows for s in r]).partition([len(r) for r in rows])
+
+
+def _points2d_columns(rows: list[list[np.ndarray]]):
+    flat = np.concatenate([np.reshape(r, (-1, 2)) for r in rows])
+    return rr.Points2D.columns(positions=flat).partition([len(r) for r in rows])
+
+
+def _strips3d_columns(rows: list[np.ndarray]):
+    return rr.LineStrips3D.columns(strips=rows)
+
+
+def _joints_columns(rows: list[tuple[tuple[str, ...], np.ndarray]]):
+    labels = [n for names, _ in rows for n in names]
+    positions = np.concatenate([p for _, p in rows])
+    return rr.Points3D.columns(positions=positions, labels=labels).partition([len(p) for _, p in rows])
+
+
+def _jpeg_columns(rows: list[bytes]):
+    return rr.EncodedImage.columns(blob=rows, media_type=["image/jpeg"] * len(rows))
+
+
+class _Buffer:
+    """The rows of one entity not yet written: their (iteration, time) and one value per row."""
+
+    __slots__ = ("entity", "build", "iterations", "times", "rows")
+
+    def __init__(self, entity: str, build: Callable[[list], Any]) -> None:
+        self.entity, self.build = entity, build
+        self.iterations: list[int] = []
+        self.times: list[float] = []
+        self.rows: list = []
+
+    def send(self, rec: rr.RecordingStream) -> None:
+        if not self.rows:
+            return
+        index = [rr.TimeColumn("iteration", sequence=self.iterations), rr.TimeColumn("time", duration=self.times)]
+        rec.send_columns(self.entity, indexes=index, columns=self.build(self.rows))
+        self.iterations, self.times, self.rows = [], [], []
+
+
+class _Writer:
+    """Turns steps into drawings, JPEG images and buffered series, and writes them (on the worker thread)."""
+
+    def __init__(self, rec: rr.RecordingStream, features: FeatureSet, K: Intrinsics, jpeg_quality: int) -> None:
+        self.rec, self.features, self.K, self.jpeg_quality = rec, features, K, jpeg_quality
+        self.error_paths = [f"plots/error/{_entity_part(lab)}" for lab in features.labels]
+        self.measurement_paths = [p.replace("plots/error/", "plots/measurement_error/", 1) for p in self.error_paths]
+        self._buffers: dict[str, _Buffer] = {}
+        self._path: list[np.ndarray] = []
+        self._s_d: np.ndarray | None = None
+        self._links: set[str] = set()
+        self._now: tuple[int, float] = (0, 0.0)
+        self._steps = 0
+
+    def handle(self, item: _Step | _Links | _Series) -> None:
+        if isinstance(item, _Step):
+            self._step(item)
+        elif isinstance(item, _Links):
+            self._robot(item)
+        else:
+            self._scalars(item.items)
+
+    def _row(self, entity: str, build: Callable[[list], Any], value: Any) -> None:
+        buf = self._buffers.get(entity)
+        if buf is None:
+            buf = self._buffers[entity] = _Buffer(entity, build)
+        buf.iterations.append(self._now[0])
+        buf.times.append(self._now[1])
+        buf.rows.append(value)
+
+    def flush(self) -> None:
+        """Write every buffered series, yielding the GIL between entities (the control loop comes first)."""
+        for buf in self._buffers.values():
+            buf.send(self.rec)
+            time.sleep(0)
+
+    def _draw(self, s: np.ndarray) -> Drawing2D:
+        out = Drawing2D()
+        for f, sl in zip(self.features.features, self.features.slices):
+            out.extend(draw_feature(f.labels, s[sl], self.K))
+        return out
+
+    def _drawing(self, name: str, s: np.ndarray) -> None:
+        d = self._draw(s)
+        self._row(f"{IMAGE}/features/{name}/lines", _strips2d_columns, d.strips)
+        self._row(f"{IMAGE}/features/{name}/points", _points2d_columns, d.points)
+
+    def _jpeg(self, img: np.ndarray) -> bytes:
+        import cv2
+
+        if img.ndim == 3:
+            img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR if img.shape[2] == 3 else cv2.COLOR_RGBA2BGR)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+        if not ok:
+            raise RecordingError(f"JPEG encoding failed for an image of shape {img.shape}")
+        return buf.tobytes()
+
+    def _step(self, st: _Step) -> None:
+        self._now = (st.iteration, st.t)
+        M = st.wMc
+        self._row("world/camera", _transform_columns, M)
+        if self._steps == 0:
+            self.rec.log("world/camera_start", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
+        self._path.append(M[:3, 3])
+        path = np.asarray(self._path)
+        if len(path) > MAX_PATH_VERTICES:
+            stride = -(-len(path) // MAX_PATH_VERTICES)
+            path = np.vstack([path[:-1:stride], path[-1:]])
+        self._row("world/camera_path", _strips3d_columns, path)
+        if st.image is not None:
+            self._row(f"{IMAGE}/rgb", _jpeg_columns, self._jpeg(st.image))
+        self._drawing("current", st.s)
+        if self._s_d is None or not np.array_equal(st.s_d, self._s_d):  # a fixed s_d is drawn once
+            self._drawing("desired", st.s_d)
+            self._s_d = st.s_d
+        for ent, v in zip(self.error_paths, st.error):
+            self._row(ent, _scalar_columns, v)
+        self._row("plots/error_norm", _scalar_columns, st.error_norm)
+        for lab, v in zip(TWIST_LABELS, st.T_S):
+            self._row(f"plots/T_S/{lab}", _scalar_columns, v)
+        if st.s_true is not None:
+            self._drawing("true", st.s_true)
+            for ent, v in zip(self.measurement_paths, self.features.error(st.s, st.s_true)):
+                self._row(ent, _scalar_columns, v)
+        self._scalars(st.scalars)
+        self._steps += 1
+        if self._steps % FLUSH_EVERY == 0:
+            self.flush()
+
+    def _scalars(self, items: tuple[tuple[str, float], ...]) -> None:
+        for name, v in items:
+            self._row(f"plots/extra/{_entity_part(name)}", _scalar_columns, v)
+
+    def _robot(self, links: _Links) -> None:
+        for name, M in zip(links.names, links.poses):
+            ent = f"world/robot/{_entity_part(name)}"
+            if ent not in self._links:
+                self._links.add(ent)
+                self.rec.log(ent, rr.TransformAxes3D(AXIS_LENGTH), static=True)
+            self._row(ent, _transform_columns, M)
+        origins = links.poses[:, :3, 3]
+        self._row("world/robot/skeleton", _strips3d_columns, origins)
+        self._row("world/robot/joints", _joints_columns, (links.names, origins))
+
+
+# --- the recorder -------------------------------------------------------------------------------------
 
 
 class Recorder:
@@ -87,6 +311,8 @@ class Recorder:
         wMo: pose of the object frame in the world.
         jpeg_quality: JPEG quality of logged images.
         image_plane_distance: depth (m) at which the frustum's image plane is drawn in 3D.
+        background: draw, encode and write on a worker thread (the default); ``False`` does it all inside
+            the ``log_*`` calls, with the same content.
     """
 
     def __init__(
@@ -100,6 +326,7 @@ class Recorder:
         wMo: np.ndarray,
         jpeg_quality: int = 85,
         image_plane_distance: float = 0.1,
+        background: bool = True,
     ) -> None:
         if not 1 <= int(jpeg_quality) <= 100:
             raise RecordingError(f"jpeg_quality must be in [1, 100], got {jpeg_quality}")
@@ -109,16 +336,25 @@ class Recorder:
         self.K = intrinsics if intrinsics is not None else DEFAULT_INTRINSICS
         self.wMo = as_matrix(wMo)
         self.jpeg_quality = int(jpeg_quality)
-        self._error_paths = [f"plots/error/{_entity_part(lab)}" for lab in features.labels]
-        self._path: list[np.ndarray] = []
         self._steps = 0
         self._closed = False
+        self._failure: tuple[str, Exception] | None = None
+        self._reported = False
         self.rec = rr.RecordingStream("vservo-sim", recording_id=f"{scenario_name}-{os.getpid()}-{id(self):x}")
         self.rec.save(str(self.path))
         self.rec.set_log_time_enabled(False)
         self.rec.send_recording_name(scenario_name)
+        self._writer = _Writer(self.rec, features, self.K, self.jpeg_quality)
         self._log_static(scenario_name, targets, image_plane_distance)
         self.rec.send_blueprint(blueprint())
+        self._queue: queue.Queue | None = None
+        self._thread: threading.Thread | None = None
+        if background:
+            self._queue = queue.Queue(maxsize=QUEUE_STEPS)
+            self._thread = threading.Thread(
+                target=_work, args=(self._queue, self._writer, self._fail), name="vservo-record", daemon=True
+            )
+            self._thread.start()
 
     # -- static part ---------------------------------------------------------------------------------------
 
@@ -141,50 +377,70 @@ class Recorder:
             image_plane_distance=plane,
         )
         rec.log(IMAGE, pinhole, static=True)
+        rec.log("world/camera", rr.TransformAxes3D(AXIS_LENGTH), static=True)
         rec.log("world/camera_start/image", pinhole, static=True)
         rec.log(f"{IMAGE}/border", rr.LineStrips2D([image_border(K)], colors=(128, 128, 128)), static=True)
-        for lab, ent in zip(self.features.labels, self._error_paths):
+        rec.log(f"{IMAGE}/rgb", rr.EncodedImage.from_fields(draw_order=-10.0), static=True)
+        for name, (color, radius) in DRAWINGS.items():  # per-step rows carry only the geometry
+            ent = f"{IMAGE}/features/{name}"
+            rec.log(f"{ent}/lines", rr.LineStrips2D.from_fields(colors=color, radii=radius), static=True)
+            rec.log(f"{ent}/points", rr.Points2D.from_fields(colors=color, radii=2.5 * radius), static=True)
+        rec.log("world/camera_path", rr.LineStrips3D.from_fields(colors=PATH_COLOR, radii=0.002), static=True)
+        rec.log("world/robot/skeleton", rr.LineStrips3D.from_fields(colors=ROBOT_COLOR, radii=0.01), static=True)
+        rec.log("world/robot/joints", rr.Points3D.from_fields(radii=0.015), static=True)
+        for lab, ent, meas in zip(self.features.labels, self._writer.error_paths, self._writer.measurement_paths):
             rec.log(ent, rr.SeriesLines(names=lab), static=True)
-            rec.log(ent.replace("plots/error/", "plots/measurement_error/", 1), rr.SeriesLines(names=lab), static=True)
+            rec.log(meas, rr.SeriesLines(names=lab), static=True)
         rec.log("plots/error_norm", rr.SeriesLines(names="||s - s_d||", colors=(255, 255, 255)), static=True)
+        rec.log("plots/extra/cond_J", rr.SeriesLines(names="cond(J)"), static=True)
         for lab, color in zip(TWIST_LABELS, TWIST_COLORS):
             rec.log(f"plots/T_S/{lab}", rr.SeriesLines(names=lab, colors=color), static=True)
 
     # -- per step ------------------------------------------------------------------------------------------
 
+    def _fail(self, where: str, exc: Exception) -> None:
+        """Called by the worker: keep the first failure for the caller."""
+        if self._failure is None:
+            log.error("recording to %s failed at %s: %s", self.path, where, exc)
+            self._failure = (where, exc)
+
+    def _check(self, what: str) -> None:
+        if self._failure is not None:
+            self._reported = True
+            where, exc = self._failure
+            raise RecordingError(f"recording failed at {where}: {type(exc).__name__}: {exc}") from exc
+        if self._closed:
+            raise RecordingError(f"{what} on a closed Recorder")
+
+    def _submit(self, item: _Step | _Links | _Series) -> None:
+        if self._queue is not None:
+            self._queue.put(item)
+            return
+        try:
+            self._writer.handle(item)
+        except Exception as exc:  # the same report as from the worker
+            self._fail(_describe(item), exc)
+            self._check("")
+
     def _vector(self, name: str, x: Any, n: int) -> np.ndarray:
-        v = np.asarray(x, dtype=float).reshape(-1)
+        v = np.array(x, dtype=float).reshape(-1)  # a copy
         if v.shape != (n,):
             raise RecordingError(f"{name}: expected {n} values, got {v.size}")
         return v
 
-    def _draw(self, s: np.ndarray) -> Drawing2D:
-        out = Drawing2D()
-        for f, sl in zip(self.features.features, self.features.slices):
-            out.extend(draw_feature(f.labels, s[sl], self.K))
-        return out
-
-    def _log_drawing(self, name: str, d: Drawing2D, color: tuple[int, ...], radius: float) -> None:
-        ent = f"{IMAGE}/features/{name}"
-        self.rec.log(f"{ent}/lines", rr.LineStrips2D(d.strips, colors=color, radii=radius))
-        self.rec.log(f"{ent}/points", rr.Points2D(d.points, colors=color, radii=2.5 * radius))
-
-    def _log_image(self, image: np.ndarray) -> None:
-        import cv2
-
+    def _image(self, image: np.ndarray) -> np.ndarray:
         img = np.asarray(image)
         if img.ndim not in (2, 3) or img.shape[:2] != (self.K.height, self.K.width):
             raise RecordingError(
                 f"image of shape {img.shape}: expected {self.K.height}x{self.K.width} (the intrinsics' size)"
             )
+        if img.ndim == 3 and img.shape[2] not in (1, 3, 4):
+            raise RecordingError(f"image of shape {img.shape}: expected 1, 3 (RGB) or 4 (RGBA) channels")
+        if img.ndim == 3 and img.shape[2] == 1:
+            img = img[..., 0]
         if img.dtype != np.uint8:
-            img = np.clip(img, 0, 255).astype(np.uint8)
-        if img.ndim == 3 and img.shape[2] == 3:
-            img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
-        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
-        if not ok:
-            raise RecordingError(f"JPEG encoding failed for an image of shape {img.shape}")
-        self.rec.log(f"{IMAGE}/rgb", rr.EncodedImage(contents=buf.tobytes(), media_type="image/jpeg", draw_order=-10))
+            return np.clip(img, 0, 255).astype(np.uint8)
+        return img.copy()
 
     def log_step(
         self,
@@ -203,6 +459,8 @@ class Recorder:
     ) -> None:
         """Log one control period: the camera, the image and features, and the time series.
 
+        Only checks and copies its inputs; the drawing, encoding and writing happen on the worker thread.
+
         Args:
             iteration, t: the period's index and time (s).
             s, s_d, error: current and desired features and the error ``s - s_d`` (angles wrapped).
@@ -212,64 +470,45 @@ class Recorder:
             image: the camera image (H, W, 3) RGB or (H, W) grey, uint8, of the intrinsics' size.
             scalars: extra series, e.g. ``{"qdot/0": ..., "cond_J": ...}``, logged under ``plots/extra``.
             s_true: the exact features when ``s`` is measured: drawn, and ``s - s_true`` plotted.
+
+        Raises:
+            RecordingError: on inputs of the wrong size, after :meth:`close`, or when the worker failed.
         """
-        if self._closed:
-            raise RecordingError("log_step on a closed Recorder")
+        self._check("log_step")
         n = self.features.size
-        s, s_d, e = self._vector("s", s, n), self._vector("s_d", s_d, n), self._vector("error", error, n)
-        T_S = self._vector("T_S", T_S, 6)
-        M = as_matrix(wMc)
-        rec = self.rec
-        rec.set_time("iteration", sequence=int(iteration))
-        rec.set_time("time", duration=float(t))
-
-        rec.log("world/camera", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]))
-        if self._steps == 0:
-            rec.log("world/camera_start", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
-        self._path.append(M[:3, 3].copy())
-        path = np.asarray(self._path)
-        if len(path) > MAX_PATH_VERTICES:
-            stride = -(-len(path) // MAX_PATH_VERTICES)
-            path = np.vstack([path[:-1:stride], path[-1:]])
-        rec.log("world/camera_path", rr.LineStrips3D([path], colors=PATH_COLOR, radii=0.002))
-
-        if image is not None:
-            self._log_image(image)
-        self._log_drawing("current", self._draw(s), CURRENT_COLOR, 1.5)
-        self._log_drawing("desired", self._draw(s_d), DESIRED_COLOR, 1.5)
-
-        for ent, v in zip(self._error_paths, e):
-            rec.log(ent, rr.Scalars(v))
-        rec.log("plots/error_norm", rr.Scalars(float(error_norm)))
-        for lab, v in zip(TWIST_LABELS, T_S):
-            rec.log(f"plots/T_S/{lab}", rr.Scalars(v))
-        if s_true is not None:
-            s_true = self._vector("s_true", s_true, n)
-            self._log_drawing("true", self._draw(s_true), TRUE_COLOR, 0.75)
-            for ent, v in zip(self._error_paths, self.features.error(s, s_true)):
-                rec.log(ent.replace("plots/error/", "plots/measurement_error/", 1), rr.Scalars(v))
-        for name, v in (scalars or {}).items():
-            rec.log(f"plots/extra/{_entity_part(name)}", rr.Scalars(float(v)))
+        step = _Step(
+            iteration=int(iteration),
+            t=float(t),
+            s=self._vector("s", s, n),
+            s_d=self._vector("s_d", s_d, n),
+            error=self._vector("error", error, n),
+            error_norm=float(error_norm),
+            T_S=self._vector("T_S", T_S, 6),
+            wMc=as_matrix(wMc).copy(),
+            image=None if image is None else self._image(image),
+            scalars=tuple((str(k), float(v)) for k, v in (scalars or {}).items()),
+            s_true=None if s_true is None else self._vector("s_true", s_true, n),
+        )
+        self._submit(step)
         self._steps += 1
 
     def log_robot(self, link_poses: Mapping[str, np.ndarray]) -> None:
-        """Log the robot's link frames (each a 4x4 pose in the world) and a stick figure through them."""
-        if self._closed:
-            raise RecordingError("log_robot on a closed Recorder")
+        """Log the robot's link frames (each a 4x4 pose in the world) and a stick figure through them, in
+        their order, at the time of the latest :meth:`log_step`."""
+        self._check("log_robot")
         if not link_poses:
             return
-        names = list(link_poses)
-        Ms = [as_matrix(link_poses[k]) for k in names]
-        origins = np.array([M[:3, 3] for M in Ms])
-        for k, M in zip(names, Ms):
-            self.rec.log(f"world/robot/{_entity_part(k)}", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]))
-        self.rec.log("world/robot/skeleton", rr.LineStrips3D([origins], colors=(200, 200, 200), radii=0.01))
-        self.rec.log("world/robot/joints", rr.Points3D(origins, labels=names, radii=0.015))
+        names = tuple(str(k) for k in link_poses)
+        poses = np.array([as_matrix(link_poses[k]) for k in link_poses], dtype=float)
+        if poses.shape[1:] != (4, 4):
+            raise RecordingError(f"link poses: expected 4x4 matrices, got shape {poses.shape[1:]}")
+        self._submit(_Links(names, poses))
 
     def log_joint_velocities(self, qdot) -> None:
-        """Log joint velocities as ``plots/extra/qdot/<i>`` (on the current step's time)."""
-        for i, v in enumerate(np.asarray(qdot, dtype=float).reshape(-1)):
-            self.rec.log(f"plots/extra/qdot/{i}", rr.Scalars(v))
+        """Log joint velocities as ``plots/extra/qdot/<i>``, at the time of the latest :meth:`log_step`."""
+        self._check("log_joint_velocities")
+        q = np.asarray(qdot, dtype=float).reshape(-1)
+        self._submit(_Series(tuple((f"qdot/{i}", float(v)) for i, v in enumerate(q))))
 
     @property
     def steps(self) -> int:
@@ -277,13 +516,29 @@ class Recorder:
         return self._steps
 
     def close(self) -> None:
-        """Flush and finish the file (idempotent)."""
+        """Drain the queue, write what is buffered and finish the file (idempotent).
+
+        Raises:
+            RecordingError: when the worker failed and no ``log_*`` call has reported it yet.
+        """
         if self._closed:
             return
         self._closed = True
-        self.rec.flush()
-        self.rec.disconnect()
+        try:
+            if self._thread is not None:
+                self._queue.put(_STOP)
+                self._thread.join()
+            elif self._failure is None:
+                try:
+                    self._writer.flush()
+                except Exception as exc:
+                    self._fail("the final write", exc)
+        finally:
+            self.rec.flush()
+            self.rec.disconnect()
         log.info("recorded %d steps to %s", self._steps, self.path)
+        if self._failure is not None and not self._reported:
+            self._check("close")
 
     def __enter__(self) -> Recorder:
         return self
@@ -292,16 +547,47 @@ class Recorder:
         self.close()
 
 
+def _describe(item: object) -> str:
+    if isinstance(item, _Step):
+        return f"iteration {item.iteration}"
+    return "the robot links" if isinstance(item, _Links) else "the extra scalars"
+
+
+def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None]) -> None:
+    """The worker thread: handle items in order until _STOP, then write what is buffered. After a failure,
+    items are drained unhandled so the caller never blocks on a full queue."""
+    failed = False
+    while (item := q.get()) is not _STOP:
+        if failed:
+            continue
+        try:
+            writer.handle(item)
+        except Exception as exc:
+            failed = True
+            fail(_describe(item), exc)
+    if not failed:
+        try:
+            writer.flush()
+        except Exception as exc:
+            fail("the final write", exc)
+
+
 def blueprint() -> rrb.Blueprint:
-    """The Figure 6 layout: top the 3D scene, middle the image, bottom errors, error norm and T_S."""
+    """The Figure 6 layout: top the 3D scene (targets, camera frustum and path, robot), middle the image
+    with the current, desired and true features, bottom errors, error norm and, in tabs, T_S, the joint
+    velocities, cond(J), the measurement error and any other series."""
     image_view = rrb.Spatial2DView(origin=IMAGE, name="image")
     plots = rrb.Horizontal(
         rrb.TimeSeriesView(origin="plots/error", name="s - s_d"),
         rrb.TimeSeriesView(origin="plots/error_norm", name="||s - s_d||"),
         rrb.Tabs(
             rrb.TimeSeriesView(origin="plots/T_S", name="T_S"),
-            rrb.TimeSeriesView(origin="plots/extra", name="extra"),
+            rrb.TimeSeriesView(origin="plots/extra/qdot", name="qdot"),
+            rrb.TimeSeriesView(origin="plots/extra/cond_J", name="cond(J)"),
             rrb.TimeSeriesView(origin="plots/measurement_error", name="s - s_true"),
+            rrb.TimeSeriesView(
+                origin="plots/extra", contents=["+ $origin/**", "- $origin/qdot/**", "- $origin/cond_J"], name="other"
+            ),
         ),
     )
     layout = rrb.Vertical(
