@@ -14,7 +14,7 @@
   </visual>
   <asset>
     <material name="floor_matte" rgba="0.22 0.23 0.25 1" specular="0" shininess="0"/>
-    <material name="target_white" rgba="0.92 0.92 0.90 1" specular="0" shininess="0" emission="0.4"/>
+    <material name="target_white" rgba="0.92 0.92 0.90 1" specular="0" shininess="0" emission="0.75"/>
   </asset>
   <worldbody>
     <light name="sun" directional="true" pos="0 0 3" dir="0 0 -1" castshadow="false" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
