@@ -1,13 +1,23 @@
-"""Extraction time per frame (ms) of FeatureTracker.update at 640x480, per feature kind, and the
-render time for comparison. Run: .venv/bin/python benchmarks/bench_vision.py"""
+"""Extraction time per frame (ms) of FeatureTracker.update at 640x480, per feature kind, for both edge
+searches (``moving_edges``, the default, and ``whole_image``, Canny on the whole frame) on the same
+rendered frames, with the extraction error against the exact projection and the render time beside it,
+under each OpenCV thread count asked for.
+
+Run: .venv/bin/python benchmarks/bench_vision.py [--frames 30] [--threads 1 2] [--json]
+"""
 
 from __future__ import annotations
 
+import argparse
+import json
 import logging
+import os
+import platform
 import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -17,43 +27,78 @@ from test_vision_support import inverse, look_at, place_camera, scene  # noqa: E
 
 from vservo_sim.features import FeatureSet  # noqa: E402
 from vservo_sim.geometry import pose  # noqa: E402
-from vservo_sim.vision import FeatureTracker, extraction_error  # noqa: E402
+from vservo_sim.vision import SEARCHES, FeatureTracker, extraction_error  # noqa: E402
 
 log = logging.getLogger("bench_vision")
 
 
-def main(frames: int = 30) -> None:
-    model, data, cam = scene(OBJECTS, 640, 480)
-    K = cam.intrinsics
-    for name, (feats, target) in CASES.items():
-        fs = FeatureSet(feats)
-        off = [0.3, -0.4, 0.15] if name == "segment" else [0.1, -0.35, 0.45]
+def run_case(model, data, cam, name: str, frames: int) -> dict:
+    """Track one case over ``frames`` frames with each search in turn, each frame rendered just before its
+    update as in the closed loop (the same camera motion for every search)."""
+    feats, target = CASES[name]
+    fs, K = FeatureSet(feats), cam.intrinsics
+    off = [0.3, -0.4, 0.15] if name == "segment" else [0.1, -0.35, 0.45]
+    result = {}
+    for m in SEARCHES:
         wMc = look_at(np.asarray(target) + off, target)
         place_camera(model, data, wMc)
-        tracker = FeatureTracker(fs, K)
-        res = tracker.init(cam.rgb(data), fs.project(inverse(wMc)))
-        init_ms, t_upd, t_render, meas, exact = res.time_ms, [], [], [], []
+        tracker = FeatureTracker(fs, K, search=m)
+        init_ms = tracker.init(cam.rgb(data), fs.project(inverse(wMc))).time_ms
+        render, update, meas, exact = [], [], [], []
         for _ in range(frames):
             wMc = wMc @ pose([0.001, 0.0, 0.001], [0.0, 0.001, 0.002])
             place_camera(model, data, wMc)
             t0 = time.perf_counter()
             img = cam.rgb(data)
-            t_render.append(1e3 * (time.perf_counter() - t0))
+            render.append(1e3 * (time.perf_counter() - t0))
             res = tracker.update(img)
             if not res.ok:
-                print(f"{name}: {res.message}")
-                break
-            t_upd.append(res.time_ms)
-            meas.append(res.s)
+                log.warning("%s (%s): %s", name, m, res.message)
+            update.append(res.time_ms)
+            meas.append(res.s if res.ok else np.full(fs.size, np.nan))
             exact.append(fs.project(inverse(wMc)))
         err = extraction_error(fs, np.array(meas), np.array(exact), K)
         kind = next(k for k in err if k != "frames")
-        figures = ", ".join(f"{p} {v['median']:.3g}/{v['max']:.3g} {v['unit']}" for p, v in err[kind].items())
-        print(
-            f"{name:15s} init {init_ms:5.1f} ms, update median {np.median(t_upd):5.1f} ms "
-            f"(render {np.median(t_render):4.1f} ms); error median/max: {figures}"
-        )
-    cam.close()
+        result[m] = {
+            "init_ms": init_ms,
+            "update_ms": float(np.median(update)),
+            "update_ms_min": float(np.min(update)),
+            "render_ms": float(np.median(render)),
+            "frames_ok": err["frames"],
+            "error": err[kind],
+        }
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="cv2.setNumThreads values to compare")
+    ap.add_argument("--json", action="store_true", help="print the figures as JSON")
+    args = ap.parse_args(argv)
+    model, data, cam = scene(OBJECTS, 640, 480)
+    report = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "runs": {}}
+    try:
+        for n in args.threads:
+            cv2.setNumThreads(n)
+            report["runs"][n] = {name: run_case(model, data, cam, name, args.frames) for name in CASES}
+    finally:
+        cam.close()
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return
+    print(f"640x480, {args.frames} frames, {report['cores']} cores; times are medians (ms) of TrackResult.time_ms")
+    for n, cases in report["runs"].items():
+        print(f"\ncv2.setNumThreads({n})")
+        for name, r in cases.items():
+            for m in SEARCHES:
+                e = r[m]["error"]
+                figures = ", ".join(f"{p} {v['median']:.3g}/{v['max']:.3g} {v['unit']}" for p, v in e.items())
+                print(
+                    f"  {name:15s} {m:12s} update {r[m]['update_ms']:6.2f} ms (min {r[m]['update_ms_min']:5.2f}), "
+                    f"init {r[m]['init_ms']:5.1f} ms, render {r[m]['render_ms']:5.1f} ms; "
+                    f"error median/max: {figures}"
+                )
 
 
 if __name__ == "__main__":

@@ -21,23 +21,41 @@ Kinds (:data:`KIND_SIZES`): ``"point"`` (X, Y), ``"segment"`` (Xc, Yc, l, alpha)
 frame). A lost feature is reported with ``status == "lost"``, the frame index and the reason; ``s`` is then
 ``None``.
 
-Modules: :mod:`.lines` (sub-pixel edges, line fits, LSD initialisation), :mod:`.ellipses`,
-:mod:`.segments`, :mod:`.points` (blob centroids), :mod:`.tracker`.
+Edges: :meth:`FeatureTracker.init` works on the whole frame (LSD segments, Canny edge points refined to
+sub-pixel), since its guess may be rough; :meth:`FeatureTracker.update` only searches along the normals of
+the predicted lines and outlines (moving edges, :mod:`.moving_edges`), so that its cost follows the
+features' length, not the image size (``search="whole_image"`` keeps the Canny path, for comparison).
+
+Modules: :mod:`.moving_edges` (grey-level profiles along normals), :mod:`.lines` (sub-pixel edges, line
+fits, LSD initialisation), :mod:`.ellipses`, :mod:`.segments`, :mod:`.points` (blob centroids),
+:mod:`.tracker`.
 """
 
-from .ellipses import EllipseFit, fit_ellipse, reduced_sphere
-from .lines import EdgeMap, LineFit, edge_map, fit_line, snap_to_lsd
+from .ellipses import EllipseFit, fit_ellipse, reduced_sphere, track_ellipse
+from .lines import EdgeMap, LineFit, edge_map, fit_line, lsd_segments, snap_to_lsd, track_line, track_lines
+from .moving_edges import EdgeSamples, GreyImage, search_normals
 from .points import BlobFit, fit_blob
-from .segments import SegmentFit, fit_segment
-from .tracker import KIND_SIZES, FeatureReport, FeatureTracker, TrackResult, UnknownFeatureKind, extraction_error
+from .segments import SegmentFit, fit_segment, track_segment
+from .tracker import (
+    KIND_SIZES,
+    SEARCHES,
+    FeatureReport,
+    FeatureTracker,
+    TrackResult,
+    UnknownFeatureKind,
+    extraction_error,
+)
 
 __all__ = [
     "KIND_SIZES",
+    "SEARCHES",
     "BlobFit",
     "EdgeMap",
+    "EdgeSamples",
     "EllipseFit",
     "FeatureReport",
     "FeatureTracker",
+    "GreyImage",
     "LineFit",
     "SegmentFit",
     "TrackResult",
@@ -48,6 +66,12 @@ __all__ = [
     "fit_ellipse",
     "fit_line",
     "fit_segment",
+    "lsd_segments",
     "reduced_sphere",
+    "search_normals",
     "snap_to_lsd",
+    "track_ellipse",
+    "track_line",
+    "track_lines",
+    "track_segment",
 ]

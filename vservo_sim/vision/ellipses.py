@@ -5,7 +5,8 @@ ellipse is ``(X - Xc)^T mu^-1 (X - Xc) = 1``, so for semi-axes ``A, B`` at angle
 ``mu = R(phi) diag(A^2, B^2) R(phi)^T`` and a circle of normalized radius ``R`` has ``mu20 = mu02 = R^2``.
 Fits are done in pixels and converted exactly, ``mu = D^-1 mu_px D^-1`` with ``D = diag(fx, fy)``.
 The outline of a sphere is such an ellipse; the reduced sphere feature ``(Xc, Yc, mu)`` is derived with
-:func:`reduced_sphere`.
+:func:`reduced_sphere`. :func:`fit_ellipse` takes the whole frame's Canny points (initialisation);
+:func:`track_ellipse` searches along the predicted outline's normals only (moving edges, tracking).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from ..intrinsics import Intrinsics
 from .lines import EdgeMap
+from .moving_edges import SOBEL_PER_GREY_LEVEL, EdgeSamples, GreyImage, search_normals
 
 __all__ = [
     "EllipseFit",
@@ -26,6 +28,7 @@ __all__ = [
     "perimeter_px",
     "radial_distance",
     "reduced_sphere",
+    "track_ellipse",
 ]
 
 
@@ -77,7 +80,8 @@ class EllipseFit:
         centre_px, mu_px: the same in pixels.
         residual: RMS radial distance (px) of the inlier edge points.
         support: number of inlier edge points.
-        expected: the predicted perimeter (px), what ``support`` is compared with.
+        expected: what ``support`` is compared with: the predicted perimeter (px) for :func:`fit_ellipse`,
+            the number of search sites for :func:`track_ellipse`.
         inliers: ``(M, 2)`` inlier edge points (px).
     """
 
@@ -145,5 +149,71 @@ def fit_ellipse(
         residual=res,
         support=int(len(pts)),
         expected=expected,
+        inliers=pts,
+    )
+
+
+def track_ellipse(
+    grey: GreyImage,
+    s_pred: np.ndarray,
+    K: Intrinsics,
+    *,
+    band: float = 4.0,
+    step: float = 3.0,
+    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
+    max_angle_deg: float = 30.0,
+    passes: int = 2,
+) -> EllipseFit | None:
+    """Measure the ellipse near the prediction ``s_pred`` (normalized moments) by moving edges.
+
+    Sites about every ``step`` px around the predicted outline are searched along its normals within
+    ``band`` px (:func:`.moving_edges.search_normals`); the edge points are fitted (``cv2.fitEllipse``),
+    then those within 1.5 and 1 px (radially) of the fit, twice. When the fit lies over ``band / 2`` px
+    from the prediction somewhere, the outline is searched again from the fit, up to ``passes`` searches
+    in all. Returns ``None`` with fewer than 6 supporting points or a degenerate fit.
+    """
+    centre, mu_px = ellipse_to_pixels(s_pred, K)
+    fit = None
+    for _ in range(max(1, passes)):
+        lam, V = np.linalg.eigh(mu_px)
+        if not np.all(lam > 0):
+            return None
+        m = max(24, int(np.ceil(perimeter_px(mu_px) / step)))
+        phi = np.arange(m) * (2.0 * np.pi / m)
+        rel = (np.stack([np.cos(phi), np.sin(phi)], axis=1) * np.sqrt(lam)) @ V.T
+        normals = rel @ np.linalg.inv(mu_px)
+        normals /= np.linalg.norm(normals, axis=1)[:, None]
+        sites = centre + rel
+        found = search_normals(grey, sites, normals, band, min_contrast=min_contrast, max_angle_deg=max_angle_deg)
+        fit = _fit_found(found, K)
+        if fit is None or np.max(np.abs(radial_distance(sites, fit.centre_px, fit.mu_px))) <= 0.5 * band:
+            break
+        centre, mu_px = fit.centre_px, fit.mu_px
+    return fit
+
+
+def _fit_found(found: EdgeSamples, K: Intrinsics) -> EllipseFit | None:
+    """The ellipse through moving-edge points: fit all, then those within 1.5 and 1 px of the fit."""
+    sel, prev = np.ones(len(found.uv), dtype=bool), None
+    for tol in (1.5, 1.0, None):
+        if sel.sum() < 6:
+            return None
+        if prev is None or not np.array_equal(sel, prev):  # the same points give the same fit
+            fit = _fit_px(found.uv[sel])
+            if fit is None:
+                return None
+            centre_f, mu_f = fit
+        prev = sel
+        if tol is not None:
+            sel = np.abs(radial_distance(found.uv, centre_f, mu_f)) <= tol
+    pts = found.uv[sel]
+    res = float(np.sqrt(np.mean(radial_distance(pts, centre_f, mu_f) ** 2)))
+    return EllipseFit(
+        s=ellipse_to_normalized(centre_f, mu_f, K),
+        centre_px=centre_f,
+        mu_px=mu_f,
+        residual=res,
+        support=int(len(pts)),
+        expected=float(found.sites),
         inliers=pts,
     )

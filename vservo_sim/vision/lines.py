@@ -5,18 +5,22 @@ along the gradient (a parabola through three samples): on a rendered, anti-alias
 the intensity crosses the mid-level. Lines are fitted (``cv2.fitLine``, Huber) to the edge points in a band
 around a predicted line whose gradient is normal to it, in pixels, and converted exactly to normalized
 coordinates, so that anisotropic intrinsics (``fx != fy``) are handled. A rough guess is first snapped to
-the nearest segment of OpenCV's line segment detector (:func:`snap_to_lsd`).
+the nearest segment of OpenCV's line segment detector (:func:`snap_to_lsd`). That whole-image path is the
+initialisation's; while tracking, :func:`track_line` searches the predicted line's normals only (moving
+edges, :mod:`.moving_edges`) and fits the same way.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
 
 from ..features.base import wrap_angle
 from ..intrinsics import Intrinsics
+from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage, search_normals, to_grey
 
 __all__ = [
     "EdgeMap",
@@ -25,8 +29,12 @@ __all__ = [
     "fit_line",
     "line_to_normalized",
     "line_to_pixels",
+    "lsd_segments",
     "orient_line",
     "snap_to_lsd",
+    "to_grey",
+    "track_line",
+    "track_lines",
     "visible_length",
 ]
 
@@ -50,18 +58,6 @@ class EdgeMap:
     @property
     def shape(self) -> tuple[int, int]:
         return self.grey.shape[:2]
-
-
-def to_grey(image: np.ndarray) -> np.ndarray:
-    """An RGB ``(H, W, 3)`` or grey ``(H, W)`` image as float32 grey levels."""
-    image = np.asarray(image)
-    if image.ndim == 3:
-        if image.shape[2] != 3:
-            raise ValueError(f"expected an RGB image (H, W, 3), got shape {image.shape}")
-        image = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
-    elif image.ndim != 2:
-        raise ValueError(f"expected an RGB (H, W, 3) or grey (H, W) image, got shape {image.shape}")
-    return image.astype(np.float32)
 
 
 def _bilinear(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -134,19 +130,26 @@ def orient_line(rho: float, theta: float, theta_ref: float) -> tuple[float, floa
     return float(rho), float(wrap_angle(theta))
 
 
-def visible_length(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> float:
-    """Length (px) of the pixel line ``n . uv = r`` inside the image (shrunk by ``margin``)."""
+def _span(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> tuple[float, float]:
+    """Range ``(lo, hi)`` of the abscissa ``t`` along ``d = (-n_y, n_x)`` (from the foot ``n r``) of the
+    pixel line ``n . uv = r`` inside the image shrunk by ``margin``; ``lo >= hi`` when it misses it."""
     p0 = n * r
     d = np.array([-n[1], n[0]])
     lo, hi = -np.inf, np.inf
     for k, (a, b) in enumerate(((-0.5 + margin, width - 0.5 - margin), (-0.5 + margin, height - 0.5 - margin))):
         if abs(d[k]) < 1e-12:
             if not a <= p0[k] <= b:
-                return 0.0
+                return 0.0, 0.0
             continue
         t1, t2 = sorted(((a - p0[k]) / d[k], (b - p0[k]) / d[k]))
         lo, hi = max(lo, t1), min(hi, t2)
-    return float(max(0.0, hi - lo))
+    return float(lo), float(hi)
+
+
+def visible_length(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> float:
+    """Length (px) of the pixel line ``n . uv = r`` inside the image (shrunk by ``margin``)."""
+    lo, hi = _span(n, r, width, height, margin)
+    return max(0.0, hi - lo)
 
 
 @dataclass(frozen=True)
@@ -158,7 +161,8 @@ class LineFit:
         n, r: the same line in pixels, ``n . (u, v) = r``.
         residual: RMS distance (px) of the inlier edge points to the line.
         support: number of inlier edge points.
-        expected: visible length (px) of the predicted line, what ``support`` is compared with.
+        expected: what ``support`` is compared with: the visible length (px) of the predicted line for
+            :func:`fit_line` (about one Canny point per pixel), the number of search sites for :func:`track_line`.
         inliers: ``(M, 2)`` the inlier edge points (px).
     """
 
@@ -178,11 +182,39 @@ def _band(edges: EdgeMap, n: np.ndarray, r: float, band: float, max_angle_deg: f
     return (np.abs(dist) <= band) & aligned
 
 
-def _fit_px(pts: np.ndarray) -> tuple[np.ndarray, float]:
-    vx, vy, x0, y0 = cv2.fitLine(pts.astype(np.float32), cv2.DIST_HUBER, 0, 1e-3, 1e-5).ravel()
+def _fit_px(pts: np.ndarray, dist: int = cv2.DIST_HUBER) -> tuple[np.ndarray, float]:
+    vx, vy, x0, y0 = cv2.fitLine(pts.astype(np.float32), dist, 0, 1e-3, 1e-5).ravel()
     n = np.array([-vy, vx], dtype=float)
     n /= np.linalg.norm(n)
     return n, float(n @ np.array([x0, y0], dtype=float))
+
+
+def _huber_offsets(
+    t: np.ndarray, y: np.ndarray, c: float = 1.0, iters: int = 10, tol: float = 1e-3
+) -> tuple[float, float]:
+    """Huber IRLS fit of ``y = a + b t`` (edge points' offsets ``y`` from a predicted line at abscissae ``t``,
+    px), from the median offset; stops when the fit moves less than ``tol`` px over the points' span.
+
+    The same estimator as ``cv2.fitLine(DIST_HUBER)`` for near-predicted lines, at a fraction of its
+    cost (that call takes about 0.4 ms for 200 points here, this one 30-60 us).
+    """
+    tm = float(t.mean())
+    tc = t - tm
+    span = float(np.ptp(tc)) + 1.0
+    a, b = float(np.median(y)), 0.0
+    for _ in range(iters):
+        ar = np.abs(y - a - b * tc)
+        w = c / np.maximum(ar, c)
+        sw = w.sum()
+        tw, yw = (w @ tc) / sw, (w @ y) / sw
+        dt = tc - tw
+        b_new = float((w * dt) @ (y - yw) / max((w * dt) @ dt, 1e-12))
+        a_new = float(yw - b_new * tw)
+        done = abs(a_new - a) + span * abs(b_new - b) < tol
+        a, b = a_new, b_new
+        if done:
+            break
+    return a - b * tm, b
 
 
 def fit_line(
@@ -240,8 +272,15 @@ def fit_line(
     )
 
 
+def lsd_segments(image: np.ndarray) -> np.ndarray:
+    """The segments ``(N, 4)`` (x1, y1, x2, y2, px) of OpenCV's line segment detector in an image."""
+    g8 = np.clip(to_grey(image), 0, 255).astype(np.uint8)
+    segs = cv2.createLineSegmentDetector().detect(g8)[0]
+    return np.zeros((0, 4)) if segs is None else np.asarray(segs, dtype=float).reshape(-1, 4)
+
+
 def snap_to_lsd(
-    image: np.ndarray,
+    image: np.ndarray | None,
     rho: float,
     theta: float,
     K: Intrinsics,
@@ -249,18 +288,18 @@ def snap_to_lsd(
     max_distance_px: float = 40.0,
     max_angle_deg: float = 15.0,
     min_length_px: float = 15.0,
+    segments: np.ndarray | None = None,
 ) -> tuple[float, float] | None:
     """The line of the LSD segment (``cv2.createLineSegmentDetector``) nearest to a rough guess.
 
     The distance is that of the segment's end points to the guessed line (px), plus the angle between
     them scaled so that ``max_angle_deg`` counts like ``max_distance_px``. Returns ``(rho, theta)``
-    oriented like the guess, or ``None`` when no segment is within both limits.
+    oriented like the guess, or ``None`` when no segment is within both limits. ``segments``, the
+    image's :func:`lsd_segments` when several lines are snapped in one frame, spares the detection.
     """
-    g8 = np.clip(to_grey(image), 0, 255).astype(np.uint8)
-    segs = cv2.createLineSegmentDetector().detect(g8)[0]
-    if segs is None:
+    segs = lsd_segments(image) if segments is None else np.asarray(segments, dtype=float).reshape(-1, 4)
+    if len(segs) == 0:
         return None
-    segs = np.asarray(segs, dtype=float).reshape(-1, 4)
     n, r = line_to_pixels(rho, theta, K)
     d = segs[:, 2:] - segs[:, :2]
     length = np.linalg.norm(d, axis=1)
@@ -281,3 +320,102 @@ def snap_to_lsd(
     n_s = np.array([-dd[1], dd[0]])
     rho_s, theta_s = line_to_normalized(n_s, float(n_s @ p1), K)
     return orient_line(rho_s, theta_s, theta)
+
+
+def track_lines(
+    grey: GreyImage,
+    lines: list[tuple[float, float]],
+    K: Intrinsics,
+    *,
+    band: float = 4.0,
+    step: float = 3.0,
+    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
+    max_angle_deg: float = 20.0,
+    extent: tuple[np.ndarray, np.ndarray] | None = None,
+    passes: int = 2,
+) -> list[LineFit | None]:
+    """Measure lines near their predictions ``(rho, theta)`` (normalized) by moving edges.
+
+    Sites every ``step`` px along each predicted line inside the image (or between the two pixel points
+    of ``extent``) are searched along its normal within ``band`` px, all lines' sites at once
+    (:func:`.moving_edges.search_normals`). Each line's edge points are fitted robustly (Huber,
+    :func:`_huber_offsets`), then by least squares (``cv2.fitLine``) on those within 1.5 and 1 px of the
+    previous fit. A line whose fit lies over ``band / 2`` px from its prediction somewhere in the image (a
+    rotation: only part of it was within the band) is searched again from the fit, up to ``passes``
+    searches in all. A line gets ``None`` when fewer than 5 edge points support it.
+    """
+    fits: list[LineFit | None] = [None] * len(lines)
+    todo = list(range(len(lines)))
+    preds = list(lines)
+    for _ in range(max(1, passes)):
+        frames, sites, normals, counts = [], [], [], []
+        for i in todo:
+            n, r = line_to_pixels(*preds[i], K)
+            d = np.array([-n[1], n[0]])
+            lo, hi = _span(n, r, K.width, K.height, margin=0.5)
+            if extent is not None:
+                t1, t2 = sorted((float(extent[0] @ d), float(extent[1] @ d)))
+                lo, hi = max(lo, t1), min(hi, t2)
+            t = np.arange(lo + 0.5 * ((hi - lo) % step), hi, step) if hi - lo >= step else np.zeros(0)
+            frames.append((n, r, d))
+            sites.append(n * r + t[:, None] * d)
+            normals.append(np.broadcast_to(n, (len(t), 2)))
+            counts.append(len(t))
+        found = search_normals(
+            grey,
+            np.concatenate(sites),
+            np.concatenate(normals),
+            band,
+            min_contrast=min_contrast,
+            max_angle_deg=max_angle_deg,
+        )
+        bounds = np.searchsorted(found.site, np.cumsum([0] + counts))
+        again = []
+        for m, i in enumerate(todo):
+            fit = _fit_found(found.uv[bounds[m] : bounds[m + 1]], *frames[m], lines[i][1], counts[m], K)
+            fits[i] = fit
+            ends = sites[m][[0, -1]] if counts[m] else np.zeros((0, 2))
+            if fit is not None and len(ends) and np.max(np.abs(ends @ fit.n - fit.r)) > 0.5 * band:
+                again.append(i)
+                preds[i] = (fit.rho, fit.theta)
+        if not again:
+            break
+        todo = again
+    return fits
+
+
+def _fit_found(
+    uv: np.ndarray, n: np.ndarray, r: float, d: np.ndarray, theta_ref: float, sites: int, K: Intrinsics
+) -> LineFit | None:
+    """The line through moving-edge points ``uv`` found from the predicted pixel line ``n . uv = r``."""
+    if len(uv) < 5:
+        return None
+    a, b = _huber_offsets(uv @ d, uv @ n - r)
+    k = np.hypot(1.0, b)
+    n_fit, r_fit = (n - b * d) / k, (r + a) / k
+    prev = None
+    for tol in (1.5, 1.0):
+        sel = np.abs(uv @ n_fit - r_fit) <= tol
+        if sel.sum() < 5:
+            return None
+        if prev is None or not np.array_equal(sel, prev):  # the same points give the same fit
+            n_fit, r_fit = _fit_px(uv[sel], cv2.DIST_L2)
+        prev = sel
+    pts = uv[sel]
+    rho_m, theta_m = orient_line(*line_to_normalized(n_fit, r_fit, K), theta_ref)
+    n_out, r_out = line_to_pixels(rho_m, theta_m, K)
+    return LineFit(
+        rho=rho_m,
+        theta=theta_m,
+        n=n_out,
+        r=r_out,
+        residual=float(np.sqrt(np.mean((pts @ n_out - r_out) ** 2))),
+        support=int(len(pts)),
+        expected=float(sites),
+        inliers=pts,
+    )
+
+
+def track_line(grey: GreyImage, rho: float, theta: float, K: Intrinsics, **kw: Any) -> LineFit | None:
+    """:func:`track_lines` of one line (same keywords)."""
+    return track_lines(grey, [(rho, theta)], K, **kw)[0]

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from ..intrinsics import Intrinsics
+from .moving_edges import to_grey
 
 __all__ = ["BlobFit", "fit_blob"]
 
@@ -38,9 +39,10 @@ class BlobFit:
 
 
 def fit_blob(
-    grey: np.ndarray, s_pred: np.ndarray, K: Intrinsics, *, half_window: int = 12, min_contrast: float = 20.0
+    image: np.ndarray, s_pred: np.ndarray, K: Intrinsics, *, half_window: int = 12, min_contrast: float = 20.0
 ) -> tuple[BlobFit | None, str]:
-    """Measure the blob near the predicted point ``s_pred`` (normalized).
+    """Measure the blob near the predicted point ``s_pred`` (normalized) in ``image``, grey ``(H, W)`` or
+    RGB ``(H, W, 3)`` (only the search window is converted to grey levels).
 
     The window grows (up to 4 times) while the blob touches its border.
 
@@ -49,7 +51,7 @@ def fit_blob(
         below ``min_contrast`` grey levels, or the blob touches the image border.
     """
     uv_p = K.to_pixels(np.asarray(s_pred, dtype=float)[:2])
-    h, w = grey.shape
+    h, w = image.shape[:2]
     if not K.in_image(uv_p):
         return None, f"predicted at pixel ({uv_p[0]:.1f}, {uv_p[1]:.1f}), outside the image"
     hw = int(half_window)
@@ -57,7 +59,7 @@ def fit_blob(
         u0, v0 = int(round(uv_p[0])) - hw, int(round(uv_p[1])) - hw
         u1, v1 = u0 + 2 * hw + 1, v0 + 2 * hw + 1
         cu0, cv0, cu1, cv1 = max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
-        win = grey[cv0:cv1, cu0:cu1].astype(np.float32)
+        win = to_grey(image[cv0:cv1, cu0:cu1])
         border = np.concatenate([win[0], win[-1], win[:, 0], win[:, -1]])
         contrast = np.abs(win - np.median(border))
         peak = float(contrast.max())

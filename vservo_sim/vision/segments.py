@@ -4,7 +4,8 @@ A segment is measured as its supporting line (:func:`vservo_sim.vision.lines.fit
 window along the predicted segment) plus the extent of its edge points: the longest run of inliers, with
 no gap over ``max_gap`` px, that overlaps the prediction. End points are ordered so that ``alpha`` is the
 closest to the predicted one. The end points of a step edge are only as sharp as Canny's response at the
-corners (about a pixel); the line itself is sub-pixel.
+corners (about a pixel); the line itself is sub-pixel. :func:`fit_segment` takes the whole frame's Canny
+points (initialisation), :func:`track_segment` moving edges along the predicted segment (tracking).
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ import numpy as np
 
 from ..features.base import wrap_angle
 from ..intrinsics import Intrinsics
-from .lines import EdgeMap, _bilinear, fit_line
+from .lines import EdgeMap, LineFit, fit_line, track_line
+from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage
 
-__all__ = ["SegmentFit", "fit_segment", "segment_end_points", "segment_from_end_points"]
+__all__ = ["SegmentFit", "fit_segment", "segment_end_points", "segment_from_end_points", "track_segment"]
 
 
 def segment_end_points(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -36,7 +38,9 @@ def segment_from_end_points(p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SegmentFit:
-    """A segment measured in one frame: ``s`` normalized, end points in pixels, line residual (px)."""
+    """A segment measured in one frame: ``s`` normalized, end points in pixels, line residual (px), and the
+    support (edge points in the run) with what it is compared with (the predicted length in px for Canny
+    points, in search sites for moving edges)."""
 
     s: np.ndarray
     end_points_px: tuple[np.ndarray, np.ndarray]
@@ -46,7 +50,7 @@ class SegmentFit:
 
 
 def _refine_ends(
-    grey: np.ndarray, foot: np.ndarray, t_dir: np.ndarray, n: np.ndarray, t1: float, t2: float, offset: float = 1.5
+    grey: GreyImage, foot: np.ndarray, t_dir: np.ndarray, n: np.ndarray, t1: float, t2: float, offset: float = 1.5
 ) -> tuple[float, float]:
     """Sub-pixel end points: where the step across the line (grey levels ``offset`` px on each side)
     falls to half its median along the run, searched within 6 px of the run's ends."""
@@ -54,7 +58,7 @@ def _refine_ends(
         return t1, t2
     ts = np.arange(t1 - 6.0, t2 + 6.0, 0.25)
     pts = foot + ts[:, None] * t_dir
-    step = np.abs(_bilinear(grey, pts + offset * n) - _bilinear(grey, pts - offset * n))
+    step = np.abs(grey.sample(pts + offset * n) - grey.sample(pts - offset * n))
     half = 0.5 * np.median(step[(ts > t1 + 3.0) & (ts < t2 - 3.0)])
     out = []
     for t_end, sgn in ((t1, -1.0), (t2, 1.0)):
@@ -70,25 +74,34 @@ def _refine_ends(
     return out[0], out[1]
 
 
-def fit_segment(
-    edges: EdgeMap, s_pred: np.ndarray, K: Intrinsics, *, band: float = 4.0, max_gap: float = 4.0
-) -> tuple[SegmentFit | None, str]:
-    """Measure the segment near ``s_pred``; returns ``(fit, "")`` or ``(None, reason)``."""
+def _predicted(s_pred: np.ndarray, K: Intrinsics) -> tuple[np.ndarray, np.ndarray, float, float, float] | str:
+    """Pixel end points, length and the supporting line ``(rho, theta)`` of the predicted segment, or why
+    it cannot be measured."""
     p1, p2 = (K.to_pixels(p) for p in segment_end_points(s_pred))
     l_px = float(np.linalg.norm(p2 - p1))
     if l_px < 3.0:
-        return None, f"predicted segment {l_px:.1f} px long: too short to measure"
+        return f"predicted segment {l_px:.1f} px long: too short to measure"
     if not (K.in_image(p1, margin=1.0) and K.in_image(p2, margin=1.0)):
-        return None, "an end point of the predicted segment is outside the image"
+        return "an end point of the predicted segment is outside the image"
     X1, X2 = segment_end_points(s_pred)
     d_n = (X2 - X1) / np.linalg.norm(X2 - X1)
     theta = float(np.arctan2(d_n[0], -d_n[1]))  # the normal (-dy, dx): X cos + Y sin = rho
     rho = float(np.array([np.cos(theta), np.sin(theta)]) @ X1)
-    d_px = (p2 - p1) / l_px
-    margin = max(8.0, 0.25 * l_px)
-    line = fit_line(edges, rho, theta, K, band=band, extent=(p1 - margin * d_px, p2 + margin * d_px))
-    if line is None:
-        return None, "no edge points along the predicted segment"
+    return p1, p2, l_px, rho, theta
+
+
+def _from_line(
+    line: LineFit,
+    grey: GreyImage,
+    p1: np.ndarray,
+    p2: np.ndarray,
+    s_pred: np.ndarray,
+    K: Intrinsics,
+    max_gap: float,
+    expected: float,
+) -> tuple[SegmentFit | None, str]:
+    """The segment on a fitted line: the run of inliers overlapping the prediction, ends refined."""
+    d_px = (p2 - p1) / np.linalg.norm(p2 - p1)
     t_dir = np.array([-line.n[1], line.n[0]])
     if t_dir @ d_px < 0:
         t_dir = -t_dir
@@ -102,11 +115,53 @@ def fit_segment(
     if overlap[k] <= 0:
         return None, "no run of edge points overlaps the predicted segment"
     foot = line.n * line.r
-    t1, t2 = _refine_ends(edges.grey, foot, t_dir, line.n, float(t[starts[k]]), float(t[ends[k]]))
+    t1, t2 = _refine_ends(grey, foot, t_dir, line.n, float(t[starts[k]]), float(t[ends[k]]))
     q1, q2 = foot + t1 * t_dir, foot + t2 * t_dir
     s = segment_from_end_points(K.to_normalized(q1), K.to_normalized(q2))
     if abs(wrap_angle(s[3] - s_pred[3])) > np.pi / 2:
         q1, q2 = q2, q1
         s = segment_from_end_points(K.to_normalized(q1), K.to_normalized(q2))
     support = int(ends[k] - starts[k] + 1)
-    return SegmentFit(s=s, end_points_px=(q1, q2), residual=line.residual, support=support, expected=l_px), ""
+    return SegmentFit(s=s, end_points_px=(q1, q2), residual=line.residual, support=support, expected=expected), ""
+
+
+def fit_segment(
+    edges: EdgeMap, s_pred: np.ndarray, K: Intrinsics, *, band: float = 4.0, max_gap: float = 4.0
+) -> tuple[SegmentFit | None, str]:
+    """Measure the segment near ``s_pred`` from the frame's Canny points; returns ``(fit, "")`` or
+    ``(None, reason)``."""
+    pred = _predicted(s_pred, K)
+    if isinstance(pred, str):
+        return None, pred
+    p1, p2, l_px, rho, theta = pred
+    d_px = (p2 - p1) / l_px
+    margin = max(8.0, 0.25 * l_px)
+    line = fit_line(edges, rho, theta, K, band=band, extent=(p1 - margin * d_px, p2 + margin * d_px))
+    if line is None:
+        return None, "no edge points along the predicted segment"
+    return _from_line(line, GreyImage(edges.grey), p1, p2, s_pred, K, max_gap, l_px)
+
+
+def track_segment(
+    grey: GreyImage,
+    s_pred: np.ndarray,
+    K: Intrinsics,
+    *,
+    band: float = 4.0,
+    step: float = 2.0,
+    max_gap: float = 4.0,
+    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
+) -> tuple[SegmentFit | None, str]:
+    """Measure the segment near ``s_pred`` by moving edges (:func:`.lines.track_line` on a window along
+    the predicted segment); ``max_gap`` is at least 1.5 ``step``. Returns ``(fit, "")`` or ``(None, reason)``."""
+    pred = _predicted(s_pred, K)
+    if isinstance(pred, str):
+        return None, pred
+    p1, p2, l_px, rho, theta = pred
+    d_px = (p2 - p1) / l_px
+    margin = max(8.0, 0.25 * l_px)
+    ext = (p1 - margin * d_px, p2 + margin * d_px)
+    line = track_line(grey, rho, theta, K, band=band, step=step, min_contrast=min_contrast, extent=ext)
+    if line is None:
+        return None, "no edge points along the predicted segment"
+    return _from_line(line, grey, p1, p2, s_pred, K, max(max_gap, 1.5 * step), l_px / step)

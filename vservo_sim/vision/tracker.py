@@ -2,7 +2,10 @@
 
 Each frame every feature is predicted (from the caller's ``s_pred``, else from the last two measurements
 at constant velocity, else from the last one), searched for near the prediction only (a band around a
-line or an ellipse, a window around a point) and checked: enough edge support along the predicted
+line or an ellipse, a window around a point) and checked. :meth:`FeatureTracker.init` works on the whole
+frame (LSD segments, Canny edge points: a rough guess may be far off); :meth:`FeatureTracker.update`
+searches only along the predicted primitives' normals (moving edges, :mod:`.moving_edges`), so that its
+cost is that of the features' length, not of the image. Then the checks: enough edge support along the predicted
 primitive, a small fit residual, inside the image. A feature that fails is reported ``"lost"`` with the
 frame index and the reason, and stays lost until :meth:`FeatureTracker.init` is called again: the
 tracker never returns a guess in place of a measurement.
@@ -13,6 +16,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -20,13 +24,15 @@ import numpy as np
 from ..features.base import wrap_angle
 from ..features.sphere import sphere_moments
 from ..intrinsics import Intrinsics
-from .ellipses import ellipse_to_pixels, fit_ellipse, reduced_sphere
-from .lines import edge_map, fit_line, line_to_pixels, snap_to_lsd
+from .ellipses import ellipse_to_pixels, fit_ellipse, reduced_sphere, track_ellipse
+from .lines import EdgeMap, edge_map, fit_line, line_to_pixels, lsd_segments, snap_to_lsd, track_lines, visible_length
+from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage
 from .points import fit_blob
-from .segments import fit_segment
+from .segments import fit_segment, track_segment
 
 __all__ = [
     "KIND_SIZES",
+    "SEARCHES",
     "FeatureReport",
     "FeatureTracker",
     "TrackResult",
@@ -60,6 +66,8 @@ KIND_ANGLES: dict[str, tuple[bool, ...]] = {
     "sphere_reduced": (False,) * 3,
 }
 _ELLIPSES = ("circle", "ellipse", "sphere", "sphere_reduced")
+#: The edge searches of :meth:`FeatureTracker.update`.
+SEARCHES = ("moving_edges", "whole_image")
 
 
 class UnknownFeatureKind(ValueError):
@@ -141,12 +149,17 @@ class FeatureTracker:
         spec: a FeatureSet, a list of Feature objects or a list of kinds (see :data:`KIND_SIZES`).
         intrinsics: the camera's intrinsics (normalized <-> pixels).
         band_px: half-width of the search band around each predicted line / ellipse while tracking.
+        step_px: spacing of the moving-edge sites along a predicted line / outline while tracking.
+        search: how :meth:`update` looks for edges: ``"moving_edges"`` (along the predictions' normals
+            only) or ``"whole_image"`` (Canny on the whole frame, the initialisation's path: slower, kept
+            for comparison).
         init_band_px: the same for :meth:`init`, whose guess may be rough.
         min_support: the smallest fraction of the predicted primitive (visible line length, ellipse
             perimeter, segment length) that edge points must cover.
         max_residual_px: the largest RMS fit residual accepted.
         use_velocity: predict at constant velocity from the last two frames when no ``s_pred`` is given.
-        canny: Canny's hysteresis thresholds.
+        canny: Canny's hysteresis thresholds (L2 Sobel magnitude) of the initialisation; the high one,
+            divided by 8 (grey levels per px), is the moving edges' contrast threshold.
     """
 
     def __init__(
@@ -155,6 +168,8 @@ class FeatureTracker:
         intrinsics: Intrinsics,
         *,
         band_px: float = 4.0,
+        step_px: float = 3.0,
+        search: str = "moving_edges",
         init_band_px: float = 20.0,
         min_support: float = 0.6,
         max_residual_px: float = 0.75,
@@ -164,6 +179,14 @@ class FeatureTracker:
         self.kinds = parse_spec(spec)
         self.K = intrinsics
         self.band_px, self.init_band_px = float(band_px), float(init_band_px)
+        if not (self.band_px > 0 and self.init_band_px > 0 and step_px > 0):
+            raise ValueError(
+                f"band_px, init_band_px and step_px must be positive, got {band_px}, {init_band_px}, {step_px}"
+            )
+        self.step_px = float(step_px)
+        if search not in SEARCHES:
+            raise ValueError(f"unknown edge search {search!r}: expected one of {SEARCHES}")
+        self.search = search
         self.min_support, self.max_residual_px = float(min_support), float(max_residual_px)
         self.use_velocity, self.canny = bool(use_velocity), canny
         self.slices: list[slice] = []
@@ -234,15 +257,14 @@ class FeatureTracker:
 
     def _measure(self, image: np.ndarray, preds: list[np.ndarray | None], band: float, snap: bool) -> TrackResult:
         t0 = time.perf_counter()
-        edges = edge_map(image, *self.canny)
-        grey = edges.grey
+        frame = _Frame(image, self.canny)
         reports = []
         for i, (kind, pred) in enumerate(zip(self.kinds, preds)):
             if self._lost[i]:
                 reports.append(FeatureReport(i, kind, "lost", None, message=self._lost[i]))
                 continue
             try:
-                full, res, sup, why = self._measure_one(kind, pred, edges, grey, image, band, snap)
+                full, res, sup, why = self._measure_one(kind, pred, frame, band, snap)
             except (ValueError, np.linalg.LinAlgError) as exc:  # degenerate predictions: a loss, not a crash
                 full, res, sup, why = None, np.nan, np.nan, f"degenerate prediction ({exc})"
             if full is None:
@@ -259,34 +281,47 @@ class FeatureTracker:
         message = "; ".join(r.message for r in reports if r.status == "lost")
         return TrackResult(self._frame, s, ok, message, reports, 1e3 * (time.perf_counter() - t0))
 
-    def _measure_one(self, kind, pred, edges, grey, image, band, snap):
+    def _measure_one(self, kind: str, pred: np.ndarray | None, frame: _Frame, band: float, snap: bool):
+        """One feature: ``(s_full or None, residual, support, why lost)``. ``snap``: the whole-frame path
+        of :meth:`init` (LSD, Canny); otherwise moving edges along the prediction (or Canny again with
+        ``search="whole_image"``)."""
         K = self.K
+        whole = snap or self.search == "whole_image"
         if pred is None:
             return None, np.nan, np.nan, "no prediction"
+        contrast = self.canny[1] / SOBEL_PER_GREY_LEVEL
         if kind == "point":
-            fit, why = fit_blob(grey, pred, K, half_window=max(int(round(band * 3)), 8))
+            fit, why = fit_blob(frame.image, pred, K, half_window=max(int(round(band * 3)), 8))
             if fit is None:
                 return None, np.nan, np.nan, why
             return fit.s, fit.residual, 1.0, ""
         if kind == "segment":
-            fit, why = fit_segment(edges, pred, K, band=band)
+            if whole:
+                fit, why = fit_segment(frame.edges, pred, K, band=band)
+            else:
+                fit, why = track_segment(frame.grey, pred, K, band=band, step=self.step_px, min_contrast=contrast)
             if fit is None:
                 return None, np.nan, np.nan, why
             sup = fit.support / fit.expected
             return self._accept(fit.s, fit.residual, sup, "segment")
         if kind in ("line", "cylinder"):
+            lines = [(float(pred[j]), float(pred[j + 1])) for j in range(0, len(pred), 2)]
+            for j, (rho, theta) in enumerate(lines):
+                if visible_length(*line_to_pixels(rho, theta, K), K.width, K.height) < 10.0:
+                    return None, np.nan, np.nan, f"line {j + 1} leaves the image"
+            if whole:
+                fits = []
+                for rho, theta in lines:
+                    snapped = (
+                        snap_to_lsd(None, rho, theta, K, max_distance_px=band, segments=frame.lsd) if snap else None
+                    )
+                    fits.append(fit_line(frame.edges, *(snapped or (rho, theta)), K, band=band))
+            else:
+                fits = track_lines(frame.grey, lines, K, band=band, step=self.step_px, min_contrast=contrast)
             out, res, sups = [], [], []
-            for j in range(0, len(pred), 2):
-                rho, theta = pred[j], pred[j + 1]
-                if snap:
-                    snapped = snap_to_lsd(image, rho, theta, K, max_distance_px=band)
-                    if snapped is not None:
-                        rho, theta = snapped
-                fit = fit_line(edges, rho, theta, K, band=band)
+            for j, fit in enumerate(fits):
                 if fit is None:
-                    return None, np.nan, np.nan, f"no edge points near line {j // 2 + 1}"
-                if fit.expected < 10.0:
-                    return None, np.nan, np.nan, f"line {j // 2 + 1} leaves the image"
+                    return None, np.nan, np.nan, f"no edge points near line {j + 1}"
                 out += [fit.rho, fit.theta]
                 res.append(fit.residual)
                 sups.append(fit.support / fit.expected)
@@ -302,7 +337,10 @@ class FeatureTracker:
             lo, hi = centre - ext, centre + ext
             if not (lo[0] >= 1.0 and lo[1] >= 1.0 and hi[0] <= K.width - 2.0 and hi[1] <= K.height - 2.0):
                 return None, np.nan, np.nan, "the ellipse leaves the image"
-            fit = fit_ellipse(edges, pred, K, band=band)
+            if whole:
+                fit = fit_ellipse(frame.edges, pred, K, band=band)
+            else:
+                fit = track_ellipse(frame.grey, pred, K, band=band, step=self.step_px, min_contrast=contrast)
             if fit is None:
                 return None, np.nan, np.nan, "no ellipse edge near the prediction"
             return self._accept(fit.s, fit.residual, fit.support / fit.expected, "ellipse")
@@ -325,6 +363,24 @@ class FeatureTracker:
         straight = cost(s[:2], pred[:2]) + cost(s[2:], pred[2:])
         swapped = cost(s[2:], pred[:2]) + cost(s[:2], pred[2:])
         return s if straight <= swapped else np.concatenate([s[2:], s[:2]])
+
+
+class _Frame:
+    """One image and what the features of the frame share, each computed on first use: the grey levels
+    (moving edges), the Canny edge points and the LSD segments (initialisation)."""
+
+    def __init__(self, image: np.ndarray, canny: tuple[float, float]) -> None:
+        self.image = np.asarray(image)
+        self.grey = GreyImage(self.image)
+        self._canny = canny
+
+    @cached_property
+    def edges(self) -> EdgeMap:
+        return edge_map(self.grey.grey, *self._canny)
+
+    @cached_property
+    def lsd(self) -> np.ndarray:
+        return lsd_segments(self.grey.grey)
 
 
 def _same_line(l1: np.ndarray, l2: np.ndarray, K: Intrinsics) -> bool:

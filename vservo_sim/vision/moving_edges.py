@@ -1,0 +1,171 @@
+"""Moving edges: sub-pixel edge points searched along the normals of a predicted primitive only.
+
+As in ViSP's ``vpMe``: sites are placed along the predicted line or ellipse outline every few pixels;
+at each site a 1D grey-level profile is sampled along the normal, within ``+-band`` px (bilinear,
+``cv2.remap``, all sites at once), and the edge is the sub-pixel maximum of the profile's derivative
+magnitude (a parabola through three samples): on a rendered, anti-aliased step edge, where the intensity
+crosses the mid-level, the same estimator as the whole-image path (:func:`vservo_sim.vision.lines.edge_map`).
+A point is kept when its contrast reaches the Canny high threshold's level and its gradient (the
+tangential derivative is sampled too) is within ``max_angle_deg`` of the normal. The work is
+proportional to the primitive's length times the band, not to the image: a few hundred microseconds
+per line or ellipse at 640x480.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["SOBEL_PER_GREY_LEVEL", "EdgeSamples", "GreyImage", "search_normals", "to_grey"]
+
+#: The L2 Sobel 3x3 magnitude (what Canny thresholds) of a unit grey-level-per-pixel ramp: 8 times the
+#: central difference ``(I(x+1) - I(x-1)) / 2``. Divides the tracker's Canny thresholds into profile contrasts.
+SOBEL_PER_GREY_LEVEL = 8.0
+
+_COLS = 1024  # cv2.remap wants maps under SHRT_MAX on each side: long sample lists are folded into rows
+
+
+def to_grey(image: np.ndarray) -> np.ndarray:
+    """An RGB ``(H, W, 3)`` or grey ``(H, W)`` image as float32 grey levels (``cv2.COLOR_RGB2GRAY``)."""
+    image = np.asarray(image)
+    if image.ndim == 3:
+        if image.shape[2] != 3:
+            raise ValueError(f"expected an RGB image (H, W, 3), got shape {image.shape}")
+        image = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
+    elif image.ndim != 2:
+        raise ValueError(f"expected an RGB (H, W, 3) or grey (H, W) image, got shape {image.shape}")
+    return image.astype(np.float32, copy=False)
+
+
+class GreyImage:
+    """The grey levels of one frame, sampled at sub-pixel positions (bilinear, borders replicated).
+
+    Only the rectangle the samples need is converted to grey levels (``cv2.COLOR_RGB2GRAY``, float32),
+    once per frame: the region grows to the union of the requests, so that a small feature costs a small
+    conversion, and the whole frame is converted at most once.
+
+    Args:
+        image: RGB ``(H, W, 3)`` uint8 or grey ``(H, W)``.
+    """
+
+    def __init__(self, image: np.ndarray) -> None:
+        image = np.asarray(image)
+        if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
+            raise ValueError(f"expected an RGB (H, W, 3) or grey (H, W) image, got shape {image.shape}")
+        self.image = image
+        self._roi: np.ndarray | None = None
+        self._box = (0, 0, 0, 0)  # u0, v0, u1, v1 of the converted region (end exclusive)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.image.shape[:2]
+
+    @property
+    def grey(self) -> np.ndarray:
+        """The whole frame's grey levels (float32)."""
+        h, w = self.shape
+        return self._region(0, 0, w, h)
+
+    def _region(self, u0: int, v0: int, u1: int, v1: int) -> np.ndarray:
+        bu0, bv0, bu1, bv1 = self._box
+        if self._roi is None or not (bu0 <= u0 and bv0 <= v0 and u1 <= bu1 and v1 <= bv1):
+            if self._roi is not None:
+                u0, v0, u1, v1 = min(u0, bu0), min(v0, bv0), max(u1, bu1), max(v1, bv1)
+            self._roi, self._box = to_grey(self.image[v0:v1, u0:u1]), (u0, v0, u1, v1)
+        return self._roi
+
+    def sample(self, uv: np.ndarray) -> np.ndarray:
+        """Grey levels at float pixel positions ``uv`` ``(..., 2)``."""
+        uv = np.asarray(uv, dtype=np.float32)
+        return self.sample_xy(uv[..., 0], uv[..., 1])
+
+    def sample_xy(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Grey levels (float32) at pixel abscissae ``u`` and ordinates ``v`` (arrays of one shape)."""
+        u, v = np.asarray(u, dtype=np.float32), np.asarray(v, dtype=np.float32)
+        shape = u.shape
+        if u.size == 0:
+            return np.zeros(shape, dtype=np.float32)
+        if u.ndim != 2 or max(shape) >= 32767:  # cv2.remap's maps: 2D, each side under SHRT_MAX
+            n = u.size
+            rows = -(-n // _COLS)
+            mu, mv = np.full(rows * _COLS, u.flat[0], np.float32), np.full(rows * _COLS, v.flat[0], np.float32)
+            mu[:n], mv[:n] = u.ravel(), v.ravel()
+            return self.sample_xy(mu.reshape(rows, _COLS), mv.reshape(rows, _COLS)).ravel()[:n].reshape(shape)
+        h, w = self.shape
+        u0 = min(max(int(np.floor(u.min())), 0), w - 1)
+        v0 = min(max(int(np.floor(v.min())), 0), h - 1)
+        u1 = min(max(int(np.floor(u.max())) + 2, u0 + 1), w)
+        v1 = min(max(int(np.floor(v.max())) + 2, v0 + 1), h)
+        roi = self._region(u0, v0, u1, v1)
+        bu0, bv0 = self._box[:2]
+        if bu0 or bv0:
+            u, v = u - np.float32(bu0), v - np.float32(bv0)
+        return cv2.remap(roi, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+@dataclass(frozen=True)
+class EdgeSamples:
+    """The edge points found along the normals of one primitive's sites.
+
+    Attributes:
+        uv: ``(N, 2)`` sub-pixel edge positions (px).
+        normal: ``(N, 2)`` the search directions (unit) at those points.
+        contrast: ``(N,)`` signed derivative along the normal at the edge (grey levels / px).
+        site: ``(N,)`` index of the site each point was found from.
+        sites: the number of sites searched (what the support is compared with).
+    """
+
+    uv: np.ndarray
+    normal: np.ndarray
+    contrast: np.ndarray
+    site: np.ndarray
+    sites: int
+
+
+def search_normals(
+    grey: GreyImage,
+    sites: np.ndarray,
+    normals: np.ndarray,
+    band: float,
+    *,
+    min_contrast: float,
+    max_angle_deg: float,
+) -> EdgeSamples:
+    """The strongest edge within ``+-band`` px of each site along its normal, to sub-pixel precision.
+
+    Args:
+        grey: the frame.
+        sites: ``(M, 2)`` pixel positions on the predicted primitive.
+        normals: ``(M, 2)`` unit normals of the primitive there.
+        band: half-length of the search (px).
+        min_contrast: smallest derivative magnitude (grey levels / px) that counts as an edge.
+        max_angle_deg: largest angle between the image gradient at the edge and the normal.
+    """
+    sites = np.asarray(sites, dtype=float).reshape(-1, 2)
+    normals = np.broadcast_to(np.asarray(normals, dtype=float), sites.shape)
+    m = len(sites)
+    if m == 0:
+        e = np.zeros((0, 2))
+        return EdgeSamples(e, e, np.zeros(0), np.zeros(0, dtype=int), 0)
+    R = max(1, int(np.ceil(band)))
+    k = np.arange(-R - 2, R + 3, dtype=float)  # profile offsets; derivatives at -R-1 .. R+1, peaks at -R .. R
+    sx, sy, nx, ny = sites[:, 0:1], sites[:, 1:2], normals[:, 0:1], normals[:, 1:2]
+    prof = grey.sample_xy(sx + k * nx, sy + k * ny)
+    D = prof[:, 2:] - prof[:, :-2]  # twice the central derivative
+    A = np.abs(D).ravel()
+    width = 2 * R + 3
+    j = np.argmax(np.abs(D[:, 1:-1]), axis=1) + 1
+    at = np.arange(m) * width + j
+    a0, a1, a2 = A[at - 1], A[at], A[at + 1]
+    # a1 is the interior maximum: the parabola's curvature is <= 0, flat profiles give t = 0
+    t = np.clip(0.5 * (a0 - a2) / np.minimum(a0 - 2.0 * a1 + a2, -1e-9), -0.5, 0.5)
+    off = (j - R - 1) + t
+    ux, uy = sx[:, 0] + off * nx[:, 0], sy[:, 0] + off * ny[:, 0]
+    side = grey.sample_xy(np.stack([ux - ny[:, 0], ux + ny[:, 0]]), np.stack([uy + nx[:, 0], uy - nx[:, 0]]))
+    d_t = side[0] - side[1]  # twice the tangential derivative
+    d_n = D.ravel()[at]
+    ok = (a1 >= 2.0 * min_contrast) & (np.abs(d_t) <= np.tan(np.deg2rad(max_angle_deg)) * a1)
+    uv = np.stack([ux[ok], uy[ok]], axis=1)
+    return EdgeSamples(uv=uv, normal=normals[ok], contrast=0.5 * d_n[ok], site=np.flatnonzero(ok), sites=m)
