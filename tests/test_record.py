@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import threading
 
 import cv2
 import numpy as np
 import pytest
 import rerun as rr
+import rerun.blueprint as rrb
 
+from vservo_sim import record
 from vservo_sim.cli import UserError
 from vservo_sim.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
 from vservo_sim.features import FeatureSet, Point
@@ -39,11 +42,18 @@ def frame(i: int) -> np.ndarray:
     return img
 
 
-def record_run(path, features: FeatureSet, targets, *, images: bool, intrinsics=K, s_true: bool = False) -> list[dict]:
-    """Record STEPS steps; return what was logged at each step."""
+def links_at(i: int) -> dict[str, np.ndarray]:
+    """World poses of three robot links at step i."""
+    return {"base": np.eye(4), "shoulder": pose([0.0, 0.0, 0.3 + 0.01 * i]), "camera": wMo @ inverse(camera_at(i))}
+
+
+def record_run(
+    path, features: FeatureSet, targets, *, images: bool, intrinsics=K, s_true: bool = False, robot: bool = False, **kw
+) -> list[dict]:
+    """Record STEPS steps (with the robot's links when robot); return what was logged at each step."""
     logged = []
     with Recorder(
-        path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo
+        path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo, **kw
     ) as rec:
         for i in range(STEPS):
             cMo = camera_at(i)
@@ -59,10 +69,12 @@ def record_run(path, features: FeatureSet, targets, *, images: bool, intrinsics=
                 T_S=0.01 * np.arange(1, 7) * (i + 1),
                 wMc=wMo @ inverse(cMo),
                 image=frame(i) if images and i % 2 == 0 else None,
-                scalars={"cond_J": 2.0 + i, "qdot/0": -0.1 * i},
+                scalars={"cond_J": 2.0 + i} | {f"qdot/{j}": -0.1 * i * (j + 1) for j in range(6)},
                 s_true=s + 1e-3 if s_true else None,
             )
             rec.log_step(**step)
+            if robot:
+                rec.log_robot(links_at(i))
             logged.append(step)
     return logged
 
@@ -79,6 +91,11 @@ def columns(path, entity: str, component: str) -> tuple[list[int], list]:
             vals += b.column(component).to_pylist()
     order = np.argsort(its)
     return [its[k] for k in order], [vals[k] for k in order]
+
+
+def decode(blob) -> np.ndarray:
+    """The RGB image of one EncodedImage:blob cell read back."""
+    return cv2.cvtColor(cv2.imdecode(np.frombuffer(bytes(blob[0]), np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
 
 @pytest.fixture(scope="module")
@@ -153,10 +170,7 @@ def test_images_are_jpeg_that_decode_to_the_logged_rgb_frame(square_run):
     _, media = columns(path, "/world/camera/image/rgb", "EncodedImage:media_type")
     assert all(m == ["image/jpeg"] for m in media)
     for it, blob in zip(its, blobs):
-        decoded = cv2.cvtColor(
-            cv2.imdecode(np.frombuffer(bytes(blob[0]), np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB
-        )
-        assert np.abs(decoded.astype(float) - logged[it]["image"]).mean() < 3.0
+        assert np.abs(decode(blob).astype(float) - logged[it]["image"]).mean() < 3.0
 
 
 def test_camera_transform_is_wMc(square_run):
@@ -474,3 +488,232 @@ def test_robot_links_are_logged_as_frames_and_a_stick_figure(tmp_path):
     np.testing.assert_allclose(t[0][0], [0.2, 0.1, 0.5])
     _, strips = columns(path, "/world/robot/skeleton", "LineStrips3D:strips")
     np.testing.assert_allclose(strips[0][0], [M[:3, 3] for M in links.values()])
+
+
+# --- the worker thread: same content, copies, failures --------------------------------------------------
+
+
+def content(path) -> dict[tuple[str, str], list]:
+    """Every (entity, component) of a recording: its static value, or its sorted (iteration, time ns, value) rows."""
+    out: dict[tuple[str, str], list] = {}
+    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
+        if ch.entity_path.startswith("/__"):
+            continue
+        b = ch.to_record_batch()
+        for name in b.schema.names:
+            if ":" not in name:
+                continue
+            vals = b.column(name).to_pylist()
+            if ch.is_static:
+                out[(ch.entity_path, name)] = vals
+            else:
+                keys = zip(b.column("iteration").to_pylist(), b.column("time").cast("int64").to_pylist())
+                out.setdefault((ch.entity_path, name), []).extend(zip(keys, vals))
+    return {k: sorted(v, key=lambda r: r[0]) if v and isinstance(v[0], tuple) else v for k, v in out.items()}
+
+
+def test_background_recording_holds_exactly_the_rows_of_the_inline_one(tmp_path, monkeypatch):
+    """The worker thread (writing in several flushes) records the same rows, values and times as inline logging."""
+    monkeypatch.setattr(record, "FLUSH_EVERY", 5)
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    paths = {bg: tmp_path / f"{bg}.rrd" for bg in (True, False)}
+    for bg, path in paths.items():
+        record_run(path, fs, SQUARE, images=True, s_true=True, robot=True, background=bg)
+    background, inline = content(paths[True]), content(paths[False])
+    assert background.keys() == inline.keys()
+    for key in inline:
+        assert background[key] == inline[key], key
+
+
+def test_times_are_the_logged_seconds_rounded_to_nanoseconds(square_run):
+    """Every row's time is round(t * 1e9) ns, as rr.set_time(duration=t) would stamp it."""
+    path, _, logged = square_run
+    rows = content(path)[("/plots/error_norm", "Scalars:scalars")]
+    assert [key for key, _ in rows] == [(st["iteration"], round(st["t"] * 1e9)) for st in logged]
+
+
+def test_the_caller_may_overwrite_its_arrays_once_log_step_returns(tmp_path, monkeypatch):
+    """log_step copies s, the error and the image: overwriting them before the worker runs changes nothing."""
+    gate, handle = threading.Event(), record._Writer.handle
+    monkeypatch.setattr(record._Writer, "handle", lambda self, item: gate.wait(10.0) and handle(self, item))
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    s, img = fs.project(camera_at(0)), frame(0)
+    e = fs.error(s)
+    kept_s, kept_e, kept_img = s.copy(), e.copy(), img.copy()
+    path = tmp_path / "copy.rrd"
+    with Recorder(path, scenario_name="c", features=fs, targets=SQUARE, intrinsics=K, wMo=wMo) as rec:
+        rec.log_step(
+            iteration=0, t=0.0, s=s, s_d=fs.s_d, error=e, error_norm=1.0, T_S=np.zeros(6), wMc=np.eye(4), image=img
+        )
+        s[:], e[:], img[:] = 9.0, 9.0, 0
+        gate.set()  # the worker handles the step only now
+    _, vals = columns(path, f"/plots/error/{fs.labels[0]}", "Scalars:scalars")
+    assert vals == [[kept_e[0]]]
+    _, points = columns(path, "/world/camera/image/features/current/points", "Points2D:positions")
+    np.testing.assert_allclose(points[0], K.to_pixels(kept_s.reshape(-1, 2)), atol=1e-3)
+    _, blobs = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
+    assert np.abs(decode(blobs[0]).astype(float) - kept_img).mean() < 3.0
+
+
+def _failing_recorder(tmp_path, monkeypatch, **kw) -> Recorder:
+    """A recorder whose JPEG encoder raises, after one log_step with an image (iteration 0)."""
+
+    def explode(self, img):
+        raise RuntimeError("encoder exploded")
+
+    monkeypatch.setattr(record._Writer, "_jpeg", explode)
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    rec = Recorder(tmp_path / "f.rrd", scenario_name="f", features=fs, targets=[], intrinsics=K, wMo=wMo, **kw)
+    rec.log_step(**quiet_step(0), image=frame(0))
+    return rec
+
+
+def quiet_step(i: int) -> dict:
+    """log_step arguments of a zero step i for the four points."""
+    z = np.zeros(8)
+    return dict(iteration=i, t=0.0, s=z, s_d=z, error=z, error_norm=0.0, T_S=np.zeros(6), wMc=np.eye(4))
+
+
+def test_a_worker_failure_is_raised_by_a_later_log_step_naming_the_iteration(tmp_path, monkeypatch):
+    """An exception on the worker comes back as RecordingError from log_step (within a queue's length of steps)."""
+    rec = _failing_recorder(tmp_path, monkeypatch)
+    with pytest.raises(RecordingError, match="iteration 0: RuntimeError: encoder exploded"):
+        for i in range(1, record.QUEUE_STEPS + 3):
+            rec.log_step(**quiet_step(i))
+    rec.close()  # already reported: close finishes the file without raising again
+
+
+def test_a_worker_failure_not_yet_reported_is_raised_by_close(tmp_path, monkeypatch):
+    """close() raises the worker's failure when no log_step has reported it."""
+    rec = _failing_recorder(tmp_path, monkeypatch)
+    with pytest.raises(RecordingError, match="encoder exploded"):
+        rec.close()
+
+
+def test_an_inline_failure_is_raised_by_the_call_itself(tmp_path, monkeypatch):
+    """With background=False the failing log_step itself raises RecordingError."""
+    with pytest.raises(RecordingError, match="iteration 0: RuntimeError: encoder exploded"):
+        _failing_recorder(tmp_path, monkeypatch, background=False)
+
+
+def test_a_fixed_s_d_is_drawn_once_and_a_changed_one_again(tmp_path):
+    """The desired features get a row at the first step and at each step where s_d changes, not at every step."""
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    path = tmp_path / "sd.rrd"
+    with Recorder(path, scenario_name="d", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
+        for i in range(6):
+            s_d = fs.project(pose([0.0, 0.0, 0.6 if i < 4 else 0.7]))
+            rec.log_step(**(quiet_step(i) | {"s_d": s_d}))
+    its, _ = columns(path, "/world/camera/image/features/desired/points", "Points2D:positions")
+    assert its == [0, 4]
+
+
+# --- what the robot runs add ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def robot_run(tmp_path_factory):
+    """A recorded run of four points with images, s_true, per-step scalars and the robot's links."""
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    path = tmp_path_factory.mktemp("robot") / "robot.rrd"
+    return path, record_run(path, fs, SQUARE, images=True, s_true=True, robot=True)
+
+
+def test_joint_velocities_and_cond_J_are_series_of_the_logged_values(robot_run):
+    """plots/extra/qdot/0..5 and plots/extra/cond_J hold the scalars given to log_step, one row per step."""
+    path, logged = robot_run
+    for name in [f"qdot/{j}" for j in range(6)] + ["cond_J"]:
+        its, vals = columns(path, f"/plots/extra/{name}", "Scalars:scalars")
+        assert its == list(range(STEPS))
+        np.testing.assert_allclose([v[0] for v in vals], [st["scalars"][name] for st in logged])
+
+
+def test_log_joint_velocities_logs_at_the_latest_step(tmp_path):
+    """log_joint_velocities(qdot) after log_step(i) gives plots/extra/qdot/<j> = qdot[j] at iteration i."""
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    path = tmp_path / "qdot.rrd"
+    with Recorder(path, scenario_name="q", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
+        for i in range(3):
+            rec.log_step(**quiet_step(i))
+            rec.log_joint_velocities(0.1 * i + np.arange(6))
+    for j in range(6):
+        its, vals = columns(path, f"/plots/extra/qdot/{j}", "Scalars:scalars")
+        assert its == [0, 1, 2]
+        np.testing.assert_allclose([v[0] for v in vals], [0.1 * i + j for i in range(3)])
+
+
+def test_each_link_pose_is_logged_at_every_step(robot_run):
+    """world/robot/<link> holds the link's world translation and rotation at each step's iteration."""
+    path, _ = robot_run
+    for name in links_at(0):
+        its, t = columns(path, f"/world/robot/{name}", "Transform3D:translation")
+        _, R = columns(path, f"/world/robot/{name}", "Transform3D:mat3x3")
+        assert its == list(range(STEPS))
+        np.testing.assert_allclose([v[0] for v in t], [links_at(i)[name][:3, 3] for i in its], atol=1e-6)
+        R_read = np.array(R)[:, 0].reshape(-1, 3, 3).transpose(0, 2, 1)  # column-major
+        np.testing.assert_allclose(R_read, [links_at(i)[name][:3, :3] for i in its], atol=1e-6)
+
+
+def test_link_frames_and_the_camera_are_drawn_with_their_axes(robot_run):
+    """Each link and the camera carry a static TransformAxes3D, so their frames show in the 3D view."""
+    path, _ = robot_run
+    entities = summarize(path).entities
+    for ent in [f"/world/robot/{name}" for name in links_at(0)] + ["/world/camera"]:
+        assert entities[ent].static and "TransformAxes3D:axis_length" in entities[ent].components
+
+
+def test_the_stick_figure_and_joint_labels_follow_the_links_in_order(robot_run):
+    """world/robot/skeleton joins the link origins in order; world/robot/joints labels them by name."""
+    path, _ = robot_run
+    its, strips = columns(path, "/world/robot/skeleton", "LineStrips3D:strips")
+    assert its == list(range(STEPS))
+    for i, strip in zip(its, strips):
+        np.testing.assert_allclose(strip[0], [M[:3, 3] for M in links_at(i).values()], atol=1e-6)
+    _, labels = columns(path, "/world/robot/joints", "Points3D:labels")
+    assert all(lab == list(links_at(0)) for lab in labels)
+
+
+def test_the_image_holds_the_current_desired_and_true_features_over_the_camera_image(robot_run):
+    """world/camera/image holds the JPEG, and drawings of the current, desired and true features."""
+    path, _ = robot_run
+    entities = summarize(path).entities
+    assert entities["/world/camera/image/rgb"].rows == len(range(0, STEPS, 2))
+    for name in ("current", "desired", "true"):
+        assert entities[f"/world/camera/image/features/{name}/points"].rows >= 1
+        assert entities[f"/world/camera/image/features/{name}/lines"].static  # its colour and width
+
+
+def blueprint_views(path) -> tuple[dict[str, tuple[str, str]], list[tuple[int, list[str]]]]:
+    """The blueprint sent with a recording: view name -> (class, origin), and containers as (kind, view names)."""
+    reader = rr.chunk.RrdReader(path)
+    views, containers, ids = {}, [], {}
+    for ch in reader.stream(store=reader.blueprints()[0]).collect().stream():
+        b = ch.to_record_batch()
+        if "ViewBlueprint:space_origin" in b.schema.names:
+            name = b.column("ViewBlueprint:display_name").to_pylist()[0][0]
+            views[name] = (b.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
+                           b.column("ViewBlueprint:space_origin").to_pylist()[0][0])  # fmt: skip
+            ids[ch.entity_path.lstrip("/")] = name
+        elif "ContainerBlueprint:contents" in b.schema.names:
+            kind = b.column("ContainerBlueprint:container_kind").to_pylist()[0][0]
+            containers.append((kind, b.column("ContainerBlueprint:contents").to_pylist()[0]))
+    return views, [(kind, [ids.get(c, c) for c in contents]) for kind, contents in containers]
+
+
+def test_blueprint_shows_the_scene_in_3d_and_the_image_in_2d(robot_run):
+    """The blueprint has a 3D view of world (targets, robot, frustum) and a 2D view of the camera image."""
+    views, _ = blueprint_views(robot_run[0])
+    assert views["scene"] == ("3D", "world")
+    assert views["image"] == ("2D", "world/camera/image")
+
+
+def test_blueprint_plots_qdot_and_cond_J_in_tabs_beside_T_S(robot_run):
+    """Time-series views of plots/extra/qdot and plots/extra/cond_J are tabs of the container holding T_S."""
+    views, containers = blueprint_views(robot_run[0])
+    assert views["qdot"] == ("TimeSeries", "plots/extra/qdot")
+    assert views["cond(J)"] == ("TimeSeries", "plots/extra/cond_J")
+    (kind,) = [k for k, contents in containers if "T_S" in contents and {"qdot", "cond(J)"} <= set(contents)]
+    assert kind == rrb.components.ContainerKind.Tabs.value

@@ -137,16 +137,38 @@ class _Series:
 _STOP = object()
 
 
-# --- column builders: the buffered rows of one entity as Rerun component columns ---------------------
+# --- buffered rows and how they become Rerun component columns ---------------------------------------
+
+Index = list  # [rr.TimeColumn("iteration", ...), rr.TimeColumn("time", ...)]
+Send = Callable[[rr.RecordingStream, Index, list], None]
 
 
-def _scalar_columns(rows: list[float]):
-    return rr.Scalars.columns(scalars=np.asarray(rows, dtype=float))
+def _send_one(entity: str, build: Callable[[list], Any]) -> Send:
+    """Rows of one entity, turned into its columns by ``build``."""
+    return lambda rec, index, rows: rec.send_columns(entity, indexes=index, columns=build(rows))
 
 
-def _transform_columns(rows: list[np.ndarray]):
-    M = np.asarray(rows)
-    return rr.Transform3D.columns(translation=M[:, :3, 3], mat3x3=M[:, :3, :3])
+def _send_scalars(entities: Sequence[str]) -> Send:
+    """Rows of vectors: component j is the series of ``entities[j]``."""
+
+    def send(rec: rr.RecordingStream, index: Index, rows: list) -> None:
+        A = np.asarray(rows, dtype=float).reshape(len(rows), len(entities))
+        for j, ent in enumerate(entities):
+            rec.send_columns(ent, indexes=index, columns=rr.Scalars.columns(scalars=A[:, j]))
+
+    return send
+
+
+def _send_transforms(entities: Sequence[str]) -> Send:
+    """Rows of ``(k, 4, 4)`` poses: pose j is the transform of ``entities[j]``."""
+
+    def send(rec: rr.RecordingStream, index: Index, rows: list) -> None:
+        M = np.asarray(rows, dtype=float).reshape(len(rows), len(entities), 4, 4)
+        for j, ent in enumerate(entities):
+            cols = rr.Transform3D.columns(translation=M[:, j, :3, 3], mat3x3=M[:, j, :3, :3])
+            rec.send_columns(ent, indexes=index, columns=cols)
+
+    return send
 
 
 def _strips2d_columns(rows: list[list[np.ndarray]]):
@@ -173,12 +195,12 @@ def _jpeg_columns(rows: list[bytes]):
 
 
 class _Buffer:
-    """The rows of one entity not yet written: their (iteration, time) and one value per row."""
+    """Rows not yet written (for one entity, or several sharing the rows' times): (iteration, time), values."""
 
-    __slots__ = ("entity", "build", "iterations", "times", "rows")
+    __slots__ = ("send_rows", "iterations", "times", "rows")
 
-    def __init__(self, entity: str, build: Callable[[list], Any]) -> None:
-        self.entity, self.build = entity, build
+    def __init__(self, send_rows: Send) -> None:
+        self.send_rows = send_rows
         self.iterations: list[int] = []
         self.times: list[float] = []
         self.rows: list = []
@@ -186,8 +208,12 @@ class _Buffer:
     def send(self, rec: rr.RecordingStream) -> None:
         if not self.rows:
             return
-        index = [rr.TimeColumn("iteration", sequence=self.iterations), rr.TimeColumn("time", duration=self.times)]
-        rec.send_columns(self.entity, indexes=index, columns=self.build(self.rows))
+        nanos = np.round(np.asarray(self.times) * 1e9).astype(np.int64)  # as rr.set_time rounds a duration
+        index = [
+            rr.TimeColumn("iteration", sequence=np.asarray(self.iterations, dtype=np.int64)),
+            rr.TimeColumn("time", duration=nanos.astype("timedelta64[ns]")),
+        ]
+        self.send_rows(rec, index, self.rows)
         self.iterations, self.times, self.rows = [], [], []
 
 
@@ -198,10 +224,9 @@ class _Writer:
         self.rec, self.features, self.K, self.jpeg_quality = rec, features, K, jpeg_quality
         self.error_paths = [f"plots/error/{_entity_part(lab)}" for lab in features.labels]
         self.measurement_paths = [p.replace("plots/error/", "plots/measurement_error/", 1) for p in self.error_paths]
-        self._buffers: dict[str, _Buffer] = {}
+        self._buffers: dict[object, _Buffer] = {}
         self._path: list[np.ndarray] = []
         self._s_d: np.ndarray | None = None
-        self._links: set[str] = set()
         self._now: tuple[int, float] = (0, 0.0)
         self._steps = 0
 
@@ -213,19 +238,20 @@ class _Writer:
         else:
             self._scalars(item.items)
 
-    def _row(self, entity: str, build: Callable[[list], Any], value: Any) -> None:
-        buf = self._buffers.get(entity)
+    def _row(self, key: object, sender: Callable[[], Send], value: Any) -> None:
+        buf = self._buffers.get(key)
         if buf is None:
-            buf = self._buffers[entity] = _Buffer(entity, build)
+            buf = self._buffers[key] = _Buffer(sender())
         buf.iterations.append(self._now[0])
         buf.times.append(self._now[1])
         buf.rows.append(value)
 
-    def flush(self) -> None:
-        """Write every buffered series, yielding the GIL between entities (the control loop comes first)."""
+    def flush(self, *, yield_gil: bool = False) -> None:
+        """Write every buffered row; ``yield_gil`` lets a waiting control loop run between buffers."""
         for buf in self._buffers.values():
             buf.send(self.rec)
-            time.sleep(0)
+            if yield_gil:
+                time.sleep(0)
 
     def _draw(self, s: np.ndarray) -> Drawing2D:
         out = Drawing2D()
@@ -235,8 +261,9 @@ class _Writer:
 
     def _drawing(self, name: str, s: np.ndarray) -> None:
         d = self._draw(s)
-        self._row(f"{IMAGE}/features/{name}/lines", _strips2d_columns, d.strips)
-        self._row(f"{IMAGE}/features/{name}/points", _points2d_columns, d.points)
+        ent = f"{IMAGE}/features/{name}"
+        self._row(f"{ent}/lines", lambda: _send_one(f"{ent}/lines", _strips2d_columns), d.strips)
+        self._row(f"{ent}/points", lambda: _send_one(f"{ent}/points", _points2d_columns), d.points)
 
     def _jpeg(self, img: np.ndarray) -> bytes:
         import cv2
@@ -251,7 +278,7 @@ class _Writer:
     def _step(self, st: _Step) -> None:
         self._now = (st.iteration, st.t)
         M = st.wMc
-        self._row("world/camera", _transform_columns, M)
+        self._row("camera", lambda: _send_transforms(["world/camera"]), M)
         if self._steps == 0:
             self.rec.log("world/camera_start", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
         self._path.append(M[:3, 3])
@@ -259,41 +286,43 @@ class _Writer:
         if len(path) > MAX_PATH_VERTICES:
             stride = -(-len(path) // MAX_PATH_VERTICES)
             path = np.vstack([path[:-1:stride], path[-1:]])
-        self._row("world/camera_path", _strips3d_columns, path)
+        self._row("path", lambda: _send_one("world/camera_path", _strips3d_columns), path)
         if st.image is not None:
-            self._row(f"{IMAGE}/rgb", _jpeg_columns, self._jpeg(st.image))
+            self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(st.image))
         self._drawing("current", st.s)
         if self._s_d is None or not np.array_equal(st.s_d, self._s_d):  # a fixed s_d is drawn once
             self._drawing("desired", st.s_d)
             self._s_d = st.s_d
-        for ent, v in zip(self.error_paths, st.error):
-            self._row(ent, _scalar_columns, v)
-        self._row("plots/error_norm", _scalar_columns, st.error_norm)
-        for lab, v in zip(TWIST_LABELS, st.T_S):
-            self._row(f"plots/T_S/{lab}", _scalar_columns, v)
+        self._row("error", lambda: _send_scalars(self.error_paths), st.error)
+        self._row("error_norm", lambda: _send_scalars(["plots/error_norm"]), st.error_norm)
+        self._row("T_S", lambda: _send_scalars([f"plots/T_S/{lab}" for lab in TWIST_LABELS]), st.T_S)
         if st.s_true is not None:
             self._drawing("true", st.s_true)
-            for ent, v in zip(self.measurement_paths, self.features.error(st.s, st.s_true)):
-                self._row(ent, _scalar_columns, v)
+            meas = self.features.error(st.s, st.s_true)
+            self._row("measurement_error", lambda: _send_scalars(self.measurement_paths), meas)
         self._scalars(st.scalars)
         self._steps += 1
         if self._steps % FLUSH_EVERY == 0:
-            self.flush()
+            self.flush(yield_gil=True)
 
     def _scalars(self, items: tuple[tuple[str, float], ...]) -> None:
-        for name, v in items:
-            self._row(f"plots/extra/{_entity_part(name)}", _scalar_columns, v)
+        if not items:
+            return
+        names = tuple(n for n, _ in items)
+        paths = [f"plots/extra/{_entity_part(n)}" for n in names]
+        self._row(("extra", names), lambda: _send_scalars(paths), [v for _, v in items])
 
     def _robot(self, links: _Links) -> None:
-        for name, M in zip(links.names, links.poses):
-            ent = f"world/robot/{_entity_part(name)}"
-            if ent not in self._links:
-                self._links.add(ent)
+        key = ("links", links.names)
+        if key not in self._buffers:
+            entities = [f"world/robot/{_entity_part(n)}" for n in links.names]
+            for ent in entities:
                 self.rec.log(ent, rr.TransformAxes3D(AXIS_LENGTH), static=True)
-            self._row(ent, _transform_columns, M)
+            self._buffers[key] = _Buffer(_send_transforms(entities))
+        self._row(key, lambda: None, links.poses)
         origins = links.poses[:, :3, 3]
-        self._row("world/robot/skeleton", _strips3d_columns, origins)
-        self._row("world/robot/joints", _joints_columns, (links.names, origins))
+        self._row("skeleton", lambda: _send_one("world/robot/skeleton", _strips3d_columns), origins)
+        self._row("joints", lambda: _send_one("world/robot/joints", _joints_columns), (links.names, origins))
 
 
 # --- the recorder -------------------------------------------------------------------------------------
