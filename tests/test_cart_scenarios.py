@@ -10,6 +10,8 @@ import pinocchio as pin
 import pytest
 
 from vservo_sim import cli
+from vservo_sim.geometry import inverse, thetau
+from vservo_sim.robots.cart import Cart
 from vservo_sim.runner import make_plant, run
 from vservo_sim.scenario import load_scenario
 
@@ -125,3 +127,16 @@ def test_vservo_sim_linkage_wall_following_reports_the_prismatic_linkage(capsys)
     assert cli.main(["linkage", "wall_following", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["name"] == "prismatic" and report["class"] == 1 and report["allowed_dim"] == 5
+
+
+def test_from_a_perturbed_start_the_cart_brings_the_lines_back_to_s_d_while_sliding():
+    """From a start a few cm and degrees off, the lines reach s_d (error / 10 in 6 s) while the camera slides."""
+    sc0 = load_scenario("wall_following")
+    q0 = np.array(sc0.raw["cart"]["q0"]) + np.array([0.03, -0.04, 0.05, -0.05, 0.06, -0.05])
+    cMo = inverse(Cart().camera_pose(q0))
+    start = {"t": cMo[:3, 3].tolist(), "thetau_deg": np.rad2deg(thetau(cMo)).tolist()}
+    sc, plant, result, wMc0, wMc, _ = _run(
+        "wall_following", "exact", 150, **{"cart.q0": q0.tolist(), "start.cMo": start}
+    )
+    assert result.error_norm[-1] < 0.1 * result.error_norm[0]
+    assert wMc[0, 3] - wMc0[0, 3] > 0.5
