@@ -717,3 +717,24 @@ def test_blueprint_plots_qdot_and_cond_J_in_tabs_beside_T_S(robot_run):
     assert views["cond(J)"] == ("TimeSeries", "plots/extra/cond_J")
     (kind,) = [k for k, contents in containers if "T_S" in contents and {"qdot", "cond(J)"} <= set(contents)]
     assert kind == rrb.components.ContainerKind.Tabs.value
+
+
+def test_what_was_logged_before_a_worker_failure_is_still_in_the_file(tmp_path, monkeypatch):
+    """After the worker fails at iteration 3, the series of iterations 0-2 are written at close."""
+    jpeg = record._Writer._jpeg
+
+    def explode_at_3(self, img):
+        if self._now[0] == 3:
+            raise RuntimeError("encoder exploded")
+        return jpeg(self, img)
+
+    monkeypatch.setattr(record._Writer, "_jpeg", explode_at_3)
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    path = tmp_path / "partial.rrd"
+    rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo)
+    for i in range(5):
+        rec.log_step(**quiet_step(i), image=frame(i))
+    with pytest.raises(RecordingError, match="iteration 3"):
+        rec.close()
+    its, _ = columns(path, "/plots/error_norm", "Scalars:scalars")
+    assert its[:3] == [0, 1, 2] and 4 not in its

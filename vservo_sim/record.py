@@ -557,7 +557,7 @@ class Recorder:
             if self._thread is not None:
                 self._queue.put(_STOP)
                 self._thread.join()
-            elif self._failure is None:
+            else:
                 try:
                     self._writer.flush()
                 except Exception as exc:
@@ -584,7 +584,7 @@ def _describe(item: object) -> str:
 
 def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None]) -> None:
     """The worker thread: handle items in order until _STOP, then write what is buffered. After a failure,
-    items are drained unhandled so the caller never blocks on a full queue."""
+    later items are drained unhandled (the caller never blocks on a full queue) and the rest is still written."""
     failed = False
     while (item := q.get()) is not _STOP:
         if failed:
@@ -594,11 +594,10 @@ def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None
         except Exception as exc:
             failed = True
             fail(_describe(item), exc)
-    if not failed:
-        try:
-            writer.flush()
-        except Exception as exc:
-            fail("the final write", exc)
+    try:  # after a failure too: the file keeps what was logged before it
+        writer.flush()
+    except Exception as exc:
+        fail("the final write", exc)
 
 
 def blueprint() -> rrb.Blueprint:
