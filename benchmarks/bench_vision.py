@@ -17,7 +17,6 @@ import sys
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -32,7 +31,7 @@ from vservo_sim.vision import SEARCHES, FeatureTracker, extraction_error  # noqa
 log = logging.getLogger("bench_vision")
 
 
-def run_case(model, data, cam, name: str, frames: int) -> dict:
+def run_case(model, data, cam, name: str, frames: int, threads: int) -> dict:
     """Track one case over ``frames`` frames with each search in turn, each frame rendered just before its
     update as in the closed loop (the same camera motion for every search)."""
     feats, target = CASES[name]
@@ -42,7 +41,7 @@ def run_case(model, data, cam, name: str, frames: int) -> dict:
     for m in SEARCHES:
         wMc = look_at(np.asarray(target) + off, target)
         place_camera(model, data, wMc)
-        tracker = FeatureTracker(fs, K, search=m)
+        tracker = FeatureTracker(fs, K, search=m, cv_threads=threads)
         init_ms = tracker.init(cam.rgb(data), fs.project(inverse(wMc))).time_ms
         render, update, meas, exact = [], [], [], []
         for _ in range(frames):
@@ -73,15 +72,14 @@ def run_case(model, data, cam, name: str, frames: int) -> dict:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=30)
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="cv2.setNumThreads values to compare")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="FeatureTracker cv_threads to compare")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args(argv)
     model, data, cam = scene(OBJECTS, 640, 480)
     report = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "runs": {}}
     try:
         for n in args.threads:
-            cv2.setNumThreads(n)
-            report["runs"][n] = {name: run_case(model, data, cam, name, args.frames) for name in CASES}
+            report["runs"][n] = {name: run_case(model, data, cam, name, args.frames, n) for name in CASES}
     finally:
         cam.close()
     if args.json:

@@ -50,11 +50,11 @@ def ellipse_to_normalized(centre_px: np.ndarray, mu_px: np.ndarray, K: Intrinsic
 
 def radial_distance(uv: np.ndarray, centre: np.ndarray, mu_px: np.ndarray) -> np.ndarray:
     """Signed distance (px, positive outside) of points to the ellipse along the ray from its centre."""
-    d = uv - centre
-    q = np.einsum("ni,ij,nj->n", d, np.linalg.inv(mu_px), d)
-    r = np.linalg.norm(d, axis=1)
+    dx, dy = uv[:, 0] - centre[0], uv[:, 1] - centre[1]
+    m20, m11, m02 = mu_px[0, 0], mu_px[0, 1], mu_px[1, 1]
+    q = (m02 * dx * dx - 2.0 * m11 * dx * dy + m20 * dy * dy) / (m20 * m02 - m11 * m11)  # d^T mu^-1 d
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(q > 0, r * (1.0 - 1.0 / np.sqrt(q)), -np.inf)
+        return np.where(q > 0, np.hypot(dx, dy) * (1.0 - 1.0 / np.sqrt(q)), -np.inf)
 
 
 def perimeter_px(mu_px: np.ndarray) -> float:

@@ -12,6 +12,7 @@ edges, :mod:`.moving_edges`) and fits the same way.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -108,18 +109,18 @@ def edge_map(image: np.ndarray, low: float = 20.0, high: float = 60.0) -> EdgeMa
 def line_to_pixels(rho: float, theta: float, K: Intrinsics) -> tuple[np.ndarray, float]:
     """The normalized line ``X cos(theta) + Y sin(theta) = rho`` in pixels: unit normal ``n`` and ``r``
     with ``n . (u, v) = r``."""
-    a, b = np.cos(theta) / K.fx, np.sin(theta) / K.fy
+    a, b = math.cos(theta) / K.fx, math.sin(theta) / K.fy
     r = rho + a * K.cx + b * K.cy
-    s = np.hypot(a, b)
-    return np.array([a, b]) / s, r / s
+    s = math.hypot(a, b)
+    return np.array([a / s, b / s]), r / s
 
 
 def line_to_normalized(n: np.ndarray, r: float, K: Intrinsics) -> tuple[float, float]:
     """A pixel line ``n . (u, v) = r`` as normalized ``(rho, theta)`` (exact, also for ``fx != fy``)."""
-    a, b = n[0] * K.fx, n[1] * K.fy
-    c = r - n[0] * K.cx - n[1] * K.cy
-    s = np.hypot(a, b)
-    return float(c / s), float(np.arctan2(b, a))
+    n0, n1 = float(n[0]), float(n[1])
+    a, b = n0 * K.fx, n1 * K.fy
+    s = math.hypot(a, b)
+    return (float(r) - n0 * K.cx - n1 * K.cy) / s, math.atan2(b, a)
 
 
 def orient_line(rho: float, theta: float, theta_ref: float) -> tuple[float, float]:
@@ -133,9 +134,9 @@ def orient_line(rho: float, theta: float, theta_ref: float) -> tuple[float, floa
 def _span(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> tuple[float, float]:
     """Range ``(lo, hi)`` of the abscissa ``t`` along ``d = (-n_y, n_x)`` (from the foot ``n r``) of the
     pixel line ``n . uv = r`` inside the image shrunk by ``margin``; ``lo >= hi`` when it misses it."""
-    p0 = n * r
-    d = np.array([-n[1], n[0]])
-    lo, hi = -np.inf, np.inf
+    n0, n1 = float(n[0]), float(n[1])
+    p0, d = (n0 * r, n1 * r), (-n1, n0)
+    lo, hi = -math.inf, math.inf
     for k, (a, b) in enumerate(((-0.5 + margin, width - 0.5 - margin), (-0.5 + margin, height - 0.5 - margin))):
         if abs(d[k]) < 1e-12:
             if not a <= p0[k] <= b:
@@ -189,32 +190,34 @@ def _fit_px(pts: np.ndarray, dist: int = cv2.DIST_HUBER) -> tuple[np.ndarray, fl
     return n, float(n @ np.array([x0, y0], dtype=float))
 
 
-def _huber_offsets(
-    t: np.ndarray, y: np.ndarray, c: float = 1.0, iters: int = 10, tol: float = 1e-3
-) -> tuple[float, float]:
-    """Huber IRLS fit of ``y = a + b t`` (edge points' offsets ``y`` from a predicted line at abscissae ``t``,
-    px), from the median offset; stops when the fit moves less than ``tol`` px over the points' span.
+def _fit_offsets(t: np.ndarray, y: np.ndarray, c: float = 1.0) -> tuple[float, float, np.ndarray, float] | None:
+    """Robust fit of ``y = a + b t``: the offsets ``y`` (px) of moving-edge points from their predicted
+    line, along its normal, at abscissae ``t`` (px). Two Huber steps (threshold ``c`` px) from the median
+    offset, then least squares on the points within ``c`` of that fit (outliers out).
 
-    The same estimator as ``cv2.fitLine(DIST_HUBER)`` for near-predicted lines, at a fraction of its
-    cost (that call takes about 0.4 ms for 200 points here, this one 30-60 us).
+    The offsets are measured along the predicted normal, so regressing ``y`` on ``t`` is the right model
+    (no total least squares needed); this replaces ``cv2.fitLine(DIST_HUBER)``, which takes about 0.4 ms
+    for 200 points here.
+
+    Returns:
+        ``(a, b, inliers, rms)`` (``rms`` the inliers' residual along the predicted normal), or ``None``
+        when fewer than 5 points remain.
     """
     tm = float(t.mean())
     tc = t - tm
-    span = float(np.ptp(tc)) + 1.0
     a, b = float(np.median(y)), 0.0
-    for _ in range(iters):
+    for step in range(3):
         ar = np.abs(y - a - b * tc)
-        w = c / np.maximum(ar, c)
-        sw = w.sum()
-        tw, yw = (w @ tc) / sw, (w @ y) / sw
-        dt = tc - tw
-        b_new = float((w * dt) @ (y - yw) / max((w * dt) @ dt, 1e-12))
-        a_new = float(yw - b_new * tw)
-        done = abs(a_new - a) + span * abs(b_new - b) < tol
-        a, b = a_new, b_new
-        if done:
-            break
-    return a - b * tm, b
+        w = (ar <= c).astype(float) if step == 2 else c / np.maximum(ar, c)
+        wt = w * tc
+        sw, swt, swtt, swy, swty = w.sum(), wt.sum(), wt @ tc, w @ y, wt @ y
+        det = sw * swtt - swt * swt
+        if sw < 5 or det <= 1e-9 * sw * sw:
+            return None
+        a, b = float((swtt * swy - swt * swty) / det), float((sw * swty - swt * swy) / det)
+    inl = w > 0
+    rms = float(np.sqrt(np.mean((y[inl] - a - b * tc[inl]) ** 2)))
+    return a - b * tm, b, inl, rms
 
 
 def fit_line(
@@ -338,17 +341,16 @@ def track_lines(
 
     Sites every ``step`` px along each predicted line inside the image (or between the two pixel points
     of ``extent``) are searched along its normal within ``band`` px, all lines' sites at once
-    (:func:`.moving_edges.search_normals`). Each line's edge points are fitted robustly (Huber,
-    :func:`_huber_offsets`), then by least squares (``cv2.fitLine``) on those within 1.5 and 1 px of the
-    previous fit. A line whose fit lies over ``band / 2`` px from its prediction somewhere in the image (a
-    rotation: only part of it was within the band) is searched again from the fit, up to ``passes``
-    searches in all. A line gets ``None`` when fewer than 5 edge points support it.
+    (:func:`.moving_edges.search_normals`). Each line's edge points are fitted robustly (Huber, then least
+    squares on those within 1 px: :func:`_fit_offsets`). A line whose fit lies over ``band / 2`` px from
+    its prediction somewhere in the image (a rotation: only part of it was within the band) is searched
+    again from the fit, up to ``passes`` searches in all. A line gets ``None`` when fewer than 5 edge points support it.
     """
     fits: list[LineFit | None] = [None] * len(lines)
     todo = list(range(len(lines)))
     preds = list(lines)
     for _ in range(max(1, passes)):
-        frames, sites, normals, counts = [], [], [], []
+        frames, sites, normals, counts, abscissae = [], [], [], [], []
         for i in todo:
             n, r = line_to_pixels(*preds[i], K)
             d = np.array([-n[1], n[0]])
@@ -361,6 +363,7 @@ def track_lines(
             sites.append(n * r + t[:, None] * d)
             normals.append(np.broadcast_to(n, (len(t), 2)))
             counts.append(len(t))
+            abscissae.append(t)
         found = search_normals(
             grey,
             np.concatenate(sites),
@@ -369,10 +372,14 @@ def track_lines(
             min_contrast=min_contrast,
             max_angle_deg=max_angle_deg,
         )
-        bounds = np.searchsorted(found.site, np.cumsum([0] + counts))
+        first = np.cumsum([0] + counts)
+        bounds = np.searchsorted(found.site, first)
+        t_all = np.concatenate(abscissae)
         again = []
         for m, i in enumerate(todo):
-            fit = _fit_found(found.uv[bounds[m] : bounds[m + 1]], *frames[m], lines[i][1], counts[m], K)
+            part = slice(bounds[m], bounds[m + 1])
+            t_m = t_all[found.site[part]]
+            fit = _fit_found(found.uv[part], t_m, found.offset[part], *frames[m], lines[i][1], counts[m], K)
             fits[i] = fit
             ends = sites[m][[0, -1]] if counts[m] else np.zeros((0, 2))
             if fit is not None and len(ends) and np.max(np.abs(ends @ fit.n - fit.r)) > 0.5 * band:
@@ -385,31 +392,34 @@ def track_lines(
 
 
 def _fit_found(
-    uv: np.ndarray, n: np.ndarray, r: float, d: np.ndarray, theta_ref: float, sites: int, K: Intrinsics
+    uv: np.ndarray,
+    t: np.ndarray,
+    y: np.ndarray,
+    n: np.ndarray,
+    r: float,
+    d: np.ndarray,
+    theta_ref: float,
+    sites: int,
+    K: Intrinsics,
 ) -> LineFit | None:
-    """The line through moving-edge points ``uv`` found from the predicted pixel line ``n . uv = r``."""
+    """The line through moving-edge points ``uv``, found at abscissae ``t`` and offsets ``y`` from the
+    predicted pixel line ``n . uv = r`` (direction ``d``)."""
     if len(uv) < 5:
         return None
-    a, b = _huber_offsets(uv @ d, uv @ n - r)
-    k = np.hypot(1.0, b)
-    n_fit, r_fit = (n - b * d) / k, (r + a) / k
-    prev = None
-    for tol in (1.5, 1.0):
-        sel = np.abs(uv @ n_fit - r_fit) <= tol
-        if sel.sum() < 5:
-            return None
-        if prev is None or not np.array_equal(sel, prev):  # the same points give the same fit
-            n_fit, r_fit = _fit_px(uv[sel], cv2.DIST_L2)
-        prev = sel
-    pts = uv[sel]
-    rho_m, theta_m = orient_line(*line_to_normalized(n_fit, r_fit, K), theta_ref)
+    fit = _fit_offsets(t, y)
+    if fit is None:
+        return None
+    a, b, inl, rms = fit
+    k = float(np.hypot(1.0, b))
+    rho_m, theta_m = orient_line(*line_to_normalized((n - b * d) / k, (r + a) / k, K), theta_ref)
     n_out, r_out = line_to_pixels(rho_m, theta_m, K)
+    pts = uv[inl]
     return LineFit(
         rho=rho_m,
         theta=theta_m,
         n=n_out,
         r=r_out,
-        residual=float(np.sqrt(np.mean((pts @ n_out - r_out) ** 2))),
+        residual=rms / k,
         support=int(len(pts)),
         expected=float(sites),
         inliers=pts,

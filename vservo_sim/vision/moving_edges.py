@@ -13,6 +13,7 @@ per line or ellipse at 640x480.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -112,6 +113,7 @@ class EdgeSamples:
     Attributes:
         uv: ``(N, 2)`` sub-pixel edge positions (px).
         normal: ``(N, 2)`` the search directions (unit) at those points.
+        offset: ``(N,)`` signed distance (px) from the site to the edge along the normal.
         contrast: ``(N,)`` signed derivative along the normal at the edge (grey levels / px).
         site: ``(N,)`` index of the site each point was found from.
         sites: the number of sites searched (what the support is compared with).
@@ -119,6 +121,7 @@ class EdgeSamples:
 
     uv: np.ndarray
     normal: np.ndarray
+    offset: np.ndarray
     contrast: np.ndarray
     site: np.ndarray
     sites: int
@@ -148,16 +151,16 @@ def search_normals(
     m = len(sites)
     if m == 0:
         e = np.zeros((0, 2))
-        return EdgeSamples(e, e, np.zeros(0), np.zeros(0, dtype=int), 0)
+        return EdgeSamples(e, e, np.zeros(0), np.zeros(0), np.zeros(0, dtype=int), 0)
     R = max(1, int(np.ceil(band)))
     k = np.arange(-R - 2, R + 3, dtype=float)  # profile offsets; derivatives at -R-1 .. R+1, peaks at -R .. R
     sx, sy, nx, ny = sites[:, 0:1], sites[:, 1:2], normals[:, 0:1], normals[:, 1:2]
     prof = grey.sample_xy(sx + k * nx, sy + k * ny)
     D = prof[:, 2:] - prof[:, :-2]  # twice the central derivative
-    A = np.abs(D).ravel()
-    width = 2 * R + 3
-    j = np.argmax(np.abs(D[:, 1:-1]), axis=1) + 1
-    at = np.arange(m) * width + j
+    absD = np.abs(D)
+    j = np.argmax(absD[:, 1:-1], axis=1) + 1
+    A = absD.ravel()
+    at = np.arange(0, m * (2 * R + 3), 2 * R + 3) + j
     a0, a1, a2 = A[at - 1], A[at], A[at + 1]
     # a1 is the interior maximum: the parabola's curvature is <= 0, flat profiles give t = 0
     t = np.clip(0.5 * (a0 - a2) / np.minimum(a0 - 2.0 * a1 + a2, -1e-9), -0.5, 0.5)
@@ -166,6 +169,7 @@ def search_normals(
     side = grey.sample_xy(np.stack([ux - ny[:, 0], ux + ny[:, 0]]), np.stack([uy + nx[:, 0], uy - nx[:, 0]]))
     d_t = side[0] - side[1]  # twice the tangential derivative
     d_n = D.ravel()[at]
-    ok = (a1 >= 2.0 * min_contrast) & (np.abs(d_t) <= np.tan(np.deg2rad(max_angle_deg)) * a1)
+    ok = (a1 >= 2.0 * min_contrast) & (np.abs(d_t) <= math.tan(math.radians(max_angle_deg)) * a1)
     uv = np.stack([ux[ok], uy[ok]], axis=1)
-    return EdgeSamples(uv=uv, normal=normals[ok], contrast=0.5 * d_n[ok], site=np.flatnonzero(ok), sites=m)
+    site = np.flatnonzero(ok)
+    return EdgeSamples(uv=uv, normal=normals[site], offset=off[site], contrast=0.5 * d_n[site], site=site, sites=m)

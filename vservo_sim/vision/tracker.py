@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
+import cv2
 import numpy as np
 
 from ..features.base import wrap_angle
@@ -160,6 +161,9 @@ class FeatureTracker:
         use_velocity: predict at constant velocity from the last two frames when no ``s_pred`` is given.
         canny: Canny's hysteresis thresholds (L2 Sobel magnitude) of the initialisation; the high one,
             divided by 8 (grey levels per px), is the moving edges' contrast threshold.
+        cv_threads: ``cv2.setNumThreads`` (process-wide) at construction; ``None`` leaves it alone. One
+            thread by default: tracking makes only small OpenCV calls, which two threads do not speed up
+            (benchmarks/bench_vision.py), and a single one leaves the other core to the renderer.
     """
 
     def __init__(
@@ -175,6 +179,7 @@ class FeatureTracker:
         max_residual_px: float = 0.75,
         use_velocity: bool = True,
         canny: tuple[float, float] = (20.0, 60.0),
+        cv_threads: int | None = 1,
     ) -> None:
         self.kinds = parse_spec(spec)
         self.K = intrinsics
@@ -187,6 +192,8 @@ class FeatureTracker:
         if search not in SEARCHES:
             raise ValueError(f"unknown edge search {search!r}: expected one of {SEARCHES}")
         self.search = search
+        if cv_threads is not None:
+            cv2.setNumThreads(int(cv_threads))
         self.min_support, self.max_residual_px = float(min_support), float(max_residual_px)
         self.use_velocity, self.canny = bool(use_velocity), canny
         self.slices: list[slice] = []
