@@ -244,17 +244,26 @@ def test_corner_kernel_normalised_like_eq60_is_minus_one_zero_x0_over_z0_zero_on
     np.testing.assert_allclose(k, [-1.0, 0.0, x0 / z0, 0.0, 1.0 / z0, 0.0], atol=1e-9)
 
 
-def test_eq58_rho_rows_have_the_angular_signs_opposite_to_eq9():
-    """Eq. 58's rho rows are not Eq. 9 for the lines its theta rows define: their wx, wy entries are negated."""
+def test_eq58_rows_are_eq9_theta_and_rho_rows_of_two_lines():
+    """Eq. 58's rows are (theta1, rho1, theta2, rho2) of Eq. 9: each pair is consistent with one (rho, theta).
+
+    Solving the theta row for (rho, theta) leaves a sign choice (lambda_theta's sign is free); the choice with
+    lambda_theta < 0 makes every entry of the rho row agree with Eq. 9 to the printed digits, lambda_rho < 0
+    (the lines are in front of the camera).
+    """
     for r_theta, r_rho in ((0, 1), (2, 3)):
         lt, lr = EQ58_L[r_theta], EQ58_L[r_rho]
-        rho_c, rho_s = -lt[3], -lt[4]  # L_theta = [.., -rho cos, -rho sin, -1]
-        theta = np.arctan2(lt[1], lt[0])  # lambda_theta (cos, sin), lambda_theta > 0 here
-        rho = rho_c / np.cos(theta)
-        assert rho_s == pytest.approx(rho * np.sin(theta), rel=1e-3)
-        eq9_angular = (1 + rho**2) * np.array([np.sin(theta), -np.cos(theta)])
-        np.testing.assert_allclose(lr[3:5], -eq9_angular, rtol=2e-3)
-        assert lr[1] / lr[0] == pytest.approx(np.tan(theta), rel=1e-3)  # translations agree with Eq. 9
+        assert lt[5] == -1.0 and lr[5] == 0.0  # only a theta row has -1 in the wz column (Eq. 9)
+        theta = np.arctan2(-lt[1], -lt[0])  # lambda_theta (cos, sin) with lambda_theta < 0
+        c, s_ = np.cos(theta), np.sin(theta)
+        rho = -lt[3] / c
+        lam_theta = lt[0] / c
+        lam_rho = lr[0] / c
+        assert lam_theta < 0 and lam_rho < 0
+        expected_theta = [lam_theta * c, lam_theta * s_, -lam_theta * rho, -rho * c, -rho * s_, -1.0]
+        expected_rho = [lam_rho * c, lam_rho * s_, -lam_rho * rho, (1 + rho**2) * s_, -(1 + rho**2) * c, 0.0]
+        np.testing.assert_allclose(lt, expected_theta, rtol=2e-4, atol=2e-6)
+        np.testing.assert_allclose(lr, expected_rho, rtol=2e-4, atol=2e-6)
 
 
 # -- the plant's configuration ----------------------------------------------------------------------------
