@@ -31,7 +31,7 @@ CAMERA_HZ = 30.0
 
 
 class _TimedRecorder:
-    """Wraps a recorder (or nothing) and times its ``log_step``."""
+    """Wraps a recorder (or nothing) and times what the runner calls on it each step."""
 
     def __init__(self, inner) -> None:
         self.inner, self.times = inner, []
@@ -41,6 +41,12 @@ class _TimedRecorder:
         if self.inner is not None:
             self.inner.log_step(**kw)
         self.times.append(time.perf_counter() - t0)
+
+    def log_robot(self, link_poses) -> None:
+        t0 = time.perf_counter()
+        if self.inner is not None:
+            self.inner.log_robot(link_poses)
+        self.times[-1] += time.perf_counter() - t0
 
 
 def _make_recorder(sc, plant, rrd: Path):
@@ -81,9 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         rec = _TimedRecorder(inner)
         t0 = time.perf_counter()
         res = runner.run(sc, plant=plant, max_iterations=args.iterations, recorder=rec)
-        wall = time.perf_counter() - t0
-        if inner is not None and hasattr(inner, "close"):
+        if inner is not None:  # the background writer's backlog counts: drain it inside the timing
             inner.close()
+        wall = time.perf_counter() - t0
     n = max(res.summary["iterations"], 1)
     parts = {k: float(np.mean(v)) * 1e3 for k, v in plant.timings.items()}
     parts["record"] = float(np.mean(rec.times)) * 1e3 if rec.times else 0.0
