@@ -40,9 +40,9 @@ def world():
     cam.close()
 
 
-def measure(world, name: str, n_poses: int = 3, seed: int = 2) -> dict:
+def measure(world, name: str, n_poses: int = 3, seed: int = 2, search: str = "moving_edges") -> dict:
     """Init the tracker from a perturbed exact s at a few poses, then track one frame after a small camera
-    motion; return extraction_error over all frames."""
+    motion (with the given edge search); return extraction_error over all frames."""
     model, data, cam = world
     feats, target = CASES[name]
     fs = FeatureSet(feats)
@@ -55,7 +55,7 @@ def measure(world, name: str, n_poses: int = 3, seed: int = 2) -> dict:
             off = [rng.uniform(-0.25, 0.25), rng.uniform(-0.45, -0.25), rng.uniform(0.35, 0.55)]
         aim = np.asarray(target) + rng.uniform(-0.04, 0.04, 3)
         wMc = look_at(np.asarray(target) + off, aim, up=(rng.uniform(-0.3, 0.3), 0.3, 1.0))
-        tracker = FeatureTracker(fs, cam.intrinsics)
+        tracker = FeatureTracker(fs, cam.intrinsics, search=search)
         for step in range(2):
             if step:
                 wMc = wMc @ pose([0.002, -0.001, 0.003], [0.002, 0.001, 0.004])  # about 2 px
@@ -112,3 +112,15 @@ def test_box_corner_edge_as_a_segment(world):
     err = measure(world, "segment")
     assert err["alpha_deg"]["median"] <= 0.1, err
     assert err["centre_px"]["median"] <= 2.0 and err["length_px"]["median"] <= 2.0, err
+
+
+@pytest.mark.parametrize("name", ["cylinder", "sphere"])
+def test_whole_image_search_kept_for_comparison_is_as_accurate(world, name):
+    """update() with search="whole_image" (Canny on the whole frame) meets the same targets as the
+    default moving edges: rho 0.3 px and theta 0.1 deg, or centre 0.3 px and moments 2 % (medians)."""
+    err = measure(world, name, search="whole_image")
+    if name == "cylinder":
+        assert err["rho_px"]["median"] <= 0.3 and err["theta_deg"]["median"] <= 0.1, err
+    else:
+        assert err["centre_px"]["median"] <= 0.3, err
+        assert max(err[k]["median"] for k in ("mu20_rel", "mu11_rel", "mu02_rel")) <= 0.02, err

@@ -190,14 +190,16 @@ def _fit_px(pts: np.ndarray, dist: int = cv2.DIST_HUBER) -> tuple[np.ndarray, fl
     return n, float(n @ np.array([x0, y0], dtype=float))
 
 
-def _fit_offsets(t: np.ndarray, y: np.ndarray, c: float = 1.0) -> tuple[float, float, np.ndarray, float] | None:
+def _fit_offsets(
+    t: np.ndarray, y: np.ndarray, gates: tuple[float, ...] = (1.5, 1.0, 1.0)
+) -> tuple[float, float, np.ndarray, float] | None:
     """Robust fit of ``y = a + b t``: the offsets ``y`` (px) of moving-edge points from their predicted
-    line, along its normal, at abscissae ``t`` (px). Two Huber steps (threshold ``c`` px) from the median
-    offset, then least squares on the points within ``c`` of that fit (outliers out).
+    line, along its normal, at abscissae ``t`` (px). From the median offset (``b = 0``), least squares on
+    the points within each gate (px) of the previous fit in turn: points off the line (another edge in
+    the band) are out, wherever they lie along it. A Huber fit (``cv2.fitLine(DIST_HUBER)``, also 0.4 ms
+    for 200 points here) is tilted by outliers grouped at one end of the line; this is not.
 
-    The offsets are measured along the predicted normal, so regressing ``y`` on ``t`` is the right model
-    (no total least squares needed); this replaces ``cv2.fitLine(DIST_HUBER)``, which takes about 0.4 ms
-    for 200 points here.
+    The offsets are measured along the predicted normal, so regressing ``y`` on ``t`` is the right model.
 
     Returns:
         ``(a, b, inliers, rms)`` (``rms`` the inliers' residual along the predicted normal), or ``None``
@@ -206,16 +208,15 @@ def _fit_offsets(t: np.ndarray, y: np.ndarray, c: float = 1.0) -> tuple[float, f
     tm = float(t.mean())
     tc = t - tm
     a, b = float(np.median(y)), 0.0
-    for step in range(3):
-        ar = np.abs(y - a - b * tc)
-        w = (ar <= c).astype(float) if step == 2 else c / np.maximum(ar, c)
+    for gate in gates:
+        inl = np.abs(y - a - b * tc) <= gate
+        w = inl.astype(float)
         wt = w * tc
         sw, swt, swtt, swy, swty = w.sum(), wt.sum(), wt @ tc, w @ y, wt @ y
         det = sw * swtt - swt * swt
         if sw < 5 or det <= 1e-9 * sw * sw:
             return None
         a, b = float((swtt * swy - swt * swty) / det), float((sw * swty - swt * swy) / det)
-    inl = w > 0
     rms = float(np.sqrt(np.mean((y[inl] - a - b * tc[inl]) ** 2)))
     return a - b * tm, b, inl, rms
 
@@ -341,10 +342,11 @@ def track_lines(
 
     Sites every ``step`` px along each predicted line inside the image (or between the two pixel points
     of ``extent``) are searched along its normal within ``band`` px, all lines' sites at once
-    (:func:`.moving_edges.search_normals`). Each line's edge points are fitted robustly (Huber, then least
-    squares on those within 1 px: :func:`_fit_offsets`). A line whose fit lies over ``band / 2`` px from
-    its prediction somewhere in the image (a rotation: only part of it was within the band) is searched
-    again from the fit, up to ``passes`` searches in all. A line gets ``None`` when fewer than 5 edge points support it.
+    (:func:`.moving_edges.search_normals`). Each line's edge points are fitted robustly (least squares on
+    those within 1.5 then 1 px of the median offset and of the previous fit: :func:`_fit_offsets`). A
+    line whose fit lies over ``band / 2`` px from its prediction somewhere in the image (a rotation: only
+    part of it was within the band) is searched again from the fit, up to ``passes`` searches in all. A
+    line gets ``None`` when fewer than 5 edge points support it.
     """
     fits: list[LineFit | None] = [None] * len(lines)
     todo = list(range(len(lines)))
