@@ -153,9 +153,10 @@ def search_normals(
         e = np.zeros((0, 2))
         return EdgeSamples(e, e, np.zeros(0), np.zeros(0), np.zeros(0, dtype=int), 0)
     R = max(1, int(np.ceil(band)))
-    k = np.arange(-R - 2, R + 3, dtype=float)  # profile offsets; derivatives at -R-1 .. R+1, peaks at -R .. R
+    k = np.arange(-R - 2, R + 3, dtype=np.float32)  # profile offsets; derivatives at -R-1 .. R+1, peaks at -R .. R
     sx, sy, nx, ny = sites[:, 0:1], sites[:, 1:2], normals[:, 0:1], normals[:, 1:2]
-    prof = grey.sample_xy(sx + k * nx, sy + k * ny)
+    s32, n32 = sites.astype(np.float32), normals.astype(np.float32)  # the maps in remap's type directly
+    prof = grey.sample_xy(s32[:, 0:1] + k * n32[:, 0:1], s32[:, 1:2] + k * n32[:, 1:2])
     D = prof[:, 2:] - prof[:, :-2]  # twice the central derivative
     absD = np.abs(D)
     j = np.argmax(absD[:, 1:-1], axis=1) + 1
