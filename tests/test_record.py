@@ -732,9 +732,16 @@ def test_what_was_logged_before_a_worker_failure_is_still_in_the_file(tmp_path, 
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     path = tmp_path / "partial.rrd"
     rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo)
-    for i in range(5):
-        rec.log_step(**quiet_step(i), image=frame(i))
-    with pytest.raises(RecordingError, match="iteration 3"):
+    errors = []
+    for i in range(5):  # the failure surfaces at a later log_step or, if the worker is slower, at close
+        try:
+            rec.log_step(**quiet_step(i), image=frame(i))
+        except RecordingError as exc:
+            errors.append(exc)
+    try:
         rec.close()
+    except RecordingError as exc:
+        errors.append(exc)
+    assert len(errors) == 1 and "iteration 3" in str(errors[0])
     its, _ = columns(path, "/plots/error_norm", "Scalars:scalars")
     assert its[:3] == [0, 1, 2] and 4 not in its
