@@ -10,7 +10,7 @@
   <visual>
     <global offwidth="1280" offheight="960"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
-    <quality shadowsize="0" numslices="96" numstacks="64"/>
+    <quality shadowsize="0" numslices="64"/>
   </visual>
   <asset>
     <material name="floor_matte" rgba="0.22 0.23 0.25 1" specular="0" shininess="0"/>
