@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..geometry import as_matrix, as_se3
+from ._dls import damped_solve, limit_reached, scale_to_limits
 
 __all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOME"]
 
@@ -144,33 +145,20 @@ class Arm:
         q = self._check_q(q)
         T_S = np.asarray(T_S, dtype=float).reshape(6)
         J = self.jacobian(q)
-        U, sig, Vt = np.linalg.svd(J, full_matrices=False)
-        cond = float(sig[0] / sig[-1]) if sig[-1] > 0 else float("inf")
+        sol = damped_solve(J, T_S, self.sigma_damp, self.damping_max, self.sigma_stop)
         zero = np.zeros(self.nq)
-        if sig[-1] < self.sigma_stop:
-            msg = f"camera Jacobian singular: sigma_min = {sig[-1]:.2e} < {self.sigma_stop:.1e} (cond {cond:.3g})"
-            return ArmCommand(zero, np.zeros(6), cond, status="singular", message=msg)
-        lam2 = 0.0
-        if sig[-1] < self.sigma_damp:
-            lam2 = (1.0 - (sig[-1] / self.sigma_damp) ** 2) * self.damping_max**2
-        qdot = Vt.T @ ((sig / (sig**2 + lam2)) * (U.T @ T_S))
-        ratio = float(np.max(np.abs(qdot) / self.qdot_max))
-        limited = ratio > 1.0
-        if limited:
-            qdot = qdot / ratio
-        horizon = 0.0 if dt is None else float(dt)
-        q_next = q + qdot * horizon
-        low = (q_next < self.q_lower + self.joint_margin) & (qdot < 0)
-        high = (q_next > self.q_upper - self.joint_margin) & (qdot > 0)
-        if np.any(low | high):
-            j = int(np.flatnonzero(low | high)[0])
-            bound = self.q_lower[j] if low[j] else self.q_upper[j]
+        if sol.x is None:
+            return ArmCommand(zero, np.zeros(6), sol.cond, status="singular", message=sol.message)
+        qdot, limited = scale_to_limits(sol.x, self.qdot_max)
+        hit = limit_reached(q, qdot, dt, self.q_lower, self.q_upper, self.joint_margin)
+        if hit is not None:
+            j, bound = hit
             msg = (
                 f"joint {self.joint_names[j]} at {q[j]:.4f} rad would reach its limit {bound:.4f} rad "
                 f"(margin {self.joint_margin} rad)"
             )
-            return ArmCommand(zero, np.zeros(6), cond, float(np.sqrt(lam2)), limited, "joint_limit", msg)
-        return ArmCommand(qdot, J @ qdot, cond, float(np.sqrt(lam2)), limited)
+            return ArmCommand(zero, np.zeros(6), sol.cond, sol.damping, limited, "joint_limit", msg)
+        return ArmCommand(qdot, J @ qdot, sol.cond, sol.damping, limited)
 
     # -- inverse kinematics ------------------------------------------------------------------------------
 

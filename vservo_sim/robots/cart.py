@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ._dls import damped_solve, limit_reached, scale_to_limits
+
 __all__ = [
     "Cart",
     "CartCommand",
@@ -170,35 +172,23 @@ class Cart:
         T_S = np.asarray(T_S, dtype=float).reshape(6)
         S = nonholonomic_map(q)
         J = self.jacobian_local(q) @ S
-        U, sig, Vt = np.linalg.svd(J, full_matrices=False)
-        cond = float(sig[0] / sig[-1]) if sig[-1] > 0 else float("inf")
-        if sig[-1] < self.sigma_stop:
-            msg = f"camera Jacobian singular: sigma_min = {sig[-1]:.2e} < {self.sigma_stop:.1e} (cond {cond:.3g})"
+        sol = damped_solve(J, T_S, self.sigma_damp, self.damping_max, self.sigma_stop)
+        if sol.x is None:
             return CartCommand(
-                np.zeros(5), np.zeros(6), np.zeros(6), float("nan"), cond, status="singular", message=msg
+                np.zeros(5), np.zeros(6), np.zeros(6), float("nan"), sol.cond, status="singular", message=sol.message
             )
-        lam2 = 0.0
-        if sig[-1] < self.sigma_damp:
-            lam2 = (1.0 - (sig[-1] / self.sigma_damp) ** 2) * self.damping_max**2
-        u = Vt.T @ ((sig / (sig**2 + lam2)) * (U.T @ T_S))
-        residual = float(np.linalg.norm(T_S - J @ u))
-        ratio = float(np.max(np.abs(u) / self.u_max))
-        limited = ratio > 1.0
-        if limited:
-            u = u / ratio
+        residual = float(np.linalg.norm(T_S - J @ sol.x))
+        u, limited = scale_to_limits(sol.x, self.u_max)
         qdot = S @ u
-        q_next = q + qdot * (0.0 if dt is None else float(dt))
-        low = (q_next < self.q_lower + self.joint_margin) & (qdot < 0)
-        high = (q_next > self.q_upper - self.joint_margin) & (qdot > 0)
-        if np.any(low | high):
-            j = int(np.flatnonzero(low | high)[0])
-            bound = self.q_lower[j] if low[j] else self.q_upper[j]
+        hit = limit_reached(q, qdot, dt, self.q_lower, self.q_upper, self.joint_margin)
+        if hit is not None:
+            j, bound = hit
             msg = f"joint {JOINTS[j]} at {q[j]:.4f} would reach its limit {bound:.4f} (margin {self.joint_margin})"
             zero = np.zeros(5)
             return CartCommand(
-                zero, S @ zero, np.zeros(6), residual, cond, float(np.sqrt(lam2)), limited, "joint_limit", msg
+                zero, S @ zero, np.zeros(6), residual, sol.cond, sol.damping, limited, "joint_limit", msg
             )
-        return CartCommand(u, qdot, J @ u, residual, cond, float(np.sqrt(lam2)), limited)
+        return CartCommand(u, qdot, J @ u, residual, sol.cond, sol.damping, limited)
 
 
 def _input_limits(mjcf: Path) -> np.ndarray:

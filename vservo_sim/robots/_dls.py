@@ -1,0 +1,87 @@
+"""Resolved-rate control shared by the arm and the cart: damped least squares, whole-command scaling, limit stop.
+
+Both robots realise a camera twist ``T_S`` through their camera Jacobian ``J`` (6 x n) as ``x = J+ T_S``
+(``x`` the joint velocities of the arm, the inputs ``u`` of the cart):
+
+- ``J`` is singular, and the robot stops, when its smallest singular value is below ``sigma_stop``;
+- below ``sigma_damp`` the pseudo-inverse is damped (Nakamura's variable damping,
+  ``lambda^2 = (1 - (sigma_min/sigma_damp)^2) damping_max^2``), ``x = J^T (J J^T + lambda^2 I)^-1 T_S``;
+- the whole ``x`` is scaled down if any component exceeds its limit (the twist keeps its direction);
+- a joint within ``joint_margin`` of a limit (or that would cross it within ``dt``), driven towards it,
+  stops the robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["DampedSolution", "damped_solve", "scale_to_limits", "limit_reached"]
+
+
+@dataclass(frozen=True)
+class DampedSolution:
+    """``x = J+ b``, damped near singularities.
+
+    Attributes:
+        x: the solution, or ``None`` when ``J`` is singular (``message`` says why).
+        cond: condition number of ``J`` (sigma_max / sigma_min; inf when sigma_min = 0).
+        lam2: the squared damping factor used (0 away from singularities).
+        message: why ``J`` counts as singular; empty otherwise.
+    """
+
+    x: np.ndarray | None
+    cond: float
+    lam2: float = 0.0
+    message: str = ""
+
+    @property
+    def damping(self) -> float:
+        """The damping factor ``lambda``."""
+        return float(np.sqrt(self.lam2))
+
+
+def damped_solve(
+    J: np.ndarray, b: np.ndarray, sigma_damp: float, damping_max: float, sigma_stop: float
+) -> DampedSolution:
+    """Damped least squares ``x = J^T (J J^T + lambda^2 I)^-1 b`` through the SVD of ``J`` (see the module)."""
+    U, sig, Vt = np.linalg.svd(J, full_matrices=False)
+    cond = float(sig[0] / sig[-1]) if sig[-1] > 0 else float("inf")
+    if sig[-1] < sigma_stop:
+        msg = f"camera Jacobian singular: sigma_min = {sig[-1]:.2e} < {sigma_stop:.1e} (cond {cond:.3g})"
+        return DampedSolution(None, cond, message=msg)
+    lam2 = 0.0
+    if sig[-1] < sigma_damp:
+        lam2 = (1.0 - (sig[-1] / sigma_damp) ** 2) * damping_max**2
+    return DampedSolution(Vt.T @ ((sig / (sig**2 + lam2)) * (U.T @ b)), cond, lam2)
+
+
+def scale_to_limits(x: np.ndarray, x_max: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``x`` scaled as a whole so that ``|x_i| <= x_max_i``, and whether it had to be."""
+    ratio = float(np.max(np.abs(x) / x_max))
+    if ratio > 1.0:
+        return x / ratio, True
+    return x, False
+
+
+def limit_reached(
+    q: np.ndarray,
+    qdot: np.ndarray,
+    dt: float | None,
+    q_lower: np.ndarray,
+    q_upper: np.ndarray,
+    margin: float,
+) -> tuple[int, float] | None:
+    """The first joint that ``qdot`` held for ``dt`` (0 if None) drives within ``margin`` of a limit, and that limit.
+
+    Returns:
+        ``(j, bound)``, or ``None`` when every joint stays clear (or moves away from its limit).
+    """
+    q_next = q + qdot * (0.0 if dt is None else float(dt))
+    low = (q_next < q_lower + margin) & (qdot < 0)
+    high = (q_next > q_upper - margin) & (qdot > 0)
+    if not np.any(low | high):
+        return None
+    j = int(np.flatnonzero(low | high)[0])
+    return j, float(q_lower[j] if low[j] else q_upper[j])
