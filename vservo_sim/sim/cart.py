@@ -41,11 +41,10 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from ..features.base import DegenerateGeometryError  # noqa: E402
-from ..geometry import as_se3, inverse  # noqa: E402
+from ..geometry import as_se3  # noqa: E402
 from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map  # noqa: E402
-from .camera import OffscreenCamera  # noqa: E402
 from .plant import Observation, StepInfo  # noqa: E402
-from .world import SceneError, scene_path  # noqa: E402
+from .scene import EyeInHandScene, SceneError  # noqa: E402
 
 __all__ = ["CartConfigError", "CartWorld", "CartPlant", "cart_plant", "CART_KEYS", "DEFAULT_CAMERA"]
 
@@ -53,6 +52,8 @@ log = logging.getLogger(__name__)
 
 #: Camera defaults when the scenario has no [camera] section.
 DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 60.0}
+#: The bodies whose poses :meth:`CartWorld.link_poses` reports, base first.
+LINKS = ("chassis", "turret", "upper_arm", "forearm")
 #: Keys of the scenario's [cart] section.
 CART_KEYS = {"scene", "q0", "features", "physics_dt", "joint_margin", "start_tol"}
 
@@ -61,15 +62,19 @@ class CartConfigError(ValueError):
     """The scenario's [cart] / [camera] / [start] cannot drive the cart (unknown key, bad q0, start mismatch)."""
 
 
-class CartWorld:
+class CartWorld(EyeInHandScene):
     """A MuJoCo scene holding the cart (``models/cart/cart.xml``) and a body ``target`` (the object frame).
 
     Args:
-        scene: scene name or path (``vservo_sim.sim.world.scene_path``).
+        scene: scene name or path (``vservo_sim.sim.scene.scene_path``).
         width, height, fovy_deg: the camera image and its vertical field of view (default: the model's).
         physics_dt: physics step (s); default the scene's.
         robot_mjcf: the cart MJCF the scene includes (for the Pinocchio model).
+
+    ``q`` is ``(x, y, phi, q1, q2, q3)``.
     """
+
+    _target_role = "the object frame"
 
     def __init__(
         self,
@@ -83,87 +88,30 @@ class CartWorld:
         camera: str = "camera",
         target_body: str = "target",
     ) -> None:
-        self.scene = scene_path(scene)
-        try:
-            self.model = mujoco.MjModel.from_xml_path(str(self.scene))
-        except ValueError as exc:
-            raise SceneError(f"MuJoCo cannot load {self.scene}: {exc}") from exc
-        self.data = mujoco.MjData(self.model)
-        if physics_dt is not None:
-            if not physics_dt > 0:
-                raise SceneError(f"physics_dt must be positive, got {physics_dt}")
-            self.model.opt.timestep = float(physics_dt)
-        self.cart = Cart(robot_mjcf, camera_frame=camera)
-        ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in JOINTS]
-        if min(ids) < 0:
-            raise SceneError(f"scene {self.scene.name} lacks the cart joints {JOINTS}")
-        self._qadr = np.array([self.model.jnt_qposadr[i] for i in ids])
-        self._vadr = np.array([self.model.jnt_dofadr[i] for i in ids])
-        acts = [
-            [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{j}_{k}") for j in JOINTS]
-            for k in ("pos", "vel")
-        ]
-        if min(min(a) for a in acts) < 0:
-            raise SceneError(f"scene {self.scene.name} lacks the actuators <joint>_pos / <joint>_vel of {JOINTS}")
-        self._pos_act, self._vel_act = np.array(acts[0]), np.array(acts[1])
-        self._target = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, target_body)
-        if self._target < 0:
-            raise SceneError(f"scene {self.scene.name} has no body named {target_body!r} (the object frame)")
-        cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
-        if cam_id < 0:
-            raise SceneError(f"scene {self.scene.name} has no camera named {camera!r}")
-        if fovy_deg is not None:
-            self.model.cam_fovy[cam_id] = float(fovy_deg)
-        self.camera = OffscreenCamera(self.model, cam_id, width, height)
-        self._site = self.model.site(camera).id
-        self.q_ref = np.zeros(6)
+        self._robot_mjcf = robot_mjcf
+        super().__init__(
+            scene,
+            width=width,
+            height=height,
+            fovy_deg=fovy_deg,
+            physics_dt=physics_dt,
+            camera=camera,
+            target_body=target_body,
+        )
         self.reset(np.r_[0.0, 0.0, 0.0, PAPER_ARM_Q])
 
-    @property
-    def dt_physics(self) -> float:
-        return float(self.model.opt.timestep)
+    def _attach_robot(self, camera: str) -> None:
+        self.cart = Cart(self._robot_mjcf, camera_frame=camera)
+        joints = self._ids(mujoco.mjtObj.mjOBJ_JOINT, JOINTS)
+        if min(joints) < 0:
+            raise SceneError(f"scene {self.scene.name} lacks the cart joints {JOINTS}")
+        pos, vel = self._actuator_ids(JOINTS)
+        if min(pos + vel) < 0:
+            raise SceneError(f"scene {self.scene.name} lacks the actuators <joint>_pos / <joint>_vel of {JOINTS}")
+        self._bind(joints, pos, vel)
 
-    @property
-    def q(self) -> np.ndarray:
-        """``(x, y, phi, q1, q2, q3)`` now."""
-        return self.data.qpos[self._qadr].copy()
-
-    @property
-    def qdot(self) -> np.ndarray:
-        return self.data.qvel[self._vadr].copy()
-
-    @property
-    def wMc(self) -> np.ndarray:
-        """The camera (vision frame) in the world, from the simulator's ``camera`` site."""
-        M = np.eye(4)
-        M[:3, :3] = self.data.site_xmat[self._site].reshape(3, 3)
-        M[:3, 3] = self.data.site_xpos[self._site]
-        return M
-
-    @property
-    def wMo(self) -> np.ndarray:
-        """The object frame (body ``target``) in the world."""
-        M = np.eye(4)
-        M[:3, :3] = self.data.xmat[self._target].reshape(3, 3)
-        M[:3, 3] = self.data.xpos[self._target]
-        return M
-
-    @property
-    def cMo_true(self) -> np.ndarray:
-        """Ground truth ``cMo`` now: for exact features and metrics, never for vision-based control."""
-        return inverse(self.wMc) @ self.wMo
-
-    def link_poses(self) -> dict[str, np.ndarray]:
-        """World poses of the chassis, the arm's links and the camera (for the recording's 3D view)."""
-        out: dict[str, np.ndarray] = {}
-        for name in ("chassis", "turret", "upper_arm", "forearm"):
-            b = self.model.body(name).id
-            M = np.eye(4)
-            M[:3, :3] = self.data.xmat[b].reshape(3, 3)
-            M[:3, 3] = self.data.xpos[b]
-            out[name] = M
-        out["camera"] = self.wMc
-        return out
+    def _link_bodies(self) -> list[int]:
+        return [self.model.body(name).id for name in LINKS]
 
     def reset(self, q0: np.ndarray) -> None:
         """Put the cart at rest at ``q0`` (time 0)."""
@@ -175,12 +123,7 @@ class CartWorld:
         if np.any(out):
             j = int(np.flatnonzero(out)[0])
             raise ValueError(f"q0[{j}] = {q0[j]:.4f} is outside the limits [{lo[j]:.4f}, {hi[j]:.4f}] of {JOINTS[j]}")
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[self._qadr] = q0
-        self.q_ref = q0.copy()
-        self.data.ctrl[self._pos_act] = q0
-        self.data.ctrl[self._vel_act] = 0.0
-        mujoco.mj_forward(self.model, self.data)
+        self._reset_at(q0)
 
     def step(self, u: np.ndarray, duration: float) -> int:
         """Hold the inputs ``u = (v, omega, q1dot, q2dot, q3dot)`` for ``duration`` s; returns the physics steps.
@@ -189,23 +132,7 @@ class CartWorld:
         actuators track it, the velocity actuators track ``S(q_ref) u``.
         """
         u = np.asarray(u, dtype=float).reshape(5)
-        h = self.dt_physics
-        n = max(1, int(round(duration / h)))
-        for _ in range(n):
-            qd = nonholonomic_map(self.q_ref) @ u
-            self.q_ref = self.q_ref + qd * h
-            self.data.ctrl[self._pos_act] = self.q_ref
-            self.data.ctrl[self._vel_act] = qd
-            mujoco.mj_step(self.model, self.data)
-        mujoco.mj_forward(self.model, self.data)
-        return n
-
-    def render(self) -> np.ndarray:
-        """The camera's RGB image now, ``(H, W, 3)`` uint8."""
-        return self.camera.rgb(self.data)
-
-    def close(self) -> None:
-        self.camera.close()
+        return self._hold(lambda q_ref: nonholonomic_map(q_ref) @ u, duration)
 
 
 class CartPlant:

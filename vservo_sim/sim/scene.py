@@ -1,0 +1,216 @@
+"""A MuJoCo scene with an eye-in-hand camera and a target body: what the UR5's and the cart's worlds share.
+
+A scene file (``models/scenes/*.xml``) includes a robot MJCF whose camera is both a MuJoCo ``<camera>`` (for
+rendering) and a ``<site>`` of the same name in the vision frame (z forward, x right, y down), and holds a
+body (``target``) whose frame is the scenario's object frame. Each actuated joint ``j`` has a position
+actuator ``j_pos`` tracking a reference configuration ``q_ref`` and a velocity actuator ``j_vel`` tracking
+its rate. :class:`EyeInHandScene` loads the scene, finds the camera and the target, reads the simulated
+joints, integrates ``q_ref`` over a control period, renders and gives the ground-truth poses (``cMo_true``).
+Robot-specific worlds (:class:`vservo_sim.sim.world.World`, :class:`vservo_sim.sim.cart.CartWorld`) attach
+their kinematic model, joints and actuators in :meth:`EyeInHandScene._attach_robot`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..geometry import inverse  # noqa: E402
+from .camera import OffscreenCamera  # noqa: E402
+
+__all__ = ["SceneError", "EyeInHandScene", "SCENES_DIR", "scene_path"]
+
+#: Where the scene files live.
+SCENES_DIR = Path(__file__).resolve().parents[2] / "models" / "scenes"
+
+
+class SceneError(ValueError):
+    """The scene file cannot be used (missing, no camera, no target body, wrong joints, ...)."""
+
+
+def scene_path(name_or_path: str | Path) -> Path:
+    """A scene by name (``"ur5_cylinder"`` -> ``models/scenes/ur5_cylinder.xml``) or by path, absolute."""
+    p = Path(name_or_path)
+    if p.suffix != ".xml":
+        p = SCENES_DIR / f"{p.name}.xml"
+    p = p.resolve()  # MuJoCo resolves <include> meshes wrongly from a relative main path
+    if not p.is_file():
+        known = sorted(f.stem for f in SCENES_DIR.glob("*.xml"))
+        raise SceneError(f"no scene file {p} (scenes in {SCENES_DIR}: {known})")
+    return p
+
+
+class EyeInHandScene:
+    """A loaded scene: camera, target body, the robot's joints and actuators, ground-truth poses.
+
+    Args:
+        scene: scene name or path (see :func:`scene_path`).
+        width, height: image size (px).
+        fovy_deg: the camera's vertical field of view; default: the model's.
+        physics_dt: physics time step (s); default: the scene's ``<option timestep>``.
+        camera: name of the MuJoCo camera (and of the vision-frame site).
+        target_body: name of the body holding the target (its frame is the object frame).
+
+    Raises:
+        SceneError: no such scene, MuJoCo cannot load it, a bad ``physics_dt``, no target body or camera.
+    """
+
+    #: How construction errors name the target body.
+    _target_role = "the target"
+
+    def __init__(
+        self,
+        scene: str | Path,
+        *,
+        width: int,
+        height: int,
+        fovy_deg: float | None,
+        physics_dt: float | None,
+        camera: str,
+        target_body: str,
+    ) -> None:
+        self.scene = scene_path(scene)
+        try:
+            self.model = mujoco.MjModel.from_xml_path(str(self.scene))
+        except ValueError as exc:
+            raise SceneError(f"MuJoCo cannot load {self.scene}: {exc}") from exc
+        self.data = mujoco.MjData(self.model)
+        if physics_dt is not None:
+            if not physics_dt > 0:
+                raise SceneError(f"physics_dt must be positive, got {physics_dt}")
+            self.model.opt.timestep = float(physics_dt)
+        self._attach_robot(camera)
+        self._target = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, target_body)
+        if self._target < 0:
+            raise SceneError(f"scene {self.scene.name} has no body named {target_body!r} ({self._target_role})")
+        self.target_body = target_body
+        cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if cam_id < 0:
+            raise SceneError(f"scene {self.scene.name} has no camera named {camera!r}")
+        if fovy_deg is not None:
+            self.model.cam_fovy[cam_id] = float(fovy_deg)
+        self.camera = OffscreenCamera(self.model, cam_id, width, height)
+        self._site = self.model.site(camera).id
+
+    # -- what a robot world provides ---------------------------------------------------------------------
+
+    def _attach_robot(self, camera: str) -> None:
+        """Build the robot's kinematic model (camera frame ``camera``), then :meth:`_bind`; raise SceneError."""
+        raise NotImplementedError
+
+    def _link_bodies(self) -> list[int]:
+        """Ids of the robot bodies :meth:`link_poses` reports, base first."""
+        raise NotImplementedError
+
+    # -- construction helpers ----------------------------------------------------------------------------
+
+    def _ids(self, obj: mujoco.mjtObj, names: Sequence[str]) -> list[int]:
+        """MuJoCo ids of ``names`` (-1 where missing)."""
+        return [mujoco.mj_name2id(self.model, obj, name) for name in names]
+
+    def _actuator_ids(self, joints: Sequence[str]) -> tuple[list[int], list[int]]:
+        """Ids of the ``<joint>_pos`` and ``<joint>_vel`` actuators (-1 where missing)."""
+        return tuple(self._ids(mujoco.mjtObj.mjOBJ_ACTUATOR, [f"{j}_{k}" for j in joints]) for k in ("pos", "vel"))
+
+    def _bind(self, joint_ids: Sequence[int], pos_act: Sequence[int], vel_act: Sequence[int]) -> None:
+        """Record where the controlled joints live in ``qpos`` / ``qvel`` and their actuators (ids checked)."""
+        self._qadr = np.array([self.model.jnt_qposadr[i] for i in joint_ids])
+        self._vadr = np.array([self.model.jnt_dofadr[i] for i in joint_ids])
+        self._pos_act, self._vel_act = np.array(pos_act), np.array(vel_act)
+        self.q_ref = np.zeros(len(joint_ids))
+
+    # -- state -------------------------------------------------------------------------------------------
+
+    @property
+    def dt_physics(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def q(self) -> np.ndarray:
+        """The controlled joints' positions now."""
+        return self.data.qpos[self._qadr].copy()
+
+    @property
+    def qdot(self) -> np.ndarray:
+        return self.data.qvel[self._vadr].copy()
+
+    def _body_pose(self, bid: int) -> np.ndarray:
+        M = np.eye(4)
+        M[:3, :3] = self.data.xmat[bid].reshape(3, 3)
+        M[:3, 3] = self.data.xpos[bid]
+        return M
+
+    @property
+    def wMc(self) -> np.ndarray:
+        """The camera (vision frame) pose in the world, from the simulator (the camera site)."""
+        M = np.eye(4)
+        M[:3, :3] = self.data.site_xmat[self._site].reshape(3, 3)
+        M[:3, 3] = self.data.site_xpos[self._site]
+        return M
+
+    @property
+    def wMo(self) -> np.ndarray:
+        """The target (object frame) pose in the world, from the simulator."""
+        return self._body_pose(self._target)
+
+    @property
+    def cMo_true(self) -> np.ndarray:
+        """Ground truth ``cMo`` at this instant: for exact features and metrics, never for vision-based control."""
+        return inverse(self.wMc) @ self.wMo
+
+    def link_poses(self) -> dict[str, np.ndarray]:
+        """World poses (4x4) of the robot's bodies, base first, then the camera (for recording)."""
+        out = {self.model.body(b).name: self._body_pose(b) for b in self._link_bodies()}
+        out["camera"] = self.wMc
+        return out
+
+    # -- reset and stepping ------------------------------------------------------------------------------
+
+    def _reset_at(self, q0: np.ndarray) -> None:
+        """Put the robot at rest at ``q0`` (already checked), time 0, the reference at ``q0``."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self._qadr] = q0
+        self.q_ref = q0.copy()
+        self.data.ctrl[self._pos_act] = self.q_ref
+        self.data.ctrl[self._vel_act] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def _hold(self, rate: Callable[[np.ndarray], np.ndarray], duration: float) -> int:
+        """Advance ``duration`` s of physics; returns the steps taken.
+
+        At each physics step of length ``h`` the joint rate is ``qd = rate(q_ref)``; the reference moves by
+        ``qd h``, the position actuators track it and the velocity actuators track ``qd``.
+        """
+        h = self.dt_physics
+        n = max(1, int(round(duration / h)))
+        for _ in range(n):
+            qd = rate(self.q_ref)
+            self.q_ref = self.q_ref + qd * h
+            self.data.ctrl[self._pos_act] = self.q_ref
+            self.data.ctrl[self._vel_act] = qd
+            mujoco.mj_step(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)  # poses (and the render) of the state mj_step ended in
+        return n
+
+    def render(self) -> np.ndarray:
+        """The camera's RGB image now, ``(H, W, 3)`` uint8."""
+        return self.camera.rgb(self.data)
+
+    def close(self) -> None:
+        self.camera.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
