@@ -374,6 +374,10 @@ def _summary_table(result: RunResult):
     ]
     if s["limits"] is not None:
         rows.append(("velocity limit hits", str(s["limits"]["hits"])))
+    for kind, params in (s.get("extraction_error") or {}).items():
+        if isinstance(params, dict):
+            text = ", ".join(f"{name} {v['median']:.3g}/{v['max']:.3g} {v['unit']}" for name, v in params.items())
+            rows.append((f"extraction error {kind} (median/max)", text))
     for r in rows:
         tab.add_row(*r)
     return tab
