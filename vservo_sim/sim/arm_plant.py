@@ -4,7 +4,7 @@ Each control period (the scenario's ``task.dt``, the camera period):
 
 - ``observe()`` renders the eye-in-hand camera, and the vision tracker measures ``s`` from the RGB image
   only; the simulator's poses give ``cMo_true`` and the exact ``s_true`` of the same instant (ground
-  truth, labelled, for the extraction error and the recording);
+  truth, labelled, for the extraction error and the recording): :class:`vservo_sim.sim.vision_plant.VisionPlant`;
 - ``apply(T_S)`` maps the camera twist to joint velocities through the Pinocchio camera Jacobian
   (:meth:`vservo_sim.robots.Arm.velocity`) and holds them for one period of physics.
 
@@ -19,20 +19,16 @@ Scenario keys read here (all optional)::
 
 from __future__ import annotations
 
-import logging
-import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from ..features.base import DegenerateGeometryError
-from .plant import Observation, StepInfo
+from .plant import StepInfo
+from .vision_plant import VisionPlant
 from .world import World
 
 __all__ = ["ArmPlant", "ArmConfigError", "arm_plant"]
-
-log = logging.getLogger(__name__)
 
 #: Scene used for a scenario whose [arm] names none, by the kind of its first target.
 DEFAULT_SCENES = {"cylinder": "ur5_cylinder", "sphere": "ur5_sphere"}
@@ -44,7 +40,7 @@ class ArmConfigError(ValueError):
     """The scenario's [arm] / [camera] sections cannot drive the arm (unknown key, bad q0, no scene)."""
 
 
-class ArmPlant:
+class ArmPlant(VisionPlant):
     """A scenario's features, seen by the UR5's eye-in-hand camera in a MuJoCo scene.
 
     Args:
@@ -60,6 +56,7 @@ class ArmPlant:
     """
 
     robot = "ur5"
+    _robot_name = "arm"
 
     def __init__(
         self,
@@ -76,43 +73,12 @@ class ArmPlant:
             raise ArmConfigError(f"the control period must be positive, got {dt}")
         if start_cMo is None and q0 is None:
             raise ArmConfigError("give the arm's start: q0 or start_cMo")
-        self.world = world
-        self.features = features
-        self.dt = float(dt)
-        self.supply_terms = bool(supply_terms)
+        self._setup(world, features, dt, tracker_factory, rendered=True, supply_terms=supply_terms)
         self._start_cMo = None if start_cMo is None else np.asarray(start_cMo, dtype=float)
         self._q0 = None if q0 is None else np.asarray(q0, dtype=float)
-        if tracker_factory is None:
-            from ..vision import FeatureTracker
-
-            tracker_factory = FeatureTracker
-        self._make_tracker = tracker_factory
-        self.tracker = None
-        self.timings: dict[str, list[float]] = {}
-        self._s_meas: list[np.ndarray] = []
-        self._s_true: list[np.ndarray] = []
-        self._frame = 0
-        self._cond_max = 0.0
         self.reset()
 
     # -- Plant protocol ----------------------------------------------------------------------------------
-
-    @property
-    def wMc(self) -> np.ndarray:
-        return self.world.wMc
-
-    @property
-    def wMo(self) -> np.ndarray:
-        return self.world.wMo
-
-    @property
-    def intrinsics(self):
-        """The camera's :class:`vservo_sim.intrinsics.Intrinsics` (for the recorder)."""
-        return self.world.camera.intrinsics
-
-    def link_poses(self) -> dict[str, np.ndarray]:
-        """World poses of the arm's links and camera now (for the recording's 3D view)."""
-        return self.world.link_poses()
 
     def reset(self) -> None:
         if self._q0 is not None:
@@ -120,63 +86,12 @@ class ArmPlant:
         else:
             self.world.reset_to_cMo(self._start_cMo)
         self.q0 = self.world.q
-        self.tracker = self._make_tracker(self.features, self.world.camera.intrinsics)
-        self.timings = {k: [] for k in ("render", "extract", "control", "physics")}
-        self._s_meas, self._s_true = [], []
-        self._frame = 0
+        self._reset_tracking()
         self._cond_max = 0.0
 
-    def observe(self) -> Observation:
-        t0 = time.perf_counter()
-        image = self.world.render()
-        t1 = time.perf_counter()
-        if self._frame == 0:
-            # Initialisation, as a user clicking the features on the first image: the exact projection
-            # of the start pose is the guess the tracker refines (within its init band) on the image.
-            res = self.tracker.init(image, self.features.project(self.world.cMo_true))
-        else:
-            res = self.tracker.update(image)
-        t2 = time.perf_counter()
-        s = res.s if res.ok else None
-        self.timings["render"].append(t1 - t0)
-        self.timings["extract"].append(t2 - t1)
-        cMo = self.world.cMo_true
-        try:
-            s_true = self.features.project(cMo)
-        except DegenerateGeometryError:
-            s_true = None
-        frame = self._frame
-        self._frame += 1
-        if s is None:
-            msg = res.message or f"frame {frame}: feature lost"
-            log.warning("tracking lost: %s", msg)
-            return Observation(None, cMo, status="lost", message=msg, s_true=s_true, image=image)
-        extras: dict[str, Any] = {"frame": frame}
-        if s_true is not None:
-            self._s_meas.append(np.asarray(s, dtype=float))
-            self._s_true.append(s_true)
-        terms = self.features.terms(cMo) if self.supply_terms else None
-        return Observation(
-            np.asarray(s, dtype=float),
-            cMo,
-            terms=terms,
-            terms_source="ground_truth" if terms is not None else "none",
-            s_true=s_true,
-            image=image,
-            extras=extras,
-        )
-
     def apply(self, T_S: np.ndarray) -> StepInfo:
-        t0 = time.perf_counter()
-        cmd = self.world.arm.velocity(self.world.q, T_S, self.dt)
-        t1 = time.perf_counter()
-        self.world.step(cmd.qdot, self.dt)
-        t2 = time.perf_counter()
-        self.timings["control"].append(t1 - t0)
-        self.timings["physics"].append(t2 - t1)
+        cmd = self._drive(self.world.arm, T_S, "qdot")
         self._cond_max = max(self._cond_max, cmd.cond)
-        if cmd.status != "ok":
-            log.warning("arm stopped: %s: %s", cmd.status, cmd.message)
         return StepInfo(
             T_S_applied=cmd.T_S_applied,
             wMc=self.world.wMc,
@@ -191,20 +106,8 @@ class ArmPlant:
 
     # -- reporting ---------------------------------------------------------------------------------------
 
-    def extraction_summary(self) -> dict[str, Any]:
-        """Median and max over the run of each parameter's extraction error, per feature type (px, deg,
-        relative): :func:`vservo_sim.vision.extraction_error` of the measured vs. exact features."""
-        if not self._s_meas:
-            return {}
-        from ..vision import extraction_error
-
-        return extraction_error(
-            self.features, np.array(self._s_meas), np.array(self._s_true), self.world.camera.intrinsics
-        )
-
     def summary(self) -> dict[str, Any]:
         """Merged into the run summary's ``plant`` entry by the runner."""
-        timing = {k: float(np.mean(v)) if v else 0.0 for k, v in self.timings.items()}
         return {
             "scene": self.world.scene.stem,
             "image_size": [self.world.camera.width, self.world.camera.height],
@@ -214,11 +117,8 @@ class ArmPlant:
             "cond_max": self._cond_max,
             "frames": self._frame,
             "extraction_error": self.extraction_summary(),
-            "mean_seconds": timing,
+            "mean_seconds": self._mean_seconds(),
         }
-
-    def close(self) -> None:
-        self.world.close()
 
 
 ARM_KEYS = {"scene", "q0", "physics_dt", "joint_margin"}

@@ -27,9 +27,7 @@ the plant checks it and, if not, says which ``cMo`` to write.
 
 from __future__ import annotations
 
-import logging
 import os
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -40,15 +38,13 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from ..features.base import DegenerateGeometryError  # noqa: E402
 from ..geometry import as_se3  # noqa: E402
 from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map  # noqa: E402
-from .plant import Observation, StepInfo  # noqa: E402
+from .plant import StepInfo  # noqa: E402
 from .scene import EyeInHandScene, SceneError  # noqa: E402
+from .vision_plant import VisionPlant  # noqa: E402
 
 __all__ = ["CartConfigError", "CartWorld", "CartPlant", "cart_plant", "CART_KEYS", "DEFAULT_CAMERA"]
-
-log = logging.getLogger(__name__)
 
 #: Camera defaults when the scenario has no [camera] section.
 DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 60.0}
@@ -135,7 +131,7 @@ class CartWorld(EyeInHandScene):
         return self._hold(lambda q_ref: nonholonomic_map(q_ref) @ u, duration)
 
 
-class CartPlant:
+class CartPlant(VisionPlant):
     """A scenario's features seen by the cart's camera (a :class:`vservo_sim.sim.plant.Plant`).
 
     Args:
@@ -149,6 +145,8 @@ class CartPlant:
     """
 
     robot = "cart"
+    _lost_log = "cart: %s"
+    _robot_name = "cart"
 
     def __init__(
         self,
@@ -163,96 +161,20 @@ class CartPlant:
     ) -> None:
         if not dt > 0:
             raise CartConfigError(f"the control period must be positive, got {dt}")
-        self.world, self.features, self.dt = world, features, float(dt)
+        self._setup(world, features, dt, tracker_factory, rendered=rendered, supply_terms=supply_terms)
         self.q0 = np.asarray(q0, dtype=float).reshape(6)
-        self.rendered, self.supply_terms = bool(rendered), bool(supply_terms)
-        if tracker_factory is None and self.rendered:
-            from ..vision import FeatureTracker
-
-            tracker_factory = FeatureTracker
-        self._make_tracker = tracker_factory
         self.reset()
 
     # -- Plant protocol ----------------------------------------------------------------------------------
 
-    @property
-    def wMc(self) -> np.ndarray:
-        return self.world.wMc
-
-    @property
-    def wMo(self) -> np.ndarray:
-        return self.world.wMo
-
-    @property
-    def intrinsics(self):
-        """The camera's intrinsics (for the recorder)."""
-        return self.world.camera.intrinsics
-
-    def link_poses(self) -> dict[str, np.ndarray]:
-        return self.world.link_poses()
-
     def reset(self) -> None:
         self.world.reset(self.q0)
-        self.tracker = self._make_tracker(self.features, self.world.camera.intrinsics) if self.rendered else None
-        self.timings: dict[str, list[float]] = {k: [] for k in ("render", "extract", "control", "physics")}
+        self._reset_tracking()
         #: per applied period: configuration after it, inputs, twist residual, cond(J_c), |q - q_ref|
         self.history: dict[str, list] = {k: [] for k in ("q", "u", "residual", "cond", "tracking")}
-        self._s_meas: list[np.ndarray] = []
-        self._s_true: list[np.ndarray] = []
-        self._frame = 0
-
-    def observe(self) -> Observation:
-        cMo = self.world.cMo_true
-        try:
-            s_true = self.features.project(cMo)
-        except DegenerateGeometryError:
-            s_true = None
-        frame = self._frame
-        self._frame += 1
-        image = None
-        if self.rendered:
-            t0 = time.perf_counter()
-            image = self.world.render()
-            t1 = time.perf_counter()
-            if frame == 0:
-                # as a user clicking the features on the first image: the start pose's exact projection is the
-                # guess the tracker refines on the image
-                res = self.tracker.init(image, self.features.project(cMo))
-            else:
-                res = self.tracker.update(image)
-            self.timings["render"].append(t1 - t0)
-            self.timings["extract"].append(time.perf_counter() - t1)
-            s, msg = (res.s if res.ok else None), res.message
-        else:
-            s, msg = s_true, "" if s_true is not None else f"frame {frame}: the exact projection degenerates"
-        if s is None:
-            msg = msg or f"frame {frame}: feature lost"
-            log.warning("cart: %s", msg)
-            return Observation(None, cMo, status="lost", message=msg, s_true=s_true, image=image)
-        s = np.asarray(s, dtype=float)
-        if self.rendered and s_true is not None:
-            self._s_meas.append(s)
-            self._s_true.append(s_true)
-        terms = self.features.terms(cMo) if self.supply_terms else None
-        return Observation(
-            s,
-            cMo,
-            terms=terms,
-            terms_source="ground_truth" if terms is not None else "none",
-            s_true=s_true if self.rendered else s,
-            image=image,
-            extras={"frame": frame},
-        )
 
     def apply(self, T_S: np.ndarray) -> StepInfo:
-        t0 = time.perf_counter()
-        q = self.world.q
-        cmd = self.world.cart.velocity(q, T_S, self.dt)
-        t1 = time.perf_counter()
-        self.world.step(cmd.u, self.dt)
-        t2 = time.perf_counter()
-        self.timings["control"].append(t1 - t0)
-        self.timings["physics"].append(t2 - t1)
+        cmd = self._drive(self.world.cart, T_S, "u")
         q_new = self.world.q
         h = self.history
         h["q"].append(q_new)
@@ -260,8 +182,6 @@ class CartPlant:
         h["residual"].append(cmd.residual)
         h["cond"].append(cmd.cond)
         h["tracking"].append(np.abs(q_new - self.world.q_ref))
-        if cmd.status != "ok":
-            log.warning("cart stopped: %s: %s", cmd.status, cmd.message)
         return StepInfo(
             T_S_applied=cmd.T_S_applied,
             wMc=self.world.wMc,
@@ -275,16 +195,6 @@ class CartPlant:
         )
 
     # -- reporting ---------------------------------------------------------------------------------------
-
-    def extraction_summary(self) -> dict[str, Any]:
-        """Median and max of the extraction error per feature type over the run (rendered mode only)."""
-        if not self._s_meas:
-            return {}
-        from ..vision import extraction_error
-
-        return extraction_error(
-            self.features, np.array(self._s_meas), np.array(self._s_true), self.world.camera.intrinsics
-        )
 
     def summary(self) -> dict[str, Any]:
         """Merged into the run summary's ``plant`` entry by the runner."""
@@ -303,11 +213,8 @@ class CartPlant:
             "tracking_error_max": {"base_xy_m": float(track[:2].max()), "joints_rad": float(track[2:].max())},
             "frames": self._frame,
             "extraction_error": self.extraction_summary() or None,
-            "mean_seconds": {k: float(np.mean(v)) if v else 0.0 for k, v in self.timings.items()},
+            "mean_seconds": self._mean_seconds(),
         }
-
-    def close(self) -> None:
-        self.world.close()
 
 
 def _pose_text(cMo: np.ndarray) -> str:

@@ -1,0 +1,175 @@
+"""A plant whose features come from the rendered image through the vision tracker: the UR5's and the cart's.
+
+Each control period (DESIGN.md, "the loop") :meth:`VisionPlant.observe` takes the simulator's poses
+(``cMo_true`` and the exact ``s_true`` of the same instant: ground truth, labelled, for the extraction error
+and the recording), renders the eye-in-hand camera and measures ``s`` in the RGB image only: on the first
+frame the tracker is initialised from the start pose's exact projection (as a user clicking the features on
+the first image), then it follows the features. A plant built with ``rendered=False`` returns the exact
+projection instead (the ground-truth mode). :meth:`VisionPlant._drive` maps ``T_S`` to the robot's inputs
+(``robot.velocity``) and holds them for one period of physics, both timed.
+
+Subclasses (:class:`vservo_sim.sim.arm_plant.ArmPlant`, :class:`vservo_sim.sim.cart.CartPlant`) own the start,
+``apply`` and ``summary``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..features.base import DegenerateGeometryError
+from .plant import Observation
+from .scene import EyeInHandScene
+
+__all__ = ["VisionPlant", "TIMED_STAGES"]
+
+#: The stages of a control period whose durations ``timings`` keeps (s).
+TIMED_STAGES = ("render", "extract", "control", "physics")
+
+
+class VisionPlant:
+    """The plumbing of a :class:`vservo_sim.sim.plant.Plant` seeing its features through a MuJoCo camera.
+
+    Attributes set by :meth:`_setup`: ``world`` (an :class:`vservo_sim.sim.scene.EyeInHandScene`), ``features``
+    (the scenario's FeatureSet), ``dt`` (the control period), ``rendered``, ``supply_terms``.
+    """
+
+    #: ``logging`` format of a lost-feature warning (one ``%s``: the message), logged as the subclass's module.
+    _lost_log = "tracking lost: %s"
+    #: How the stop warning names the robot.
+    _robot_name = "robot"
+
+    world: EyeInHandScene
+
+    def _setup(
+        self,
+        world: EyeInHandScene,
+        features,
+        dt: float,
+        tracker_factory: Callable[..., Any] | None,
+        *,
+        rendered: bool,
+        supply_terms: bool,
+    ) -> None:
+        """Keep the world and the features; default tracker: :class:`vservo_sim.vision.FeatureTracker`."""
+        self.world, self.features, self.dt = world, features, float(dt)
+        self.rendered, self.supply_terms = bool(rendered), bool(supply_terms)
+        if tracker_factory is None and self.rendered:
+            from ..vision import FeatureTracker
+
+            tracker_factory = FeatureTracker
+        self._make_tracker = tracker_factory
+
+    # -- Plant protocol ----------------------------------------------------------------------------------
+
+    @property
+    def wMc(self) -> np.ndarray:
+        return self.world.wMc
+
+    @property
+    def wMo(self) -> np.ndarray:
+        return self.world.wMo
+
+    @property
+    def intrinsics(self):
+        """The camera's :class:`vservo_sim.intrinsics.Intrinsics` (for the recorder)."""
+        return self.world.camera.intrinsics
+
+    def link_poses(self) -> dict[str, np.ndarray]:
+        """World poses of the robot's links and camera now (for the recording's 3D view)."""
+        return self.world.link_poses()
+
+    def _reset_tracking(self) -> None:
+        """A fresh tracker (rendered mode), empty timings and extraction records, frame 0."""
+        self.tracker = self._make_tracker(self.features, self.world.camera.intrinsics) if self.rendered else None
+        self.timings: dict[str, list[float]] = {k: [] for k in TIMED_STAGES}
+        self._s_meas: list[np.ndarray] = []
+        self._s_true: list[np.ndarray] = []
+        self._frame = 0
+
+    def observe(self) -> Observation:
+        """The features now: measured in the rendered image (or exact), with the ground truth beside them."""
+        cMo = self.world.cMo_true
+        try:
+            s_true = self.features.project(cMo)
+        except DegenerateGeometryError:
+            s_true = None
+        frame = self._frame
+        self._frame += 1
+        image = None
+        if self.rendered:
+            t0 = time.perf_counter()
+            image = self.world.render()
+            t1 = time.perf_counter()
+            if frame == 0:
+                # as a user clicking the features on the first image: the start pose's exact projection is the
+                # guess the tracker refines (within its init band) on the image
+                res = self.tracker.init(image, self.features.project(cMo))
+            else:
+                res = self.tracker.update(image)
+            self.timings["render"].append(t1 - t0)
+            self.timings["extract"].append(time.perf_counter() - t1)
+            s, msg = (res.s if res.ok else None), res.message
+        else:
+            s, msg = s_true, "" if s_true is not None else f"frame {frame}: the exact projection degenerates"
+        if s is None:
+            msg = msg or f"frame {frame}: feature lost"
+            logging.getLogger(type(self).__module__).warning(self._lost_log, msg)
+            return Observation(None, cMo, status="lost", message=msg, s_true=s_true, image=image)
+        s = np.asarray(s, dtype=float)
+        if self.rendered and s_true is not None:
+            self._s_meas.append(s)
+            self._s_true.append(s_true)
+        terms = self.features.terms(cMo) if self.supply_terms else None
+        return Observation(
+            s,
+            cMo,
+            terms=terms,
+            terms_source="ground_truth" if terms is not None else "none",
+            s_true=s_true,
+            image=image,
+            extras={"frame": frame},
+        )
+
+    def _drive(self, robot, T_S: np.ndarray, inputs: str):
+        """``robot.velocity(q, T_S, dt)`` held for one period (``world.step(cmd.<inputs>, dt)``); the command.
+
+        The control and physics durations go to ``timings``; a stop (status not ok) is logged.
+        """
+        t0 = time.perf_counter()
+        cmd = robot.velocity(self.world.q, T_S, self.dt)
+        t1 = time.perf_counter()
+        self.world.step(getattr(cmd, inputs), self.dt)
+        t2 = time.perf_counter()
+        self.timings["control"].append(t1 - t0)
+        self.timings["physics"].append(t2 - t1)
+        if cmd.status != "ok":
+            logging.getLogger(type(self).__module__).warning(
+                "%s stopped: %s: %s", self._robot_name, cmd.status, cmd.message
+            )
+        return cmd
+
+    # -- reporting ---------------------------------------------------------------------------------------
+
+    def extraction_summary(self) -> dict[str, Any]:
+        """Median and max over the run of each parameter's extraction error, per feature type (px, deg,
+        relative): :func:`vservo_sim.vision.extraction_error` of the measured vs. exact features (rendered
+        mode only)."""
+        if not self._s_meas:
+            return {}
+        from ..vision import extraction_error
+
+        return extraction_error(
+            self.features, np.array(self._s_meas), np.array(self._s_true), self.world.camera.intrinsics
+        )
+
+    def _mean_seconds(self) -> dict[str, float]:
+        """Mean duration of each timed stage over the run (0 for a stage never run)."""
+        return {k: float(np.mean(v)) if v else 0.0 for k, v in self.timings.items()}
+
+    def close(self) -> None:
+        self.world.close()
