@@ -12,7 +12,6 @@ to respect the joint velocity limits, and stopped (with a status and reason) bef
 from __future__ import annotations
 
 import logging
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import pinocchio as pin
 
 from ..geometry import as_matrix, as_se3
 from ._dls import damped_solve, limit_reached, scale_to_limits
+from ._mjcf import custom_numeric
 
 __all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOME"]
 
@@ -224,9 +224,7 @@ class Arm:
 
 def _velocity_limits(mjcf: Path, nq: int) -> np.ndarray:
     """The ``<custom><numeric name="..velocity_limit" data=".."/>`` of the MJCF (rad/s)."""
-    for numeric in ET.parse(mjcf).getroot().iter("numeric"):
-        if numeric.get("name", "").endswith("velocity_limit"):
-            values = np.array([float(v) for v in numeric.get("data", "").split()])
-            if values.shape == (nq,):
-                return values
+    values = custom_numeric(mjcf, lambda name: name.endswith("velocity_limit"), nq)
+    if values is not None:
+        return values
     raise ArmModelError(f"{mjcf.name} has no <numeric name='*velocity_limit'> with {nq} values: pass qdot_max")

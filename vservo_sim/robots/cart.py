@@ -20,7 +20,6 @@ squares near singularities, scaled to the input limits): the least-squares twist
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._dls import damped_solve, limit_reached, scale_to_limits
+from ._mjcf import custom_numeric
 
 __all__ = [
     "Cart",
@@ -193,9 +193,7 @@ class Cart:
 
 def _input_limits(mjcf: Path) -> np.ndarray:
     """The ``<custom><numeric name="cart_input_limit" data=".."/>`` of the MJCF."""
-    for numeric in ET.parse(mjcf).getroot().iter("numeric"):
-        if numeric.get("name", "") == "cart_input_limit":
-            values = np.array([float(v) for v in numeric.get("data", "").split()])
-            if values.shape == (5,):
-                return values
+    values = custom_numeric(mjcf, lambda name: name == "cart_input_limit", 5)
+    if values is not None:
+        return values
     raise CartModelError(f"{mjcf.name} has no <numeric name='cart_input_limit'> with 5 values: pass u_max")
