@@ -1,5 +1,6 @@
 """Wall time of the rendered closed loop on the UR5, split render / extract / control / physics / record,
-beside the render-only time of the same scene and camera, and the peak RSS.
+beside the render-only time of the same scene and camera (the loop's own states, rendered back to back),
+and the peak RSS.
 
 Run: ``.venv/bin/python benchmarks/bench_loop.py [--scenario cylinder] [--iterations 150] [--json]``
 
@@ -58,14 +59,33 @@ def _make_recorder(sc, plant, rrd: Path):
     )
 
 
-def _render_only(plant, n: int) -> float:
-    """Mean seconds of rendering the same scene and camera, the arm held still."""
+def _record_states(plant) -> list[np.ndarray]:
+    """Keep the simulator state (qpos) of every frame the plant renders, for :func:`_render_only`."""
+    states: list[np.ndarray] = []
+    observe = plant.observe
+
+    def observe_and_keep():
+        states.append(plant.world.data.qpos.copy())
+        return observe()
+
+    plant.observe = observe_and_keep
+    return states
+
+
+def _render_only(plant, states: list[np.ndarray]) -> float:
+    """Mean seconds of rendering the same scene and camera at the same states as the loop (the views differ
+    along a run, and so does the render cost), with nothing else running."""
+    import mujoco
+
     world = plant.world
-    world.render()
-    t0 = time.perf_counter()
-    for _ in range(n):
+    total = 0.0
+    for q in states:
+        world.data.qpos[:] = q
+        mujoco.mj_forward(world.model, world.data)
+        t0 = time.perf_counter()
         world.render()
-    return (time.perf_counter() - t0) / n
+        total += time.perf_counter() - t0
+    return total / max(len(states), 1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         args.scenario, overrides={"robot": "ur5", "camera.width": args.width, "camera.height": args.height}
     )
     plant = arm_plant(sc)
+    states = _record_states(plant)
     with tempfile.TemporaryDirectory() as tmp:
         inner = None if args.no_record else _make_recorder(sc, plant, Path(tmp) / "bench.rrd")
         rec = _TimedRecorder(inner)
@@ -95,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     parts["record"] = float(np.mean(rec.times)) * 1e3 if rec.times else 0.0
     total = wall / (n + 1) * 1e3
     parts["other"] = total - sum(parts.values())
-    render_only = _render_only(plant, 100) * 1e3
+    render_only = _render_only(plant, states) * 1e3
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     period_ms = 1e3 / CAMERA_HZ
     out = {
@@ -107,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
         "ms_per_iteration": {"total": total, **parts},
         "render_only_ms": render_only,
         "total_over_render_only": total / render_only,
+        # the loop's own work besides rendering, against the render-only time: what the loop adds to a render
+        "besides_render_over_render_only": (total - parts["render"]) / render_only,
+        "in_loop_render_over_render_only": parts["render"] / render_only,
         "real_time_factor_30hz": period_ms / total,
         "peak_rss_mb": rss_mb,
         "extraction_error": res.summary["plant"].get("extraction_error", {}),
@@ -121,6 +145,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {k:<8s} {v:7.2f} ms")
     print(f"  render-only (same scene and camera): {render_only:.2f} ms")
     print(f"  total / render-only: {out['total_over_render_only']:.2f} (target <= 1.25)")
+    print(
+        f"  of which: in-loop render / render-only {out['in_loop_render_over_render_only']:.2f},"
+        f" work besides rendering / render-only {out['besides_render_over_render_only']:.2f}"
+    )
     print(f"  real-time factor at {CAMERA_HZ:g} Hz: {out['real_time_factor_30hz']:.2f} (target >= 2)")
     print(f"  peak RSS: {rss_mb:.0f} MB (target <= 600)")
     return 0
