@@ -13,6 +13,7 @@ their kinematic model, joints and actuators in :meth:`EyeInHandScene._attach_rob
 from __future__ import annotations
 
 import os
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -46,7 +47,7 @@ def scene_path(name_or_path: str | Path) -> Path:
     return p
 
 
-class EyeInHandScene:
+class EyeInHandScene(ABC):
     """A loaded scene: camera, target body, the robot's joints and actuators, ground-truth poses.
 
     Args:
@@ -100,13 +101,13 @@ class EyeInHandScene:
 
     # -- what a robot world provides ---------------------------------------------------------------------
 
+    @abstractmethod
     def _attach_robot(self, camera: str) -> None:
         """Build the robot's kinematic model (camera frame ``camera``), then :meth:`_bind`; raise SceneError."""
-        raise NotImplementedError
 
+    @abstractmethod
     def _link_bodies(self) -> list[int]:
         """Ids of the robot bodies :meth:`link_poses` reports, base first."""
-        raise NotImplementedError
 
     # -- construction helpers ----------------------------------------------------------------------------
 
