@@ -141,6 +141,11 @@ def fit_ellipse(
     if fit is None:
         return None
     centre_f, mu_f = fit
+    return _result(pts, centre_f, mu_f, K, expected)
+
+
+def _result(pts: np.ndarray, centre_f: np.ndarray, mu_f: np.ndarray, K: Intrinsics, expected: float) -> EllipseFit:
+    """The fit's features in normalized coordinates, with its RMS radial residual over the inlier points ``pts``."""
     res = float(np.sqrt(np.mean(radial_distance(pts, centre_f, mu_f) ** 2)))
     return EllipseFit(
         s=ellipse_to_normalized(centre_f, mu_f, K),
@@ -206,14 +211,4 @@ def _fit_found(found: EdgeSamples, K: Intrinsics) -> EllipseFit | None:
         prev = sel
         if tol is not None:
             sel = np.abs(radial_distance(found.uv, centre_f, mu_f)) <= tol
-    pts = found.uv[sel]
-    res = float(np.sqrt(np.mean(radial_distance(pts, centre_f, mu_f) ** 2)))
-    return EllipseFit(
-        s=ellipse_to_normalized(centre_f, mu_f, K),
-        centre_px=centre_f,
-        mu_px=mu_f,
-        residual=res,
-        support=int(len(pts)),
-        expected=float(found.sites),
-        inliers=pts,
-    )
+    return _result(found.uv[sel], centre_f, mu_f, K, float(found.sites))
