@@ -20,6 +20,9 @@ def _parser() -> argparse.ArgumentParser:
         prog="vservo-sim",
         description="Visual servoing after Chaumette, Rives and Espiau (1993).",
     )
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"vservo-sim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="run a scenario (a name from scenarios/ or a path)")
