@@ -1,0 +1,165 @@
+"""The worker side: steps become drawings, JPEG images and buffered series, written as columns.
+
+:class:`_Writer` runs on the worker thread (:func:`_work`) or inline. Every :data:`FLUSH_EVERY` steps and at
+the end it writes its buffers with ``send_columns``.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import rerun as rr
+
+from ..draw import Drawing2D, draw_feature
+from ..features import FeatureSet
+from ..intrinsics import Intrinsics
+from .columns import (
+    Send,
+    _Buffer,
+    _joints_columns,
+    _jpeg_columns,
+    _points2d_columns,
+    _send_one,
+    _send_scalars,
+    _send_transforms,
+    _strips2d_columns,
+    _strips3d_columns,
+)
+from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS, _entity_part
+from .errors import RecordingError
+from .items import _STOP, _describe, _Links, _Series, _Step
+
+#: Most vertices kept in the drawn camera path (older vertices are subsampled so a step costs O(1)).
+MAX_PATH_VERTICES = 256
+#: Steps buffered by the worker between two writes of the series to the file.
+FLUSH_EVERY = 200
+
+
+class _Writer:
+    """Turns steps into drawings, JPEG images and buffered series, and writes them (on the worker thread)."""
+
+    def __init__(self, rec: rr.RecordingStream, features: FeatureSet, K: Intrinsics, jpeg_quality: int) -> None:
+        self.rec, self.features, self.K, self.jpeg_quality = rec, features, K, jpeg_quality
+        self.error_paths = [f"plots/error/{_entity_part(lab)}" for lab in features.labels]
+        self.measurement_paths = [p.replace("plots/error/", "plots/measurement_error/", 1) for p in self.error_paths]
+        self._buffers: dict[object, _Buffer] = {}
+        self._path: list[np.ndarray] = []
+        self._s_d: np.ndarray | None = None
+        self._now: tuple[int, float] = (0, 0.0)
+        self._steps = 0
+
+    def handle(self, item: _Step | _Links | _Series) -> None:
+        if isinstance(item, _Step):
+            self._step(item)
+        elif isinstance(item, _Links):
+            self._robot(item)
+        else:
+            self._scalars(item.items)
+
+    def _row(self, key: object, sender: Callable[[], Send], value: Any) -> None:
+        buf = self._buffers.get(key)
+        if buf is None:
+            buf = self._buffers[key] = _Buffer(sender())
+        buf.iterations.append(self._now[0])
+        buf.times.append(self._now[1])
+        buf.rows.append(value)
+
+    def flush(self, *, yield_gil: bool = False) -> None:
+        """Write every buffered row; ``yield_gil`` lets a waiting control loop run between buffers."""
+        for buf in self._buffers.values():
+            buf.send(self.rec)
+            if yield_gil:
+                time.sleep(0)
+
+    def _draw(self, s: np.ndarray) -> Drawing2D:
+        out = Drawing2D()
+        for f, sl in zip(self.features.features, self.features.slices):
+            out.extend(draw_feature(f.labels, s[sl], self.K))
+        return out
+
+    def _drawing(self, name: str, s: np.ndarray) -> None:
+        d = self._draw(s)
+        ent = f"{IMAGE}/features/{name}"
+        self._row(f"{ent}/lines", lambda: _send_one(f"{ent}/lines", _strips2d_columns), d.strips)
+        self._row(f"{ent}/points", lambda: _send_one(f"{ent}/points", _points2d_columns), d.points)
+
+    def _jpeg(self, img: np.ndarray) -> bytes:
+        import cv2
+
+        if img.ndim == 3:
+            img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR if img.shape[2] == 3 else cv2.COLOR_RGBA2BGR)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+        if not ok:
+            raise RecordingError(f"JPEG encoding failed for an image of shape {img.shape}")
+        return buf.tobytes()
+
+    def _step(self, st: _Step) -> None:
+        self._now = (st.iteration, st.t)
+        M = st.wMc
+        self._row("camera", lambda: _send_transforms(["world/camera"]), M)
+        if self._steps == 0:
+            self.rec.log("world/camera_start", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
+        self._path.append(M[:3, 3])
+        path = np.asarray(self._path)
+        if len(path) > MAX_PATH_VERTICES:
+            stride = -(-len(path) // MAX_PATH_VERTICES)
+            path = np.vstack([path[:-1:stride], path[-1:]])
+        self._row("path", lambda: _send_one("world/camera_path", _strips3d_columns), path)
+        if st.image is not None:
+            self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(st.image))
+        self._drawing("current", st.s)
+        if self._s_d is None or not np.array_equal(st.s_d, self._s_d):  # a fixed s_d is drawn once
+            self._drawing("desired", st.s_d)
+            self._s_d = st.s_d
+        self._row("error", lambda: _send_scalars(self.error_paths), st.error)
+        self._row("error_norm", lambda: _send_scalars(["plots/error_norm"]), st.error_norm)
+        self._row("T_S", lambda: _send_scalars([f"plots/T_S/{lab}" for lab in TWIST_LABELS]), st.T_S)
+        if st.s_true is not None:
+            self._drawing("true", st.s_true)
+            meas = self.features.error(st.s, st.s_true)
+            self._row("measurement_error", lambda: _send_scalars(self.measurement_paths), meas)
+        self._scalars(st.scalars)
+        self._steps += 1
+        if self._steps % FLUSH_EVERY == 0:
+            self.flush(yield_gil=True)
+
+    def _scalars(self, items: tuple[tuple[str, float], ...]) -> None:
+        if not items:
+            return
+        names = tuple(n for n, _ in items)
+        paths = [f"plots/extra/{_entity_part(n)}" for n in names]
+        self._row(("extra", names), lambda: _send_scalars(paths), [v for _, v in items])
+
+    def _robot(self, links: _Links) -> None:
+        key = ("links", links.names)
+        if key not in self._buffers:
+            entities = [f"world/robot/{_entity_part(n)}" for n in links.names]
+            for ent in entities:
+                self.rec.log(ent, rr.TransformAxes3D(AXIS_LENGTH), static=True)
+            self._buffers[key] = _Buffer(_send_transforms(entities))
+        self._row(key, lambda: None, links.poses)
+        origins = links.poses[:, :3, 3]
+        self._row("skeleton", lambda: _send_one("world/robot/skeleton", _strips3d_columns), origins)
+        self._row("joints", lambda: _send_one("world/robot/joints", _joints_columns), (links.names, origins))
+
+
+def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None]) -> None:
+    """The worker thread: handle items in order until _STOP, then write what is buffered. After a failure,
+    later items are drained unhandled (the caller never blocks on a full queue) and the rest is still written."""
+    failed = False
+    while (item := q.get()) is not _STOP:
+        if failed:
+            continue
+        try:
+            writer.handle(item)
+        except Exception as exc:
+            failed = True
+            fail(_describe(item), exc)
+    try:  # after a failure too: the file keeps what was logged before it
+        writer.flush()
+    except Exception as exc:
+        fail("the final write", exc)
