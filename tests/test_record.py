@@ -11,7 +11,6 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from vservo_sim import record
 from vservo_sim.cli import UserError
 from vservo_sim.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
 from vservo_sim.features import FeatureSet, Point
@@ -22,6 +21,8 @@ from vservo_sim.features.segment import Segment
 from vservo_sim.geometry import inverse, pose
 from vservo_sim.intrinsics import Intrinsics
 from vservo_sim.record import DEFAULT_INTRINSICS, TWIST_LABELS, Recorder, RecordingError, cmd_replay, summarize
+from vservo_sim.record import recorder as record_recorder
+from vservo_sim.record import writer as record_writer
 
 K = Intrinsics.from_fovy(60.0, 640, 480)
 STEPS = 12
@@ -514,7 +515,7 @@ def content(path) -> dict[tuple[str, str], list]:
 
 def test_background_recording_holds_exactly_the_rows_of_the_inline_one(tmp_path, monkeypatch):
     """The worker thread (writing in several flushes) records the same rows, values and times as inline logging."""
-    monkeypatch.setattr(record, "FLUSH_EVERY", 5)
+    monkeypatch.setattr(record_writer, "FLUSH_EVERY", 5)
     fs = FeatureSet(SQUARE)
     fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
     paths = {bg: tmp_path / f"{bg}.rrd" for bg in (True, False)}
@@ -535,8 +536,8 @@ def test_times_are_the_logged_seconds_rounded_to_nanoseconds(square_run):
 
 def test_the_caller_may_overwrite_its_arrays_once_log_step_returns(tmp_path, monkeypatch):
     """log_step copies s, the error and the image: overwriting them before the worker runs changes nothing."""
-    gate, handle = threading.Event(), record._Writer.handle
-    monkeypatch.setattr(record._Writer, "handle", lambda self, item: gate.wait(10.0) and handle(self, item))
+    gate, handle = threading.Event(), record_writer._Writer.handle
+    monkeypatch.setattr(record_writer._Writer, "handle", lambda self, item: gate.wait(10.0) and handle(self, item))
     fs = FeatureSet(SQUARE)
     fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
     s, img = fs.project(camera_at(0)), frame(0)
@@ -563,7 +564,7 @@ def _failing_recorder(tmp_path, monkeypatch, **kw) -> Recorder:
     def explode(self, img):
         raise RuntimeError("encoder exploded")
 
-    monkeypatch.setattr(record._Writer, "_jpeg", explode)
+    monkeypatch.setattr(record_writer._Writer, "_jpeg", explode)
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     rec = Recorder(tmp_path / "f.rrd", scenario_name="f", features=fs, targets=[], intrinsics=K, wMo=wMo, **kw)
     rec.log_step(**quiet_step(0), image=frame(0))
@@ -580,7 +581,7 @@ def test_a_worker_failure_is_raised_by_a_later_log_step_naming_the_iteration(tmp
     """An exception on the worker comes back as RecordingError from log_step (within a queue's length of steps)."""
     rec = _failing_recorder(tmp_path, monkeypatch)
     with pytest.raises(RecordingError, match="iteration 0: RuntimeError: encoder exploded"):
-        for i in range(1, record.QUEUE_STEPS + 3):
+        for i in range(1, record_recorder.QUEUE_STEPS + 3):
             rec.log_step(**quiet_step(i))
     rec.close()  # already reported: close finishes the file without raising again
 
@@ -721,14 +722,14 @@ def test_blueprint_plots_qdot_and_cond_J_in_tabs_beside_T_S(robot_run):
 
 def test_what_was_logged_before_a_worker_failure_is_still_in_the_file(tmp_path, monkeypatch):
     """After the worker fails at iteration 3, the series of iterations 0-2 are written at close."""
-    jpeg = record._Writer._jpeg
+    jpeg = record_writer._Writer._jpeg
 
     def explode_at_3(self, img):
         if self._now[0] == 3:
             raise RuntimeError("encoder exploded")
         return jpeg(self, img)
 
-    monkeypatch.setattr(record._Writer, "_jpeg", explode_at_3)
+    monkeypatch.setattr(record_writer._Writer, "_jpeg", explode_at_3)
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     path = tmp_path / "partial.rrd"
     rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo)
