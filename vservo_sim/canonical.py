@@ -187,8 +187,8 @@ def cylinder(z_d: float = 0.8, radius: float = 0.1, direction=(0.6, 0.8, 0.0)) -
 def mesh_edges(z_d: float = 1.0, edge: float = 0.1) -> Realisation:
     """The lengths ``l`` of the three edges of a triangle of a regular planar mesh parallel to the image,
     around the image centre (Eq. 37): planar with normal ``z``."""
+    from .features import SelectedFeature
     from .features.segment import Segment
-    from .scenario import SelectedFeature
 
     R = edge / np.sqrt(3.0)
     v = [(R * np.cos(a), R * np.sin(a), 0.0) for a in np.deg2rad([90.0, 210.0, 330.0])]

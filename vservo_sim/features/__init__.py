@@ -14,6 +14,7 @@ from .line import Line, line_from_normal, line_interaction, line_lambdas
 from .numeric import numerical_interaction
 from .point import Point, point_interaction
 from .segment import Segment, segment_interaction
+from .selected import SelectedFeature
 from .sphere import Sphere, sphere_moments
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "Line",
     "Point",
     "Segment",
+    "SelectedFeature",
     "Sphere",
     "conic_moments",
     "cylinder_interaction",
