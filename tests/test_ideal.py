@@ -56,6 +56,24 @@ def test_a_point_behind_the_camera_is_reported_lost():
     assert obs.status == "lost" and obs.s is None and "behind" in obs.message
 
 
+def test_with_intrinsics_a_point_leaving_the_image_is_lost_and_named():
+    """check_fov: translating the camera sideways until a point leaves the image ends in lost, naming it."""
+    plant = IdealPlant(points(), pose([0, 0, 1.0]), 0.04, intrinsics=K, check_fov=True)
+    assert plant.observe().status == "ok"
+    for _ in range(100):
+        plant.apply(np.array([1.0, 0, 0, 0, 0, 0]))  # 4 cm per period to the right
+        obs = plant.observe()
+        if obs.status != "ok":
+            break
+    assert obs.status == "lost" and "left the field of view" in obs.message and "(point)" in obs.message
+
+
+def test_without_check_fov_a_point_outside_the_image_is_still_observed():
+    """The field-of-view check is opt-in: by default only a point behind the camera is lost."""
+    obs = IdealPlant(points(), pose([5.0, 0, 1.0]), 0.04, intrinsics=K).observe()
+    assert obs.status == "ok"
+
+
 def test_latency_delays_the_observation_by_k_frames():
     """With latency k, the features seen at step n are the exact ones of step n - k (the first repeated)."""
     cMo = pose([0.05, 0, 1.0])

@@ -82,6 +82,7 @@ def test_bad_lambda_names_file_key_and_value(tmp_path):
         (('robot = "ideal"', 'robot = "ideal"\nseed = 1.5'), "seed"),
         (('robot = "ideal"', 'robot = "ideal"\n[camera]\nwidth = 0'), "camera.width"),
         (('robot = "ideal"', 'robot = "ideal"\n[camera]\nfovy_deg = 200'), "camera.fovy_deg"),
+        (('robot = "ideal"', 'robot = "ideal"\n[camera]\ncheck_fov = "yes"'), "camera.check_fov"),
     ],
 )
 def test_invalid_values_name_their_key(tmp_path, edit, key):

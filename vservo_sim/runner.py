@@ -86,6 +86,7 @@ def ideal_plant(sc: Scenario) -> IdealPlant:
         latency_frames=pt["latency_frames"],
         seed=sc.seed,
         supply_terms=sc.interaction != "desired",
+        check_fov=bool(cam.get("check_fov", True)),
     )
 
 

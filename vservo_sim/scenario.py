@@ -522,6 +522,8 @@ def _camera(rd: _Reader, raw: Mapping) -> dict[str, Any] | None:
         f = rd.number(cam, "fovy_deg", "camera.fovy_deg")
         if not 0.0 < f < 180.0:
             raise rd.fail("camera.fovy_deg", f"expected a number in (0, 180), got {_show(cam['fovy_deg'])}")
+    if "check_fov" in cam and not isinstance(cam["check_fov"], bool):
+        raise rd.fail("camera.check_fov", f"expected true or false, got {_show(cam['check_fov'])}")
     return cam
 
 

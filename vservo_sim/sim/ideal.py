@@ -23,6 +23,7 @@ from ..features import DegenerateGeometryError, FeatureSet, Point
 from ..features.point import MIN_DEPTH
 from ..geometry import inverse
 from ..intrinsics import Intrinsics
+from ..visibility import FieldOfView
 from .plant import Observation, StepInfo
 
 __all__ = ["IdealPlant", "target_motion_law"]
@@ -57,6 +58,8 @@ class IdealPlant:
         latency_frames: frames of delay between the projection and its observation.
         seed: seeds the noise.
         supply_terms: also return the ground-truth 3D terms (for a ``current`` or ``mean`` L).
+        check_fov: with ``intrinsics``, a feature that leaves the image is lost (status ``lost``, named), as it
+            would be on a real camera; without intrinsics only a feature behind the camera is.
     """
 
     def __init__(
@@ -72,6 +75,7 @@ class IdealPlant:
         latency_frames: int = 0,
         seed: int = 0,
         supply_terms: bool = False,
+        check_fov: bool = False,
     ) -> None:
         if noise_px > 0 and intrinsics is None:
             raise ValueError("image noise in pixels needs the camera intrinsics")
@@ -82,6 +86,7 @@ class IdealPlant:
         self.wMo_law, self.intrinsics = wMo_law, intrinsics
         self.noise_px, self.focal_scale, self.latency_frames = float(noise_px), float(focal_scale), int(latency_frames)
         self.seed, self.supply_terms = int(seed), supply_terms
+        self._fov = FieldOfView(intrinsics) if check_fov and intrinsics is not None else None
         self.noise_n = 0.0 if intrinsics is None else self.noise_px / intrinsics.fx
         labels = [lab.split(".")[-1] for lab in features.labels]
         self._pos = np.array([lab in _POSITIONAL for lab in labels])
@@ -140,6 +145,10 @@ class IdealPlant:
             terms = self.features.terms(cMo) if self.supply_terms else None
         except DegenerateGeometryError as exc:
             return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {exc}")
+        if self._fov is not None:
+            why = self._fov.out_of_view(self.features, s_true)
+            if why is not None:
+                return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {why}")
         s = s_true
         if self._perturbed:
             s = s_true * self._scale
