@@ -11,7 +11,7 @@ import pytest
 
 from vservo_sim import cli
 from vservo_sim.geometry import pose, thetau
-from vservo_sim.runner import PLANTS, ideal_plant, make_plant, register_plant, run
+from vservo_sim.runner import PLANT_MODULES, PLANTS, ideal_plant, make_plant, register_plant, run
 from vservo_sim.scenario import SCENARIO_DIR, ScenarioError, load_scenario
 
 
@@ -96,6 +96,13 @@ def test_registered_plant_is_used_for_its_robot(tmp_path):
 def test_make_plant_without_registration_raises_scenario_error(tmp_path):
     """The registry miss is a ScenarioError (so the CLI exits 2)."""
     with pytest.raises(ScenarioError, match="no plant registered"):
+        make_plant(load_scenario(robot_variant(tmp_path, "hexapod")))
+
+
+def test_make_plant_names_the_import_error_of_a_robot_module(tmp_path, monkeypatch):
+    """A robot whose plant module fails to import is reported with that import error, not as unknown."""
+    monkeypatch.setitem(PLANT_MODULES, "hexapod", "vservo_sim.no_such_plant_module")
+    with pytest.raises(ScenarioError, match="no_such_plant_module failed to import"):
         make_plant(load_scenario(robot_variant(tmp_path, "hexapod")))
 
 

@@ -100,14 +100,15 @@ def make_plant(sc: Scenario, *, ideal: bool = False) -> Plant:
         ScenarioError: no plant is registered for that robot.
     """
     name = "ideal" if ideal else sc.robot
+    why = ""
     if name not in PLANTS and name in PLANT_MODULES:
         try:
             importlib.import_module(PLANT_MODULES[name])
-        except ImportError as exc:
-            log.debug("plant module for %s not importable: %s", name, exc)
+        except ImportError as exc:  # named in the error below: a missing simulator is not "no such robot"
+            why = f"; its module {PLANT_MODULES[name]} failed to import: {exc}"
     if name not in PLANTS:
         raise ScenarioError(
-            f"{sc.path}: robot: no plant registered for {name!r} (registered: {', '.join(sorted(PLANTS))});"
+            f"{sc.path}: robot: no plant registered for {name!r} (registered: {', '.join(sorted(PLANTS))}){why};"
             " run it with --ideal"
         )
     return PLANTS[name](sc)
