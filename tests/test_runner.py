@@ -115,6 +115,19 @@ def test_lost_run_exits_with_status_1(tmp_path):
     assert json.loads((out / "summary.json").read_text())["status"] == "lost"
 
 
+def test_lost_run_counts_every_twist_sent_and_ends_at_the_lost_pose(tmp_path):
+    """A lost run's iterations are the twists applied (one per trace row) and final_cMo is where it lost them."""
+    p = tmp_path / "cr.toml"
+    p.write_text((SCENARIO_DIR / "camera_retreat.toml").read_text().replace('"current"', '"desired"', 1))
+    sc = load_scenario(p)
+    plant = ideal_plant(sc)
+    result = run(sc, plant=plant)
+    assert result.status == "lost"
+    assert result.summary["iterations"] == len(result.iters) == int(np.count_nonzero(result.T_S.any(axis=1)))
+    assert result.summary["sim_time"] == pytest.approx(result.summary["iterations"] * sc.dt)
+    assert result.summary["final_cMo"]["t"] == pytest.approx(plant.cMo()[:3, 3].tolist())
+
+
 def test_max_iter_overrides_the_scenario(tmp_path):
     """--max-iter N stops after N twists with status max_iterations."""
     out = tmp_path / "o"

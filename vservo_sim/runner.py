@@ -228,13 +228,15 @@ def run(
     status, message = "max_iterations", ""
     converged_at: int | None = None
     n = 0
+    sent = 0  # twists applied: n - 1 when the run ends on a recorded observation, n when lost or stopped by the plant
+    lost_cMo = None
     last_obs = None
     wall0 = time.perf_counter()
     try:
         for it in range(n_max + 1):
             obs = plant.observe()
             if obs.status != "ok":
-                status, message = "lost", obs.message
+                status, message, lost_cMo = "lost", obs.message, obs.cMo_true
                 break
             last_obs = obs
             e_s = obs.s - s_d
@@ -268,6 +270,7 @@ def run(
                 wMc_obs = plant.wMc
                 links = plant.link_poses() if hasattr(plant, "link_poses") else None
             info = plant.apply(T)
+            sent += 1
             if recorder is not None:
                 recorder.log_step(
                     iteration=it, t=it * plant.dt, s=obs.s, s_d=s_d, error=e_s, error_norm=en, T_S=T,
@@ -289,15 +292,15 @@ def run(
     wall = time.perf_counter() - wall0
     if status == "max_iterations" and n and EN[n - 1] ** 2 < thr:
         status = "converged"
-    final_cMo = CM[n - 1] if n else sc.start_cMo
+    final_cMo = lost_cMo if lost_cMo is not None else CM[n - 1] if n else sc.start_cMo
     summary: dict[str, Any] = {
         "scenario": sc.name,
         "path": str(sc.path),
         "robot": "ideal" if isinstance(plant, IdealPlant) else sc.robot,
         "status": status,
         "message": message,
-        "iterations": max(int(n) - 1, 0),  # twists sent; the trace has one more row (the final state)
-        "sim_time": float((n - 1) * sc.dt) if n else 0.0,
+        "iterations": sent,
+        "sim_time": float(sent * sc.dt),
         "converged_at": converged_at,
         "final_error_norm": float(EN[n - 1]) if n else float("nan"),
         "final_cMo": _pose_dict(final_cMo),
