@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .features import Feature, FeatureSet, Point, SelectedFeature
+from .features import Circle, Cylinder, Feature, FeatureSet, Line, Point, Segment, SelectedFeature, Sphere
 from .geometry import pose
 
 __all__ = [
@@ -187,23 +187,15 @@ class _Reader:
         return pose(t, tu, degrees=True)
 
 
-def _feature_classes() -> dict[str, Any]:
-    """Target type -> feature class, imported lazily (colleagues' modules may land later)."""
-    import importlib
-
-    out: dict[str, Any] = {"point": Point}
-    for kind, (mod, cls) in {
-        "segment": ("segment", "Segment"),
-        "line": ("line", "Line"),
-        "circle": ("circle", "Circle"),
-        "sphere": ("sphere", "Sphere"),
-        "cylinder": ("cylinder", "Cylinder"),
-    }.items():
-        try:
-            out[kind] = getattr(importlib.import_module(f"vservo_sim.features.{mod}"), cls)
-        except (ImportError, AttributeError):
-            continue
-    return out
+#: Target type -> feature class (``points`` builds several :class:`Point`).
+_FEATURE_CLASSES: dict[str, type[Feature]] = {
+    "point": Point,
+    "segment": Segment,
+    "line": Line,
+    "circle": Circle,
+    "sphere": Sphere,
+    "cylinder": Cylinder,
+}
 
 
 TARGET_KEYS = {
@@ -222,15 +214,11 @@ def _targets(rd: _Reader, entry: Mapping, name: str) -> list[Feature]:
     unknown = set(entry) - {"type", "features", *TARGET_KEYS[kind]}
     if unknown:
         raise rd.fail(name, f"unknown key(s) {sorted(unknown)} for a {kind} (expects {list(TARGET_KEYS[kind])})")
-    classes = _feature_classes()
-    cls_kind = "point" if kind == "points" else kind
-    if cls_kind not in classes:
-        raise rd.fail(f"{name}.type", f"the {kind} feature is not available in this build")
     sel = entry.get("features")
     sel_ok = isinstance(sel, str) or (isinstance(sel, list) and all(isinstance(x, str) for x in sel))
     if sel is not None and not sel_ok:
         raise rd.fail(f"{name}.features", f"expected a preset name or a list of component names, got {_show(sel)}")
-    cls = classes[cls_kind]
+    cls = _FEATURE_CLASSES["point" if kind == "points" else kind]
     try:
         if kind == "points":
             pts = entry.get("points")
