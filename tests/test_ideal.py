@@ -100,6 +100,19 @@ def test_image_noise_has_the_asked_pixel_sigma_and_is_seeded():
     assert np.std(da * K.fx) == pytest.approx(0.5, rel=0.05)
 
 
+def test_noise_on_second_moments_is_that_of_a_radius_error_of_sigma():
+    """A sphere's moments get 2 R sigma/f of noise (mu ~ R^2), its centre sigma/f, as measured over many draws."""
+    from vservo_sim.features import Sphere
+
+    fs, cMo = FeatureSet([Sphere([0, 0, 0], 0.1)]), pose([0, 0, 1.0])
+    plant = IdealPlant(fs, cMo, 0.04, intrinsics=K, noise_px=1.0, seed=2)
+    s_true = fs.project(cMo)
+    S = np.array([plant.observe().s for _ in range(3000)])
+    n = 1.0 / K.fx
+    R = np.sqrt(s_true[2])
+    np.testing.assert_allclose((S - s_true).std(axis=0), [n, n, 2 * R * n, 2 * R * n, 2 * R * n], rtol=0.1)
+
+
 def test_noise_needs_intrinsics():
     """Pixel noise without a camera model is refused."""
     with pytest.raises(ValueError, match="intrinsics"):

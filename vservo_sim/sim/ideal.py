@@ -3,8 +3,9 @@
 Each period ``wMc <- wMc exp(T_S dt)`` (Pinocchio's ``exp6``). The world is the object frame at t = 0; a
 target may move with a known law (``wMo(t)``). Optional perturbations, all seeded by the scenario's seed:
 
-- image noise: Gaussian, ``sigma`` pixels, i.e. ``sigma / f`` in normalized units on every positional
-  component (exact for points; an isotropic approximation for the other features);
+- image noise: Gaussian, ``sigma`` pixels, i.e. ``sigma / f`` in normalized units on positions and, as a
+  first-order approximation, radians on angles (exact for points); a second moment ``mu ~ R^2`` gets
+  ``2 R sigma / f`` (a radius error of ``sigma / f``), with ``R^2`` the mean of that feature's ``mu20, mu02``;
 - an intrinsics error: the controller believes the focal length is ``focal_scale * f``. Normalized image
   coordinates then shrink by ``1/focal_scale`` (about the principal point): positions (X, Y, Xc, Yc, rho, l)
   scale by ``1/k`` and second moments (mu..) by ``1/k^2``, angles are unchanged (exact for ``fx = fy``);
@@ -138,6 +139,18 @@ class IdealPlant:
         s[1::2] = c[1] / z
         return s
 
+    def _noise_sigma(self, s_true: np.ndarray) -> np.ndarray | float:
+        """Per-component standard deviation of the image noise (normalized units), see the module docstring."""
+        if not self._mom.any():
+            return self.noise_n
+        sigma = np.full(s_true.size, self.noise_n)
+        for sl in self.features.slices:
+            m = self._mom[sl]
+            if m.any():
+                R2 = float(np.mean(np.abs(s_true[sl][m][[0, -1]])))  # mu20 and mu02 (or the reduced mu)
+                sigma[sl][m] = 2.0 * np.sqrt(R2) * self.noise_n
+        return sigma
+
     def observe(self) -> Observation:
         cMo = self.cMo()
         try:
@@ -153,7 +166,7 @@ class IdealPlant:
         if self._perturbed:
             s = s_true * self._scale
             if self.noise_n > 0:
-                s = s + self.noise_n * self.rng.standard_normal(s.size)
+                s = s + self._noise_sigma(s_true) * self.rng.standard_normal(s.size)
         if self.latency_frames:
             self._buffer.append((s, terms))
             s, terms = self._buffer[0]
