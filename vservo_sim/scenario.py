@@ -129,6 +129,13 @@ class _Reader:
             raise self.fail(name, f"expected a table, got {_show(v)}")
         return dict(v)
 
+    def required_table(self, d: Mapping, key: str, name: str) -> dict:
+        """The table ``d[key]``; a missing one is an error naming ``name``."""
+        t = self.table(d, key, name, required=True)
+        if t is None:  # table() raises first; this keeps the type exact
+            raise self.fail(name, "missing table")
+        return t
+
     def number(self, d: Mapping, key: str, name: str, default: Any = ..., *, positive=False, nonneg=False):
         if key not in d:
             if default is ...:
@@ -177,8 +184,7 @@ class _Reader:
         return np.asarray(v, dtype=float)
 
     def pose(self, d: Mapping, key: str, name: str) -> np.ndarray:
-        p = self.table(d, key, name, required=True)
-        assert p is not None
+        p = self.required_table(d, key, name)
         unknown = set(p) - {"t", "thetau_deg"}
         if unknown:
             raise self.fail(name, f"unknown key(s) {sorted(unknown)}: a pose is {{t = [...], thetau_deg = [...]}}")
@@ -367,10 +373,8 @@ def _build(raw: dict, path: Path, where: str) -> Scenario:
     start = rd.table(raw, "start", "start", required=True)
     start_cMo = rd.pose(start, "cMo", "start.cMo")
 
-    task = rd.table(raw, "task", "task", required=True)
-    assert task is not None
-    desired = rd.table(task, "desired", "task.desired", required=True)
-    assert desired is not None
+    task = rd.required_table(raw, "task", "task")
+    desired = rd.required_table(task, "desired", "task.desired")
     desired_cMo = None
     terms_cMo = start_cMo
     if ("cMo" in desired) == ("s" in desired):
