@@ -249,3 +249,21 @@ def test_feedforward_cancels_a_constant_target_velocity_in_the_linear_model():
         errors[name] = np.linalg.norm(e)
     assert errors["none"] == pytest.approx(np.linalg.norm(v_T) / lam, rel=0.05)
     assert errors["kalman"] < 1e-6
+
+
+def test_estimation_without_commit_between_steps_is_a_named_error():
+    """With a target-motion estimator, a second step without commit() raises TaskError saying what to do."""
+    from vservo_sim.filters import make_filter
+
+    L = np.array([[-1.0, 0, 0.1, 0, -1.0, 0], [0, -1.0, 0.1, 1.0, 0, 0]])
+    task = TaskFunction(L, 1.0, 0.04, estimator=make_filter("kalman", 2, 0.04))
+    task.step(np.array([0.1, 0.0]))
+    with pytest.raises(TaskError, match="commit"):
+        task.step(np.array([0.1, 0.0]))
+
+
+def test_an_angle_mask_of_the_wrong_length_is_rejected():
+    """angle_mask needs one entry per row of L."""
+    L = np.array([[-1.0, 0, 0.1, 0, -1.0, 0], [0, -1.0, 0.1, 1.0, 0, 0]])
+    with pytest.raises(TaskError, match="angle_mask"):
+        TaskFunction(L, 1.0, 0.04, angle_mask=[True])

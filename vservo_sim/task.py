@@ -239,6 +239,8 @@ class TaskFunction:
         self.secondary, self.limits, self.estimator = secondary, limits, estimator
         k = self.L_d.shape[0]
         self.angle_mask = np.zeros(k, bool) if angle_mask is None else np.asarray(angle_mask, bool)
+        if self.angle_mask.shape != (k,):
+            raise TaskError(f"angle_mask must have one entry per feature component ({k}), got {self.angle_mask.shape}")
         self._has_angles = bool(self.angle_mask.any())
         self.desired = decompose(self._reduce(self.L_d))
         if secondary is not None:
@@ -289,6 +291,8 @@ class TaskFunction:
         dedt = None
         if self.estimator is not None:
             if self._prev_e is not None:
+                if self._prev_move is None:
+                    raise TaskError("target-motion estimation: call commit(T_S_applied) after each step")
                 de = e_s - self._prev_e
                 if self._has_angles:
                     m = self.angle_mask
