@@ -15,6 +15,7 @@ Columns of ``L`` are ``(vx, vy, vz, wx, wy, wz)`` of the camera's own twist in t
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
@@ -22,7 +23,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 
-__all__ = ["DegenerateGeometryError", "Feature", "wrap_angle", "to_camera"]
+__all__ = ["DegenerateGeometryError", "Feature", "wrap_angle", "to_camera", "unit_vector"]
 
 
 class DegenerateGeometryError(ValueError):
@@ -33,6 +34,15 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Wrap angles to (-pi, pi]."""
     w = np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
     return float(w) if np.ndim(w) == 0 else w
+
+
+def unit_vector(v, what: str) -> np.ndarray:
+    """``v / |v|`` as a float 3-vector; a zero or non-finite ``v`` raises, naming ``what``."""
+    u = np.asarray(v, dtype=float).reshape(3)
+    norm = float(np.linalg.norm(u))
+    if not (norm > 0.0 and math.isfinite(norm)):
+        raise DegenerateGeometryError(f"{what} {u.tolist()} is zero or not finite")
+    return u / norm
 
 
 def to_camera(cMo: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..geometry import as_matrix
-from .base import DegenerateGeometryError, Feature
+from .base import DegenerateGeometryError, Feature, unit_vector
 from .line import MIN_DISTANCE, MIN_IMAGE_SLOPE, line_from_normal, line_interaction, line_lambdas
 
 __all__ = ["Cylinder", "cylinder_interaction"]
@@ -82,11 +82,7 @@ class Cylinder(Feature):
 
     def __init__(self, point, direction, radius: float) -> None:
         self.point = np.asarray(point, dtype=float).reshape(3)
-        u = np.asarray(direction, dtype=float).reshape(3)
-        norm = float(np.linalg.norm(u))
-        if not (norm > 0.0 and math.isfinite(norm)):
-            raise DegenerateGeometryError(f"cylinder axis direction {u.tolist()} is zero or not finite")
-        self.direction = u / norm
+        self.direction = unit_vector(direction, "cylinder axis direction")
         self.radius = float(radius)
         if not (self.radius > 0.0 and math.isfinite(self.radius)):
             raise DegenerateGeometryError(f"cylinder radius {radius!r} must be positive and finite")

@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..geometry import as_matrix
-from .base import DegenerateGeometryError, Feature
+from .base import DegenerateGeometryError, Feature, unit_vector
 
 __all__ = ["Line", "line_from_normal", "line_interaction", "line_lambdas"]
 
@@ -112,11 +112,7 @@ class Line(Feature):
 
     def __init__(self, point, direction) -> None:
         self.point = np.asarray(point, dtype=float).reshape(3)
-        u = np.asarray(direction, dtype=float).reshape(3)
-        norm = float(np.linalg.norm(u))
-        if not (norm > 0.0 and math.isfinite(norm)):
-            raise DegenerateGeometryError(f"line direction {u.tolist()} is zero or not finite")
-        self.direction = u / norm
+        self.direction = unit_vector(direction, "line direction")
 
     def _camera_normal(self, cMo: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Plane 1 normal ``n = P x u`` and the direction ``u``, in the camera frame."""
