@@ -14,8 +14,10 @@ import platform
 import time
 from pathlib import Path
 
-from vservo_sim.runner import make_plant, make_task, run
+from vservo_sim.plants import make_plant
+from vservo_sim.runner import run
 from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario_task import make_task
 
 SCENARIOS = {"cylinder": "cylinder", "sphere": "sphere", "four_points": "rigid"}
 ITERATIONS = 4000

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from vservo_sim import runner
-from vservo_sim.scenario import load_scenario
+from vservo_sim.plants import make_plant, plant_factory
+from vservo_sim.scenario import ScenarioError, load_scenario
 from vservo_sim.sim.arm_plant import ArmConfigError, ArmPlant, arm_plant
 
 SMALL = {"robot": "ur5", "camera.width": 320, "camera.height": 240, "camera.fovy_deg": 45.0}
@@ -17,14 +18,14 @@ def sphere_runs():
     sc = load_scenario("sphere", overrides=SMALL)
     plant = arm_plant(sc)
     rendered = runner.run(sc, plant=plant, max_iterations=60)
-    ideal = runner.run(sc, plant=runner.make_plant(sc, ideal=True), max_iterations=60)
+    ideal = runner.run(sc, plant=make_plant(sc, ideal=True), max_iterations=60)
     yield sc, plant, rendered, ideal
     plant.close()
 
 
-def test_ur5_is_registered_with_the_runner():
-    """Importing the plant module registers robot = "ur5" in the runner's plant registry."""
-    assert runner.PLANTS["ur5"] is arm_plant
+def test_ur5_is_in_the_plant_table():
+    """robot = "ur5" is built by arm_plant, imported from the static table when asked for."""
+    assert plant_factory("ur5") is arm_plant
 
 
 def test_starts_at_the_scenario_start_pose(sphere_runs):
@@ -69,10 +70,16 @@ def test_apply_reports_joint_velocities(sphere_runs):
     assert info.qdot.shape == (6,)
 
 
-def test_unknown_arm_key_is_rejected():
-    """An [arm] key the plant does not know is a configuration error naming it."""
-    sc = load_scenario("sphere", overrides={**SMALL, "arm.gripper": True})
-    with pytest.raises(ArmConfigError, match="gripper"):
+def test_unknown_arm_key_is_rejected_when_the_file_is_read():
+    """An [arm] key the schema does not declare is refused on load, naming it and the valid keys."""
+    with pytest.raises(ScenarioError, match=r"arm\.gripper: unknown key \(valid keys here: scene, q0"):
+        load_scenario("sphere", overrides={**SMALL, "arm.gripper": True})
+
+
+def test_unknown_scene_is_a_config_error_naming_the_key_and_the_scenes():
+    """arm.scene naming no file: an ArmConfigError (exit 2) that lists the scenes, before anything renders."""
+    sc = load_scenario("sphere", overrides={**SMALL, "arm.scene": "ur5_nowhere"})
+    with pytest.raises(ArmConfigError, match=r"arm\.scene: .*ur5_cylinder"):
         arm_plant(sc)
 
 
@@ -91,7 +98,7 @@ def test_cylinder_rendered_run_matches_ideal():
         rendered = runner.run(sc, plant=plant, max_iterations=600)
     finally:
         plant.close()
-    ideal = runner.run(sc, plant=runner.make_plant(sc, ideal=True), max_iterations=600)
+    ideal = runner.run(sc, plant=make_plant(sc, ideal=True), max_iterations=600)
     assert rendered.status == "max_iterations", rendered.summary["message"]
     s_r, s_i = sc.features.project(rendered.cMo[-1]), sc.features.project(ideal.cMo[-1])
     assert np.abs(sc.features.error(s_r, s_i)).max() < 1e-3

@@ -14,9 +14,9 @@ import pytest
 from vservo_sim.canonical import EQ58_L, NO_OMEGA_Z
 from vservo_sim.geometry import inverse
 from vservo_sim.linkage import analyse
+from vservo_sim.plants import make_plant
 from vservo_sim.robots.cart import CART_MJCF, PAPER_ARM_Q, Cart, nonholonomic_map
-from vservo_sim.runner import make_plant
-from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario import ScenarioError, load_scenario
 from vservo_sim.sim.cart import CartConfigError, CartWorld
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -214,7 +214,7 @@ def test_wall_lines_with_omega_z_fixed_realise_a_prismatic_linkage_along_the_wal
 def test_wall_kernel_is_the_same_within_the_range_of_jc(cart):
     """Restricting the motions to range(J_c) at q0 instead of wz = 0 gives the same kernel screw."""
     sc, L, _ = _task("wall_following")
-    q0 = np.array(sc.raw["cart"]["q0"])
+    q0 = np.array(sc.cart.q0)
     k_wz = analyse(L, allowed=NO_OMEGA_Z).kernel[:, 0]
     k_jc = analyse(L, allowed=cart.allowed_twists(q0)).kernel[:, 0]
     assert abs(k_wz @ k_jc) > 1 - 1e-9
@@ -230,7 +230,7 @@ def test_corner_segment_with_omega_z_fixed_realises_a_rotation_about_the_corner_
     edge = cdMo[:3, 3]  # the object origin is on the corner edge
     off = edge - lk.axis_point
     assert np.linalg.norm(off - (off @ up_in_camera) * up_in_camera) < 1e-9
-    q0 = np.array(sc.raw["cart"]["q0"])
+    q0 = np.array(sc.cart.q0)
     k_jc = analyse(L, allowed=cart.allowed_twists(q0)).kernel[:, 0]
     assert abs(lk.kernel[:, 0] @ k_jc) > 1 - 1e-9
 
@@ -269,11 +269,10 @@ def test_eq58_rows_are_eq9_theta_and_rho_rows_of_two_lines():
 # -- the plant's configuration ----------------------------------------------------------------------------
 
 
-def test_an_unknown_cart_key_is_a_config_error_naming_it():
-    """[cart] keys are checked: a typo is an error that lists the known keys."""
-    sc = load_scenario("wall_following", {"cart.q_0": [0, 0, 0, 0, 0, 0]})
-    with pytest.raises(CartConfigError, match="q_0"):
-        make_plant(sc)
+def test_an_unknown_cart_key_is_refused_naming_the_closest_key():
+    """[cart] keys are declared in the schema: a typo is refused on load, with the key it resembles."""
+    with pytest.raises(ScenarioError, match=r"cart\.q_0: unknown key \(did you mean cart\.q0\?\)"):
+        load_scenario("wall_following", {"cart.q_0": [0, 0, 0, 0, 0, 0]})
 
 
 def test_a_start_pose_that_q0_does_not_give_is_an_error_with_the_right_pose():

@@ -11,8 +11,9 @@ import pytest
 
 from vservo_sim import cli
 from vservo_sim.geometry import inverse, thetau
+from vservo_sim.plants import make_plant
 from vservo_sim.robots.cart import Cart
-from vservo_sim.runner import make_plant, run
+from vservo_sim.runner import run
 from vservo_sim.scenario import load_scenario
 
 SMALL = {"camera.width": 320, "camera.height": 240}
@@ -56,7 +57,7 @@ def test_wall_following_translates_the_camera_along_the_wall(wall_exact):
     """The camera moves 0.4 m (0.1 m/s for 4 s) along the wall (+x), not towards it, without turning."""
     sc, _, result, wMc0, wMc, _ = wall_exact
     d = wMc[:3, 3] - wMc0[:3, 3]
-    expected = sc.secondary["speed"] * result.summary["sim_time"]
+    expected = sc.secondary.speed * result.summary["sim_time"]
     assert d[0] == pytest.approx(expected, rel=0.01)
     assert abs(d[1]) < 1e-3 and abs(d[2]) < 1e-3  # distance to the wall (y) and height kept
     assert _rotation_deg(wMc0, wMc) < 0.05
@@ -80,7 +81,7 @@ def test_corner_rotation_keeps_the_camera_distance_to_the_edge(corner_exact):
     assert abs(r1 - r0) < 1e-3
     assert abs(wMc[2, 3] - wMc0[2, 3]) < 1e-3
     angle = np.arctan2(wMc[1, 3], wMc[0, 3]) - np.arctan2(wMc0[1, 3], wMc0[0, 3])
-    speed, T = sc.secondary["speed"], result.summary["sim_time"]
+    speed, T = sc.secondary.speed, result.summary["sim_time"]
     omega = speed / np.sqrt(1.0 + r0**2)  # the unit kernel screw (|v| = r |omega|)
     assert abs(angle) == pytest.approx(omega * T, rel=0.02)
     assert _rotation_deg(wMc0, wMc) == pytest.approx(np.rad2deg(abs(angle)), abs=0.1)
@@ -94,7 +95,7 @@ def test_rendered_wall_following_tracks_both_lines_and_slides_along_the_wall():
     err = result.summary["extraction_error"]["line"]
     assert err["rho_px"]["max"] < 0.1 and err["theta_deg"]["max"] < 0.05
     d = wMc[:3, 3] - wMc0[:3, 3]
-    assert d[0] == pytest.approx(sc.secondary["speed"] * result.summary["sim_time"], rel=0.02)
+    assert d[0] == pytest.approx(sc.secondary.speed * result.summary["sim_time"], rel=0.02)
     assert abs(d[1]) < 2e-3 and abs(d[2]) < 2e-3
     assert np.abs(s_true - sc.s_d).max() < 3e-3
 
@@ -132,7 +133,7 @@ def test_vservo_sim_linkage_wall_following_reports_the_prismatic_linkage(capsys)
 def test_from_a_perturbed_start_the_cart_brings_the_lines_back_to_s_d_while_sliding():
     """From a start a few cm and degrees off, the lines reach s_d (error / 10 in 6 s) while the camera slides."""
     sc0 = load_scenario("wall_following")
-    q0 = np.array(sc0.raw["cart"]["q0"]) + np.array([0.03, -0.04, 0.05, -0.05, 0.06, -0.05])
+    q0 = np.array(sc0.cart.q0) + np.array([0.03, -0.04, 0.05, -0.05, 0.06, -0.05])
     cMo = inverse(Cart().camera_pose(q0))
     start = {"t": cMo[:3, 3].tolist(), "thetau_deg": np.rad2deg(thetau(cMo)).tolist()}
     sc, plant, result, wMc0, wMc, _ = _run(

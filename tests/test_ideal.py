@@ -10,6 +10,7 @@ from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.line import Line
 from vservo_sim.geometry import exp_twist, inverse, move_camera, pose
 from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.schema import ConstantMotion
 from vservo_sim.sim.ideal import IdealPlant, target_motion_law
 
 SQUARE = [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]]
@@ -134,7 +135,8 @@ def test_intrinsics_error_scales_normalized_positions():
 def test_moving_target_follows_its_law():
     """A constant-velocity target: wMo(t) = exp(V t), and cMo = wMc^-1 wMo."""
     V = np.array([0.05, 0, 0, 0, 0, 0.1])
-    plant = IdealPlant(points(), pose([0, 0, 1.0]), 0.04, wMo_law=target_motion_law({"law": "constant", "velocity": V}))
+    law = target_motion_law(ConstantMotion(law="constant", velocity=list(V)))
+    plant = IdealPlant(points(), pose([0, 0, 1.0]), 0.04, wMo_law=law)
     for _ in range(10):
         plant.apply(np.zeros(6))
     np.testing.assert_allclose(plant.wMo, exp_twist(V, 0.4), atol=1e-12)

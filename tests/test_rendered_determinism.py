@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from vservo_sim.runner import make_plant, run
+from vservo_sim.plants import make_plant
+from vservo_sim.runner import run
 from vservo_sim.scenario import load_scenario
 
 

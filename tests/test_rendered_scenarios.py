@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vservo_sim.runner import make_plant, run
+from vservo_sim.plants import make_plant
+from vservo_sim.runner import run
 from vservo_sim.scenario import load_scenario
 
 pytestmark = pytest.mark.slow
@@ -64,7 +65,7 @@ def test_rendered_run_converges_to_the_ideal_final_features(name, request):
 def test_cylinder_secondary_task_moves_the_camera_as_in_the_ideal_run(cylinder):
     """Once e ~ 0, the commanded (Vx, Vy) along the camera axes match the ideal run's, i.e. the Eq. 54 values."""
     sc, rendered, ideal = cylinder
-    V = sc.secondary["velocity"]
+    V = sc.secondary.velocity
     late = slice(len(rendered.iters) // 2 + len(rendered.iters) // 4, -1)  # the last quarter: e ~ 0 in both runs
     for axis in (0, 1):
         np.testing.assert_allclose(np.median(rendered.T_S[late, axis]), V[axis], rtol=0.02)

@@ -11,8 +11,11 @@ import pytest
 
 from vservo_sim import cli
 from vservo_sim.geometry import pose, thetau
-from vservo_sim.runner import PLANT_MODULES, PLANTS, ideal_plant, make_plant, register_plant, run
-from vservo_sim.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+from vservo_sim.plants import PLANT_FACTORIES, PlantUnavailable, make_plant, plant_factory
+from vservo_sim.runner import run
+from vservo_sim.scenario import SCENARIO_DIR, load_scenario
+from vservo_sim.schema import ROBOTS
+from vservo_sim.sim.ideal import ideal_plant
 
 
 def robot_variant(tmp_path: Path, robot: str) -> Path:
@@ -65,45 +68,58 @@ def test_bad_scenario_exits_with_status_2(tmp_path, capsys):
     p = tmp_path / "bad.toml"
     p.write_text((SCENARIO_DIR / "rigid.toml").read_text().replace("lambda = 1.0", 'lambda = "fast"'))
     assert cli.main(["run", str(p), "--quiet"]) == 2
-    assert 'task.lambda: expected a positive number, got "fast"' in capsys.readouterr().err
+    assert 'task.lambda: expected a positive number (at most 1000), got "fast"' in capsys.readouterr().err
 
 
-def test_unregistered_robot_is_a_clear_error_and_ideal_overrides_it(tmp_path, capsys):
-    """robot with no plant: exit 2 naming the robot; --ideal runs it on the free-flying camera."""
-    p = robot_variant(tmp_path, "hexapod")
+def test_unknown_robot_is_refused_naming_every_robot(tmp_path, capsys):
+    """robot = "kuka": exit 2, and the message lists every robot that exists (not only the loaded ones)."""
+    p = robot_variant(tmp_path, "kuka")
     assert cli.main(["run", str(p), "--quiet"]) == 2
-    assert "hexapod" in capsys.readouterr().err
-    assert cli.main(["run", str(p), "--quiet", "--ideal"]) == 0
+    err = capsys.readouterr().err
+    assert "kuka" in err and all(r in err for r in ("ideal", "ur5", "cart"))
 
 
-def test_registered_plant_is_used_for_its_robot(tmp_path):
-    """register_plant(name, factory) makes robot = name scenarios run on that factory's plant."""
+def test_the_schema_robots_are_the_plant_table():
+    """Every robot a scenario may name has a plant, and every plant is nameable."""
+    assert set(ROBOTS) == set(PLANT_FACTORIES)
+
+
+def test_plants_come_from_the_static_table(tmp_path, monkeypatch):
+    """make_plant builds robot = name with the factory the table names, imported on demand."""
+    import vservo_sim.sim.ideal as ideal_module
+
     built = []
 
     def factory(sc):
         built.append(sc.name)
         return ideal_plant(sc)
 
-    register_plant("test_bot", factory)
-    try:
-        sc = load_scenario(robot_variant(tmp_path, "test_bot"))
-        make_plant(sc)
-        assert built == ["variant"]
-    finally:
-        PLANTS.pop("test_bot")
+    monkeypatch.setattr(ideal_module, "test_factory", factory, raising=False)
+    monkeypatch.setitem(PLANT_FACTORIES, "ideal", "vservo_sim.sim.ideal:test_factory")
+    make_plant(load_scenario(robot_variant(tmp_path, "ideal")))
+    assert built == ["variant"]
 
 
-def test_make_plant_without_registration_raises_scenario_error(tmp_path):
-    """The registry miss is a ScenarioError (so the CLI exits 2)."""
-    with pytest.raises(ScenarioError, match="no plant registered"):
-        make_plant(load_scenario(robot_variant(tmp_path, "hexapod")))
+def test_no_plant_registers_itself_on_import():
+    """Importing the robot plant modules changes no table: the table is static."""
+    before = dict(PLANT_FACTORIES)
+    import vservo_sim.sim.arm_plant  # noqa: F401
+    import vservo_sim.sim.cart  # noqa: F401
+
+    assert PLANT_FACTORIES == before
+
+
+def test_unknown_robot_in_the_table_lists_every_robot():
+    """plant_factory of a name not in the table names the robots that exist."""
+    with pytest.raises(PlantUnavailable, match="cart, ideal, ur5"):
+        plant_factory("hexapod")
 
 
 def test_make_plant_names_the_import_error_of_a_robot_module(tmp_path, monkeypatch):
     """A robot whose plant module fails to import is reported with that import error, not as unknown."""
-    monkeypatch.setitem(PLANT_MODULES, "hexapod", "vservo_sim.no_such_plant_module")
-    with pytest.raises(ScenarioError, match="no_such_plant_module failed to import"):
-        make_plant(load_scenario(robot_variant(tmp_path, "hexapod")))
+    monkeypatch.setitem(PLANT_FACTORIES, "ideal", "vservo_sim.no_such_plant_module:factory")
+    with pytest.raises(PlantUnavailable, match="no_such_plant_module"):
+        make_plant(load_scenario(robot_variant(tmp_path, "ideal")))
 
 
 def test_lost_run_exits_with_status_1(tmp_path):

@@ -66,7 +66,7 @@ def test_bad_lambda_names_file_key_and_value(tmp_path):
     p = write(tmp_path, MINIMAL.replace("[task]", '[task]\nlambda = "fast"'))
     with pytest.raises(ScenarioError) as exc:
         load_scenario(p)
-    assert str(exc.value).endswith('x.toml: task.lambda: expected a positive number, got "fast"')
+    assert str(exc.value).endswith('x.toml: task.lambda: expected a positive number (at most 1000), got "fast"')
 
 
 @pytest.mark.parametrize(
@@ -74,11 +74,11 @@ def test_bad_lambda_names_file_key_and_value(tmp_path):
     [
         (('type = "point"', 'type = "torus"'), "targets[0].type"),
         (("point = [0.0, 0.0, 0.0]", "point = [0.0, 0.0]"), "targets[0].point"),
-        (("cMo = { t = [0.1, 0.0, 1.0] }", "cMo = { t = [0.1, 0.0, 1.0], rpy = [0, 0, 0] }"), "start.cMo"),
+        (("cMo = { t = [0.1, 0.0, 1.0] }", "cMo = { t = [0.1, 0.0, 1.0], rpy = [0, 0, 0] }"), "start.cMo.rpy"),
         (("desired = { s = [0.0, 0.0] }", "desired = { s = [0.0] }"), "task.desired.s"),
         (("[task]", '[task]\ninteraction = "best"'), "task.interaction"),
         (("[task]", "[task]\ndt = -0.1"), "task.dt"),
-        (("[task]", '[task]\nfixed = ["wq"]'), "task.fixed"),
+        (("[task]", '[task]\nfixed = ["wq"]'), "task.fixed[0]"),
         (('robot = "ideal"', 'robot = "ideal"\nseed = 1.5'), "seed"),
         (('robot = "ideal"', 'robot = "ideal"\n[camera]\nwidth = 0'), "camera.width"),
         (('robot = "ideal"', 'robot = "ideal"\n[camera]\nfovy_deg = 200'), "camera.fovy_deg"),
@@ -134,7 +134,7 @@ def test_reduced_sphere_features():
     assert sc.features.labels == ["sphere0.Xc", "sphere0.Yc", "sphere0.mu"]
 
 
-def test_robot_sections_are_kept_raw():
-    """Sections for robot plants ([arm], [camera]) stay in .raw for them to read."""
-    sc = load_scenario("rigid", {"arm.q0": [0.0] * 6, "camera.width": 320})
-    assert sc.raw["arm"]["q0"] == [0.0] * 6 and sc.camera["width"] == 320
+def test_robot_sections_are_validated_objects():
+    """Sections for robot plants ([arm], [camera]) are typed objects the plants read, not raw dicts."""
+    sc = load_scenario("cylinder", {"arm.q0": [0.0] * 6, "camera.width": 320})
+    assert sc.arm.q0 == [0.0] * 6 and sc.camera.width == 320 and sc.arm.scene == "ur5_cylinder"

@@ -11,7 +11,8 @@ import pytest
 from vservo_sim import cli
 from vservo_sim.geometry import inverse, log_pose
 from vservo_sim.linkage import analyse
-from vservo_sim.runner import run, write_outputs
+from vservo_sim.outputs import write_outputs
+from vservo_sim.runner import run
 from vservo_sim.scenario import SCENARIO_DIR, load_scenario
 
 
@@ -52,7 +53,7 @@ def test_cylinder_error_decays_exponentially_at_rate_lambda(cylinder_run):
 def test_cylinder_secondary_task_moves_the_camera_at_vx_vy_while_s_stays(cylinder_run):
     """Once e ~ 0, the camera translates at Vx, Vy along its x, y axes within 2 % and s stays at s_d (Eq. 54)."""
     sc, r = cylinder_run
-    V = sc.secondary["velocity"]
+    V = sc.secondary.velocity
     late = r.error_norm < 1e-6
     assert late.sum() > 200
     np.testing.assert_allclose(r.T_S[late][:-1, 0], V[0], rtol=0.02)
@@ -74,7 +75,7 @@ def test_sphere_converges_to_the_desired_distance_from_the_centre():
     sc = load_ideal("sphere")
     r = run(sc)
     assert r.status == "converged"
-    centre = sc.raw["targets"][0]["center"]
+    centre = sc.spec.targets[0].center
     d_final = np.linalg.norm(r.cMo[-1][:3, :3] @ centre + r.cMo[-1][:3, 3])
     assert d_final == pytest.approx(np.linalg.norm(sc.desired_cMo[:3, 3]), abs=1e-5)
 
@@ -118,8 +119,8 @@ def test_linkage_command_names_the_canonical_linkage(name, cls, linkage, capsys)
 def test_secondary_task_along_the_kernel_moves_the_camera_while_s_stays(name, cls, linkage):
     """Started at s_d, a secondary task along each kernel screw moves the camera, and s stays at s_d."""
     base = load_ideal(name, STATIC)
-    desired = base.raw["task"]["desired"]
-    start = desired["cMo"] if "cMo" in desired else AT_S_D[name]
+    desired = base.spec.task.desired
+    start = desired.cMo.model_dump() if desired.cMo is not None else AT_S_D[name]
     K = analyse(base.L_desired()).kernel
     assert K.shape[1] == cls
     for j in range(cls):
@@ -144,7 +145,7 @@ def test_secondary_task_along_the_kernel_moves_the_camera_while_s_stays(name, cl
 
 def test_rigid_kernel_is_empty_so_a_secondary_task_cannot_move_the_camera():
     """Class 0: I - W+ W = 0, so any secondary cost leaves the camera where s = s_d."""
-    desired = load_ideal("rigid").raw["task"]["desired"]["cMo"]
+    desired = load_ideal("rigid").spec.task.desired.cMo.model_dump()
     sc = load_ideal(
         "rigid",
         {

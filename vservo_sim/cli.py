@@ -1,7 +1,8 @@
-"""The ``vservo-sim`` command: ``run``, ``list``, ``linkage``, ``replay``.
+"""The ``vservo-sim`` command: ``run``, ``list``, ``schema``, ``linkage``, ``replay``.
 
-Each subcommand's work lives in its own module; this file only parses arguments. Errors in user input
-(a bad scenario file, an unknown name) print one line naming the problem and exit with status 2.
+Each subcommand's work lives in its own module; this file parses arguments and maps the library's errors to
+exit statuses: :class:`vservo_sim.errors.InputError` (bad input: a scenario file, a name, a path) prints one
+line naming the problem and exits 2. Anything else is a bug and shows its traceback.
 """
 
 from __future__ import annotations
@@ -10,9 +11,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from .errors import UserError
+from .errors import InputError
 
-__all__ = ["main", "UserError"]
+__all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -29,14 +30,17 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario")
     r.add_argument("--ideal", action="store_true", help="free-flying camera with exact features (ground truth)")
     r.add_argument("--out", metavar="DIR", help="write summary.json and trace.csv here")
-    r.add_argument("--rrd", metavar="FILE", help="record the run to this Rerun file")
+    r.add_argument("--rrd", metavar="FILE", help="record the run to this Rerun file (.rrd)")
     r.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
     r.add_argument("--quiet", action="store_true", help="no progress display, no summary table")
 
     sub.add_parser("list", help="list the shipped scenarios")
 
+    s = sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
+    s.add_argument("--markdown", action="store_true", help="print the key reference table of docs/scenarios.md")
+
     k = sub.add_parser("linkage", help="virtual-linkage report of a scenario's features or a canonical example")
-    k.add_argument("what", help="a scenario name or path, or a canonical example (see --examples)")
+    k.add_argument("what", nargs="?", help="a scenario name or path, or a canonical example (see --examples)")
     k.add_argument("--json", action="store_true", help="print the report as JSON")
     k.add_argument("--examples", action="store_true", help="list the canonical examples and exit")
 
@@ -47,17 +51,24 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
     try:
         if args.command == "run":
-            from .runner import cmd_run
+            from .commands import cmd_run
 
             return cmd_run(args)
         if args.command == "list":
-            from .runner import cmd_list
+            from .commands import cmd_list
 
             return cmd_list(args)
+        if args.command == "schema":
+            from .commands import cmd_schema
+
+            return cmd_schema(args)
         if args.command == "linkage":
+            if args.what is None and not args.examples:
+                parser.error("linkage: give a scenario or an example name, or --examples")
             from .linkage_report import cmd_linkage
 
             return cmd_linkage(args)
@@ -65,13 +76,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .record import cmd_replay
 
             return cmd_replay(args)
-    except UserError as exc:
+    except InputError as exc:
         print(f"vservo-sim: {exc}", file=sys.stderr)
         return 2
     return 2
 
 
 if __name__ == "__main__":
-    from vservo_sim.cli import main as _main  # the package's module, so its UserError is the one raised
-
-    sys.exit(_main())
+    sys.exit(main())

@@ -1,10 +1,22 @@
-"""Exceptions shared across the package."""
+"""The library's own errors. Only the ``vservo-sim`` command maps them to exit statuses (docs/design.md)."""
 
 from __future__ import annotations
 
-__all__ = ["UserError"]
+__all__ = ["VservoError", "InputError", "OutputPathError", "UserError"]
 
 
-class UserError(Exception):
-    """A problem with what the user asked for (a bad file, an unknown name): printed as one line by the
-    ``vservo-sim`` command, which then exits with status 2."""
+class VservoError(Exception):
+    """Base of every error vservo-sim raises on purpose."""
+
+
+class InputError(VservoError, ValueError):
+    """What the user gave is wrong (a scenario file, a name, a path, an argument): the message is one line
+    that names the file or key; ``vservo-sim`` prints it and exits with status 2."""
+
+
+class OutputPathError(InputError):
+    """An output path (``--out``, ``--rrd``, ``--report``) cannot be written; found before the run starts."""
+
+
+#: The former name of :class:`InputError`.
+UserError = InputError

@@ -1,4 +1,4 @@
-"""Poses, twists and screws, in the conventions of ../DESIGN.md.
+"""Poses, twists and screws, in the conventions of docs/design.md.
 
 - ``aMb`` is the pose of frame b in frame a, a 4x4 homogeneous matrix (``pinocchio.SE3`` is accepted
   wherever a pose is read).
@@ -15,7 +15,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+#: Names of the six components of a camera twist, in order (v, omega).
+DOF_NAMES = ("vx", "vy", "vz", "wx", "wy", "wz")
+
 __all__ = [
+    "DOF_NAMES",
     "as_matrix",
     "as_se3",
     "pose",

@@ -17,12 +17,13 @@ from typing import Any
 import numpy as np
 
 from . import canonical
-from .errors import UserError
+from .errors import InputError
+from .geometry import DOF_NAMES
 from .linkage import Linkage, analyse
+from .scenario import list_scenarios, load_scenario
 
 __all__ = ["cmd_linkage", "resolve", "Subject", "render_text", "report_dict"]
 
-DOF_NAMES = ("vx", "vy", "vz", "wx", "wy", "wz")
 EXAMPLE_PREFIX = "example:"
 
 
@@ -41,26 +42,14 @@ class Subject:
     reference: str | None = None
 
 
-def _scenario_module():
-    try:
-        from . import scenario
-    except ImportError as exc:  # pragma: no cover - only before scenario.py exists
-        raise UserError(f"scenarios cannot be read here ({exc}); try a canonical example (--examples)") from exc
-    return scenario
-
-
 def _is_path(what: str) -> bool:
     p = Path(what)
     return p.suffix == ".toml" or len(p.parts) > 1 or p.is_file()
 
 
 def _from_scenario(what: str) -> Subject:
-    sc = _scenario_module()
-    try:
-        s = sc.load_scenario(what)
-        L = s.L_desired()
-    except ValueError as exc:  # ScenarioError, or a degenerate desired pose
-        raise UserError(str(exc)) from exc
+    s = load_scenario(what)  # a ScenarioError is an InputError
+    L = s.L_desired()
     return Subject(
         source="scenario",
         name=s.name,
@@ -98,29 +87,26 @@ def _from_example(name: str) -> Subject:
 
 
 def _scenario_names() -> list[str]:
-    try:
-        return [n for n, _ in _scenario_module().list_scenarios()]
-    except UserError:
-        return []
+    return [n for n, _ in list_scenarios()]
 
 
 def resolve(what: str) -> Subject:
     """The scenario (name or path) or canonical example named ``what``; scenarios first.
 
     Raises:
-        UserError: no such scenario or example (the message lists the valid names), or an invalid scenario.
+        InputError: no such scenario or example (the message lists the valid names), or an invalid scenario.
     """
     if what.startswith(EXAMPLE_PREFIX):
         name = what[len(EXAMPLE_PREFIX) :]
         if name not in canonical.EXAMPLES:
-            raise UserError(f"no canonical example {name!r} (examples: {', '.join(canonical.names())})")
+            raise InputError(f"no canonical example {name!r} (examples: {', '.join(canonical.names())})")
         return _from_example(name)
     scenarios = _scenario_names()
     if _is_path(what) or what in scenarios:
         return _from_scenario(what)
     if what in canonical.EXAMPLES:
         return _from_example(what)
-    raise UserError(
+    raise InputError(
         f"no scenario or canonical example named {what!r} "
         f"(scenarios: {', '.join(scenarios) or 'none'}; examples: {', '.join(canonical.names())})"
     )

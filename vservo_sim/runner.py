@@ -1,160 +1,49 @@
-"""A scenario, run: plant + task function in the loop, a trace, a summary (``vservo-sim run`` / ``list``).
+"""The control loop of §4, one control period at a time, over any :class:`~vservo_sim.sim.plant.Plant`.
 
-The loop, each control period: observe ``s``; ``e_s = s - s_d`` (angles wrapped); stop if converged,
-diverged or lost; ``T_S`` from the task function (Eqs. 42-47); apply it to the plant.
+Each period: observe ``s``; ``e_s = s - s_d`` (angles wrapped); stop if converged, diverged or lost;
+``T_S = -lambda e - de/dt`` from the task function (Eqs. 42-47); apply ``T_S`` to the plant.
 
-Plants come from a registry keyed by ``scenario.robot``: ``PLANTS[name](scenario) -> Plant``. The ideal
-camera is built in; a robot package registers its own with :func:`register_plant` (modules listed in
-``PLANT_MODULES`` are imported on demand for that). ``--ideal`` forces the ideal camera on any scenario.
-
-Exit status of ``run``: 0 when the run ends ``converged`` or ``max_iterations``, 1 when it ends ``lost``,
-``diverged`` or ``error``, 2 for a bad scenario or bad arguments.
+A run always ends with a :class:`RunResult` whose trace holds whole periods only: a lost feature, a plant that
+stops (joint limit, singularity), an error of the control law and an interruption (:class:`RunInterrupted`,
+raised by the ``run`` command's signal handlers) are statuses, not exceptions. An unexpected exception (a bug)
+still propagates, carrying the result up to it as ``exc.partial_result``, so the caller can write it before
+the traceback shows.
 """
 
 from __future__ import annotations
 
-import csv
-import importlib
-import json
 import logging
 import math
-import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from .cli import UserError
-from .features import DegenerateGeometryError
-from .filters import FilterError, make_filter
-from .intrinsics import Intrinsics
-from .scenario import DOF_NAMES, Scenario, ScenarioError, list_scenarios, load_scenario
-from .sim.ideal import IdealPlant, target_motion_law
+from .features import DegenerateGeometryError, wrap_angle
+from .filters import FilterError
+from .interrupt import RunInterrupted
+from .plants import make_plant
+from .scenario import Scenario
+from .scenario_task import make_task
 from .sim.plant import Plant
-from .task import ScrewMotion, TaskError, TaskFunction, TrajectoryTracking, VelocityLimits, kernel_basis
+from .task import TaskError, TaskFunction
 
-__all__ = [
-    "PLANTS",
-    "PLANT_MODULES",
-    "register_plant",
-    "make_plant",
-    "ideal_plant",
-    "make_task",
-    "RunResult",
-    "run",
-    "write_outputs",
-    "cmd_run",
-    "cmd_list",
-    "EXIT_CODES",
-]
+__all__ = ["RunResult", "run", "STATUSES"]
 
 log = logging.getLogger(__name__)
 
-PlantFactory = Callable[[Scenario], Plant]
-#: robot name -> factory building its plant from a scenario.
-PLANTS: dict[str, PlantFactory] = {}
-#: robot name -> module imported on demand, expected to call :func:`register_plant` for that robot.
-PLANT_MODULES: dict[str, str] = {"ur5": "vservo_sim.sim.arm_plant", "cart": "vservo_sim.sim.cart"}
-#: run status -> exit status of ``vservo-sim run``.
-EXIT_CODES = {"converged": 0, "max_iterations": 0, "lost": 1, "diverged": 1, "error": 1}
-
-
-def register_plant(name: str, factory: PlantFactory) -> None:
-    """Make ``robot = name`` scenarios run on ``factory(scenario)``."""
-    PLANTS[name] = factory
-
-
-def ideal_plant(sc: Scenario) -> IdealPlant:
-    """The free-flying camera for a scenario, with its target motion and perturbations."""
-    cam = sc.camera or {}
-    K = None
-    if {"width", "height", "fovy_deg"} <= set(cam):
-        K = Intrinsics.from_fovy(float(cam["fovy_deg"]), int(cam["width"]), int(cam["height"]))
-    pt = sc.perturbations
-    return IdealPlant(
-        sc.features,
-        sc.start_cMo,
-        sc.dt,
-        wMo_law=target_motion_law(sc.target_motion),
-        intrinsics=K,
-        noise_px=pt["noise_px"],
-        focal_scale=pt["focal_scale"],
-        latency_frames=pt["latency_frames"],
-        seed=sc.seed,
-        supply_terms=sc.interaction != "desired",
-        check_fov=bool(cam.get("check_fov", True)),
-    )
-
-
-register_plant("ideal", ideal_plant)
-
-
-def make_plant(sc: Scenario, *, ideal: bool = False) -> Plant:
-    """The plant for ``sc.robot`` (or the ideal camera when ``ideal``).
-
-    Raises:
-        ScenarioError: no plant is registered for that robot.
-    """
-    name = "ideal" if ideal else sc.robot
-    why = ""
-    if name not in PLANTS and name in PLANT_MODULES:
-        try:
-            importlib.import_module(PLANT_MODULES[name])
-        except ImportError as exc:  # named in the error below: a missing simulator is not "no such robot"
-            why = f"; its module {PLANT_MODULES[name]} failed to import: {exc}"
-    if name not in PLANTS:
-        raise ScenarioError(
-            f"{sc.path}: robot: no plant registered for {name!r} (registered: {', '.join(sorted(PLANTS))}){why};"
-            " run it with --ideal"
-        )
-    return PLANTS[name](sc)
-
-
-def make_task(sc: Scenario) -> TaskFunction:
-    """The task function of a scenario (Eqs. 42-47), with its secondary task, limits and estimator."""
-    L_d = sc.L_desired()
-    S = sc.allowed
-    secondary = None
-    spec = sc.secondary
-    if spec is not None:
-        if spec["type"] == "trajectory":
-            beta = None if isinstance(spec["beta"], str) else spec["beta"]
-            secondary = TrajectoryTracking(spec["velocity"], beta)
-        elif spec["type"] == "screw":
-            secondary = ScrewMotion(spec["screw"], spec["at"], spec["speed"])
-        else:
-            Kb = kernel_basis(L_d) if S is None else S @ kernel_basis(L_d @ S)
-            if not 0 <= spec["index"] < Kb.shape[1]:
-                raise ScenarioError(
-                    f"{sc.path}: task.secondary.index: the kernel of L at s_d has {Kb.shape[1]} screw(s),"
-                    f" got index {spec['index']}"
-                )
-            secondary = ScrewMotion(Kb[:, spec["index"]], None, spec["speed"])
-    limits = None if sc.limits is None else VelocityLimits(sc.limits["max"], sc.limits["mode"])
-    estimator = None
-    if sc.feedforward is not None:
-        ff = dict(sc.feedforward)
-        estimator = make_filter(ff.pop("filter"), sc.features.size, sc.dt, **ff)
-    return TaskFunction(
-        L_d,
-        sc.lam,
-        sc.dt,
-        mode=sc.interaction,
-        secondary=secondary,
-        limits=limits,
-        estimator=estimator,
-        allowed=S,
-        angle_mask=sc.features.angle_mask,
-    )
+#: Every status a run can end with.
+STATUSES = ("converged", "max_iterations", "lost", "diverged", "error", "interrupted")
+#: Errors of the control law that end a run with status ``error`` (anything else is a bug and propagates).
+_RUN_ERRORS = (TaskError, DegenerateGeometryError, FilterError, np.linalg.LinAlgError, FloatingPointError)
 
 
 @dataclass
 class RunResult:
-    """What a run produced: the per-iteration trace (arrays) and the summary (JSON-ready)."""
+    """What a run produced: the per-period trace (arrays) and the summary (JSON-ready)."""
 
     summary: dict[str, Any]
     labels: list[str]
@@ -165,7 +54,6 @@ class RunResult:
     T_S: np.ndarray  #: (n, 6) the twist sent
     cMo: np.ndarray  #: (n, 4, 4) before the twist
     limited: np.ndarray  #: (n,) bool, a velocity limit scaled this twist
-    extras: dict[str, Any] = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -187,6 +75,27 @@ def _pose_dict(cMo: np.ndarray) -> dict[str, list[float]]:
     }
 
 
+def _step_scalars(info) -> dict[str, float] | None:
+    """What a robot plant reports per step, for the recording: joint velocities and cond(J)."""
+    out: dict[str, float] = {}
+    if info.qdot is not None:
+        out.update({f"qdot/{j}": float(v) for j, v in enumerate(info.qdot)})
+    if info.cond is not None:
+        out["cond_J"] = float(info.cond)
+    return out or None
+
+
+class _Trace:
+    """The preallocated trace of a run: row i is observation i and the twist sent from it."""
+
+    def __init__(self, n_max: int, k: int) -> None:
+        self.E = np.empty((n_max + 1, k))
+        self.EN = np.empty(n_max + 1)
+        self.TS = np.zeros((n_max + 1, 6))
+        self.CM = np.empty((n_max + 1, 4, 4))
+        self.LIM = np.zeros(n_max + 1, dtype=bool)
+
+
 def run(
     sc: Scenario,
     *,
@@ -200,10 +109,10 @@ def run(
 
     Args:
         sc: the scenario.
-        plant: defaults to :func:`make_plant` for ``sc.robot``.
-        task: defaults to :func:`make_task`.
+        plant: the plant; default ``vservo_sim.plants.make_plant(sc)``.
+        task: the task function; default ``vservo_sim.scenario_task.make_task(sc)``.
         max_iterations: overrides ``task.stop.max_iterations``.
-        recorder: an object with ``log_step(...)`` (see ``vservo_sim.record.Recorder``), or None.
+        recorder: an object with ``log_step(...)`` and ``log_robot(links)`` (``vservo_sim.record.Recorder``).
         progress: called as ``progress(iteration, error_norm)`` every 25 iterations.
     """
     plant = make_plant(sc) if plant is None else plant
@@ -212,38 +121,34 @@ def run(
     n_max = stop.max_iterations if max_iterations is None else int(max_iterations)
     feats = sc.features
     s_d = feats.s_d
-    k = feats.size
     mask = feats.angle_mask
     has_angles = bool(mask.any())
     needs_L = task.mode != "desired"
     thr, div = stop.error_sq_below, stop.diverge_above
-    E = np.empty((n_max + 1, k))
-    EN = np.empty(n_max + 1)
-    TS = np.zeros((n_max + 1, 6))
-    CM = np.empty((n_max + 1, 4, 4))
-    LIM = np.zeros(n_max + 1, dtype=bool)
+    tr = _Trace(n_max, feats.size)
     plant_limited = 0
-    plant.reset()
-    task.reset()
     status, message = "max_iterations", ""
     converged_at: int | None = None
-    n = 0
-    sent = 0  # twists applied: n - 1 when the run ends on a recorded observation, n when lost or stopped by the plant
-    lost_cMo = None
-    last_obs = None
+    n = 0  # rows of the trace that are whole
+    sent = 0  # twists applied
+    end_cMo: np.ndarray | None = None  # where the run ended, when it is not the last row's pose
+    terms_source = "none"
     wall0 = time.perf_counter()
+    bug: BaseException | None = None
     try:
+        plant.reset()
+        task.reset()
         for it in range(n_max + 1):
             obs = plant.observe()
             if obs.status != "ok":
-                status, message, lost_cMo = "lost", obs.message, obs.cMo_true
+                status, message, end_cMo = "lost", obs.message, obs.cMo_true
                 break
-            last_obs = obs
+            terms_source = obs.terms_source
             e_s = obs.s - s_d
             if has_angles:
-                e_s[mask] = np.pi - np.mod(np.pi - e_s[mask], 2.0 * np.pi)
+                e_s[mask] = wrap_angle(e_s[mask])
             en = math.sqrt(float(e_s @ e_s))
-            E[n], EN[n], CM[n] = e_s, en, obs.cMo_true
+            tr.E[n], tr.EN[n], tr.CM[n] = e_s, en, obs.cMo_true
             if not en < div:
                 status, message = "diverged", f"||s - s_d|| = {en:.3g} >= {div:g} at iteration {it}"
                 n += 1
@@ -264,13 +169,14 @@ def run(
                     raise TaskError(f"interaction {task.mode!r} needs 3D terms, and the plant supplies none")
                 L_c = feats.interaction_from(obs.s, obs.terms)
             T = task.step(e_s, L_c)
-            TS[n], LIM[n] = T, task.limited
-            n += 1
             if recorder is not None:  # the state the image was taken in, before the twist moves it
-                wMc_obs = plant.wMc
-                links = plant.link_poses() if hasattr(plant, "link_poses") else None
+                wMc_obs, links = plant.wMc, plant.link_poses()
+            tr.TS[n], tr.LIM[n] = T, task.limited
             info = plant.apply(T)
+            n += 1
             sent += 1
+            plant_limited += bool(info.limited)
+            task.commit(info.T_S_applied)
             if recorder is not None:
                 recorder.log_step(
                     iteration=it, t=it * plant.dt, s=obs.s, s_d=s_d, error=e_s, error_norm=en, T_S=T,
@@ -279,30 +185,37 @@ def run(
                 )
                 if links:
                     recorder.log_robot(links)
-            plant_limited += bool(info.limited)
-            task.commit(info.T_S_applied)
             if info.status != "ok":
-                status, message = "error", f"plant: {info.status}: {info.message}"
+                status, message, end_cMo = "error", f"plant: {info.status}: {info.message}", plant.cMo_true
                 break
             if progress is not None and it % 25 == 0:
                 progress(it, en)
-    except (TaskError, DegenerateGeometryError, FilterError, np.linalg.LinAlgError, FloatingPointError) as exc:
+    except _RUN_ERRORS as exc:
         status, message = "error", f"{type(exc).__name__}: {exc}"
         log.error("run %s stopped: %s", sc.name, message)
+    except RunInterrupted as exc:
+        status, message = "interrupted", f"{exc.signal_name} after {sent} periods"
+        n, end_cMo = sent, _true_pose(plant)
+    except Exception as exc:  # a bug: the result so far travels with the traceback
+        status, message, bug = "error", f"internal error: {type(exc).__name__}: {exc}", exc
+        n, end_cMo = sent, _true_pose(plant)
     wall = time.perf_counter() - wall0
-    if status == "max_iterations" and n and EN[n - 1] ** 2 < thr:
+    if status == "max_iterations" and n and tr.EN[n - 1] ** 2 < thr:
         status = "converged"
-    final_cMo = lost_cMo if lost_cMo is not None else CM[n - 1] if n else sc.start_cMo
+    final_cMo = end_cMo if end_cMo is not None else tr.CM[n - 1] if n else sc.start_cMo
+    missing: dict[str, str] = {}
+    if not n:
+        missing["final_error_norm"] = f"no observation was made ({status}: {message})"
     summary: dict[str, Any] = {
         "scenario": sc.name,
         "path": str(sc.path),
-        "robot": "ideal" if isinstance(plant, IdealPlant) else sc.robot,
+        "robot": plant.robot,
         "status": status,
         "message": message,
         "iterations": sent,
         "sim_time": float(sent * sc.dt),
         "converged_at": converged_at,
-        "final_error_norm": float(EN[n - 1]) if n else float("nan"),
+        "final_error_norm": float(tr.EN[n - 1]) if n else None,
         "final_cMo": _pose_dict(final_cMo),
         "wall_time": wall,
         "seconds_per_iteration": wall / max(n, 1),
@@ -314,140 +227,30 @@ def run(
         "limits": None
         if task.limits is None
         else {"mode": task.limits.mode, "max": task.limits.vmax.tolist(), "hits": int(task.limits.hits)},
-        "plant": {"limited_steps": int(plant_limited), "terms_source": getattr(last_obs, "terms_source", "none")},
-        "feedforward": None if sc.feedforward is None else sc.feedforward["filter"],
+        "plant": {"limited_steps": int(plant_limited), "terms_source": terms_source},
+        "feedforward": None if sc.feedforward is None else sc.feedforward.filter,
     }
-    if hasattr(plant, "summary"):
+    if missing:
+        summary["missing"] = missing
+    try:
         summary["plant"].update(plant.summary())
+    except Exception as exc:  # the summary must not lose the run
+        summary["plant"]["summary_error"] = f"{type(exc).__name__}: {exc}"
     if summary["plant"].get("extraction_error") is not None:
         # measured (image) vs exact features of the same frames: median and max per feature type
         summary["extraction_error"] = summary["plant"]["extraction_error"]
-    return RunResult(summary, feats.labels, np.arange(n), np.arange(n) * sc.dt, E[:n], EN[:n], TS[:n], CM[:n], LIM[:n])
+    result = RunResult(
+        summary, feats.labels, np.arange(n), np.arange(n) * sc.dt, tr.E[:n], tr.EN[:n], tr.TS[:n], tr.CM[:n],
+        tr.LIM[:n],
+    )
+    if bug is not None:
+        bug.partial_result = result  # type: ignore[attr-defined]
+        raise bug
+    return result
 
 
-def _step_scalars(info) -> dict[str, float] | None:
-    """What a robot plant reports per step, for the recording: joint velocities and cond(J)."""
-    out: dict[str, float] = {}
-    if info.qdot is not None:
-        out.update({f"qdot/{j}": float(v) for j, v in enumerate(info.qdot)})
-    if info.cond is not None:
-        out["cond_J"] = float(info.cond)
-    return out or None
-
-
-def write_outputs(result: RunResult, out: str | Path) -> tuple[Path, Path]:
-    """Write ``summary.json`` and ``trace.csv`` into ``out`` (created)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    js = out / "summary.json"
-    js.write_text(json.dumps(result.summary, indent=2, allow_nan=True) + "\n")
-    tr = out / "trace.csv"
-    k = result.error.shape[1]
-    header = ["iter", "t", *[f"e_{i}" for i in range(k)], "error_norm", *DOF_NAMES]
-    header += ["tx", "ty", "tz", "tux", "tuy", "tuz", "limited"]
-    pose = result.cMo_tu()
-    with tr.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for i in range(len(result.iters)):
-            row = [int(result.iters[i]), repr(float(result.t[i]))]
-            row += [repr(float(x)) for x in result.error[i]]
-            row.append(repr(float(result.error_norm[i])))
-            row += [repr(float(x)) for x in result.T_S[i]]
-            row += [repr(float(x)) for x in pose[i]]
-            row.append(int(result.limited[i]))
-            w.writerow(row)
-    return js, tr
-
-
-def _summary_table(result: RunResult):
-    from rich.table import Table
-
-    s = result.summary
-    tab = Table(title=f"vservo-sim run {s['scenario']}", show_header=False)
-    tab.add_column("key", style="bold")
-    tab.add_column("value")
-    rows = [
-        ("status", s["status"] + (f" ({s['message']})" if s["message"] else "")),
-        ("robot / interaction", f"{s['robot']} / {s['interaction']}"),
-        ("iterations", str(s["iterations"])),
-        ("sim time", f"{s['sim_time']:.3f} s"),
-        ("final ||s - s_d||", f"{s['final_error_norm']:.3e}"),
-        ("final cMo t", str([round(x, 4) for x in s["final_cMo"]["t"]])),
-        ("final cMo theta-u (deg)", str([round(x, 3) for x in s["final_cMo"]["thetau_deg"]])),
-        ("wall time", f"{s['wall_time']:.3f} s ({1e6 * s['seconds_per_iteration']:.1f} us/iteration)"),
-    ]
-    if s["limits"] is not None:
-        rows.append(("velocity limit hits", str(s["limits"]["hits"])))
-    for kind, params in (s.get("extraction_error") or {}).items():
-        if isinstance(params, dict):
-            text = ", ".join(f"{name} {v['median']:.3g}/{v['max']:.3g} {v['unit']}" for name, v in params.items())
-            rows.append((f"extraction error {kind} (median/max)", text))
-    for r in rows:
-        tab.add_row(*r)
-    return tab
-
-
-def cmd_run(args) -> int:
-    """``vservo-sim run SCENARIO [--ideal] [--out DIR] [--rrd FILE] [--max-iter N] [--quiet]``."""
+def _true_pose(plant: Plant) -> np.ndarray | None:
     try:
-        sc = load_scenario(args.scenario)
-        plant = make_plant(sc, ideal=args.ideal)
-        task = make_task(sc)
-    except (ScenarioError, TaskError, FilterError) as exc:
-        raise UserError(str(exc)) from exc
-    if args.max_iter is not None and args.max_iter < 1:
-        raise UserError(f"--max-iter: expected a positive integer, got {args.max_iter}")
-    recorder = None
-    if args.rrd:
-        try:
-            from .record import Recorder
-        except ImportError as exc:
-            raise UserError(f"--rrd: recording is not available in this build ({exc})") from exc
-        recorder = Recorder(
-            args.rrd,
-            scenario_name=sc.name,
-            features=sc.features,
-            targets=sc.targets,
-            intrinsics=getattr(plant, "intrinsics", None),
-            wMo=plant.wMo,
-        )
-    n_max = sc.stop.max_iterations if args.max_iter is None else args.max_iter
-    try:
-        if args.quiet:
-            result = run(sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder)
-        else:
-            from rich.progress import BarColumn, Progress, TextColumn
-
-            with Progress(
-                TextColumn("[bold]{task.description}"),
-                BarColumn(),
-                TextColumn("{task.completed}/{task.total}  ||s - s_d|| = {task.fields[err]}"),
-                transient=True,
-            ) as prog:
-                bar = prog.add_task(sc.name, total=n_max, err="?")
-                result = run(
-                    sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder,
-                    progress=lambda i, en: prog.update(bar, completed=i, err=f"{en:.2e}"),
-                )
-    finally:
-        if recorder is not None:
-            recorder.close()
-        if hasattr(plant, "close"):
-            plant.close()
-    if args.out:
-        write_outputs(result, args.out)
-    if not args.quiet:
-        from rich.console import Console
-
-        Console().print(_summary_table(result))
-    return EXIT_CODES[result.status]
-
-
-def cmd_list(args) -> int:
-    """``vservo-sim list``: one line per shipped scenario, ``name  description``."""
-    items = list_scenarios()
-    width = max((len(n) for n, _ in items), default=0)
-    for name, desc in items:
-        sys.stdout.write(f"{name:<{width}}  {desc}\n")
-    return 0
+        return np.array(plant.cMo_true, dtype=float)
+    except Exception:  # noqa: BLE001 (the pose is a nicety; the run's status and trace are what matter)
+        return None

@@ -1,16 +1,15 @@
 """Scenario files: a TOML description of a vision-based task, validated on load (docs/scenarios.md).
 
-``load_scenario(name_or_path)`` reads ``scenarios/<name>.toml`` (or a path), checks every key it knows and
-builds the primitives, the feature set with its desired value ``s_d``, the start and desired poses and the
-control settings. Any problem raises :class:`ScenarioError`, whose message names the file and the key, e.g.
-``scenarios/x.toml: task.lambda: expected a positive number, got "fast"``.
+``load_scenario(name_or_path)`` reads ``scenarios/<name>.toml`` (or a path), validates it against the schema
+(:mod:`vservo_sim.schema`: every key declared once, unknown keys refused) and builds the primitives, the
+feature set with its desired value ``s_d`` and ``L`` at ``s_d``, and the start and desired poses. Any problem
+raises :class:`ScenarioError`, whose message names the file and the key, e.g.
+``cylinder.toml: task.lamda: unknown key (did you mean task.lambda?)``.
 """
 
 from __future__ import annotations
 
 import copy
-import json
-import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -18,9 +17,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
+from .errors import InputError
 from .features import Circle, Cylinder, Feature, FeatureSet, Line, Point, Segment, SelectedFeature, Sphere
-from .geometry import pose
+from .geometry import DOF_NAMES, pose
+from .schema import (
+    ArmSection,
+    CameraSection,
+    CartSection,
+    Feedforward,
+    Limits,
+    Perturbations,
+    ScenarioFile,
+    Secondary,
+    Stop,
+    TargetMotion,
+    error_text,
+)
 
 __all__ = [
     "ScenarioError",
@@ -36,60 +50,91 @@ __all__ = [
 
 #: Where the shipped scenarios live (``scenarios/`` at the repository root).
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
-#: Names of the six components of a camera twist, in order (v, omega).
-DOF_NAMES = ("vx", "vy", "vz", "wx", "wy", "wz")
-ROBOTS_KNOWN = ("ideal", "ur5", "cart")
-INTERACTION_MODES = ("desired", "current", "mean")
+#: The largest scenario file read (a TOML file of a few kB; anything this large is not a scenario).
+MAX_FILE_BYTES = 1 << 20
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario file is missing, unreadable or invalid; the message names the file and the key."""
-
-
-def _show(value: Any) -> str:
-    try:
-        return json.dumps(value)
-    except (TypeError, ValueError):
-        return repr(value)
-
-
-@dataclass(frozen=True)
-class Stop:
-    """When a run stops: ``||s - s_d||^2 < error_sq_below`` (unless ``at_convergence`` is false), or after
-    ``max_iterations``, or when ``||s - s_d||`` exceeds ``diverge_above`` (status diverged)."""
-
-    error_sq_below: float = 1e-9
-    max_iterations: int = 2000
-    at_convergence: bool = True
-    diverge_above: float = 1e3
 
 
 @dataclass
 class Scenario:
-    """A validated scenario. ``raw`` is the parsed TOML (robot plants read their own sections from it)."""
+    """A validated scenario: the file's typed sections (``spec``) and what is built from them."""
 
     name: str
     path: Path
-    description: str
-    robot: str
-    seed: int
+    spec: ScenarioFile = field(repr=False)
     targets: list[Feature]
     features: FeatureSet
     start_cMo: np.ndarray
     desired_cMo: np.ndarray | None
-    lam: float
-    interaction: str
-    dt: float
-    stop: Stop
-    fixed: tuple[str, ...]
-    secondary: dict[str, Any] | None
-    limits: dict[str, Any] | None
-    target_motion: dict[str, Any] | None
-    feedforward: dict[str, Any] | None
-    perturbations: dict[str, Any]
-    camera: dict[str, Any] | None
-    raw: dict[str, Any] = field(repr=False)
-    _terms_cMo: np.ndarray = field(repr=False, default=None)  # type: ignore[assignment]
+    L_d: np.ndarray = field(repr=False)
+
+    # the sections, as the schema validated them
+    @property
+    def description(self) -> str:
+        return self.spec.description
+
+    @property
+    def robot(self) -> str:
+        return self.spec.robot
+
+    @property
+    def seed(self) -> int:
+        return self.spec.seed
+
+    @property
+    def lam(self) -> float:
+        return self.spec.task.lam
+
+    @property
+    def interaction(self) -> str:
+        return self.spec.task.interaction
+
+    @property
+    def dt(self) -> float:
+        return self.spec.task.dt
+
+    @property
+    def stop(self) -> Stop:
+        return self.spec.task.stop
+
+    @property
+    def fixed(self) -> tuple[str, ...]:
+        return tuple(self.spec.task.fixed)
+
+    @property
+    def secondary(self) -> Secondary | None:
+        return self.spec.task.secondary
+
+    @property
+    def limits(self) -> Limits | None:
+        return self.spec.task.limits
+
+    @property
+    def feedforward(self) -> Feedforward | None:
+        return self.spec.task.feedforward
+
+    @property
+    def target_motion(self) -> TargetMotion | None:
+        return self.spec.target_motion
+
+    @property
+    def perturbations(self) -> Perturbations:
+        return self.spec.perturbations
+
+    @property
+    def camera(self) -> CameraSection | None:
+        return self.spec.camera
+
+    @property
+    def arm(self) -> ArmSection:
+        return self.spec.arm or ArmSection()
+
+    @property
+    def cart(self) -> CartSection:
+        return self.spec.cart or CartSection()
 
     @property
     def s_d(self) -> np.ndarray:
@@ -98,9 +143,7 @@ class Scenario:
     def L_desired(self) -> np.ndarray:
         """The interaction matrix at ``s_d`` (k x 6): at the desired pose, or, when the desired value is given
         as ``s``, from ``s_d`` and the 3D terms at ``task.desired.terms_cMo`` (default: the start pose)."""
-        if self.desired_cMo is not None:
-            return self.features.interaction(self.desired_cMo)
-        return self.features.interaction_from(self.s_d, self.features.terms(self._terms_cMo))
+        return self.L_d.copy()
 
     @property
     def allowed(self) -> np.ndarray | None:
@@ -110,180 +153,56 @@ class Scenario:
         return np.eye(6)[:, [i for i, n in enumerate(DOF_NAMES) if n not in self.fixed]]
 
 
-class _Reader:
-    """Typed access to the parsed TOML, raising ScenarioError that names the file and the dotted key."""
-
-    def __init__(self, where: str) -> None:
-        self.where = where
-
-    def fail(self, key: str, msg: str) -> ScenarioError:
-        return ScenarioError(f"{self.where}: {key}: {msg}")
-
-    def table(self, d: Mapping, key: str, name: str, required: bool = False) -> dict | None:
-        if key not in d:
-            if required:
-                raise self.fail(name, "missing table")
-            return None
-        v = d[key]
-        if not isinstance(v, Mapping):
-            raise self.fail(name, f"expected a table, got {_show(v)}")
-        return dict(v)
-
-    def required_table(self, d: Mapping, key: str, name: str) -> dict:
-        """The table ``d[key]``; a missing one is an error naming ``name``."""
-        t = self.table(d, key, name, required=True)
-        if t is None:  # table() raises first; this keeps the type exact
-            raise self.fail(name, "missing table")
-        return t
-
-    def number(self, d: Mapping, key: str, name: str, default: Any = ..., *, positive=False, nonneg=False):
-        if key not in d:
-            if default is ...:
-                raise self.fail(name, "missing")
-            return default
-        v = d[key]
-        kind = "a positive number" if positive else "a non-negative number" if nonneg else "a number"
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise self.fail(name, f"expected {kind}, got {_show(v)}")
-        if (positive and not v > 0) or (nonneg and v < 0):
-            raise self.fail(name, f"expected {kind}, got {_show(v)}")
-        return float(v)
-
-    def integer(self, d: Mapping, key: str, name: str, default: Any = ..., *, minimum: int = 0) -> int:
-        if key not in d:
-            if default is ...:
-                raise self.fail(name, "missing")
-            return default
-        v = d[key]
-        if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
-            raise self.fail(name, f"expected an integer >= {minimum}, got {_show(v)}")
-        return int(v)
-
-    def choice(self, d: Mapping, key: str, name: str, options: tuple[str, ...], default: Any = ...) -> str:
-        if key not in d:
-            if default is ...:
-                raise self.fail(name, "missing")
-            return default
-        v = d[key]
-        if v not in options:
-            raise self.fail(name, f"expected one of {', '.join(options)}, got {_show(v)}")
-        return str(v)
-
-    def vector(self, d: Mapping, key: str, name: str, n: int | None = 3, default: Any = ...) -> np.ndarray:
-        if key not in d:
-            if default is ...:
-                raise self.fail(name, "missing")
-            return default
-        v = d[key]
-        ok = isinstance(v, list) and all(
-            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v
-        )
-        if not ok or (n is not None and len(v) != n):
-            what = f"a list of {n} numbers" if n is not None else "a list of numbers"
-            raise self.fail(name, f"expected {what}, got {_show(v)}")
-        return np.asarray(v, dtype=float)
-
-    def pose(self, d: Mapping, key: str, name: str) -> np.ndarray:
-        p = self.required_table(d, key, name)
-        unknown = set(p) - {"t", "thetau_deg"}
-        if unknown:
-            raise self.fail(name, f"unknown key(s) {sorted(unknown)}: a pose is {{t = [...], thetau_deg = [...]}}")
-        t = self.vector(p, "t", f"{name}.t")
-        tu = self.vector(p, "thetau_deg", f"{name}.thetau_deg", default=np.zeros(3))
-        return pose(t, tu, degrees=True)
+def _pose(p) -> np.ndarray:
+    return pose(np.asarray(p.t), np.asarray(p.thetau_deg), degrees=True)
 
 
-#: Target type -> feature class (``points`` builds several :class:`Point`).
-_FEATURE_CLASSES: dict[str, type[Feature]] = {
-    "point": Point,
-    "segment": Segment,
-    "line": Line,
-    "circle": Circle,
-    "sphere": Sphere,
-    "cylinder": Cylinder,
-}
-
-
-TARGET_KEYS = {
-    "point": ("point",),
-    "points": ("points",),
-    "segment": ("p1", "p2"),
-    "line": ("point", "direction"),
-    "circle": ("center", "normal", "radius"),
-    "sphere": ("center", "radius"),
-    "cylinder": ("point", "direction", "radius"),
-}
-
-
-def _targets(rd: _Reader, entry: Mapping, name: str) -> list[Feature]:
-    kind = rd.choice(entry, "type", f"{name}.type", tuple(TARGET_KEYS))
-    unknown = set(entry) - {"type", "features", *TARGET_KEYS[kind]}
-    if unknown:
-        raise rd.fail(name, f"unknown key(s) {sorted(unknown)} for a {kind} (expects {list(TARGET_KEYS[kind])})")
-    sel = entry.get("features")
-    sel_ok = isinstance(sel, str) or (isinstance(sel, list) and all(isinstance(x, str) for x in sel))
-    if sel is not None and not sel_ok:
-        raise rd.fail(f"{name}.features", f"expected a preset name or a list of component names, got {_show(sel)}")
-    cls = _FEATURE_CLASSES["point" if kind == "points" else kind]
+def _features_of(entry, name: str, where: str) -> list[Feature]:
+    """The features of one ``[[targets]]`` table (``points`` gives one Point per entry)."""
+    kind, sel = entry.type, entry.features
     try:
         if kind == "points":
-            pts = entry.get("points")
-            if not isinstance(pts, list) or not pts:
-                raise rd.fail(f"{name}.points", f"expected a list of [x, y, z], got {_show(pts)}")
-            feats: list[Feature] = [
-                Point(rd.vector({"p": p}, "p", f"{name}.points[{i}]")) for i, p in enumerate(pts)
-            ]
+            feats: list[Feature] = [Point(np.asarray(p)) for p in entry.points]
         elif kind == "point":
-            feats = [Point(rd.vector(entry, "point", f"{name}.point"))]
+            feats = [Point(np.asarray(entry.point))]
         elif kind == "segment":
-            feats = [cls(rd.vector(entry, "p1", f"{name}.p1"), rd.vector(entry, "p2", f"{name}.p2"))]
+            feats = [Segment(np.asarray(entry.p1), np.asarray(entry.p2))]
         elif kind == "line":
-            p0 = rd.vector(entry, "point", f"{name}.point")
-            feats = [cls(p0, rd.vector(entry, "direction", f"{name}.direction"))]
+            feats = [Line(np.asarray(entry.point), np.asarray(entry.direction))]
         elif kind == "circle":
-            feats = [
-                cls(
-                    rd.vector(entry, "center", f"{name}.center"),
-                    rd.vector(entry, "normal", f"{name}.normal"),
-                    rd.number(entry, "radius", f"{name}.radius", positive=True),
-                )
-            ]
+            feats = [Circle(np.asarray(entry.center), np.asarray(entry.normal), entry.radius)]
         elif kind == "sphere":
-            reduced = sel == "reduced"
-            c = rd.vector(entry, "center", f"{name}.center")
-            r = rd.number(entry, "radius", f"{name}.radius", positive=True)
-            feats = [cls(c, r, reduced=reduced)]
-            if reduced:
+            feats = [Sphere(np.asarray(entry.center), entry.radius, reduced=sel == "reduced")]
+            if sel == "reduced":
                 sel = None
-        else:  # cylinder
-            feats = [
-                cls(
-                    rd.vector(entry, "point", f"{name}.point"),
-                    rd.vector(entry, "direction", f"{name}.direction"),
-                    rd.number(entry, "radius", f"{name}.radius", positive=True),
-                )
-            ]
-    except ScenarioError:
-        raise
+        else:
+            feats = [Cylinder(np.asarray(entry.point), np.asarray(entry.direction), entry.radius)]
     except ValueError as exc:
-        raise rd.fail(name, str(exc)) from exc
+        raise ScenarioError(f"{where}: {name}: {exc}") from exc
     if sel is None:
         return feats
-    labels = {"length": ["l"]}.get(sel, sel) if isinstance(sel, str) else list(sel)
-    if isinstance(labels, str):
-        raise rd.fail(f"{name}.features", f"unknown preset {_show(sel)} for a {kind} (presets: reduced, length)")
+    if isinstance(sel, str) and sel != "length":
+        raise ScenarioError(f"{where}: {name}.features: unknown preset {sel!r} for a {kind} (presets: reduced on "
+                            "a sphere, length on a segment)")
+    if sel == "length" and kind != "segment":
+        raise ScenarioError(f"{where}: {name}.features: the preset 'length' is for a segment, not a {kind}")
+    labels = ["l"] if sel == "length" else list(sel)
     try:
         return [SelectedFeature(f, labels) for f in feats]
     except ValueError as exc:
-        raise rd.fail(f"{name}.features", str(exc)) from exc
+        raise ScenarioError(f"{where}: {name}.features: {exc}") from exc
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
-    """A shipped scenario's file (by stem), or the given path."""
+    """A shipped scenario's file for a bare name (even when the current folder holds something of that name),
+    else the given path. A name with a ``.toml`` suffix or a folder part is always a path."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
+    if p.suffix == ".toml" or len(p.parts) > 1 or str(name_or_path).startswith("."):
         return p
-    return SCENARIO_DIR / f"{name_or_path}.toml"
+    shipped = SCENARIO_DIR / f"{name_or_path}.toml"
+    if shipped.is_file() or not p.is_file():
+        return shipped
+    return p
 
 
 def list_scenarios() -> list[tuple[str, str]]:
@@ -293,7 +212,7 @@ def list_scenarios() -> list[tuple[str, str]]:
         try:
             with p.open("rb") as fh:
                 desc = str(tomllib.load(fh).get("description", ""))
-        except (OSError, tomllib.TOMLDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
             desc = f"(unreadable: {exc})"
         out.append((p.stem, desc))
     return out
@@ -303,7 +222,10 @@ def _set_dotted(d: dict, key: str, value: Any) -> None:
     """Set ``d["a"]["b"] = value`` for ``key = "a.b"``; ``value = None`` removes the key."""
     parts = key.split(".")
     for p in parts[:-1]:
-        d = d.setdefault(p, {})
+        nxt = d.setdefault(p, {})
+        if not isinstance(nxt, dict):
+            raise ScenarioError(f"override {key}: {p} is not a table")
+        d = nxt
     if value is None:
         d.pop(parts[-1], None)
     else:
@@ -313,11 +235,36 @@ def _set_dotted(d: dict, key: str, value: Any) -> None:
 def _display(path: Path) -> str:
     try:
         return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
+    except (ValueError, OSError):
         try:
             return str(Path("scenarios") / path.resolve().relative_to(SCENARIO_DIR))
-        except ValueError:
+        except (ValueError, OSError):
             return str(path)
+
+
+def read_toml(path: Path, where: str) -> dict[str, Any]:
+    """The parsed file; unreadable, binary, non-UTF-8 and invalid TOML files are one-line ScenarioErrors."""
+    if path.is_dir():
+        raise ScenarioError(f"{where}: is a folder, not a scenario file")
+    try:
+        with path.open("rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(f"{where}: cannot read: {exc.strerror or exc}") from exc
+    if len(data) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{where}: larger than {MAX_FILE_BYTES} bytes: not a scenario file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{where}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}): not a scenario file"
+        ) from exc
+    if "\x00" in text:
+        raise ScenarioError(f"{where}: holds NUL bytes: a binary file, not a scenario file")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML: {exc}") from exc
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -333,200 +280,62 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     """
     path = scenario_path(name_or_path)
     where = _display(path)
-    if not path.is_file():
+    if not path.exists():
         names = ", ".join(n for n, _ in list_scenarios())
-        raise ScenarioError(f"{where}: no such scenario file (shipped: {names})")
-    try:
-        with path.open("rb") as fh:
-            raw = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{where}: not valid TOML: {exc}") from exc
-    raw = copy.deepcopy(raw)
+        shadow = ""
+        if Path(str(name_or_path)).exists() and path.parent == SCENARIO_DIR:
+            shadow = f"; ./{name_or_path} is not a scenario file"
+        raise ScenarioError(f"{where}: no such scenario file (shipped: {names}){shadow}")
+    raw = copy.deepcopy(read_toml(path, where))
     for k, v in (overrides or {}).items():
         _set_dotted(raw, k, v)
-    return _build(raw, path, where)
+    return build_scenario(raw, path, where)
 
 
-def _build(raw: dict, path: Path, where: str) -> Scenario:
-    rd = _Reader(where)
-    known = {"description", "robot", "seed", "targets", "start", "task", "target_motion", "perturbations", "camera"}
-    known |= {"arm", "cart", "scene", "vision", "render", "record"}  # sections owned by robot plants / vision
-    unknown = set(raw) - known
-    if unknown:
-        raise rd.fail(sorted(unknown)[0], f"unknown top-level key (known: {', '.join(sorted(known))})")
-    description = raw.get("description", "")
-    if not isinstance(description, str):
-        raise rd.fail("description", f"expected a string, got {_show(description)}")
-    robot = raw.get("robot", "ideal")
-    if not isinstance(robot, str) or not robot:
-        raise rd.fail("robot", f"expected a robot name ({', '.join(ROBOTS_KNOWN)}), got {_show(robot)}")
-    seed = rd.integer(raw, "seed", "seed", default=0)
-
-    entries = raw.get("targets")
-    if not isinstance(entries, list) or not entries or not all(isinstance(e, Mapping) for e in entries):
-        raise rd.fail("targets", f"expected one or more [[targets]] tables, got {_show(entries)}")
-    targets: list[Feature] = []
-    for i, e in enumerate(entries):
-        targets += _targets(rd, e, f"targets[{i}]")
-    features = FeatureSet(targets)
-
-    start = rd.table(raw, "start", "start", required=True)
-    start_cMo = rd.pose(start, "cMo", "start.cMo")
-
-    task = rd.required_table(raw, "task", "task")
-    desired = rd.required_table(task, "desired", "task.desired")
-    desired_cMo = None
-    terms_cMo = start_cMo
-    if ("cMo" in desired) == ("s" in desired):
-        raise rd.fail("task.desired", "expected exactly one of {cMo = {...}} or {s = [...]}")
+def build_scenario(raw: dict[str, Any], path: Path, where: str | None = None) -> Scenario:
+    """Validate parsed TOML against the schema and build the scenario (see :func:`load_scenario`)."""
+    where = where or _display(path)
     try:
-        if "cMo" in desired:
-            desired_cMo = rd.pose(desired, "cMo", "task.desired.cMo")
+        spec = ScenarioFile.model_validate(raw)
+    except ValidationError as exc:
+        raise ScenarioError(f"{where}: {error_text(exc, raw)}") from None
+    targets: list[Feature] = []
+    for i, entry in enumerate(spec.targets):
+        targets += _features_of(entry, f"targets[{i}]", where)
+    features = FeatureSet(targets)
+    start_cMo = _pose(spec.start.cMo)
+    desired = spec.task.desired
+    desired_cMo = None
+    try:
+        if desired.cMo is not None:
+            desired_cMo = _pose(desired.cMo)
+            key = "task.desired.cMo"
             features.set_desired_pose(desired_cMo)
+            L_d = features.interaction(desired_cMo)
         else:
-            features.set_desired(rd.vector(desired, "s", "task.desired.s", n=features.size))
-            if "terms_cMo" in desired:
-                terms_cMo = rd.pose(desired, "terms_cMo", "task.desired.terms_cMo")
+            key = "task.desired.s"
+            if len(desired.s) != features.size:
+                raise ScenarioError(
+                    f"{where}: task.desired.s: expected a list of {features.size} numbers (the features "
+                    f"{', '.join(features.labels)}), got {len(desired.s)}"
+                )
+            features.set_desired(np.asarray(desired.s))
+            key = "task.desired.terms_cMo" if desired.terms_cMo is not None else "start.cMo"
+            terms_cMo = start_cMo if desired.terms_cMo is None else _pose(desired.terms_cMo)
+            L_d = features.interaction_from(features.s_d, features.terms(terms_cMo))
+    except ScenarioError:
+        raise
     except ValueError as exc:
-        if isinstance(exc, ScenarioError):
-            raise
-        raise rd.fail("task.desired", str(exc)) from exc
-
-    lam = rd.number(task, "lambda", "task.lambda", default=1.0, positive=True)
-    interaction = rd.choice(task, "interaction", "task.interaction", INTERACTION_MODES, default="desired")
-    dt = rd.number(task, "dt", "task.dt", default=0.04, positive=True)
-    st = rd.table(task, "stop", "task.stop") or {}
-    stop = Stop(
-        error_sq_below=rd.number(st, "error_sq_below", "task.stop.error_sq_below", default=1e-9, nonneg=True),
-        max_iterations=rd.integer(st, "max_iterations", "task.stop.max_iterations", default=2000, minimum=1),
-        at_convergence=bool(st.get("at_convergence", True)),
-        diverge_above=rd.number(st, "diverge_above", "task.stop.diverge_above", default=1e3, positive=True),
-    )
-    if not isinstance(st.get("at_convergence", True), bool):
-        raise rd.fail("task.stop.at_convergence", f"expected true or false, got {_show(st['at_convergence'])}")
-
-    fixed = task.get("fixed", [])
-    if not isinstance(fixed, list) or any(f not in DOF_NAMES for f in fixed) or len(set(fixed)) == 6:
-        raise rd.fail("task.fixed", f"expected a list of DOF names among {', '.join(DOF_NAMES)}, got {_show(fixed)}")
-
-    secondary = _secondary(rd, task)
-    limits = _limits(rd, task)
-    feedforward = _feedforward(rd, task)
-    target_motion = _target_motion(rd, raw)
-    camera = _camera(rd, raw)
-    perturbations = _perturbations(rd, raw, camera)
-
+        raise ScenarioError(f"{where}: {key}: {exc}") from exc
+    if not np.all(np.isfinite(L_d)):
+        raise ScenarioError(f"{where}: {key}: the interaction matrix at s_d is not finite (degenerate geometry)")
     return Scenario(
         name=path.stem,
         path=path,
-        description=description,
-        robot=robot,
-        seed=seed,
+        spec=spec,
         targets=targets,
         features=features,
         start_cMo=start_cMo,
         desired_cMo=desired_cMo,
-        lam=lam,
-        interaction=interaction,
-        dt=dt,
-        stop=stop,
-        fixed=tuple(fixed),
-        secondary=secondary,
-        limits=limits,
-        target_motion=target_motion,
-        feedforward=feedforward,
-        perturbations=perturbations,
-        camera=camera,
-        raw=raw,
-        _terms_cMo=terms_cMo,
+        L_d=L_d,
     )
-
-
-def _secondary(rd: _Reader, task: Mapping) -> dict[str, Any] | None:
-    sec = rd.table(task, "secondary", "task.secondary")
-    if sec is None:
-        return None
-    kind = rd.choice(sec, "type", "task.secondary.type", ("trajectory", "screw", "kernel"))
-    if kind == "trajectory":
-        V = rd.vector(sec, "velocity", "task.secondary.velocity", n=6)
-        beta = sec.get("beta", "auto")
-        if beta != "auto":
-            beta = rd.vector(sec, "beta", "task.secondary.beta", n=6)
-            if (beta < 0).any():
-                raise rd.fail("task.secondary.beta", f"expected non-negative weights, got {_show(sec['beta'])}")
-        return {"type": kind, "velocity": V, "beta": beta}
-    speed = rd.number(sec, "speed", "task.secondary.speed", default=1.0)
-    if kind == "screw":
-        screw = rd.vector(sec, "screw", "task.secondary.screw", n=6)
-        at = rd.vector(sec, "at", "task.secondary.at", default=np.zeros(3))
-        return {"type": kind, "screw": screw, "at": at, "speed": speed}
-    return {"type": kind, "index": rd.integer(sec, "index", "task.secondary.index", default=0), "speed": speed}
-
-
-def _limits(rd: _Reader, task: Mapping) -> dict[str, Any] | None:
-    lim = rd.table(task, "limits", "task.limits")
-    if lim is None:
-        return None
-    mode = rd.choice(lim, "mode", "task.limits.mode", ("clip", "scale"), default="scale")
-    vmax = rd.vector(lim, "max", "task.limits.max", n=6)
-    if not (vmax > 0).all():
-        raise rd.fail("task.limits.max", f"expected 6 positive numbers, got {_show(lim['max'])}")
-    return {"mode": mode, "max": vmax}
-
-
-def _feedforward(rd: _Reader, task: Mapping) -> dict[str, Any] | None:
-    ff = rd.table(task, "feedforward", "task.feedforward")
-    if ff is None:
-        return None
-    filters = ("none", "raw", "abg", "kalman")
-    out: dict[str, Any] = {"filter": rd.choice(ff, "filter", "task.feedforward.filter", filters)}
-    for key, default in (("alpha", 0.5), ("beta", 0.2), ("gamma", 0.02)):
-        out[key] = rd.number(ff, key, f"task.feedforward.{key}", default=default, nonneg=True)
-    out["process_noise"] = rd.number(ff, "process_noise", "task.feedforward.process_noise", default=1.0, positive=True)
-    out["measurement_noise"] = rd.number(
-        ff, "measurement_noise", "task.feedforward.measurement_noise", default=1e-6, positive=True
-    )
-    return out
-
-
-def _target_motion(rd: _Reader, raw: Mapping) -> dict[str, Any] | None:
-    tm = rd.table(raw, "target_motion", "target_motion")
-    if tm is None:
-        return None
-    law = rd.choice(tm, "law", "target_motion.law", ("constant", "sinusoid"))
-    if law == "constant":
-        return {"law": law, "velocity": rd.vector(tm, "velocity", "target_motion.velocity", n=6)}
-    return {
-        "law": law,
-        "amplitude": rd.vector(tm, "amplitude", "target_motion.amplitude", n=6),
-        "frequency": rd.number(tm, "frequency", "target_motion.frequency", positive=True),
-    }
-
-
-def _camera(rd: _Reader, raw: Mapping) -> dict[str, Any] | None:
-    cam = rd.table(raw, "camera", "camera")
-    if cam is None:
-        return None
-    for key in ("width", "height"):
-        if key in cam:
-            rd.integer(cam, key, f"camera.{key}", minimum=1)
-    if "fovy_deg" in cam:
-        f = rd.number(cam, "fovy_deg", "camera.fovy_deg")
-        if not 0.0 < f < 180.0:
-            raise rd.fail("camera.fovy_deg", f"expected a number in (0, 180), got {_show(cam['fovy_deg'])}")
-    if "check_fov" in cam and not isinstance(cam["check_fov"], bool):
-        raise rd.fail("camera.check_fov", f"expected true or false, got {_show(cam['check_fov'])}")
-    return cam
-
-
-def _perturbations(rd: _Reader, raw: Mapping, camera: Mapping | None) -> dict[str, Any]:
-    pt = rd.table(raw, "perturbations", "perturbations") or {}
-    out = {
-        "noise_px": rd.number(pt, "noise_px", "perturbations.noise_px", default=0.0, nonneg=True),
-        "focal_scale": rd.number(pt, "focal_scale", "perturbations.focal_scale", default=1.0, positive=True),
-        "latency_frames": rd.integer(pt, "latency_frames", "perturbations.latency_frames", default=0),
-    }
-    needs = out["noise_px"] > 0 or out["focal_scale"] != 1.0
-    if needs and (camera is None or not {"width", "height", "fovy_deg"} <= set(camera)):
-        raise rd.fail("perturbations", "image noise and intrinsics errors need a [camera] with width, height, fovy_deg")
-    return out

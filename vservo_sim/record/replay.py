@@ -42,7 +42,7 @@ class RecordingSummary:
 
 
 def _store(path: str | os.PathLike):
-    from ..cli import UserError
+    from ..errors import UserError
 
     p = Path(path)
     if not p.is_file():
@@ -125,7 +125,7 @@ def format_summary(s: RecordingSummary) -> str:
 
 def cmd_replay(args) -> int:
     """``vservo-sim replay FILE [--viewer]``: summarise a recording, or open it in the Rerun viewer."""
-    from ..cli import UserError
+    from ..errors import UserError
 
     summary = summarize(args.rrd)
     if not getattr(args, "viewer", False):

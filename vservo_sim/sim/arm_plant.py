@@ -1,4 +1,4 @@
-"""The UR5 plant: the loop closed on rendered images (DESIGN.md, "the loop").
+"""The UR5 plant: the loop closed on rendered images (docs/design.md, "one control period").
 
 Each control period (the scenario's ``task.dt``, the camera period):
 
@@ -8,13 +8,9 @@ Each control period (the scenario's ``task.dt``, the camera period):
 - ``apply(T_S)`` maps the camera twist to joint velocities through the Pinocchio camera Jacobian
   (:meth:`vservo_sim.robots.Arm.velocity`) and holds them for one period of physics.
 
-Scenario keys read here (all optional)::
-
-    [camera]  width, height, fovy_deg                 # image size (px), vertical field of view (deg)
-    [arm]     scene = "ur5_cylinder"                  # models/scenes/<scene>.xml (default from the target)
-              q0 = [6 joint angles, rad]              # initial joints; default: IK of [start] cMo
-              physics_dt = 0.002                      # physics step (s)
-              joint_margin = 0.02                     # stop this close (rad) to a joint limit
+Scenario sections read here, as the schema validated them (``vservo_sim.schema.ArmSection``, all
+optional): ``[camera]`` width, height, fovy_deg; ``[arm]`` scene (models/scenes/<scene>.xml, default from the
+target), q0 (6 joint angles; default: IK of [start] cMo), physics_dt, joint_margin.
 """
 
 from __future__ import annotations
@@ -24,7 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
+from ..robots.arm import IKError
 from .plant import StepInfo
+from .scene import SceneError
 from .vision_plant import VisionPlant
 from .world import World
 
@@ -36,8 +35,8 @@ DEFAULT_SCENES = {"cylinder": "ur5_cylinder", "sphere": "ur5_sphere"}
 DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 45.0}
 
 
-class ArmConfigError(ValueError):
-    """The scenario's [arm] / [camera] sections cannot drive the arm (unknown key, bad q0, no scene)."""
+class ArmConfigError(InputError):
+    """The scenario's [arm] / [camera] sections cannot drive the arm (unknown scene, bad q0, no scene)."""
 
 
 class ArmPlant(VisionPlant):
@@ -101,7 +100,6 @@ class ArmPlant(VisionPlant):
             limited=cmd.limited,
             status=cmd.status,
             message=cmd.message,
-            extras={"damping": cmd.damping, "q_measured_dot": self.world.qdot},
         )
 
     # -- reporting ---------------------------------------------------------------------------------------
@@ -121,52 +119,55 @@ class ArmPlant(VisionPlant):
         }
 
 
-ARM_KEYS = {"scene", "q0", "physics_dt", "joint_margin"}
-
-
 def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant:
-    """Build the UR5 plant of a scenario (the factory registered as ``robot = "ur5"``)."""
-    arm_cfg = dict(sc.raw.get("arm", {}) or {})
-    unknown = set(arm_cfg) - ARM_KEYS
-    if unknown:
-        raise ArmConfigError(f"{sc.path}: arm: unknown key(s) {sorted(unknown)} (known: {sorted(ARM_KEYS)})")
-    cam = {**DEFAULT_CAMERA, **(sc.camera or {})}
-    scene = arm_cfg.get("scene")
+    """Build the UR5 plant of a scenario (``robot = "ur5"`` in ``vservo_sim.plants``).
+
+    Raises:
+        ArmConfigError: an unknown or unusable scene, or a target the scene does not hold (names the key).
+    """
+    arm_cfg = sc.arm
+    cam = {k: v for k, v in DEFAULT_CAMERA.items()}
+    if sc.camera is not None:
+        cam.update({k: getattr(sc.camera, k) for k in cam if getattr(sc.camera, k) is not None})
+    scene = arm_cfg.scene
     if scene is None:
         kind = getattr(getattr(sc.targets[0], "base", sc.targets[0]), "kind", "")
         if kind not in DEFAULT_SCENES:
             raise ArmConfigError(f"{sc.path}: arm.scene: no default scene for a {kind!r} target: name one")
         scene = DEFAULT_SCENES[kind]
-    world = World(
-        scene,
-        width=int(cam["width"]),
-        height=int(cam["height"]),
-        fovy_deg=float(cam["fovy_deg"]),
-        physics_dt=arm_cfg.get("physics_dt"),
-    )
-    if "joint_margin" in arm_cfg:
-        world.arm.joint_margin = float(arm_cfg["joint_margin"])
-    world.check_targets(sc.targets)
-    q0 = arm_cfg.get("q0")
-    if q0 is not None:
-        q0 = np.asarray(q0, dtype=float)
-        if q0.shape != (world.arm.nq,):
+    try:
+        world = World(
+            scene,
+            width=int(cam["width"]),
+            height=int(cam["height"]),
+            fovy_deg=float(cam["fovy_deg"]),
+            physics_dt=arm_cfg.physics_dt,
+        )
+    except SceneError as exc:
+        raise ArmConfigError(f"{sc.path}: arm.scene: {exc}") from exc
+    try:
+        if arm_cfg.joint_margin is not None:
+            world.arm.joint_margin = float(arm_cfg.joint_margin)
+        try:
+            world.check_targets(sc.targets)
+        except SceneError as exc:
+            raise ArmConfigError(f"{sc.path}: arm.scene: {exc}") from exc
+        q0 = None if arm_cfg.q0 is None else np.asarray(arm_cfg.q0, dtype=float)
+        if q0 is not None and q0.shape != (world.arm.nq,):
             raise ArmConfigError(f"{sc.path}: arm.q0: expected {world.arm.nq} joint angles, got {q0.tolist()}")
-    return ArmPlant(
-        world,
-        sc.features,
-        sc.dt,
-        tracker_factory,
-        start_cMo=sc.start_cMo,
-        q0=q0,
-        supply_terms=sc.interaction != "desired",
-    )
+        return ArmPlant(
+            world,
+            sc.features,
+            sc.dt,
+            tracker_factory,
+            start_cMo=sc.start_cMo,
+            q0=q0,
+            supply_terms=sc.interaction != "desired",
+        )
+    except IKError as exc:
+        world.close()
+        raise ArmConfigError(f"{sc.path}: start.cMo: the arm cannot reach the start pose: {exc}") from exc
+    except BaseException:
+        world.close()
+        raise
 
-
-def _register() -> None:
-    from ..runner import register_plant
-
-    register_plant("ur5", arm_plant)
-
-
-_register()

@@ -38,23 +38,22 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
+from ..errors import InputError  # noqa: E402
 from ..geometry import as_se3  # noqa: E402
 from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map  # noqa: E402
 from .plant import StepInfo  # noqa: E402
 from .scene import EyeInHandScene, SceneError  # noqa: E402
 from .vision_plant import VisionPlant  # noqa: E402
 
-__all__ = ["CartConfigError", "CartWorld", "CartPlant", "cart_plant", "CART_KEYS", "DEFAULT_CAMERA"]
+__all__ = ["CartConfigError", "CartWorld", "CartPlant", "cart_plant", "DEFAULT_CAMERA"]
 
 #: Camera defaults when the scenario has no [camera] section.
 DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 60.0}
 #: The bodies whose poses :meth:`CartWorld.link_poses` reports, base first.
 LINKS = ("chassis", "turret", "upper_arm", "forearm")
-#: Keys of the scenario's [cart] section.
-CART_KEYS = {"scene", "q0", "features", "physics_dt", "joint_margin", "start_tol"}
 
 
-class CartConfigError(ValueError):
+class CartConfigError(InputError):
     """The scenario's [cart] / [camera] / [start] cannot drive the cart (unknown key, bad q0, start mismatch)."""
 
 
@@ -191,7 +190,6 @@ class CartPlant(VisionPlant):
             limited=cmd.limited,
             status=cmd.status,
             message=cmd.message,
-            extras={"u": cmd.u, "residual": cmd.residual, "damping": cmd.damping},
         )
 
     # -- reporting ---------------------------------------------------------------------------------------
@@ -230,33 +228,31 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
         CartConfigError: an unknown [cart] key, a bad ``q0`` or ``features``, or a ``[start] cMo`` that is not
             the pose ``q0`` gives (the message gives the right one).
     """
-    cfg = dict(sc.raw.get("cart", {}) or {})
-    unknown = set(cfg) - CART_KEYS
-    if unknown:
-        raise CartConfigError(f"{sc.path}: cart: unknown key(s) {sorted(unknown)} (known: {sorted(CART_KEYS)})")
-    mode = cfg.get("features", "rendered")
-    if mode not in ("rendered", "exact"):
-        raise CartConfigError(f"{sc.path}: cart.features: expected rendered or exact, got {mode!r}")
-    q0 = np.asarray(cfg.get("q0", [0.0, 0.0, 0.0, *PAPER_ARM_Q]), dtype=float).reshape(-1)
-    if q0.shape != (6,) or not np.all(np.isfinite(q0)):
-        raise CartConfigError(f"{sc.path}: cart.q0: expected [x, y, phi, q1, q2, q3], got {cfg.get('q0')}")
-    cam = {**DEFAULT_CAMERA, **(sc.camera or {})}
-    world = CartWorld(
-        cfg.get("scene", "cart_room"),
-        width=int(cam["width"]),
-        height=int(cam["height"]),
-        fovy_deg=float(cam["fovy_deg"]),
-        physics_dt=cfg.get("physics_dt"),
-    )
-    if "joint_margin" in cfg:
-        world.cart.joint_margin = float(cfg["joint_margin"])
+    cfg = sc.cart  # validated by vservo_sim.schema.CartSection
+    mode = cfg.features
+    q0 = np.asarray(cfg.q0 if cfg.q0 is not None else [0.0, 0.0, 0.0, *PAPER_ARM_Q], dtype=float)
+    cam = dict(DEFAULT_CAMERA)
+    if sc.camera is not None:
+        cam.update({k: getattr(sc.camera, k) for k in cam if getattr(sc.camera, k) is not None})
+    try:
+        world = CartWorld(
+            cfg.scene,
+            width=int(cam["width"]),
+            height=int(cam["height"]),
+            fovy_deg=float(cam["fovy_deg"]),
+            physics_dt=cfg.physics_dt,
+        )
+    except SceneError as exc:
+        raise CartConfigError(f"{sc.path}: cart.scene: {exc}") from exc
+    if cfg.joint_margin is not None:
+        world.cart.joint_margin = float(cfg.joint_margin)
     try:
         world.reset(q0)
     except ValueError as exc:
         world.close()
         raise CartConfigError(f"{sc.path}: cart.q0: {exc}") from exc
     cMo = world.cMo_true
-    tol = float(cfg.get("start_tol", 1e-4))
+    tol = float(cfg.start_tol)
     err = pin.log6(as_se3(np.linalg.solve(cMo, sc.start_cMo))).vector
     if np.linalg.norm(err) > tol:
         world.close()
@@ -274,11 +270,3 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
         supply_terms=sc.interaction != "desired",
     )
 
-
-def _register() -> None:
-    from ..runner import register_plant
-
-    register_plant("cart", cart_plant)
-
-
-_register()

@@ -27,21 +27,22 @@ from ..intrinsics import Intrinsics
 from ..visibility import FieldOfView
 from .plant import Observation, StepInfo
 
-__all__ = ["IdealPlant", "target_motion_law"]
+__all__ = ["IdealPlant", "ideal_plant", "target_motion_law"]
 
 _POSITIONAL = {"X", "Y", "Xc", "Yc", "rho", "rho1", "rho2", "l"}
 _SECOND_MOMENTS = {"mu", "mu20", "mu11", "mu02"}
 
 
-def target_motion_law(spec: dict | None) -> Callable[[float], np.ndarray] | None:
-    """``wMo(t)`` for a scenario's ``[target_motion]``: ``constant`` ``exp(V t)`` or ``sinusoid``
-    ``exp(A sin(2 pi f t))`` (V, A: 6-vector twists of the object in the world frame); None when static."""
+def target_motion_law(spec) -> Callable[[float], np.ndarray] | None:
+    """``wMo(t)`` for a scenario's ``[target_motion]`` (``vservo_sim.schema.TargetMotion``): ``constant``
+    ``exp(V t)`` or ``sinusoid`` ``exp(A sin(2 pi f t))`` (V, A: 6-vector twists of the object in the world
+    frame); None when static."""
     if spec is None:
         return None
-    if spec["law"] == "constant":
-        V = np.asarray(spec["velocity"], dtype=float)
+    if spec.law == "constant":
+        V = np.asarray(spec.velocity, dtype=float)
         return lambda t: np.array(pin.exp6(V * t).homogeneous)
-    A, f = np.asarray(spec["amplitude"], dtype=float), float(spec["frequency"])
+    A, f = np.asarray(spec.amplitude, dtype=float), float(spec.frequency)
     return lambda t: np.array(pin.exp6(A * np.sin(2.0 * np.pi * f * t)).homogeneous)
 
 
@@ -116,6 +117,24 @@ class IdealPlant:
     def wMo(self) -> np.ndarray:
         return self._wMo
 
+    robot = "ideal"
+
+    @property
+    def cMo_true(self) -> np.ndarray:
+        """The true pose of the object in the camera frame now (the Plant protocol's ground truth)."""
+        return self.cMo()
+
+    def link_poses(self) -> dict[str, np.ndarray]:
+        """No robot links: the free-flying camera is only the camera."""
+        return {}
+
+    def summary(self) -> dict:
+        """What the plant adds to the run summary's ``plant`` entry (nothing beyond the runner's)."""
+        return {}
+
+    def close(self) -> None:
+        """Nothing to release."""
+
     def cMo(self) -> np.ndarray:
         """The true pose of the object in the camera frame now."""
         M = self._wMc
@@ -184,3 +203,26 @@ class IdealPlant:
         if self.wMo_law is not None:
             self._wMo = self.wMo_law(self.t)
         return StepInfo(T_S_applied=T_S, wMc=self._wMc)
+
+
+def ideal_plant(sc) -> IdealPlant:
+    """The free-flying camera for a scenario, with its target motion and perturbations (``robot = "ideal"``,
+    or any scenario run with ``--ideal``)."""
+    cam = sc.camera
+    K = None
+    if cam is not None and cam.complete:
+        K = Intrinsics.from_fovy(float(cam.fovy_deg), int(cam.width), int(cam.height))
+    pt = sc.perturbations
+    return IdealPlant(
+        sc.features,
+        sc.start_cMo,
+        sc.dt,
+        wMo_law=target_motion_law(sc.target_motion),
+        intrinsics=K,
+        noise_px=pt.noise_px,
+        focal_scale=pt.focal_scale,
+        latency_frames=pt.latency_frames,
+        seed=sc.seed,
+        supply_terms=sc.interaction != "desired",
+        check_fov=True if cam is None else cam.check_fov,
+    )

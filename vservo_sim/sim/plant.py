@@ -1,21 +1,20 @@
 """What the control loop needs from a simulated system (the ideal camera, the UR5, the cart).
 
-The runner (``vservo_sim.runner``) drives any :class:`Plant`: each control period it calls
-``observe()`` (features measured now), computes ``T_S`` and calls ``apply(T_S)`` (advance one period).
+The loop (``vservo_sim.runner``) drives any :class:`Plant`: each control period it calls ``observe()``
+(features measured now), computes ``T_S`` and calls ``apply(T_S)`` (advance one period). Everything else the
+loop and the ``run`` command use is declared here too, so that nothing probes a plant with ``hasattr``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
 import numpy as np
 
-__all__ = ["Observation", "StepInfo", "Plant", "FeatureLost"]
+from ..intrinsics import Intrinsics
 
-
-class FeatureLost(RuntimeError):
-    """A feature could not be measured (left the image, occluded, tracking failed)."""
+__all__ = ["Observation", "StepInfo", "Plant"]
 
 
 @dataclass
@@ -27,14 +26,13 @@ class Observation:
             ``"lost"``.
         status: ``"ok"`` or ``"lost"``.
         message: why it was lost (names the feature and the frame), empty when ok.
-        terms: 3D terms for the *current* interaction matrix, one dict per feature (see
-            ``Feature.terms``), or ``None`` if the plant cannot supply them. ``terms_source`` says where they
-            come from: ``"ground_truth"`` (simulator poses, labelled as such) or ``"estimated"``.
-        cMo_true: the simulator's true pose of the target in the camera frame (ground truth: for
-            metrics and recording only, never for control outside the ideal mode).
+        terms: 3D terms for the *current* interaction matrix, one dict per feature (see ``Feature.terms``), or
+            ``None`` if the plant cannot supply them; ``terms_source`` is then ``"ground_truth"`` (simulator
+            poses, labelled as such) or ``"none"``.
+        cMo_true: the simulator's true pose of the target in the camera frame (ground truth: for metrics and
+            recording only, never for control outside the ideal mode).
         s_true: the exact projection at the same instant (ground truth), for extraction error.
         image: the rendered RGB image (H, W, 3) uint8, if any.
-        extras: anything else worth recording (extraction errors, timings, ...).
     """
 
     s: np.ndarray | None
@@ -42,10 +40,9 @@ class Observation:
     status: Literal["ok", "lost"] = "ok"
     message: str = ""
     terms: list[dict[str, Any]] | None = None
-    terms_source: Literal["ground_truth", "estimated", "none"] = "none"
+    terms_source: Literal["ground_truth", "none"] = "none"
     s_true: np.ndarray | None = None
     image: np.ndarray | None = None
-    extras: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -71,13 +68,15 @@ class StepInfo:
     limited: bool = False
     status: str = "ok"
     message: str = ""
-    extras: dict[str, Any] = field(default_factory=dict)
 
 
 class Plant(Protocol):
     """A camera-carrying system advanced one control period at a time."""
 
+    #: The control period (s).
     dt: float
+    #: The robot's name as scenarios give it (``"ideal"``, ``"ur5"``, ``"cart"``).
+    robot: str
 
     def reset(self) -> None:
         """Go back to the scenario's initial state (deterministic for a given seed)."""
@@ -95,3 +94,20 @@ class Plant(Protocol):
     @property
     def wMo(self) -> np.ndarray:
         """Target (object frame) pose in the world."""
+
+    @property
+    def cMo_true(self) -> np.ndarray:
+        """The true pose of the target in the camera frame now (ground truth: metrics only)."""
+
+    @property
+    def intrinsics(self) -> Intrinsics | None:
+        """The camera's intrinsics, or None when the plant has no image (the ideal camera without [camera])."""
+
+    def link_poses(self) -> dict[str, np.ndarray]:
+        """World poses of the robot's links now (for the recording's 3D view); empty without a robot."""
+
+    def summary(self) -> dict[str, Any]:
+        """What the plant adds to the run summary's ``plant`` entry (JSON-ready)."""
+
+    def close(self) -> None:
+        """Release the simulator (renderer, model); safe to call twice."""

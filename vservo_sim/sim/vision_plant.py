@@ -1,6 +1,6 @@
 """A plant whose features come from the rendered image through the vision tracker: the UR5's and the cart's.
 
-Each control period (DESIGN.md, "the loop") :meth:`VisionPlant.observe` takes the simulator's poses
+Each control period (docs/design.md, "one control period") :meth:`VisionPlant.observe` takes the simulator's poses
 (``cMo_true`` and the exact ``s_true`` of the same instant: ground truth, labelled, for the extraction error
 and the recording), renders the eye-in-hand camera and measures ``s`` in the RGB image only: on the first
 frame the tracker is initialised from the start pose's exact projection (as a user clicking the features on
@@ -75,6 +75,11 @@ class VisionPlant:
         return self.world.wMo
 
     @property
+    def cMo_true(self) -> np.ndarray:
+        """The simulator's pose of the object in the camera frame (ground truth: metrics and recording only)."""
+        return self.world.cMo_true
+
+    @property
     def intrinsics(self):
         """The camera's :class:`vservo_sim.intrinsics.Intrinsics` (for the recorder)."""
         return self.world.camera.intrinsics
@@ -132,7 +137,6 @@ class VisionPlant:
             terms_source="ground_truth" if terms is not None else "none",
             s_true=s_true,
             image=image,
-            extras={"frame": frame},
         )
 
     def _drive(self, robot, T_S: np.ndarray, inputs: str):

@@ -1,0 +1,610 @@
+"""The scenario file's schema: every table and key, declared once, in typed models that refuse unknown keys.
+
+A scenario file (docs/scenarios.md) is validated against :class:`ScenarioFile` before anything is built:
+pydantic v2 with ``extra="forbid"`` at every depth, finite numbers in stated ranges, and discriminated unions on
+``type`` / ``law``. :func:`error_text` turns a validation error into one line that names the key path and, for an
+unknown key, the closest valid one: ``task.lamda: unknown key (did you mean task.lambda?)``.
+
+The robot plants read their sections (``[arm]``, ``[cart]``, ``[camera]``) from these validated objects.
+``vservo-sim schema`` prints :func:`json_schema`, for editors that complete and check TOML as it is typed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+from collections.abc import Sequence
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from .geometry import DOF_NAMES
+
+__all__ = [
+    "MAX_ITERATIONS",
+    "ROBOTS",
+    "ScenarioFile",
+    "ArmSection",
+    "CartSection",
+    "CameraSection",
+    "error_text",
+    "json_schema",
+    "key_paths",
+    "markdown_keys",
+]
+
+#: The largest ``task.stop.max_iterations`` (and ``--max-iter``): the trace of a run is held in memory, about
+#: 300 bytes a row for twelve features, so a million rows stay near 300 MB.
+MAX_ITERATIONS = 1_000_000
+#: The robots a scenario may name (``vservo_sim.plants`` builds each); the sections each one reads.
+ROBOTS = ("ideal", "ur5", "cart")
+_ROBOT_SECTIONS = {"arm": "ur5", "cart": "cart"}
+
+
+def _show(value: Any) -> str:
+    try:
+        return json.dumps(value, allow_nan=False)
+    except (TypeError, ValueError):
+        return repr(value)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _number(kind: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False):
+    """A finite float within [lo, hi] (``lo_open``: lo excluded); the error says ``expected <kind>, got <v>``."""
+
+    def check(v: Any) -> float:
+        ok = _is_number(v) and math.isfinite(v)
+        if ok and lo is not None:
+            ok = v > lo if lo_open else v >= lo
+        if ok and hi is not None:
+            ok = v <= hi
+        if not ok:
+            raise PydanticCustomError("vs_number", "expected {kind}, got {got}", {"kind": kind, "got": _show(v)})
+        return float(v)
+
+    bounds: dict[str, float] = {}
+    if lo is not None:
+        bounds["gt" if lo_open else "ge"] = lo
+    if hi is not None:
+        bounds["le"] = hi
+    return Annotated[float, BeforeValidator(check), Field(**bounds)]
+
+
+def _integer(lo: int, hi: int):
+    def check(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise PydanticCustomError(
+                "vs_integer", "expected an integer in [{lo}, {hi}], got {got}", {"lo": lo, "hi": hi, "got": _show(v)}
+            )
+        return v
+
+    return Annotated[int, BeforeValidator(check), Field(ge=lo, le=hi)]
+
+
+def _vector(n: int | None, kind: str = "numbers", *, positive: bool = False, nonneg: bool = False, nonzero=False):
+    """A list of ``n`` finite numbers (any length >= 1 when ``n`` is None)."""
+
+    def check(v: Any) -> list[float]:
+        ok = isinstance(v, list) and (len(v) == n if n is not None else len(v) >= 1)
+        ok = ok and all(_is_number(x) and math.isfinite(x) for x in v)
+        if ok and positive:
+            ok = all(x > 0 for x in v)
+        if ok and nonneg:
+            ok = all(x >= 0 for x in v)
+        if ok and nonzero:
+            ok = math.fsum(x * x for x in v) > 1e-18
+        if not ok:
+            what = f"a list of {n} {kind}" if n is not None else f"a list of {kind}"
+            raise PydanticCustomError("vs_vector", "expected {what}, got {got}", {"what": what, "got": _show(v)})
+        return [float(x) for x in v]
+
+    size = {} if n is None else {"min_length": n, "max_length": n}
+    return Annotated[list[float], BeforeValidator(check), Field(**size)]
+
+
+def _flag():
+    def check(v: Any) -> bool:
+        if not isinstance(v, bool):
+            raise PydanticCustomError("vs_bool", "expected true or false, got {got}", {"got": _show(v)})
+        return v
+
+    return Annotated[bool, BeforeValidator(check)]
+
+
+Vec3 = _vector(3)
+Vec6 = _vector(6)
+Direction = _vector(3, "numbers, not all zero", nonzero=True)
+Positive = _number("a positive number", 0.0, lo_open=True)
+NonNegative = _number("a non-negative number", 0.0)
+Radius = _number("a radius in (0, 1000] m", 0.0, 1e3, lo_open=True)
+Flag = _flag()
+
+
+class Section(BaseModel):
+    """A table of the file: unknown keys are refused, values are never coerced between types."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=False, frozen=True)
+
+
+# -- targets -------------------------------------------------------------------------------------------------
+
+Selection = Annotated[
+    Union[Literal["reduced", "length"], list[str]],  # noqa: UP007 (pydantic's union of a literal and a list)
+    Field(description='a preset ("reduced": sphere (Xc, Yc, mu); "length": segment l) or component names'),
+]
+
+
+class _Target(Section):
+    features: Selection | None = Field(
+        default=None, description='a selection: "reduced" (sphere), "length" (segment) or component names'
+    )
+
+
+class PointTarget(_Target):
+    type: Literal["point"]
+    point: Vec3 = Field(description="the point, in the object frame (m)")
+
+
+class PointsTarget(_Target):
+    type: Literal["points"]
+    points: Annotated[list[Vec3], Field(min_length=1, max_length=1000)] = Field(
+        description="one point feature per entry, [[x, y, z], ...] (m)"
+    )
+
+
+class SegmentTarget(_Target):
+    type: Literal["segment"]
+    p1: Vec3 = Field(description="end point 1 (m)")
+    p2: Vec3 = Field(description="end point 2 (m); alpha is the direction from p1 to p2")
+
+
+class LineTarget(_Target):
+    type: Literal["line"]
+    point: Vec3 = Field(description="a point on the line (m)")
+    direction: Direction = Field(description="the line's direction")
+
+
+class CircleTarget(_Target):
+    type: Literal["circle"]
+    center: Vec3 = Field(description="the circle's centre (m)")
+    normal: Direction = Field(description="the normal of its plane")
+    radius: Radius = Field(description="its radius (m)")
+
+
+class SphereTarget(_Target):
+    type: Literal["sphere"]
+    center: Vec3 = Field(description="the sphere's centre (m)")
+    radius: Radius = Field(description="its radius (m)")
+
+
+class CylinderTarget(_Target):
+    type: Literal["cylinder"]
+    point: Vec3 = Field(description="a point on the axis (m)")
+    direction: Direction = Field(description="the axis direction")
+    radius: Radius = Field(description="its radius (m)")
+
+
+Target = Annotated[
+    Union[PointTarget, PointsTarget, SegmentTarget, LineTarget, CircleTarget, SphereTarget, CylinderTarget],  # noqa: UP007
+    Field(discriminator="type"),
+]
+
+
+# -- poses, the task --------------------------------------------------------------------------------------------
+
+
+class Pose(Section):
+    """A pose ``aMb`` as a translation and a theta-u rotation in degrees."""
+
+    t: Vec3 = Field(description="translation (m)")
+    thetau_deg: Vec3 = Field(default=[0.0, 0.0, 0.0], description="rotation as theta-u (degrees)")
+
+
+class Start(Section):
+    cMo: Pose = Field(description="the object's pose in the camera frame at the start")
+
+
+class Desired(Section):
+    """Exactly one of ``cMo`` (s_d = its projection) or ``s`` (s_d given; 3D terms at ``terms_cMo``)."""
+
+    cMo: Pose | None = Field(default=None, description="the desired pose: s_d is its projection, L_d is L there")
+    s: _vector(None) | None = Field(default=None, description="s_d itself, stacked like the features")
+    terms_cMo: Pose | None = Field(
+        default=None, description="with s: the pose whose 3D terms (depths, planes) L at s_d takes (default: start)"
+    )
+
+    @model_validator(mode="after")
+    def _one_of(self) -> Desired:
+        if (self.cMo is None) == (self.s is None):
+            raise PydanticCustomError("vs_desired", "expected exactly one of {cMo = {...}} or {s = [...]}")
+        if self.terms_cMo is not None and self.s is None:
+            raise PydanticCustomError("vs_desired", "terms_cMo goes with s = [...], not with cMo")
+        return self
+
+
+class Stop(Section):
+    """When a run stops: ``||s - s_d||^2 < error_sq_below`` (unless ``at_convergence`` is false), after
+    ``max_iterations``, or when ``||s - s_d||`` exceeds ``diverge_above`` (status diverged)."""
+
+    error_sq_below: NonNegative = Field(default=1e-9, description="convergence threshold on ||s - s_d||^2")
+    max_iterations: _integer(1, MAX_ITERATIONS) = Field(default=2000, description="the most twists sent")
+    at_convergence: Flag = Field(default=True, description="stop at convergence (false: run to max_iterations)")
+    diverge_above: Positive = Field(default=1e3, description="||s - s_d|| above this ends the run diverged")
+
+
+class TrajectorySecondary(Section):
+    type: Literal["trajectory"]
+    velocity: Vec6 = Field(description="V along the six camera axes (m/s, rad/s), Eqs. 52-53")
+    beta: Literal["auto"] | _vector(6, "non-negative numbers", nonneg=True) = Field(
+        default="auto", description='six weights, or "auto" (beta_i = 1 / (I - W+W)_ii where V_i != 0, Eq. 54)'
+    )
+
+
+class ScrewSecondary(Section):
+    type: Literal["screw"]
+    screw: Vec6 = Field(description="the screw (v, omega) to follow once e1 = 0")
+    at: Vec3 = Field(default=[0.0, 0.0, 0.0], description="the point where the screw is given (camera frame, m)")
+    speed: _number("a number", -1e3, 1e3) = Field(default=1.0, description="the speed along the screw")
+
+
+class KernelSecondary(Section):
+    type: Literal["kernel"]
+    index: _integer(0, 5) = Field(default=0, description="a column of the orthonormal basis of Ker L at s_d")
+    speed: _number("a number", -1e3, 1e3) = Field(default=1.0, description="the speed along it")
+
+
+Secondary = Annotated[
+    Union[TrajectorySecondary, ScrewSecondary, KernelSecondary],  # noqa: UP007
+    Field(discriminator="type"),
+]
+
+
+class Limits(Section):
+    mode: Literal["scale", "clip"] = Field(default="scale", description="scale the whole twist, or clip each part")
+    max: _vector(6, "positive numbers", positive=True) = Field(description="|T_S_i| bound (m/s, rad/s)")
+
+
+class Feedforward(Section):
+    filter: Literal["none", "raw", "abg", "kalman"] = Field(description="the estimator of the target's ds/dt")
+    alpha: _number("a number in [0, 1]", 0.0, 1.0) = Field(default=0.5, description="abg gain alpha")
+    beta: _number("a number in [0, 2]", 0.0, 2.0) = Field(default=0.2, description="abg gain beta")
+    gamma: _number("a number in [0, 2]", 0.0, 2.0) = Field(default=0.02, description="abg gain gamma")
+    process_noise: Positive = Field(default=1.0, description="kalman: white-acceleration intensity")
+    measurement_noise: Positive = Field(default=1e-6, description="kalman: variance of the measured displacement")
+
+
+Dof = Literal.__getitem__(DOF_NAMES)
+
+
+class Task(Section):
+    desired: Desired = Field(description="the desired value s_d")
+    lam: _number("a positive number (at most 1000)", 0.0, 1e3, lo_open=True) = Field(
+        default=1.0, alias="lambda", description="gain of Eq. 44 (1/s)"
+    )
+    interaction: Literal["desired", "current", "mean"] = Field(
+        default="desired", description="which L the control law uses: at s_d, at s, or their mean"
+    )
+    dt: _number("a period in (0, 10] s", 0.0, 10.0, lo_open=True) = Field(
+        default=0.04, description="control period (s)"
+    )
+    stop: Stop = Field(default_factory=Stop, description="when the run stops")
+    fixed: Annotated[list[Dof], Field(max_length=5)] = Field(
+        default_factory=list, description="camera DOFs that may not move (at most five)"
+    )
+    secondary: Secondary | None = Field(default=None, description="secondary task (Eq. 42)")
+    limits: Limits | None = Field(default=None, description="velocity limits; every hit is counted")
+    feedforward: Feedforward | None = Field(default=None, description="target-motion estimation (Eq. 47)")
+
+    @field_validator("fixed")
+    @classmethod
+    def _unique_fixed(cls, fixed: list[str]) -> list[str]:
+        if len(set(fixed)) != len(fixed):
+            raise PydanticCustomError("vs_fixed", "names a DOF twice: {got}", {"got": _show(fixed)})
+        return fixed
+
+
+# -- the world around the task ----------------------------------------------------------------------------------
+
+
+class ConstantMotion(Section):
+    law: Literal["constant"]
+    velocity: Vec6 = Field(description="the object frame's twist in the world: wMo(t) = exp(velocity t)")
+
+
+class SinusoidMotion(Section):
+    law: Literal["sinusoid"]
+    amplitude: Vec6 = Field(description="wMo(t) = exp(amplitude sin(2 pi f t))")
+    frequency: _number("a frequency in (0, 1000] Hz", 0.0, 1e3, lo_open=True) = Field(description="f (Hz)")
+
+
+TargetMotion = Annotated[Union[ConstantMotion, SinusoidMotion], Field(discriminator="law")]  # noqa: UP007
+
+
+class CameraSection(Section):
+    """The image: the robot plants render it; the ideal camera checks the field of view against it."""
+
+    width: _integer(1, 8192) | None = Field(default=None, description="image width (pixels)")
+    height: _integer(1, 8192) | None = Field(default=None, description="image height (pixels)")
+    fovy_deg: _number("a number in (0, 180)", 0.0, 179.999, lo_open=True) | None = Field(
+        default=None, description="vertical field of view (degrees)"
+    )
+    check_fov: Flag = Field(default=True, description="ideal camera: a feature leaving the image is lost")
+
+    @property
+    def complete(self) -> bool:
+        return self.width is not None and self.height is not None and self.fovy_deg is not None
+
+
+class Perturbations(Section):
+    noise_px: _number("a noise in [0, 100] pixels", 0.0, 100.0) = Field(
+        default=0.0, description="Gaussian image noise, sigma (pixels)"
+    )
+    focal_scale: _number("a scale in [0.1, 10]", 0.1, 10.0) = Field(
+        default=1.0, description="the controller believes the focal length is focal_scale * f"
+    )
+    latency_frames: _integer(0, 1000) = Field(default=0, description="features observed k periods late")
+
+
+class ArmSection(Section):
+    """``[arm]``, read by the UR5 plant (``robot = "ur5"``)."""
+
+    scene: Annotated[str, Field(min_length=1)] | None = Field(
+        default=None, description="a scene in models/scenes/ or a path (default: from the first target's type)"
+    )
+    q0: _vector(6) | None = Field(default=None, description="six joint angles (rad); default: IK of [start] cMo")
+    physics_dt: _number("a step in (0, 0.1] s", 0.0, 0.1, lo_open=True) | None = Field(
+        default=None, description="physics step (s); default: the scene's timestep"
+    )
+    joint_margin: _number("a margin in [0, 1] rad", 0.0, 1.0) | None = Field(
+        default=None, description="the run stops this close to a joint limit (rad)"
+    )
+
+
+class CartSection(Section):
+    """``[cart]``, read by the cart plant (``robot = "cart"``)."""
+
+    scene: Annotated[str, Field(min_length=1)] = Field(default="cart_room", description="a scene in models/scenes/")
+    q0: _vector(6) | None = Field(default=None, description="[x, y, phi, q1, q2, q3]; default: the paper's arm")
+    features: Literal["rendered", "exact"] = Field(
+        default="rendered", description="features from the rendered image, or exact (ground truth)"
+    )
+    physics_dt: _number("a step in (0, 0.1] s", 0.0, 0.1, lo_open=True) | None = Field(
+        default=None, description="physics step (s)"
+    )
+    joint_margin: _number("a margin in [0, 1] rad", 0.0, 1.0) | None = Field(
+        default=None, description="the run stops this close to a joint limit (rad)"
+    )
+    start_tol: _number("a tolerance in (0, 1]", 0.0, 1.0, lo_open=True) = Field(
+        default=1e-4, description="how far [start] cMo may be from the pose q0 gives"
+    )
+
+
+class ScenarioFile(Section):
+    """A scenario file (docs/scenarios.md)."""
+
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, title="vservo-sim scenario", json_schema_extra={"$id": "vservo-sim-scenario"}
+    )
+
+    description: str = Field(default="", description="one line for `vservo-sim list`")
+    robot: Literal["ideal", "ur5", "cart"] = Field(default="ideal", description="the plant the task runs on")
+    seed: _integer(0, 2**63 - 1) = Field(default=0, description="seeds every perturbation")
+    targets: Annotated[list[Target], Field(min_length=1)] = Field(description="primitives, in the object frame")
+    start: Start = Field(description="where the camera starts")
+    task: Task = Field(description="the task function and its control law (§4)")
+    target_motion: TargetMotion | None = Field(default=None, description="the object frame moves (ideal camera)")
+    camera: CameraSection | None = Field(default=None, description="the image")
+    perturbations: Perturbations = Field(default_factory=Perturbations, description="ideal camera, seeded")
+    arm: ArmSection | None = Field(default=None, description='read by robot = "ur5"')
+    cart: CartSection | None = Field(default=None, description='read by robot = "cart"')
+
+    @model_validator(mode="after")
+    def _sections_are_read(self) -> ScenarioFile:
+        for name, robot in _ROBOT_SECTIONS.items():  # robot = "ideal" may keep a robot's section (as --ideal)
+            if getattr(self, name) is not None and self.robot not in (robot, "ideal"):
+                raise PydanticCustomError(
+                    "vs_unread",
+                    "[{name}] is read only by robot = {robot}, and this scenario has robot = {mine}",
+                    {"name": name, "robot": _show(robot), "mine": _show(self.robot)},
+                )
+        p = self.perturbations
+        if (p.noise_px > 0 or p.focal_scale != 1.0) and not (self.camera is not None and self.camera.complete):
+            raise PydanticCustomError(
+                "vs_camera", "perturbations: image noise and intrinsics errors need a [camera] with width, height, "
+                "fovy_deg"
+            )
+        return self
+
+
+# -- errors and the schema ---------------------------------------------------------------------------------------
+
+
+def _loc_text(loc: Sequence[str | int]) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _model_at(loc: Sequence[str | int], data: Any) -> type[BaseModel] | None:
+    """The model class that validates the table at ``loc`` (following discriminators), or None."""
+    model: Any = ScenarioFile
+    node = data
+    for part in loc:
+        if isinstance(part, int):
+            node = node[part] if isinstance(node, list) and part < len(node) else None
+            continue
+        if model is None:
+            return None
+        field = next((f for n, f in model.model_fields.items() if (f.alias or n) == part), None)
+        if field is None:
+            return None
+        node = node.get(part) if isinstance(node, dict) else None
+        model = _resolve(field.annotation, node)
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def _resolve(annotation: Any, node: Any) -> Any:
+    """The BaseModel inside an annotation (list items, optional, a tagged union picked by the node's tag)."""
+    import typing
+
+    args = typing.get_args(annotation)
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    if typing.get_origin(annotation) is Annotated:
+        return _resolve(args[0], node)
+    models = [m for m in (_resolve(a, node) for a in args) if m is not None]
+    if not models:
+        return None
+    if len(models) == 1:
+        return models[0]
+    tag = next((k for k in ("type", "law") if k in models[0].model_fields), None)
+    if tag and isinstance(node, dict):
+        for m in models:
+            lit = typing.get_args(m.model_fields[tag].annotation)
+            if node.get(tag) in lit:
+                return m
+    return None
+
+
+def _keys_of(model: type[BaseModel]) -> list[str]:
+    return [f.alias or n for n, f in model.model_fields.items()]
+
+
+def error_text(exc: ValidationError, data: Any) -> str:
+    """One line for the first error: ``key.path: what is wrong`` (unknown keys name the closest valid key)."""
+    errors = exc.errors(include_url=False)
+    # an unknown key first: it often explains a missing one (``velocty`` for ``velocity``)
+    errors.sort(key=lambda e: e["type"] != "extra_forbidden")
+    first = errors[0]
+    loc = [p for p in first["loc"] if not (isinstance(p, str) and p.startswith("function-"))]
+    # drop the union member names pydantic adds to the location (e.g. "cylinder" under a discriminated union)
+    loc = _strip_tags(loc, data)
+    where = _loc_text(loc)
+    kind = first["type"]
+    more = f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})" if len(errors) > 1 else ""
+    if kind == "extra_forbidden":
+        model = _model_at(loc[:-1], data)
+        valid = _keys_of(model) if model is not None else []
+        close = difflib.get_close_matches(str(loc[-1]), valid, n=1, cutoff=0.6)
+        prefix = _loc_text(loc[:-1])
+        if close:
+            hint = f"did you mean {prefix + '.' if prefix else ''}{close[0]}?"
+        else:
+            hint = f"valid keys here: {', '.join(valid)}" if valid else "no keys are allowed here"
+        return f"{where}: unknown key ({hint}){more}"
+    if kind == "missing":
+        return f"{where}: missing{more}"
+    if kind in ("literal_error", "union_tag_invalid"):
+        ctx = first.get("ctx", {})
+        expected = ctx.get("expected") or ctx.get("expected_tags") or ""
+        options = expected.replace("'", "").replace(" or ", ", ")
+        got = first.get("input") if kind == "literal_error" else ctx.get("tag")
+        if kind == "union_tag_invalid":
+            where = _loc_text([*loc, ctx.get("discriminator", "type").strip("'")])
+        return f"{where}: expected one of {options}, got {_show(got)}{more}"
+    if kind == "union_tag_not_found":
+        tag = first.get("ctx", {}).get("discriminator", "type").strip("'")
+        node = first.get("input")
+        keys = list(node) if isinstance(node, dict) else []
+        close = difflib.get_close_matches(tag, [str(k) for k in keys], n=1, cutoff=0.5)
+        hint = f" (the table has {close[0]!r}: did you mean {tag}?)" if close else ""
+        return f"{_loc_text([*loc, tag])}: missing{hint}{more}"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        return f"{where}: expected a table, got {_show(first.get('input'))}{more}"
+    if kind in ("list_type", "too_short", "too_long"):
+        return f"{where}: {first['msg'].lower()}, got {_show(first.get('input'))}{more}"
+    if kind == "string_type":
+        return f"{where}: expected a string, got {_show(first.get('input'))}{more}"
+    return f"{where}: {first['msg']}{more}" if where else f"{first['msg']}{more}"
+
+
+#: Keys whose value is a tagged union (directly, or as list items): pydantic puts the tag in error locations.
+_UNION_KEYS = {"targets", "secondary", "target_motion"}
+
+
+def _strip_tags(loc: list, data: Any) -> list:
+    """Remove the tag pydantic inserts into locations under tagged unions (``targets.0.cylinder.radius``)."""
+    out: list = []
+    for i, part in enumerate(loc):
+        prev = loc[i - 1] if i else None
+        under_union = prev in _UNION_KEYS or (isinstance(prev, int) and i >= 2 and loc[i - 2] in _UNION_KEYS)
+        if under_union and isinstance(part, str) and not (isinstance(prev, str) and prev == "targets"):
+            continue
+        out.append(part)
+    return out
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema of scenario files (keys by their TOML names)."""
+    return ScenarioFile.model_json_schema(by_alias=True)
+
+
+def key_paths(model: type[BaseModel] = ScenarioFile, prefix: str = "") -> list[tuple[str, str]]:
+    """Every key path of the schema with its description, depth first (``task.stop.max_iterations``, ...).
+
+    Under a tagged union (targets, secondary tasks, target motion) the tag comes first, listing its values,
+    and each key says which members have it: ``targets[].radius`` "its radius (m) (type: circle, sphere,
+    cylinder)"."""
+    import typing
+
+    out: list[tuple[str, str]] = []
+    for name, field in model.model_fields.items():
+        key = f"{prefix}{field.alias or name}"
+        out.append((key, field.description or ""))
+        members = _members(field.annotation)
+        sub = key + ("[]" if typing.get_origin(_strip_annotated(field.annotation)) is list else "")
+        tag = next((k for k in ("type", "law") if members and k in members[0].model_fields), None)
+        if tag is None:
+            for m in members:
+                out += key_paths(m, f"{sub}.")
+            continue
+        values = [typing.get_args(m.model_fields[tag].annotation)[0] for m in members]
+        out.append((f"{sub}.{tag}", "one of " + ", ".join(_show(v) for v in values)))
+        owners: dict[str, list[str]] = {}
+        described: dict[str, str] = {}
+        for m, value in zip(members, values, strict=True):
+            for k, d in key_paths(m, f"{sub}."):
+                if k == f"{sub}.{tag}":
+                    continue
+                owners.setdefault(k, []).append(str(value))
+                described.setdefault(k, d)
+        out += [(k, f"{described[k]} ({tag}: {', '.join(v)})".strip()) for k, v in owners.items()]
+    return out
+
+
+def markdown_keys() -> str:
+    """The key reference of docs/scenarios.md, generated from the schema (a test holds the docs equal to it)."""
+    rows = ["| key | meaning |", "|---|---|"]
+    rows += [f"| `{k}` | {d.replace('|', chr(92) + '|')} |" for k, d in key_paths()]
+    return "\n".join(rows) + "\n"
+
+
+def _strip_annotated(annotation: Any) -> Any:
+    import typing
+
+    while typing.get_origin(annotation) is Annotated:
+        annotation = typing.get_args(annotation)[0]
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if typing.get_origin(annotation) in (Union, getattr(__import__("types"), "UnionType", Union)) and len(args) == 1:
+        return _strip_annotated(args[0])
+    return annotation
+
+
+def _members(annotation: Any) -> list[type[BaseModel]]:
+    import typing
+
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    out: list[type[BaseModel]] = []
+    for a in typing.get_args(annotation):
+        for m in _members(a):
+            if m not in out:
+                out.append(m)
+    return out
+
