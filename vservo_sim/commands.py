@@ -80,6 +80,9 @@ class _Outputs:
             remove_stale(self.out)
         if self.rrd is not None:
             fd, tmp = tempfile.mkstemp(prefix=f".{self.rrd.stem}.", suffix=".rrd.part", dir=self.rrd.parent)
+            mask = os.umask(0)
+            os.umask(mask)
+            os.fchmod(fd, 0o666 & ~mask)  # mkstemp's 0600 would make the recording private
             os.close(fd)
             self.rrd_tmp = Path(tmp)
 

@@ -149,9 +149,16 @@ def strict_json(obj: Any, missing: dict[str, str] | None = None, path: str = "")
     return obj
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_write(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would make the outputs private
         with os.fdopen(fd, "w", newline="") as fh:
             write(fh)
             fh.flush()

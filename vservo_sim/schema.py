@@ -432,20 +432,27 @@ def _loc_text(loc: Sequence[str | int]) -> str:
 
 
 def _model_at(loc: Sequence[str | int], data: Any) -> type[BaseModel] | None:
-    """The model class that validates the table at ``loc`` (following discriminators), or None."""
-    model: Any = ScenarioFile
+    """The model class that validates the table at ``loc`` (following list items and tagged unions)."""
+    import typing
+
+    annotation: Any = ScenarioFile
     node = data
     for part in loc:
         if isinstance(part, int):
             node = node[part] if isinstance(node, list) and part < len(node) else None
+            inner = _strip_annotated(annotation)
+            args = typing.get_args(inner)
+            annotation = args[0] if typing.get_origin(inner) is list and args else None
             continue
+        model = _resolve(annotation, node)
         if model is None:
             return None
         field = next((f for n, f in model.model_fields.items() if (f.alias or n) == part), None)
         if field is None:
             return None
         node = node.get(part) if isinstance(node, dict) else None
-        model = _resolve(field.annotation, node)
+        annotation = field.annotation
+    model = _resolve(annotation, node)
     return model if isinstance(model, type) and issubclass(model, BaseModel) else None
 
 
@@ -491,7 +498,8 @@ def error_text(exc: ValidationError, data: Any) -> str:
     if kind == "extra_forbidden":
         model = _model_at(loc[:-1], data)
         valid = _keys_of(model) if model is not None else []
-        close = difflib.get_close_matches(str(loc[-1]), valid, n=1, cutoff=0.6)
+        lower = {v.lower(): v for v in valid}
+        close = [lower[c] for c in difflib.get_close_matches(str(loc[-1]).lower(), list(lower), n=1, cutoff=0.6)]
         prefix = _loc_text(loc[:-1])
         if close:
             hint = f"did you mean {prefix + '.' if prefix else ''}{close[0]}?"
