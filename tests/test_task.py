@@ -262,6 +262,31 @@ def test_estimation_without_commit_between_steps_is_a_named_error():
         task.step(np.array([0.1, 0.0]))
 
 
+@pytest.mark.parametrize("estimator", [None, "kalman"])
+def test_every_step_needs_its_commit_not_only_the_first(estimator):
+    """A step without commit() is refused every time, not once: a stale estimate is never reused silently."""
+    from vservo_sim.filters import make_filter
+
+    L = np.array([[-1.0, 0, 0.1, 0, -1.0, 0], [0, -1.0, 0.1, 1.0, 0, 0]])
+    task = TaskFunction(L, 1.0, 0.04, estimator=None if estimator is None else make_filter(estimator, 2, 0.04))
+    for _ in range(3):
+        T = task.step(np.array([0.1, 0.0]))
+        task.commit(T)
+    task.step(np.array([0.1, 0.0]))
+    for _ in range(2):
+        with pytest.raises(TaskError, match="commit"):
+            task.step(np.array([0.1, 0.0]))
+    assert task.t == pytest.approx(3 * 0.04)
+
+
+def test_commit_before_any_step_is_a_named_error():
+    """commit() with no step waiting is a TaskError that says what it needs, not an AttributeError."""
+    L = np.array([[-1.0, 0, 0.1, 0, -1.0, 0], [0, -1.0, 0.1, 1.0, 0, 0]])
+    task = TaskFunction(L, 1.0, 0.04)
+    with pytest.raises(TaskError, match="commit\\(\\) without a step"):
+        task.commit(np.zeros(6))
+
+
 def test_an_angle_mask_of_the_wrong_length_is_rejected():
     """angle_mask needs one entry per row of L."""
     L = np.array([[-1.0, 0, 0.1, 0, -1.0, 0], [0, -1.0, 0.1, 1.0, 0, 0]])

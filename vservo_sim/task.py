@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .features.base import wrap_angle
+
 __all__ = [
     "TaskError",
     "Decomposition",
@@ -265,6 +267,7 @@ class TaskFunction:
         self.limited = False
         self._prev_e: np.ndarray | None = None
         self._prev_move: np.ndarray | None = None
+        self._uncommitted = False  # a step() whose twist has not been commit()ted yet
         self.ds_hat = np.zeros(self.L_d.shape[0])
         if self.limits is not None:
             self.limits.hits = 0
@@ -286,17 +289,16 @@ class TaskFunction:
         ``L_c`` is the current interaction matrix (needed in ``current`` and ``mean`` modes). Call
         :meth:`commit` with the twist actually applied before the next step.
         """
+        if self._uncommitted:
+            raise TaskError("step() twice without commit(): call commit(T_S_applied) after each step")
         K, P, L = self._matrices(L_c)
         e = K @ e_s
         dedt = None
         if self.estimator is not None:
             if self._prev_e is not None:
-                if self._prev_move is None:
-                    raise TaskError("target-motion estimation: call commit(T_S_applied) after each step")
                 de = e_s - self._prev_e
                 if self._has_angles:
-                    m = self.angle_mask
-                    de[m] = np.pi - np.mod(np.pi - de[m], 2.0 * np.pi)
+                    de[self.angle_mask] = wrap_angle(de[self.angle_mask])
                 self.ds_hat = self.estimator.update(de / self.dt - self._prev_move)
             self._prev_e = e_s.copy()
             dedt = K @ self.ds_hat
@@ -314,10 +316,18 @@ class TaskFunction:
             T, self.limited = self.limits.apply(T)
         if self.estimator is not None:
             self._L_last = L
+        self._uncommitted = True
         return T
 
     def commit(self, T_S_applied: np.ndarray) -> None:
-        """Advance time by dt with the twist that was applied (integrates ``x``; feeds the estimator)."""
+        """Advance time by dt with the twist that was applied (integrates ``x``; feeds the estimator).
+
+        Raises:
+            TaskError: no :meth:`step` is waiting for its commit.
+        """
+        if not self._uncommitted:
+            raise TaskError("commit() without a step(): each commit() follows the step() whose twist was applied")
+        self._uncommitted = False
         self.t += self.dt
         self.x += T_S_applied * self.dt
         if self.estimator is not None:
