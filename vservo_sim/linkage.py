@@ -7,7 +7,7 @@ produce when they are restricted (``allowed``, e.g. ``omega_z`` fixed as for Eq.
 readable basis, finds the axis, point and pitch of each screw, re-expresses the screws at a point (Eq. 34 ->
 35) and names the linkage: rigid, prismatic, revolute, screw, cylindrical, planar, spherical, or class N.
 
-Screws are camera twists ``(v, omega)`` in the camera frame at its origin (DESIGN.md). A screw with
+Screws are camera twists ``(v, omega)`` in the camera frame at its origin (docs/design.md). A screw with
 ``omega != 0`` is the motion about the axis through ``p = omega x v / |omega|^2`` along ``omega`` with pitch
 ``h = omega . v / |omega|^2``: the points of the camera on that axis move along it only. Points and axes are
 in the camera frame at the analysed location.

@@ -5,7 +5,7 @@ so the kinematics agree by construction (tests/test_arm.py checks them against `
 
 The camera Jacobian ``J_c(q)`` maps ``qdot`` to the camera's twist ``T_S = (v, omega)`` expressed in
 the camera's own (vision) frame: Pinocchio's ``LOCAL`` frame Jacobian of the ``camera`` site. The
-control (DESIGN.md, "the loop") is ``qdot = J_c+ T_S``, damped near singularities, scaled as a whole
+control (docs/design.md, "one control period") is ``qdot = J_c+ T_S``, damped near singularities, scaled as a whole
 to respect the joint velocity limits, and stopped (with a status and reason) before a joint limit.
 """
 

@@ -1,6 +1,6 @@
 """Offscreen MuJoCo camera: rendered RGB images, the camera pose in the vision frame, its intrinsics.
 
-MuJoCo cameras look along their -z with y up; the vision frame (DESIGN.md) has z forward, x right,
+MuJoCo cameras look along their -z with y up; the vision frame (docs/design.md) has z forward, x right,
 y down, so ``R_world_cv = cam_xmat @ diag(1, -1, -1)``. Intrinsics of a ``fovy`` camera follow
 :meth:`vservo_sim.intrinsics.Intrinsics.from_fovy` (pixel centres at integers).
 
