@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: setup run test test-fast bench lint clean
+.PHONY: setup run test test-fast bench lint clean golden
 
 setup: $(STAMP)
 
@@ -24,6 +24,9 @@ test: setup
 
 test-fast: setup
 	$(BIN)/python -m pytest -q -m "not slow"
+
+golden: setup  ## re-run every shipped scenario, print what changed, rewrite tests/golden/*.json
+	$(BIN)/python tests/golden/golden.py
 
 lint: setup
 	$(BIN)/ruff check .

@@ -1,0 +1,42 @@
+"""The golden suite: each shipped scenario, ideal and rendered, does what its stored reference says it does.
+
+A change of behaviour that no property pins down (a gain, an estimator's tuning, a biased extractor, shifted
+intrinsics) changes the trace or the summary, and this fails. When the change is wanted, `make golden`
+prints what changed, scenario by scenario, and rewrites the references (docs/golden.md).
+"""
+
+from __future__ import annotations
+
+import pytest
+from golden import golden as G
+
+CASES = G.cases()
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_run_matches_its_reference(case):
+    """Summary metrics exactly (status, iterations, ...) and the decimated trace within the case's tolerance."""
+    ref = G.load(case)
+    assert ref is not None, f"no reference for {case.name}: run `make golden`"
+    new = G.record(G.run_case(case))
+    diffs = G.differences(ref, new, case.tolerance)
+    assert not diffs, f"{case.name} changed (run `make golden` if this is intended):\n  " + "\n  ".join(diffs)
+
+
+def test_every_shipped_scenario_has_its_references():
+    """A new scenario needs references, and no reference outlives its scenario."""
+    stored = {p.stem for p in G.HERE.glob("*.json")}
+    assert stored == {c.name for c in CASES}
+
+
+def test_the_comparison_catches_a_small_change():
+    """differences() reports a change just beyond the tolerance, and none within it."""
+    case = G.Case("rigid", "ideal")
+    ref = G.load(case)
+    import copy
+
+    near, far = copy.deepcopy(ref), copy.deepcopy(ref)
+    near["trace"]["T_S"][5][0] += 0.5 * G.IDEAL_TOL.abs
+    far["trace"]["T_S"][5][0] += 10 * G.IDEAL_TOL.abs + 1e-6
+    assert G.differences(ref, near, G.IDEAL_TOL) == []
+    assert [d for d in G.differences(ref, far, G.IDEAL_TOL) if d.startswith("trace.T_S")]
