@@ -54,9 +54,13 @@ def _unicycle(q: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
     return np.r_[x + chord * np.cos(mid), y + chord * np.sin(mid), phi + w * t, q[3:] + u[2:] * t]
 
 
-def test_committed_model_is_what_the_generator_writes():
-    """models/cart/cart.xml is the output of models/make_cart.py (regenerate rather than edit)."""
-    assert CART_MJCF.read_text() == _make_cart_module().cart_mjcf()
+def test_committed_models_are_what_the_generator_writes():
+    """models/cart/cart*.xml and the rooms are the output of models/make_cart.py (regenerate rather than edit)."""
+    gen = _make_cart_module()
+    assert CART_MJCF.read_text() == gen.cart_mjcf()
+    assert (ROOT / "models" / "cart" / "cart_wheels.xml").read_text() == gen.cart_mjcf(base="wheels")
+    for base, name in (("kinematic", "cart_room"), ("wheels", "cart_room_wheels")):
+        assert (ROOT / "models" / "scenes" / f"{name}.xml").read_text() == gen.room_mjcf(base)
 
 
 def test_pinocchio_camera_jacobian_equals_mujoco_jacsite_in_the_site_frame(cart):
@@ -177,7 +181,7 @@ def test_mujoco_base_follows_the_unicycle_to_a_millimetre():
     """Constant (v, omega) for 2 s puts the simulated base on the unicycle's arc within 1 mm and 2 mrad."""
     world = CartWorld(width=64, height=48)
     try:
-        q0 = np.r_[0.5, -0.3, 0.2, PAPER_ARM_Q]
+        q0 = np.r_[-1.8, -1.6, 0.2, PAPER_ARM_Q]  # in the room, clear of its walls (they stop the cart)
         world.reset(q0)
         u = np.array([0.3, 0.4, -0.4, 0.1, -0.1])
         for _ in range(50):
@@ -190,6 +194,7 @@ def test_mujoco_base_follows_the_unicycle_to_a_millimetre():
         assert np.hypot(q[0] - x, q[1] - y) < 1e-3
         assert abs(q[2] - phi) < 2e-3
         np.testing.assert_allclose(q[3:], q0[3:] + u[2:] * T, atol=2e-3)
+        assert world.collision is None
     finally:
         world.close()
 

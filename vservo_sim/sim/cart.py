@@ -27,7 +27,9 @@ the plant checks it and, if not, says which ``cMo`` to write.
 
 from __future__ import annotations
 
+import logging
 import os
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -38,20 +40,31 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from ..geometry import as_se3  # noqa: E402
+from ..geometry import as_se3, inverse  # noqa: E402
+from ..robots._dls import limit_reached, scale_to_limits  # noqa: E402
 from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map  # noqa: E402
+from .contacts import Collision, CollisionWatch  # noqa: E402
 from .plant import StepInfo  # noqa: E402
 from .scene import EyeInHandScene, SceneError  # noqa: E402
 from .vision_plant import VisionPlant  # noqa: E402
 
-__all__ = ["CartConfigError", "CartWorld", "CartPlant", "cart_plant", "CART_KEYS", "DEFAULT_CAMERA"]
+__all__ = [
+    "CartConfigError", "CartWorld", "CartPlant", "cart_plant", "cart_world", "CART_KEYS", "BASES", "DEFAULT_CAMERA",
+    "SLIP_STOP",
+]
 
 #: Camera defaults when the scenario has no [camera] section.
 DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 60.0}
 #: The bodies whose poses :meth:`CartWorld.link_poses` reports, base first.
 LINKS = ("chassis", "turret", "upper_arm", "forearm")
 #: Keys of the scenario's [cart] section.
-CART_KEYS = {"scene", "q0", "features", "physics_dt", "joint_margin", "start_tol"}
+CART_KEYS = {
+    "scene", "base", "q0", "features", "physics_dt", "joint_margin", "start_tol", "wheel_friction", "slip_stop",
+}
+#: The bases a cart can have: on its wheels (default) or kinematic (an ideal nonholonomic base, the reference).
+BASES = ("wheels", "kinematic")
+#: Default ``[cart] slip_stop`` (m/s): a wheel slipping faster than this in a period stops the run.
+SLIP_STOP = 0.05
 
 
 class CartConfigError(ValueError):
@@ -67,9 +80,12 @@ class CartWorld(EyeInHandScene):
         physics_dt: physics step (s); default the scene's.
         robot_mjcf: the cart MJCF the scene includes (for the Pinocchio model).
 
-    ``q`` is ``(x, y, phi, q1, q2, q3)``.
+    ``q`` is ``(x, y, phi, q1, q2, q3)``; ``q_arm`` its last three (the arm's encoders). ``collision`` is the
+    first contact of the cart or the arm with the room (None until one), ``period`` what the last period
+    measured (the base's twist).
     """
 
+    base = "kinematic"
     _target_role = "the object frame"
 
     def __init__(
@@ -105,9 +121,30 @@ class CartWorld(EyeInHandScene):
         if min(pos + vel) < 0:
             raise SceneError(f"scene {self.scene.name} lacks the actuators <joint>_pos / <joint>_vel of {JOINTS}")
         self._bind(joints, pos, vel)
+        self._watch = CollisionWatch(self.model, ["cart_root"])
+        self.collision: Collision | None = None
+        self.period: dict[str, float] = {}
 
     def _link_bodies(self) -> list[int]:
         return [self.model.body(name).id for name in LINKS]
+
+    @property
+    def q_arm(self) -> np.ndarray:
+        """The arm's encoders ``(q1, q2, q3)`` (rad)."""
+        return self.q[3:]
+
+    def base_twist(self) -> np.ndarray:
+        """``(v, v_lateral, omega)`` of the base in its own frame (from the simulated joint rates)."""
+        qd = self.qdot
+        c, s_ = np.cos(self.q[2]), np.sin(self.q[2])
+        return np.array([c * qd[0] + s_ * qd[1], -s_ * qd[0] + c * qd[1], qd[2]])
+
+    def _watch_step(self) -> bool:
+        hit = self._watch.first(self.data)
+        if hit is not None:
+            self.collision = hit
+            return True
+        return False
 
     def reset(self, q0: np.ndarray) -> None:
         """Put the cart at rest at ``q0`` (time 0)."""
@@ -120,28 +157,44 @@ class CartWorld(EyeInHandScene):
             j = int(np.flatnonzero(out)[0])
             raise ValueError(f"q0[{j}] = {q0[j]:.4f} is outside the limits [{lo[j]:.4f}, {hi[j]:.4f}] of {JOINTS[j]}")
         self._reset_at(q0)
+        self.collision = None
+        self.period = {}
 
     def step(self, u: np.ndarray, duration: float) -> int:
         """Hold the inputs ``u = (v, omega, q1dot, q2dot, q3dot)`` for ``duration`` s; returns the physics steps.
 
         The reference moves by ``S(q_ref) u h`` per step (the base never slips sideways); the position
-        actuators track it, the velocity actuators track ``S(q_ref) u``.
+        actuators track it, the velocity actuators track ``S(q_ref) u``. The period ends early on a collision
+        (``collision`` is set), and after one no step moves the cart any more (until :meth:`reset`).
         """
         u = np.asarray(u, dtype=float).reshape(5)
-        return self._hold(lambda q_ref: nonholonomic_map(q_ref) @ u, duration)
+        self.period = {}
+        if self.collision is not None:
+            return 0
+        n = self._hold(lambda q_ref: nonholonomic_map(q_ref) @ u, duration, self._watch_step)
+        v, lat, w = self.base_twist()
+        self.period.update(v=float(v), lateral=float(lat), omega=float(w))
+        return n
 
 
 class CartPlant(VisionPlant):
     """A scenario's features seen by the cart's camera (a :class:`vservo_sim.sim.plant.Plant`).
 
     Args:
-        world: the MuJoCo world (room, cart, camera).
+        world: the MuJoCo world (room, cart, camera): a :class:`CartWorld` (kinematic base) or a
+            :class:`vservo_sim.sim.cart_wheels.WheeledCartWorld` (the cart on its wheels).
         features: the scenario's FeatureSet.
         dt: the control period (s).
         q0: the initial configuration ``(x, y, phi, q1, q2, q3)``.
         rendered: measure ``s`` in the rendered image (True) or return the exact projection (False).
         tracker_factory: ``tracker_factory(features, intrinsics)``; default :class:`vservo_sim.vision.FeatureTracker`.
         supply_terms: also return the 3D terms of the current pose (ground truth, labelled).
+        slip_stop: a period in which a wheel slips faster than this (m/s) ends the run with status ``slip``
+            (wheeled base; ``inf`` never stops).
+
+    The controller reads only the arm's encoders (``q``): ``J_c = J_local S`` does not depend on the base's
+    pose, so it is evaluated at ``(0, 0, 0, q1, q2, q3)``. The base's pose, its twist, the slip and the
+    contacts come from the simulator (ground truth), for the reports and the stop reasons only.
     """
 
     robot = "cart"
@@ -150,7 +203,7 @@ class CartPlant(VisionPlant):
 
     def __init__(
         self,
-        world: CartWorld,
+        world,
         features,
         dt: float,
         q0: np.ndarray,
@@ -158,41 +211,141 @@ class CartPlant(VisionPlant):
         rendered: bool = True,
         tracker_factory: Callable[..., Any] | None = None,
         supply_terms: bool = False,
+        slip_stop: float = SLIP_STOP,
     ) -> None:
         if not dt > 0:
             raise CartConfigError(f"the control period must be positive, got {dt}")
+        if not slip_stop > 0:
+            raise CartConfigError(f"slip_stop must be positive (inf never stops), got {slip_stop}")
         self._setup(world, features, dt, tracker_factory, rendered=rendered, supply_terms=supply_terms)
         self.q0 = np.asarray(q0, dtype=float).reshape(6)
+        self.slip_stop = float(slip_stop)
         self.reset()
+
+    @property
+    def base(self) -> str:
+        """``"wheels"`` or ``"kinematic"``."""
+        return self.world.base
+
+    @property
+    def q(self) -> np.ndarray:
+        """The arm's encoders ``(q1, q2, q3)`` (rad): all the controller reads of the robot."""
+        return self.world.q_arm
+
+    def _q_control(self) -> np.ndarray:
+        return np.r_[0.0, 0.0, 0.0, self.world.q_arm]
 
     # -- Plant protocol ----------------------------------------------------------------------------------
 
     def reset(self) -> None:
         self.world.reset(self.q0)
         self._reset_tracking()
-        #: per applied period: configuration after it, inputs, twist residual, cond(J_c), |q - q_ref|
-        self.history: dict[str, list] = {k: [] for k in ("q", "u", "residual", "cond", "tracking")}
+        #: per applied period: configuration after it (ground truth), inputs, twist residual, cond(J_c),
+        #: |q_arm - q_ref|, the worst wheel slip (m/s), lateral speed (m/s), base twist error (v, omega)
+        self.history: dict[str, list] = {
+            k: [] for k in ("q", "u", "residual", "cond", "tracking", "slip", "lateral", "twist_error")
+        }
+        self.stop_reason: str | None = None
 
     def apply(self, T_S: np.ndarray) -> StepInfo:
-        cmd = self._drive(self.world.cart, T_S, "u")
-        q_new = self.world.q
+        """Map ``T_S`` to ``u = J_c+ T_S`` (arm encoders only) and hold it for one period."""
+        t0 = time.perf_counter()
+        cmd = self.world.cart.velocity(self._q_control(), T_S, self.dt)
+        t1 = time.perf_counter()
+        self.world.step(cmd.u, self.dt)
+        self.timings["control"].append(t1 - t0)
+        self.timings["physics"].append(time.perf_counter() - t1)
+        return self._step_info(cmd.u, cmd.T_S_applied, cmd.cond, cmd.limited, cmd.status, cmd.message,
+                               {"residual": cmd.residual, "damping": cmd.damping}, cmd.residual)
+
+    def apply_joint_velocity(self, qdot_arm: np.ndarray) -> StepInfo:
+        """Turn the arm joints at ``qdot_arm`` (rad/s) for one period, the base still (``v = omega = 0``).
+
+        For a joint-space phase. The rates are scaled as a whole to the arm's input limits; a joint that would
+        come within the margin of its limit stops the arm (status ``joint_limit``). ``T_S_applied`` is the
+        camera twist ``J_c u`` it produces.
+        """
+        qdot_arm = np.asarray(qdot_arm, dtype=float).reshape(3)
+        if not np.all(np.isfinite(qdot_arm)):
+            raise ValueError(f"qdot_arm must be 3 finite rates, got {qdot_arm.tolist()}")
+        cart = self.world.cart
+        q = self._q_control()
+        u, limited = scale_to_limits(np.r_[0.0, 0.0, qdot_arm], cart.u_max)
+        status, message = "ok", ""
+        hit = limit_reached(q[3:], u[2:], self.dt, cart.q_lower[3:], cart.q_upper[3:], cart.joint_margin)
+        if hit is not None:
+            j, bound = hit
+            status = "joint_limit"
+            message = (
+                f"joint {JOINTS[j + 3]} at {q[j + 3]:.4f} would reach its limit {bound:.4f}"
+                f" (margin {cart.joint_margin})"
+            )
+            u = np.zeros(5)
+        J = cart.jacobian(q)
+        t1 = time.perf_counter()
+        self.world.step(u, self.dt)
+        self.timings["physics"].append(time.perf_counter() - t1)
+        cond = float(np.linalg.cond(J))
+        return self._step_info(u, J @ u, cond, limited, status, message, {}, None)
+
+    def _step_info(self, u, T_applied, cond, limited, status, message, extras, residual) -> StepInfo:
+        """Record the period and say how it ended: a collision or a slipping wheel overrides ``ok``."""
+        w = self.world
+        q_new = w.q
+        per = w.period
         h = self.history
         h["q"].append(q_new)
-        h["u"].append(cmd.u)
-        h["residual"].append(cmd.residual)
-        h["cond"].append(cmd.cond)
-        h["tracking"].append(np.abs(q_new - self.world.q_ref))
+        h["u"].append(np.asarray(u, dtype=float))
+        if residual is not None:
+            h["residual"].append(residual)
+            h["cond"].append(cond)
+        if self.base == "kinematic":
+            h["tracking"].append(np.abs(q_new - w.q_ref))
+        else:
+            h["tracking"].append(np.r_[np.nan, np.nan, np.nan, np.abs(q_new[3:] - w.q_ref)])
+        slip = per.get("slip_max")
+        h["slip"].append(np.nan if slip is None else slip)
+        h["lateral"].append(abs(per.get("lateral", 0.0)) if "lateral_max" not in per else per["lateral_max"])
+        h["twist_error"].append([per.get("v", 0.0) - u[0], per.get("omega", 0.0) - u[1]])
+        if w.collision is not None:
+            status, message = "collision", w.collision.message
+        elif slip is not None and slip > self.slip_stop:
+            status = "slip"
+            message = (
+                f"a wheel slipped at {slip:.3f} m/s (> slip_stop {self.slip_stop:g} m/s) at t = {w.time:.3f} s: "
+                f"the wheels roll at v = {per.get('v_wheels', 0.0):.3f} m/s,"
+                f" omega = {per.get('omega_wheels', 0.0):.3f} rad/s, the chassis moves at"
+                f" v = {per.get('v', 0.0):.3f} m/s, omega = {per.get('omega', 0.0):.3f} rad/s"
+            )
+        if status != "ok" and self.stop_reason is None:
+            self.stop_reason = f"{status}: {message}"
+            logging.getLogger(__name__).warning("cart stopped: %s: %s", status, message)
+        S = nonholonomic_map(np.zeros(6))
+        extras = {"u": np.asarray(u, dtype=float), **extras, "slip": slip, "lateral": h["lateral"][-1],
+                  "base_twist": [per.get("v"), per.get("lateral"), per.get("omega")]}
         return StepInfo(
-            T_S_applied=cmd.T_S_applied,
-            wMc=self.world.wMc,
+            T_S_applied=np.asarray(T_applied, dtype=float),
+            wMc=w.wMc,
             q=q_new,
-            qdot=cmd.qdot,
-            cond=cmd.cond,
-            limited=cmd.limited,
-            status=cmd.status,
-            message=cmd.message,
-            extras={"u": cmd.u, "residual": cmd.residual, "damping": cmd.damping},
+            qdot=S @ np.asarray(u, dtype=float) if self.base == "kinematic" else np.r_[u[:2], u[2:]],
+            cond=cond,
+            limited=limited,
+            status=status,
+            message=message,
+            extras=extras,
         )
+
+    # -- ground truth ------------------------------------------------------------------------------------
+
+    def ground_truth(self) -> dict[str, Any]:
+        """The simulator's state now (ground truth, for metrics: never fed to the controller).
+
+        Returns ``{"t": s, "camera_position": (3,), "wMc": (4, 4), "base": (x, y, phi), "q": (6,)}``.
+        """
+        w = self.world
+        wMc = w.wMc
+        q = w.q
+        return {"t": w.time, "camera_position": wMc[:3, 3].copy(), "wMc": wMc, "base": q[:3], "q": q}
 
     # -- reporting ---------------------------------------------------------------------------------------
 
@@ -200,9 +353,14 @@ class CartPlant(VisionPlant):
         """Merged into the run summary's ``plant`` entry by the runner."""
         q_final = self.world.q
         h = self.history
-        track = np.max(np.array(h["tracking"]), axis=0) if h["tracking"] else np.zeros(6)
+        track = np.nanmax(np.array(h["tracking"]), axis=0) if h["tracking"] else np.zeros(6)
+        slip = np.array(h["slip"], dtype=float)
+        lat = np.array(h["lateral"], dtype=float)
+        terr = np.abs(np.array(h["twist_error"])) if h["twist_error"] else np.zeros((0, 2))
+        wheels = self.base == "wheels" and slip.size > 0
         return {
             "scene": self.world.scene.stem,
+            "base": self.base,
             "features_from": "rendered" if self.rendered else "exact",
             "image_size": [self.world.camera.width, self.world.camera.height],
             "q0": self.q0.tolist(),
@@ -210,7 +368,18 @@ class CartPlant(VisionPlant):
             "heading_change_deg": float(np.rad2deg(q_final[2] - self.q0[2])),
             "cond_max": float(max(h["cond"])) if h["cond"] else None,
             "twist_residual_max": float(max(h["residual"])) if h["residual"] else None,
-            "tracking_error_max": {"base_xy_m": float(track[:2].max()), "joints_rad": float(track[2:].max())},
+            "tracking_error_max": {
+                "base_xy_m": float(track[:2].max()) if self.base == "kinematic" else None,
+                "joints_rad": float(track[3:].max()) if self.base == "wheels" else float(track[2:].max()),
+            },
+            # ground truth: the simulator's chassis twist against the commanded (v, omega), and the wheel slip
+            "base_twist_error_max": {"v_m_s": float(terr[:, 0].max()), "omega_rad_s": float(terr[:, 1].max())}
+            if terr.size else None,
+            "lateral_speed_max_m_s": float(lat.max()) if lat.size else None,
+            "wheel_slip_m_s": {"max": float(slip.max()), "mean": float(slip.mean()),
+                               "periods_over_stop": int((slip > self.slip_stop).sum()), "slip_stop": self.slip_stop}
+            if wheels else None,
+            "collision": None if self.world.collision is None else self.world.collision.message,
             "frames": self._frame,
             "extraction_error": self.extraction_summary() or None,
             "mean_seconds": self._mean_seconds(),
@@ -223,12 +392,36 @@ def _pose_text(cMo: np.ndarray) -> str:
     return f"cMo = {{ t = [{t}], thetau_deg = [{tu}] }}"
 
 
+def cart_world(base: str = "wheels", scene: str | Path = "cart_room", **kwargs):
+    """The world of a cart on ``base``: the room ``scene`` (``models/scenes/<scene>.xml``) with the kinematic
+    cart, or ``<scene>_wheels.xml`` with the wheeled one. ``kwargs`` go to the world (width, height, ...)."""
+    if base not in BASES:
+        raise CartConfigError(f"cart.base: expected one of {BASES}, got {base!r}")
+    if base == "kinematic":
+        return CartWorld(scene, **kwargs)
+    from .cart_wheels import WheeledCartWorld
+
+    p = Path(scene)
+    name = p.with_name(f"{p.stem}_wheels.xml") if p.suffix == ".xml" else f"{p.name}_wheels"
+    return WheeledCartWorld(name, **kwargs)
+
+
+def set_wheel_friction(world, mu: float) -> None:
+    """Set the sliding friction of the wheels' tyres (and MuJoCo uses the larger of the two geoms' values, so
+    the floor's too) to ``mu``: a slippery floor."""
+    if not mu >= 0:
+        raise CartConfigError(f"cart.wheel_friction must be >= 0, got {mu}")
+    m = world.model
+    for name in ("wheel_left_tyre", "wheel_right_tyre", "floor"):
+        m.geom_friction[m.geom(name).id][0] = float(mu)
+
+
 def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPlant:
     """Build the cart plant of a scenario (the factory registered as ``robot = "cart"``).
 
     Raises:
-        CartConfigError: an unknown [cart] key, a bad ``q0`` or ``features``, or a ``[start] cMo`` that is not
-            the pose ``q0`` gives (the message gives the right one).
+        CartConfigError: an unknown [cart] key, a bad ``base``, ``q0`` or ``features``, or a ``[start] cMo``
+            that is not the pose ``q0`` gives (the message gives the right one).
     """
     cfg = dict(sc.raw.get("cart", {}) or {})
     unknown = set(cfg) - CART_KEYS
@@ -237,11 +430,19 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
     mode = cfg.get("features", "rendered")
     if mode not in ("rendered", "exact"):
         raise CartConfigError(f"{sc.path}: cart.features: expected rendered or exact, got {mode!r}")
+    base = cfg.get("base", "wheels")
+    if base not in BASES:
+        raise CartConfigError(f"{sc.path}: cart.base: expected one of {BASES}, got {base!r}")
     q0 = np.asarray(cfg.get("q0", [0.0, 0.0, 0.0, *PAPER_ARM_Q]), dtype=float).reshape(-1)
     if q0.shape != (6,) or not np.all(np.isfinite(q0)):
         raise CartConfigError(f"{sc.path}: cart.q0: expected [x, y, phi, q1, q2, q3], got {cfg.get('q0')}")
+    try:
+        slip_stop = float(cfg.get("slip_stop", SLIP_STOP))
+    except (TypeError, ValueError) as exc:
+        raise CartConfigError(f"{sc.path}: cart.slip_stop: expected a speed (m/s), got {cfg['slip_stop']!r}") from exc
     cam = {**DEFAULT_CAMERA, **(sc.camera or {})}
-    world = CartWorld(
+    world = cart_world(
+        base,
         cfg.get("scene", "cart_room"),
         width=int(cam["width"]),
         height=int(cam["height"]),
@@ -250,12 +451,22 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
     )
     if "joint_margin" in cfg:
         world.cart.joint_margin = float(cfg["joint_margin"])
+    if "wheel_friction" in cfg:
+        if base != "wheels":
+            world.close()
+            raise CartConfigError(f"{sc.path}: cart.wheel_friction: only a cart on wheels has wheels (base = {base!r})")
+        try:
+            set_wheel_friction(world, float(cfg["wheel_friction"]))
+        except (CartConfigError, TypeError, ValueError) as exc:
+            world.close()
+            raise CartConfigError(f"{sc.path}: {exc}") from exc
     try:
         world.reset(q0)
     except ValueError as exc:
         world.close()
         raise CartConfigError(f"{sc.path}: cart.q0: {exc}") from exc
-    cMo = world.cMo_true
+    # the pose q0 gives on a rigid floor (the wheeled cart then settles on its tyres by a fraction of a mm)
+    cMo = inverse(world.cart.camera_pose(q0)) @ world.wMo
     tol = float(cfg.get("start_tol", 1e-4))
     err = pin.log6(as_se3(np.linalg.solve(cMo, sc.start_cMo))).vector
     if np.linalg.norm(err) > tol:
@@ -264,15 +475,20 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
             f"{sc.path}: start.cMo is {np.linalg.norm(err):.3g} away from the pose the cart's q0 gives: write "
             f"[start] {_pose_text(cMo)}"
         )
-    return CartPlant(
-        world,
-        sc.features,
-        sc.dt,
-        q0,
-        rendered=mode == "rendered",
-        tracker_factory=tracker_factory,
-        supply_terms=sc.interaction != "desired",
-    )
+    try:
+        return CartPlant(
+            world,
+            sc.features,
+            sc.dt,
+            q0,
+            rendered=mode == "rendered",
+            tracker_factory=tracker_factory,
+            supply_terms=sc.interaction != "desired",
+            slip_stop=slip_stop,
+        )
+    except CartConfigError as exc:
+        world.close()
+        raise CartConfigError(f"{sc.path}: cart: {exc}") from exc
 
 
 def _register() -> None:

@@ -186,20 +186,29 @@ class EyeInHandScene(ABC):
         self.data.ctrl[self._vel_act] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
-    def _hold(self, rate: Callable[[np.ndarray], np.ndarray], duration: float) -> int:
+    def _hold(
+        self,
+        rate: Callable[[np.ndarray], np.ndarray],
+        duration: float,
+        after_step: Callable[[], bool] | None = None,
+    ) -> int:
         """Advance ``duration`` s of physics; returns the steps taken.
 
         At each physics step of length ``h`` the joint rate is ``qd = rate(q_ref)``; the reference moves by
-        ``qd h``, the position actuators track it and the velocity actuators track ``qd``.
+        ``qd h``, the position actuators track it and the velocity actuators track ``qd``. ``after_step()``, if
+        given, runs after each step; when it returns True the period ends there (e.g. on a collision).
         """
         h = self.dt_physics
         n = max(1, int(round(duration / h)))
-        for _ in range(n):
+        for i in range(n):
             qd = rate(self.q_ref)
             self.q_ref = self.q_ref + qd * h
             self.data.ctrl[self._pos_act] = self.q_ref
             self.data.ctrl[self._vel_act] = qd
             mujoco.mj_step(self.model, self.data)
+            if after_step is not None and after_step():
+                n = i + 1
+                break
         mujoco.mj_forward(self.model, self.data)  # poses (and the render) of the state mj_step ended in
         return n
 
