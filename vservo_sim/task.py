@@ -144,13 +144,21 @@ class TrajectoryTracking(SecondaryTask):
 
 class ScrewMotion(SecondaryTask):
     """Drive the camera along a screw ``(V, omega)`` given at ``point`` (camera frame): ``g_s = 0``,
-    ``dg_s/dt = -speed * screw(O)``, so that ``T_S = speed * (I - W+ W) screw(O)`` once ``e1 = 0``."""
+    ``dg_s/dt = -speed * screw(O)``, so that ``T_S = speed * (I - W+ W) screw(O)`` once ``e1 = 0``.
 
-    def __init__(self, screw: np.ndarray, point: np.ndarray | None = None, speed: float = 1.0) -> None:
+    ``ramp`` (s) > 0 starts the motion softly: the speed grows linearly from 0 to ``speed`` over the first
+    ``ramp`` seconds (a robot with bounded accelerations, e.g. a cart on its wheels, cannot follow a step)."""
+
+    def __init__(
+        self, screw: np.ndarray, point: np.ndarray | None = None, speed: float = 1.0, ramp: float = 0.0
+    ) -> None:
         S = np.asarray(screw, dtype=float).reshape(6).copy()
         if point is not None:
             S[:3] = S[:3] - np.cross(S[3:], np.asarray(point, dtype=float).reshape(3))  # V(O) = V(m) + omega x mO
+        if not ramp >= 0:
+            raise TaskError(f"screw motion ramp must be >= 0 s, got {ramp}")
         self.screw = S
+        self.ramp = float(ramp)
         self._dg = -speed * S
         self._zero = np.zeros(6)
 
@@ -158,6 +166,8 @@ class ScrewMotion(SecondaryTask):
         return self._zero
 
     def dg_dt(self, t: float, x: np.ndarray) -> np.ndarray:
+        if self.ramp > 0.0 and t < self.ramp:
+            return self._dg * (max(t, 0.0) / self.ramp)
         return self._dg
 
 

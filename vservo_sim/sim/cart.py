@@ -296,9 +296,8 @@ class CartPlant(VisionPlant):
         h = self.history
         h["q"].append(q_new)
         h["u"].append(np.asarray(u, dtype=float))
-        if residual is not None:
-            h["residual"].append(residual)
-            h["cond"].append(cond)
+        h["residual"].append(np.nan if residual is None else residual)  # nan: a joint move, no twist asked
+        h["cond"].append(cond)
         if self.base == "kinematic":
             h["tracking"].append(np.abs(q_new - w.q_ref))
         else:
@@ -353,7 +352,7 @@ class CartPlant(VisionPlant):
         """Merged into the run summary's ``plant`` entry by the runner."""
         q_final = self.world.q
         h = self.history
-        track = np.nanmax(np.array(h["tracking"]), axis=0) if h["tracking"] else np.zeros(6)
+        track = np.array(h["tracking"]) if h["tracking"] else np.zeros((1, 6))
         slip = np.array(h["slip"], dtype=float)
         lat = np.array(h["lateral"], dtype=float)
         terr = np.abs(np.array(h["twist_error"])) if h["twist_error"] else np.zeros((0, 2))
@@ -366,11 +365,11 @@ class CartPlant(VisionPlant):
             "q0": self.q0.tolist(),
             "q_final": q_final.tolist(),
             "heading_change_deg": float(np.rad2deg(q_final[2] - self.q0[2])),
-            "cond_max": float(max(h["cond"])) if h["cond"] else None,
-            "twist_residual_max": float(max(h["residual"])) if h["residual"] else None,
+            "cond_max": float(np.nanmax(h["cond"])) if h["cond"] else None,
+            "twist_residual_max": _nanmax(h["residual"]),
             "tracking_error_max": {
-                "base_xy_m": float(track[:2].max()) if self.base == "kinematic" else None,
-                "joints_rad": float(track[3:].max()) if self.base == "wheels" else float(track[2:].max()),
+                "base_xy_m": _nanmax(track[:, :2]),
+                "joints_rad": _nanmax(track[:, 2:]),
             },
             # ground truth: the simulator's chassis twist against the commanded (v, omega), and the wheel slip
             "base_twist_error_max": {"v_m_s": float(terr[:, 0].max()), "omega_rad_s": float(terr[:, 1].max())}
@@ -384,6 +383,11 @@ class CartPlant(VisionPlant):
             "extraction_error": self.extraction_summary() or None,
             "mean_seconds": self._mean_seconds(),
         }
+
+
+def _nanmax(values) -> float | None:
+    v = np.asarray(values, dtype=float)
+    return float(np.nanmax(v)) if v.size and np.isfinite(v).any() else None
 
 
 def _pose_text(cMo: np.ndarray) -> str:

@@ -86,10 +86,23 @@ class VisionPlant:
     def _reset_tracking(self) -> None:
         """A fresh tracker (rendered mode), empty timings and extraction records, frame 0."""
         self.tracker = self._make_tracker(self.features, self.world.camera.intrinsics) if self.rendered else None
+        self._tracker_fresh = True
         self.timings: dict[str, list[float]] = {k: [] for k in TIMED_STAGES}
         self._s_meas: list[np.ndarray] = []
         self._s_true: list[np.ndarray] = []
         self._frame = 0
+
+    def set_features(self, features, *, supply_terms: bool | None = None) -> None:
+        """Track other features from now on (a new phase): a fresh tracker, initialised on the next image as on
+        the first one (from the exact projection, as a user clicking the new features), and empty extraction
+        records (so :meth:`extraction_summary` is per feature set). The robot, the frame count and the timings
+        go on."""
+        self.features = features
+        if supply_terms is not None:
+            self.supply_terms = bool(supply_terms)
+        self.tracker = self._make_tracker(features, self.world.camera.intrinsics) if self.rendered else None
+        self._tracker_fresh = True
+        self._s_meas, self._s_true = [], []
 
     def observe(self) -> Observation:
         """The features now: measured in the rendered image (or exact), with the ground truth beside them."""
@@ -105,9 +118,10 @@ class VisionPlant:
             t0 = time.perf_counter()
             image = self.world.render()
             t1 = time.perf_counter()
-            if frame == 0:
+            if self._tracker_fresh:
                 # as a user clicking the features on the first image: the start pose's exact projection is the
                 # guess the tracker refines (within its init band) on the image
+                self._tracker_fresh = False
                 res = self.tracker.init(image, self.features.project(cMo))
             else:
                 res = self.tracker.update(image)

@@ -52,24 +52,32 @@ class SegmentFit:
 def _refine_ends(
     grey: GreyImage, foot: np.ndarray, t_dir: np.ndarray, n: np.ndarray, t1: float, t2: float, offset: float = 1.5
 ) -> tuple[float, float]:
-    """Sub-pixel end points: where the step across the line (grey levels ``offset`` px on each side)
-    falls to half its median along the run, searched within 6 px of the run's ends."""
+    """Sub-pixel end points: where the grey level ``offset`` px on either side of the line first departs from
+    its median along the run by half the step across the line, searched within 6 px of the run's ends.
+
+    Watching each side rather than the step alone finds the end where a junction starts: at a room's corner
+    the vertical edge ends where the skirting boards begin, and the board on one side starts lower in the image
+    than on the other, so the step across the line first grows before it falls (the step alone then puts the
+    end a few px too far, by an amount that changes with the viewpoint)."""
     if t2 - t1 < 8.0:
         return t1, t2
     ts = np.arange(t1 - 6.0, t2 + 6.0, 0.25)
     pts = foot + ts[:, None] * t_dir
-    step = np.abs(grey.sample(pts + offset * n) - grey.sample(pts - offset * n))
-    half = 0.5 * np.median(step[(ts > t1 + 3.0) & (ts < t2 - 3.0)])
+    a, b = grey.sample(pts + offset * n), grey.sample(pts - offset * n)
+    inner = (ts > t1 + 3.0) & (ts < t2 - 3.0)
+    ma, mb = np.median(a[inner]), np.median(b[inner])
+    half = 0.5 * abs(ma - mb)
+    dev = np.maximum(np.abs(a - ma), np.abs(b - mb))
     out = []
     for t_end, sgn in ((t1, -1.0), (t2, 1.0)):
         idx = np.flatnonzero((sgn * (ts - t_end) >= -3.0) & (sgn * (ts - t_end) <= 6.0))
         idx = idx if sgn > 0 else idx[::-1]
-        below = np.flatnonzero(step[idx] < half)
-        if below.size == 0 or below[0] == 0:
+        off = np.flatnonzero(dev[idx] > half)
+        if half <= 0.0 or off.size == 0 or off[0] == 0:
             out.append(t_end)
             continue
-        j, i = idx[below[0]], idx[below[0] - 1]
-        w = (step[i] - half) / (step[i] - step[j])
+        j, i = idx[off[0]], idx[off[0] - 1]
+        w = (half - dev[i]) / (dev[j] - dev[i])
         out.append(float(ts[i] + w * (ts[j] - ts[i])))
     return out[0], out[1]
 
