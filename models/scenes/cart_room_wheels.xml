@@ -6,7 +6,7 @@
        x = 0 (the room is x < 0); they meet at the vertical corner edge x = y = 0;
      - skirting boards 0.01 m thick and 0.1 m high at the foot of both walls.
      Grey levels (flat: the materials are emissive and the lights add nothing): floor 0.45, boards 0.10,
-     wall A 0.85, wall B 0.62, background 0. So the image edges are
+     wall A 0.85, wall B 0.55, background 0. So the image edges are
      - the foot of board A on the floor: the line y = -0.01, z = 0 along x;
      - the top of board A against wall A: the line y = 0, z = 0.1 along x (the board's top face is dark too);
      - the corner edge between walls A and B: the segment x = y = 0, z from 0.1 (board top) to 1.6
@@ -23,7 +23,7 @@
     <material name="room_floor" rgba="0.45 0.45 0.45 1" emission="1" specular="0" shininess="0"/>
     <material name="room_board" rgba="0.10 0.10 0.10 1" emission="1" specular="0" shininess="0"/>
     <material name="room_wall_a" rgba="0.85 0.85 0.85 1" emission="1" specular="0" shininess="0"/>
-    <material name="room_wall_b" rgba="0.62 0.62 0.62 1" emission="1" specular="0" shininess="0"/>
+    <material name="room_wall_b" rgba="0.55 0.55 0.55 1" emission="1" specular="0" shininess="0"/>
   </asset>
   <worldbody>
     <light name="room_light" directional="true" pos="0 0 3" dir="0 0 -1" castshadow="false"
