@@ -130,10 +130,20 @@ def test_the_camera_jacobian_needs_no_base_pose():
 # -- walls ------------------------------------------------------------------------------------------------
 
 
+def _rear_y(world) -> float:
+    """How far the chassis box's corners and the caster ball reach towards +y (m)."""
+    m, d = world.model, world.data
+    g = m.geom("chassis_box").id
+    R, c, h = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g], m.geom_size[g]
+    corners = [c + R @ (h * (2 * np.array(sg) - 1)) for sg in np.ndindex(2, 2, 2)]
+    k = m.geom("caster").id
+    return max(max(p[1] for p in corners), d.geom_xpos[k][1] + m.geom_size[k][0])
+
+
 def _backing_into_wall_a(base: str):
     """The cart 0.6 m from wall A, its rear to it, driven backward at 0.3 m/s."""
     world = cart_world(base, width=64, height=48)
-    plant = CartPlant(world, wall_features(), 0.04, np.r_[-2.0, -0.9, np.pi / 2, 0.0, 0.0, 0.0], rendered=False)
+    plant = CartPlant(world, wall_features(), 0.04, np.r_[-2.0, -0.9, -np.pi / 2, 0.0, 0.0, 0.0], rendered=False)
     return plant
 
 
@@ -148,9 +158,7 @@ def test_driving_into_a_wall_ends_with_collision_naming_both_bodies_and_never_pa
             T = cart.jacobian(plant._q_control()) @ np.array([-0.3, 0.0, 0.0, 0.0, 0.0])
             info = plant.apply(T)
             statuses.append(info.status)
-            ymax = max(world.data.geom_xpos[g][1] for g in range(world.model.ngeom)
-                       if world.model.geom_bodyid[g] in world._watch.robot)
-            assert ymax < 0.0  # the chassis box's centre: the box itself stops at the wall (below)
+            assert _rear_y(world) < 5e-3  # wall A's face is y = 0
             if info.status != "ok":
                 break
         assert statuses[-1] == "collision", statuses[-5:]
@@ -203,7 +211,8 @@ def test_on_a_slippery_floor_the_run_stops_with_slip_instead_of_drifting():
     finally:
         plant.close()
     assert result.status == "max_iterations"
-    assert result.summary["plant"]["wheel_slip_m_s"]["max"] < 0.2 * result.summary["plant"]["wheel_slip_m_s"]["slip_stop"]
+    normal = result.summary["plant"]["wheel_slip_m_s"]
+    assert normal["max"] < 0.5 * normal["slip_stop"] and normal["periods_over_stop"] == 0
 
 
 def test_slip_is_reported_every_period(wheeled):

@@ -28,11 +28,11 @@
             <joint name="base_yaw" type="hinge" axis="0 0 1"/>
             <geom name="chassis_box" type="box" size="0.3 0.2 0.1" pos="0 0 0.2" material="cart_blue"/>
             <geom name="wheel_left" type="cylinder" size="0.1 0.025" pos="0 0.25 0.1"
-                  quat="0.70710678118 0.70710678118 0 0" material="cart_black" contype="0"/>
+                  quat="0.70710678118 0.70710678118 0 0" material="cart_black" contype="4"/>
             <geom name="wheel_right" type="cylinder" size="0.1 0.025" pos="0 -0.25 0.1"
-                  quat="0.70710678118 0.70710678118 0 0" material="cart_black" contype="0"/>
-            <geom name="caster" type="sphere" size="0.05" pos="-0.35 0 0.05" material="cart_black"
-                  contype="0"/>
+                  quat="0.70710678118 0.70710678118 0 0" material="cart_black" contype="4"/>
+            <geom name="caster" type="sphere" size="0.05" pos="-0.25 0 0.05" material="cart_black"
+                  contype="4"/>
             <site name="axle_midpoint" pos="0 0 0.1"/>
             <body name="turret" pos="-0.2 0 0.3" gravcomp="1">
               <inertial pos="0 0 0.3" mass="2" diaginertia="0.06 0.06 0.005"/>

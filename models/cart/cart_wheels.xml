@@ -20,7 +20,7 @@
         <freejoint name="base_free"/>
         <inertial pos="-0.12 0 0.2" mass="20" diaginertia="0.4 0.7 0.9"/>
         <geom name="chassis_box" type="box" size="0.3 0.2 0.1" pos="0 0 0.2" material="cart_blue"/>
-        <geom name="caster" type="sphere" size="0.05" pos="-0.35 0 0.05" material="cart_black"
+        <geom name="caster" type="sphere" size="0.05" pos="-0.25 0 0.05" material="cart_black"
               condim="1" priority="1"/>
         <site name="axle_midpoint" pos="0 0 0.1"/>
         <body name="wheel_left" pos="0 0.25 0.1">

@@ -11,7 +11,8 @@
      - the top of board A against wall A: the line y = 0, z = 0.1 along x (the board's top face is dark too);
      - the corner edge between walls A and B: the segment x = y = 0, z from 0.1 (board top) to 1.6
        (wall top).
-     The room's geoms touch the robot's (contype 1, conaffinity 2; the robot's are contype 2, conaffinity 0). -->
+     The room's geoms touch the robot's (contype 1; conaffinity 2 for the floor, 6 for the walls and boards; the
+     robot's are contype 2, conaffinity 0, and 4 for the kinematic base's wheels and caster: walls only). -->
 <mujoco model="cart_room">
   <include file="../cart/cart_wheels.xml"/>
   <visual>
@@ -33,12 +34,12 @@
         <geom name="floor" type="plane" pos="-4 -4 0" size="6 6 0.1" material="room_floor" contype="1" conaffinity="2"/>
       </body>
       <body name="wall_a">
-        <geom name="wall_a" type="box" pos="-4 0.05 0.8" size="4 0.05 0.8" material="room_wall_a" contype="1" conaffinity="2"/>
-        <geom name="board_a" type="box" pos="-4 -0.005 0.05" size="4 0.005 0.05" material="room_board" contype="1" conaffinity="2"/>
+        <geom name="wall_a" type="box" pos="-4 0.05 0.8" size="4 0.05 0.8" material="room_wall_a" contype="1" conaffinity="6"/>
+        <geom name="board_a" type="box" pos="-4 -0.005 0.05" size="4 0.005 0.05" material="room_board" contype="1" conaffinity="6"/>
       </body>
       <body name="wall_b">
-        <geom name="wall_b" type="box" pos="0.05 -4 0.8" size="0.05 4 0.8" material="room_wall_b" contype="1" conaffinity="2"/>
-        <geom name="board_b" type="box" pos="-0.005 -4 0.05" size="0.005 4 0.05" material="room_board" contype="1" conaffinity="2"/>
+        <geom name="wall_b" type="box" pos="0.05 -4 0.8" size="0.05 4 0.8" material="room_wall_b" contype="1" conaffinity="6"/>
+        <geom name="board_b" type="box" pos="-0.005 -4 0.05" size="0.005 4 0.05" material="room_board" contype="1" conaffinity="6"/>
       </body>
     </body>
   </worldbody>
