@@ -1,5 +1,8 @@
 """Specs of the §5.3 scenarios run on the cart: wall following along the kernel of the skirting-board lines
-and the rotation about the corner edge, with exact features (ground truth) and on rendered images."""
+and the rotation about the corner edge, with exact features (ground truth) and on rendered images.
+
+The paper-precision specs run on the kinematic base (``cart.base = "kinematic"``, the ideal nonholonomic
+reference); the scenarios' default, the cart on its wheels, is specified by the ``wheels`` tests at the end."""
 
 from __future__ import annotations
 
@@ -16,10 +19,11 @@ from vservo_sim.runner import make_plant, run
 from vservo_sim.scenario import load_scenario
 
 SMALL = {"camera.width": 320, "camera.height": 240}
+KINEMATIC = {"cart.base": "kinematic"}
 
 
 def _run(name: str, features: str, iterations: int | None = None, **overrides):
-    sc = load_scenario(name, {"cart.features": features, **SMALL, **overrides})
+    sc = load_scenario(name, {"cart.features": features, **SMALL, **KINEMATIC, **overrides})
     plant = make_plant(sc)
     try:
         wMc0 = plant.wMc
@@ -110,7 +114,7 @@ def test_rendered_corner_keeps_the_segment_and_the_distance_to_the_edge():
 
 def test_the_cart_realises_the_free_cameras_run():
     """The cart (exact features) ends where the ideal free-flying camera of the same scenario ends (2 mm)."""
-    sc = load_scenario("corner", {"cart.features": "exact", **SMALL})
+    sc = load_scenario("corner", {"cart.features": "exact", **SMALL, **KINEMATIC})
     cart, ideal = run(sc), run(sc, plant=make_plant(sc, ideal=True))
     np.testing.assert_allclose(cart.cMo[-1][:3, 3], ideal.cMo[-1][:3, 3], atol=2e-3)
 
@@ -140,3 +144,25 @@ def test_from_a_perturbed_start_the_cart_brings_the_lines_back_to_s_d_while_slid
     )
     assert result.error_norm[-1] < 0.1 * result.error_norm[0]
     assert wMc[0, 3] - wMc0[0, 3] > 0.5
+
+
+# -- the default base: the cart on its wheels ---------------------------------------------------------------
+
+
+def test_wall_following_on_wheels_slides_along_the_wall_with_the_lines_kept():
+    """base = "wheels" (the default): the lines stay within 2e-2 of s_d (the start transient: the wheels' motors
+    cannot follow a step in speed), the camera slides 0.38 m or more along the wall, within 5 mm of it."""
+    sc, plant, result, wMc0, wMc, _ = _run("wall_following", "exact", **{"cart.base": "wheels"})
+    assert result.status in ("converged", "max_iterations"), result.summary["message"]
+    assert result.error_norm.max() < 2e-2
+    d = wMc[:3, 3] - wMc0[:3, 3]
+    assert d[0] > 0.38 and abs(d[1]) < 5e-3 and abs(d[2]) < 5e-3
+    assert result.summary["plant"]["wheel_slip_m_s"]["periods_over_stop"] == 0
+
+
+def test_corner_on_wheels_circles_the_edge():
+    """base = "wheels": about the corner edge the camera keeps its distance within 5 mm."""
+    sc, plant, result, wMc0, wMc, _ = _run("corner", "exact", **{"cart.base": "wheels"})
+    assert result.status in ("converged", "max_iterations"), result.summary["message"]
+    assert abs(np.hypot(*wMc[:2, 3]) - np.hypot(*wMc0[:2, 3])) < 5e-3
+    assert _rotation_deg(wMc0, wMc) > 15.0
