@@ -82,6 +82,7 @@ def _step_scalars(info) -> dict[str, float] | None:
         out.update({f"qdot/{j}": float(v) for j, v in enumerate(info.qdot)})
     if info.cond is not None:
         out["cond_J"] = float(info.cond)
+    out.update(info.scalars)
     return out or None
 
 

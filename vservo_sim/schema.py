@@ -368,6 +368,9 @@ class ArmSection(Section):
 class CartSection(Section):
     """``[cart]``, read by the cart plant (``robot = "cart"``)."""
 
+    base: Literal["wheels", "kinematic"] = Field(
+        default="wheels", description="on its wheels (physics, slip), or kinematic (an ideal nonholonomic base)"
+    )
     scene: Annotated[str, Field(min_length=1)] = Field(default="cart_room", description="a scene in models/scenes/")
     q0: _vector(6) | None = Field(default=None, description="[x, y, phi, q1, q2, q3]; default: the paper's arm")
     features: Literal["rendered", "exact"] = Field(
@@ -382,6 +385,19 @@ class CartSection(Section):
     start_tol: _number("a tolerance in (0, 1]", 0.0, 1.0, lo_open=True) = Field(
         default=1e-4, description="how far [start] cMo may be from the pose q0 gives"
     )
+    wheel_friction: _number("a friction coefficient in (0, 10]", 0.0, 10.0, lo_open=True) | None = Field(
+        default=None, description="wheels only: the tyres' sliding friction (default: the model's)"
+    )
+    slip_stop: Positive = Field(default=0.05, description="a wheel slipping faster than this (m/s) stops the run")
+
+    @model_validator(mode="after")
+    def _wheels_only(self) -> CartSection:
+        if self.wheel_friction is not None and self.base != "wheels":
+            raise PydanticCustomError(
+                "vs_wheels", "wheel_friction: only a cart on wheels has wheels (base = {base})",
+                {"base": _show(self.base)},
+            )
+        return self
 
 
 class ScenarioFile(Section):

@@ -7,7 +7,7 @@ loop and the ``run`` command use is declared here too, so that nothing probes a 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 import numpy as np
@@ -58,6 +58,8 @@ class StepInfo:
         limited: True when a velocity limit scaled the command (recorded, never silent).
         status: ``"ok"`` or a stop reason such as ``"joint_limit"`` or ``"singular"``.
         message: human-readable reason when status is not ok.
+        scalars: per-period figures of the robot (e.g. ``wheel_slip_m_s``), plotted by the recording as
+            ``plots/extra/<name>``.
     """
 
     T_S_applied: np.ndarray
@@ -68,6 +70,7 @@ class StepInfo:
     limited: bool = False
     status: str = "ok"
     message: str = ""
+    scalars: dict[str, float] = field(default_factory=dict)
 
 
 class Plant(Protocol):
