@@ -23,16 +23,19 @@ from typing import Any
 from .errors import InputError
 from .interrupt import RunInterrupted, interruptible
 from .outputs import OutputLock, check_file_path, check_out_dir, remove_stale, write_outputs
+from .phases import check_phases
 from .plants import make_plant
-from .runner import RunResult, run
+from .runner import PLANT_STOPS, RunResult, run
 from .scenario import list_scenarios, load_scenario
 from .scenario_task import make_task
 from .schema import MAX_ITERATIONS
 
 __all__ = ["EXIT_CODES", "cmd_run", "cmd_list", "cmd_schema", "summary_table"]
 
-#: run status -> exit status of ``vservo-sim run`` (``interrupted`` exits 128 + the signal's number).
-EXIT_CODES = {"converged": 0, "max_iterations": 0, "lost": 1, "diverged": 1, "error": 1}
+#: run status -> exit status of ``vservo-sim run`` (``interrupted`` exits 128 + the signal's number; the plant
+#: stops joint_limit, singular, collision and slip exit 1).
+EXIT_CODES = {"converged": 0, "max_iterations": 0, "completed": 0, "lost": 1, "diverged": 1, "error": 1}
+EXIT_CODES |= dict.fromkeys(PLANT_STOPS, 1)
 
 
 def summary_table(result: RunResult):
@@ -140,7 +143,8 @@ def cmd_run(args) -> int:
             sc = load_scenario(args.scenario)
             outputs = _Outputs(args.out, args.rrd)
             plant = make_plant(sc, ideal=args.ideal)
-            task = make_task(sc)
+            check_phases(sc, plant)
+            task = None if sc.phases is not None else make_task(sc)
             outputs.begin()
         except RunInterrupted as exc:
             sig.shield()

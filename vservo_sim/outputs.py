@@ -185,22 +185,32 @@ def write_json(summary: dict[str, Any], path: str | os.PathLike) -> Path:
 
 
 def write_trace(result: RunResult, path: Path) -> Path:
-    """``trace.csv``: one row per whole period (docs/scenarios.md lists the columns)."""
+    """``trace.csv``: one row per whole period (docs/scenarios.md lists the columns); a phased run adds the
+    ``phase`` column (the phase's name) and leaves empty the errors of the features its phase does not use."""
     k = result.error.shape[1]
     header = ["iter", "t", *[f"e_{i}" for i in range(k)], "error_norm", *DOF_NAMES]
     header += ["tx", "ty", "tz", "tux", "tuy", "tuz", "limited"]
+    phased = result.phase is not None
+    if phased:
+        header.append("phase")
     pose = result.cMo_tu()
+
+    def num(x) -> str:  # a NaN (a feature its phase does not use, a joint-space period) is an empty cell
+        x = float(x)
+        return repr(x) if math.isfinite(x) else ""
 
     def write(fh) -> None:
         w = csv.writer(fh)
         w.writerow(header)
         for i in range(len(result.iters)):
             row = [int(result.iters[i]), repr(float(result.t[i]))]
-            row += [repr(float(x)) for x in result.error[i]]
-            row.append(repr(float(result.error_norm[i])))
+            row += [num(x) for x in result.error[i]]
+            row.append(num(result.error_norm[i]))
             row += [repr(float(x)) for x in result.T_S[i]]
             row += [repr(float(x)) for x in pose[i]]
             row.append(int(result.limited[i]))
+            if phased:
+                row.append(result.phase_names[int(result.phase[i])])
             w.writerow(row)
 
     _atomic_write(path, write)

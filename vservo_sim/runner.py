@@ -16,75 +16,23 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from .features import DegenerateGeometryError, wrap_angle
-from .filters import FilterError
+from .features import wrap_angle
 from .interrupt import RunInterrupted
+from .phases import run_phases
 from .plants import make_plant
+from .run_result import _RUN_ERRORS, PLANT_STOPS, STATUSES, RunResult, _pose_dict, _step_scalars, _true_pose
 from .scenario import Scenario
 from .scenario_task import make_task
 from .sim.plant import Plant
 from .task import TaskError, TaskFunction
 
-__all__ = ["RunResult", "run", "STATUSES"]
+__all__ = ["RunResult", "run", "STATUSES", "PLANT_STOPS"]
 
 log = logging.getLogger(__name__)
-
-#: Every status a run can end with.
-STATUSES = ("converged", "max_iterations", "lost", "diverged", "error", "interrupted")
-#: Errors of the control law that end a run with status ``error`` (anything else is a bug and propagates).
-_RUN_ERRORS = (TaskError, DegenerateGeometryError, FilterError, np.linalg.LinAlgError, FloatingPointError)
-
-
-@dataclass
-class RunResult:
-    """What a run produced: the per-period trace (arrays) and the summary (JSON-ready)."""
-
-    summary: dict[str, Any]
-    labels: list[str]
-    iters: np.ndarray
-    t: np.ndarray
-    error: np.ndarray  #: (n, k) s - s_d, angles wrapped
-    error_norm: np.ndarray
-    T_S: np.ndarray  #: (n, 6) the twist sent
-    cMo: np.ndarray  #: (n, 4, 4) before the twist
-    limited: np.ndarray  #: (n,) bool, a velocity limit scaled this twist
-
-    @property
-    def status(self) -> str:
-        return self.summary["status"]
-
-    def cMo_tu(self) -> np.ndarray:
-        """(n, 6): translation and theta-u (radians) of each recorded cMo."""
-        out = np.empty((len(self.iters), 6))
-        out[:, :3] = self.cMo[:, :3, 3]
-        for i, M in enumerate(self.cMo):
-            out[i, 3:] = pin.log3(M[:3, :3])
-        return out
-
-
-def _pose_dict(cMo: np.ndarray) -> dict[str, list[float]]:
-    return {
-        "t": [float(x) for x in cMo[:3, 3]],
-        "thetau_deg": [float(x) for x in np.rad2deg(pin.log3(cMo[:3, :3]))],
-    }
-
-
-def _step_scalars(info) -> dict[str, float] | None:
-    """What a robot plant reports per step, for the recording: joint velocities and cond(J)."""
-    out: dict[str, float] = {}
-    if info.qdot is not None:
-        out.update({f"qdot/{j}": float(v) for j, v in enumerate(info.qdot)})
-    if info.cond is not None:
-        out["cond_J"] = float(info.cond)
-    out.update(info.scalars)
-    return out or None
-
 
 class _Trace:
     """The preallocated trace of a run: row i is observation i and the twist sent from it."""
@@ -117,7 +65,9 @@ def run(
         progress: called as ``progress(iteration, error_norm)`` every 25 iterations.
     """
     plant = make_plant(sc) if plant is None else plant
-    task = make_task(sc) if task is None else task
+    task = make_task(sc) if task is None and sc.phases is None else task
+    if sc.phases is not None:
+        return run_phases(sc, plant=plant, recorder=recorder, progress=progress)
     stop = sc.stop
     n_max = stop.max_iterations if max_iterations is None else int(max_iterations)
     feats = sc.features
@@ -187,7 +137,8 @@ def run(
                 if links:
                     recorder.log_robot(links)
             if info.status != "ok":
-                status, message, end_cMo = "error", f"plant: {info.status}: {info.message}", plant.cMo_true
+                status = info.status if info.status in PLANT_STOPS else "error"
+                message, end_cMo = f"plant: {info.status}: {info.message}", plant.cMo_true
                 break
             if progress is not None and it % 25 == 0:
                 progress(it, en)
@@ -248,10 +199,3 @@ def run(
         bug.partial_result = result  # type: ignore[attr-defined]
         raise bug
     return result
-
-
-def _true_pose(plant: Plant) -> np.ndarray | None:
-    try:
-        return np.array(plant.cMo_true, dtype=float)
-    except Exception:  # noqa: BLE001 (the pose is a nicety; the run's status and trace are what matter)
-        return None

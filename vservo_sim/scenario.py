@@ -27,12 +27,14 @@ from .schema import (
     CameraSection,
     CartSection,
     Feedforward,
+    JointsPhase,
     Limits,
     Perturbations,
     ScenarioFile,
     Secondary,
     Stop,
     TargetMotion,
+    VisualPhase,
     error_text,
 )
 
@@ -59,8 +61,53 @@ class ScenarioError(InputError):
 
 
 @dataclass
+class VisualPhaseSpec:
+    """A visual phase, built: its features and, unless its desired value is ``"start"``, ``s_d`` and ``L_d``."""
+
+    name: str
+    spec: VisualPhase = field(repr=False)
+    targets: list[Feature]
+    features: FeatureSet
+    desired_cMo: np.ndarray | None
+    L_d: np.ndarray | None = field(repr=False)
+    lam: float
+    interaction: str
+    fixed: tuple[str, ...]
+    kind = "visual"
+
+    @property
+    def from_start(self) -> bool:
+        """s_d is the phase's first image, L_d the interaction matrix at the pose where the phase starts."""
+        return self.spec.desired == "start"
+
+    @property
+    def allowed(self) -> np.ndarray | None:
+        return _allowed(self.fixed)
+
+
+@dataclass
+class JointsPhaseSpec:
+    """A joint-space move (the schema's :class:`~vservo_sim.schema.JointsPhase`)."""
+
+    name: str
+    spec: JointsPhase = field(repr=False)
+    kind = "joints"
+
+
+def _allowed(fixed: tuple[str, ...]) -> np.ndarray | None:
+    if not fixed:
+        return None
+    return np.eye(6)[:, [i for i, n in enumerate(DOF_NAMES) if n not in fixed]]
+
+
+@dataclass
 class Scenario:
-    """A validated scenario: the file's typed sections (``spec``) and what is built from them."""
+    """A validated scenario: the file's typed sections (``spec``) and what is built from them.
+
+    A scenario with ``[[phases]]`` has them in ``phases``; then ``targets`` and ``features`` stack every visual
+    phase's (for the recording), ``plant_features`` are the first visual phase's, and there is no single
+    ``s_d`` / ``L_d``.
+    """
 
     name: str
     path: Path
@@ -69,7 +116,15 @@ class Scenario:
     features: FeatureSet
     start_cMo: np.ndarray
     desired_cMo: np.ndarray | None
-    L_d: np.ndarray = field(repr=False)
+    L_d: np.ndarray | None = field(repr=False)
+    phases: list[VisualPhaseSpec | JointsPhaseSpec] | None = None
+
+    @property
+    def plant_features(self) -> FeatureSet:
+        """The features a plant tracks first (the first visual phase's, in a scenario with phases)."""
+        if self.phases is None:
+            return self.features
+        return next(p.features for p in self.phases if p.kind == "visual")
 
     # the sections, as the schema validated them
     @property
@@ -142,15 +197,19 @@ class Scenario:
 
     def L_desired(self) -> np.ndarray:
         """The interaction matrix at ``s_d`` (k x 6): at the desired pose, or, when the desired value is given
-        as ``s``, from ``s_d`` and the 3D terms at ``task.desired.terms_cMo`` (default: the start pose)."""
+        as ``s``, from ``s_d`` and the 3D terms at ``task.desired.terms_cMo`` (default: the start pose).
+
+        Raises:
+            ScenarioError: the scenario has phases (each visual phase has its own).
+        """
+        if self.L_d is None:
+            raise ScenarioError(f"{self.path}: this scenario has [[phases]]: each visual phase has its own s_d and L")
         return self.L_d.copy()
 
     @property
     def allowed(self) -> np.ndarray | None:
         """6 x n basis of the camera motions left free by ``task.fixed`` (None when nothing is fixed)."""
-        if not self.fixed:
-            return None
-        return np.eye(6)[:, [i for i, n in enumerate(DOF_NAMES) if n not in self.fixed]]
+        return _allowed(self.fixed)
 
 
 def _pose(p) -> np.ndarray:
@@ -299,36 +358,14 @@ def build_scenario(raw: dict[str, Any], path: Path, where: str | None = None) ->
         spec = ScenarioFile.model_validate(raw)
     except ValidationError as exc:
         raise ScenarioError(f"{where}: {error_text(exc, raw)}") from None
+    start_cMo = _pose(spec.start.cMo)
+    if spec.phases is not None:
+        return _build_phases(spec, path, where, start_cMo)
     targets: list[Feature] = []
     for i, entry in enumerate(spec.targets):
         targets += _features_of(entry, f"targets[{i}]", where)
     features = FeatureSet(targets)
-    start_cMo = _pose(spec.start.cMo)
-    desired = spec.task.desired
-    desired_cMo = None
-    try:
-        if desired.cMo is not None:
-            desired_cMo = _pose(desired.cMo)
-            key = "task.desired.cMo"
-            features.set_desired_pose(desired_cMo)
-            L_d = features.interaction(desired_cMo)
-        else:
-            key = "task.desired.s"
-            if len(desired.s) != features.size:
-                raise ScenarioError(
-                    f"{where}: task.desired.s: expected a list of {features.size} numbers (the features "
-                    f"{', '.join(features.labels)}), got {len(desired.s)}"
-                )
-            features.set_desired(np.asarray(desired.s))
-            key = "task.desired.terms_cMo" if desired.terms_cMo is not None else "start.cMo"
-            terms_cMo = start_cMo if desired.terms_cMo is None else _pose(desired.terms_cMo)
-            L_d = features.interaction_from(features.s_d, features.terms(terms_cMo))
-    except ScenarioError:
-        raise
-    except ValueError as exc:
-        raise ScenarioError(f"{where}: {key}: {exc}") from exc
-    if not np.all(np.isfinite(L_d)):
-        raise ScenarioError(f"{where}: {key}: the interaction matrix at s_d is not finite (degenerate geometry)")
+    desired_cMo, L_d = _desired(features, spec.task.desired, start_cMo, "task.desired", where)
     return Scenario(
         name=path.stem,
         path=path,
@@ -338,4 +375,66 @@ def build_scenario(raw: dict[str, Any], path: Path, where: str | None = None) ->
         start_cMo=start_cMo,
         desired_cMo=desired_cMo,
         L_d=L_d,
+    )
+
+
+def _desired(features: FeatureSet, desired, start_cMo: np.ndarray, key0: str, where: str):
+    """Set ``s_d`` of ``features`` from a ``Desired`` table; the desired pose (or None) and ``L`` at ``s_d``."""
+    desired_cMo = None
+    key = key0
+    try:
+        if desired.cMo is not None:
+            desired_cMo = _pose(desired.cMo)
+            key = f"{key0}.cMo"
+            features.set_desired_pose(desired_cMo)
+            L_d = features.interaction(desired_cMo)
+        else:
+            key = f"{key0}.s"
+            if len(desired.s) != features.size:
+                raise ScenarioError(
+                    f"{where}: {key}: expected a list of {features.size} numbers (the features "
+                    f"{', '.join(features.labels)}), got {len(desired.s)}"
+                )
+            features.set_desired(np.asarray(desired.s))
+            key = f"{key0}.terms_cMo" if desired.terms_cMo is not None else "start.cMo"
+            terms_cMo = start_cMo if desired.terms_cMo is None else _pose(desired.terms_cMo)
+            L_d = features.interaction_from(features.s_d, features.terms(terms_cMo))
+    except ScenarioError:
+        raise
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: {key}: {exc}") from exc
+    if not np.all(np.isfinite(L_d)):
+        raise ScenarioError(f"{where}: {key}: the interaction matrix at s_d is not finite (degenerate geometry)")
+    return desired_cMo, L_d
+
+
+def _build_phases(spec: ScenarioFile, path: Path, where: str, start_cMo: np.ndarray) -> Scenario:
+    """A scenario with ``[[phases]]``: each visual phase built with its own features; gains from [task]."""
+    task = spec.task
+    phases: list[VisualPhaseSpec | JointsPhaseSpec] = []
+    all_targets: list[Feature] = []
+    for i, ph in enumerate(spec.phases):
+        key = f"phases[{i}]"
+        if ph.type == "joints":
+            phases.append(JointsPhaseSpec(ph.name, ph))
+            continue
+        targets: list[Feature] = []
+        for j, entry in enumerate(ph.targets):
+            targets += _features_of(entry, f"{key}.targets[{j}]", where)
+        features = FeatureSet(targets)
+        desired_cMo = L_d = None
+        if ph.desired != "start":
+            desired_cMo, L_d = _desired(features, ph.desired, start_cMo, f"{key}.desired", where)
+        phases.append(
+            VisualPhaseSpec(
+                name=ph.name, spec=ph, targets=targets, features=features, desired_cMo=desired_cMo, L_d=L_d,
+                lam=task.lam if ph.lam is None else ph.lam,
+                interaction=task.interaction if ph.interaction is None else ph.interaction,
+                fixed=tuple(task.fixed if ph.fixed is None else ph.fixed),
+            )
+        )
+        all_targets += targets
+    return Scenario(
+        name=path.stem, path=path, spec=spec, targets=all_targets, features=FeatureSet(list(all_targets)),
+        start_cMo=start_cMo, desired_cMo=None, L_d=None, phases=phases,
     )

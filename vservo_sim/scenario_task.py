@@ -3,11 +3,43 @@ from the validated ``[task]`` section (``vservo_sim.schema.Task``)."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from .filters import make_filter
-from .scenario import Scenario, ScenarioError
+from .scenario import Scenario, ScenarioError, VisualPhaseSpec
 from .task import ScrewMotion, SecondaryTask, TaskFunction, TrajectoryTracking, VelocityLimits, kernel_basis
 
-__all__ = ["make_task", "make_secondary"]
+__all__ = ["make_task", "make_secondary", "phase_secondary", "oriented"]
+
+
+def _secondary(spec, L_d: np.ndarray, S: np.ndarray | None, cdMo: np.ndarray | None, where: str):
+    """A secondary task from its validated table; ``cdMo`` orients a kernel screw given a ``sense``."""
+    if spec is None:
+        return None
+    if spec.type == "trajectory":
+        beta = None if isinstance(spec.beta, str) else spec.beta
+        return TrajectoryTracking(spec.velocity, beta)
+    if spec.type == "screw":
+        return ScrewMotion(spec.screw, spec.at, spec.speed, spec.ramp)
+    Kb = kernel_basis(L_d) if S is None else S @ kernel_basis(L_d @ S)
+    if not 0 <= spec.index < Kb.shape[1]:
+        raise ScenarioError(
+            f"{where}.index: the kernel of L at s_d has {Kb.shape[1]} screw(s), got index {spec.index}"
+        )
+    k = Kb[:, spec.index]
+    if spec.sense is not None:
+        if cdMo is None:
+            raise ScenarioError(f"{where}.sense: needs the pose at s_d (a desired cMo, or a phase's start)")
+        k = oriented(k, cdMo, np.asarray(spec.sense, dtype=float))
+    return ScrewMotion(k, None, spec.speed, spec.ramp)
+
+
+def oriented(k: np.ndarray, cdMo: np.ndarray, sense: np.ndarray) -> np.ndarray:
+    """The kernel screw ``k`` (camera frame at ``cdMo``) or ``-k``: the one whose rotation axis, or for a
+    translation (``|omega| < 1e-3 |v|``) whose velocity, points along the object-frame direction ``sense``."""
+    v, w = k[:3], k[3:]
+    part = w if np.linalg.norm(w) > 1e-3 * np.linalg.norm(v) else v
+    return k if part @ (cdMo[:3, :3] @ sense) >= 0 else -k
 
 
 def make_secondary(sc: Scenario) -> SecondaryTask | None:
@@ -16,22 +48,14 @@ def make_secondary(sc: Scenario) -> SecondaryTask | None:
     Raises:
         ScenarioError: ``type = "kernel"`` with an index beyond the kernel's dimension.
     """
-    spec = sc.secondary
-    if spec is None:
+    if sc.secondary is None:
         return None
-    if spec.type == "trajectory":
-        beta = None if isinstance(spec.beta, str) else spec.beta
-        return TrajectoryTracking(spec.velocity, beta)
-    if spec.type == "screw":
-        return ScrewMotion(spec.screw, spec.at, spec.speed)
-    L_d, S = sc.L_desired(), sc.allowed
-    Kb = kernel_basis(L_d) if S is None else S @ kernel_basis(L_d @ S)
-    if not 0 <= spec.index < Kb.shape[1]:
-        raise ScenarioError(
-            f"{sc.path}: task.secondary.index: the kernel of L at s_d has {Kb.shape[1]} screw(s),"
-            f" got index {spec.index}"
-        )
-    return ScrewMotion(Kb[:, spec.index], None, spec.speed)
+    return _secondary(sc.secondary, sc.L_desired(), sc.allowed, sc.desired_cMo, f"{sc.path}: task.secondary")
+
+
+def phase_secondary(ph: VisualPhaseSpec, L_d: np.ndarray, cdMo: np.ndarray) -> SecondaryTask | None:
+    """A visual phase's secondary task, with L at its s_d and the pose there (the phase's start)."""
+    return _secondary(ph.spec.secondary, L_d, ph.allowed, cdMo, f"phase {ph.name}: secondary")
 
 
 def make_task(sc: Scenario) -> TaskFunction:

@@ -250,12 +250,23 @@ class ScrewSecondary(Section):
     screw: Vec6 = Field(description="the screw (v, omega) to follow once e1 = 0")
     at: Vec3 = Field(default=[0.0, 0.0, 0.0], description="the point where the screw is given (camera frame, m)")
     speed: _number("a number", -1e3, 1e3) = Field(default=1.0, description="the speed along the screw")
+    ramp: _number("a duration in [0, 100] s", 0.0, 100.0) = Field(
+        default=0.0, description="the speed grows from 0 over this many seconds (a soft start)"
+    )
 
 
 class KernelSecondary(Section):
     type: Literal["kernel"]
     index: _integer(0, 5) = Field(default=0, description="a column of the orthonormal basis of Ker L at s_d")
     speed: _number("a number", -1e3, 1e3) = Field(default=1.0, description="the speed along it")
+    ramp: _number("a duration in [0, 100] s", 0.0, 100.0) = Field(
+        default=0.0, description="the speed grows from 0 over this many seconds (a soft start)"
+    )
+    sense: Direction | None = Field(
+        default=None,
+        description="orient the kernel screw so that its rotation axis (or, for a translation, its velocity) "
+        "points along this object-frame direction",
+    )
 
 
 Secondary = Annotated[
@@ -282,7 +293,7 @@ Dof = Literal.__getitem__(DOF_NAMES)
 
 
 class Task(Section):
-    desired: Desired = Field(description="the desired value s_d")
+    desired: Desired | None = Field(default=None, description="the desired value s_d (a scenario without phases)")
     lam: _number("a positive number (at most 1000)", 0.0, 1e3, lo_open=True) = Field(
         default=1.0, alias="lambda", description="gain of Eq. 44 (1/s)"
     )
@@ -400,6 +411,97 @@ class CartSection(Section):
         return self
 
 
+# -- phases ----------------------------------------------------------------------------------------------------
+
+
+class WallMetrics(Section):
+    type: Literal["wall"]
+    point: Vec3 = Field(description="a point of the wall's plane (object frame, m)")
+    normal: Direction = Field(description="the wall's normal, into the room")
+    direction: Direction = Field(description="the wall's direction along the floor (travel is measured along it)")
+
+
+class EdgeMetrics(Section):
+    type: Literal["edge"]
+    point: Vec3 = Field(description="a point of the edge (object frame, m)")
+    direction: Direction = Field(description="the edge's direction")
+
+
+PhaseMetrics = Annotated[Union[WallMetrics, EdgeMetrics], Field(discriminator="type")]  # noqa: UP007
+
+
+class PhaseStop(Section):
+    """When a visual phase ends: after ``duration`` seconds, after ``max_iterations`` periods, or at convergence
+    (``||s - s_d||^2 < error_sq_below``); ``||s - s_d|| >= diverge_above`` ends the run diverged."""
+
+    duration: _number("a duration in (0, 36000] s", 0.0, 36000.0, lo_open=True) | None = Field(
+        default=None, description="the phase's length (s)"
+    )
+    max_iterations: _integer(1, MAX_ITERATIONS) | None = Field(default=None, description="the most periods")
+    error_sq_below: NonNegative | None = Field(default=None, description="end the phase when ||s - s_d||^2 is below")
+    diverge_above: Positive = Field(default=1e3, description="||s - s_d|| above this ends the run diverged")
+
+    @model_validator(mode="after")
+    def _bounded(self) -> PhaseStop:
+        if self.duration is None and self.max_iterations is None:
+            raise PydanticCustomError("vs_stop", "a phase needs duration or max_iterations (or both)")
+        return self
+
+
+class VisualPhase(Section):
+    """A visual task: its own targets, desired value, secondary task and stop rule; gains from [task]."""
+
+    name: Annotated[str, Field(min_length=1, max_length=64)] = Field(description="the phase's name")
+    type: Literal["visual"]
+    targets: Annotated[list[Target], Field(min_length=1)] = Field(description="the phase's primitives")
+    desired: Literal["start"] | Desired = Field(
+        default="start",
+        description='"start": s_d is the phase\'s first image and L its interaction matrix at the simulator\'s '
+        "pose then (ground truth, labelled); or {cMo = ...} / {s = [...]}",
+    )
+    lam: _number("a positive number (at most 1000)", 0.0, 1e3, lo_open=True) | None = Field(
+        default=None, alias="lambda", description="gain (1/s); default: task.lambda"
+    )
+    interaction: Literal["desired", "current", "mean"] | None = Field(default=None, description="default: task's")
+    fixed: Annotated[list[Dof], Field(max_length=5)] | None = Field(default=None, description="default: task.fixed")
+    secondary: Secondary | None = Field(default=None, description="the phase's secondary task")
+    limits: Limits | None = Field(default=None, description="the phase's velocity limits")
+    stop: PhaseStop = Field(description="when the phase ends")
+    metrics: PhaseMetrics | None = Field(default=None, description="ground-truth figures of the camera's path")
+
+
+class JointsPhase(Section):
+    """A joint-space move of the robot's arm, the base still, to ``target`` at a bounded speed."""
+
+    name: Annotated[str, Field(min_length=1, max_length=64)] = Field(description="the phase's name")
+    type: Literal["joints"]
+    target: _vector(None) = Field(description="the arm's joint values at the end (rad)")
+    relative: Annotated[list[Flag], Field(min_length=1)] | None = Field(
+        default=None, description="per joint: the target is added to where the joint is at the phase's start"
+    )
+    max_speed: _number("a speed in (0, 10] rad/s", 0.0, 10.0, lo_open=True) = Field(
+        default=1.0, description="the fastest joint's rate (rad/s); all joints arrive together"
+    )
+    tolerance: _number("a tolerance in (0, 0.1] rad", 0.0, 0.1, lo_open=True) = Field(
+        default=2e-3, description="arrived when every joint is this close (rad)"
+    )
+    max_duration: _number("a duration in (0, 3600] s", 0.0, 3600.0, lo_open=True) = Field(
+        default=10.0, description="the move ends with status timeout after this long (s)"
+    )
+
+    @model_validator(mode="after")
+    def _same_length(self) -> JointsPhase:
+        if self.relative is not None and len(self.relative) != len(self.target):
+            raise PydanticCustomError(
+                "vs_relative", "relative: one flag per joint of target ({n}), got {m}",
+                {"n": len(self.target), "m": len(self.relative)},
+            )
+        return self
+
+
+Phase = Annotated[Union[VisualPhase, JointsPhase], Field(discriminator="type")]  # noqa: UP007
+
+
 class ScenarioFile(Section):
     """A scenario file (docs/scenarios.md)."""
 
@@ -410,7 +512,9 @@ class ScenarioFile(Section):
     description: str = Field(default="", description="one line for `vservo-sim list`")
     robot: Literal["ideal", "ur5", "cart"] = Field(default="ideal", description="the plant the task runs on")
     seed: _integer(0, 2**63 - 1) = Field(default=0, description="seeds every perturbation")
-    targets: Annotated[list[Target], Field(min_length=1)] = Field(description="primitives, in the object frame")
+    targets: Annotated[list[Target], Field(min_length=1)] | None = Field(
+        default=None, description="primitives, in the object frame (a scenario without phases)"
+    )
     start: Start = Field(description="where the camera starts")
     task: Task = Field(description="the task function and its control law (§4)")
     target_motion: TargetMotion | None = Field(default=None, description="the object frame moves (ideal camera)")
@@ -418,6 +522,28 @@ class ScenarioFile(Section):
     perturbations: Perturbations = Field(default_factory=Perturbations, description="ideal camera, seeded")
     arm: ArmSection | None = Field(default=None, description='read by robot = "ur5"')
     cart: CartSection | None = Field(default=None, description='read by robot = "cart"')
+    phases: Annotated[list[Phase], Field(min_length=1, max_length=100)] | None = Field(
+        default=None, description="tasks run in sequence (then targets and task.desired belong to each phase)"
+    )
+
+    @model_validator(mode="after")
+    def _targets_or_phases(self) -> ScenarioFile:
+        if self.phases is None:
+            for key, value in (("targets", self.targets), ("task.desired", self.task.desired)):
+                if value is None:
+                    raise PydanticCustomError("vs_missing", "{key}: missing", {"key": key})
+            return self
+        for key, value in (("targets", self.targets), ("task.desired", self.task.desired)):
+            if value is not None:
+                raise PydanticCustomError(
+                    "vs_phases", "{key}: with [[phases]], each visual phase has its own (remove {key})", {"key": key}
+                )
+        names = [p.name for p in self.phases]
+        if len(set(names)) != len(names):
+            raise PydanticCustomError("vs_phases", "phases: two phases share a name: {names}", {"names": _show(names)})
+        if not any(p.type == "visual" for p in self.phases):
+            raise PydanticCustomError("vs_phases", "phases: no visual phase (a phase with features)")
+        return self
 
     @model_validator(mode="after")
     def _sections_are_read(self) -> ScenarioFile:
@@ -549,7 +675,7 @@ def error_text(exc: ValidationError, data: Any) -> str:
 
 
 #: Keys whose value is a tagged union (directly, or as list items): pydantic puts the tag in error locations.
-_UNION_KEYS = {"targets", "secondary", "target_motion"}
+_UNION_KEYS = {"targets", "secondary", "target_motion", "phases", "metrics"}
 
 
 def _strip_tags(loc: list, data: Any) -> list:

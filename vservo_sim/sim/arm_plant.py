@@ -157,7 +157,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             raise ArmConfigError(f"{sc.path}: arm.q0: expected {world.arm.nq} joint angles, got {q0.tolist()}")
         return ArmPlant(
             world,
-            sc.features,
+            sc.plant_features,
             sc.dt,
             tracker_factory,
             start_cMo=sc.start_cMo,

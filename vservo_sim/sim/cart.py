@@ -228,6 +228,12 @@ class CartPlant(VisionPlant):
         """The arm's encoders ``(q1, q2, q3)`` (rad): all the controller reads of the robot."""
         return self.world.q_arm
 
+    @property
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arm's joint limits ``(lower, upper)`` (rad), from the model."""
+        cart = self.world.cart
+        return cart.q_lower[3:].copy(), cart.q_upper[3:].copy()
+
     def _q_control(self) -> np.ndarray:
         return np.r_[0.0, 0.0, 0.0, self.world.q_arm]
 
@@ -465,7 +471,7 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
     try:
         return CartPlant(
             world,
-            sc.features,
+            sc.plant_features,
             sc.dt,
             q0,
             rendered=mode == "rendered",

@@ -83,23 +83,35 @@ class IdealPlant:
             raise ValueError("image noise in pixels needs the camera intrinsics")
         if not dt > 0 or latency_frames < 0 or not focal_scale > 0:
             raise ValueError(f"bad plant settings: dt={dt}, latency_frames={latency_frames}, focal_scale={focal_scale}")
-        self.features, self.dt = features, float(dt)
+        self.dt = float(dt)
         self.start_cMo = np.array(start_cMo, dtype=float)
         self.wMo_law, self.intrinsics = wMo_law, intrinsics
         self.noise_px, self.focal_scale, self.latency_frames = float(noise_px), float(focal_scale), int(latency_frames)
         self.seed, self.supply_terms = int(seed), supply_terms
         self._fov = FieldOfView(intrinsics) if check_fov and intrinsics is not None else None
         self.noise_n = 0.0 if intrinsics is None else self.noise_px / intrinsics.fx
+        self._perturbed = self.noise_px > 0 or focal_scale != 1.0
+        self._bind(features)
+        self.reset()
+
+    def set_features(self, features: FeatureSet, *, supply_terms: bool | None = None) -> None:
+        """Observe other features from now on (a new phase); the camera, the noise generator and time go on."""
+        if supply_terms is not None:
+            self.supply_terms = bool(supply_terms)
+        self._bind(features)
+        self._buffer.clear()
+
+    def _bind(self, features: FeatureSet) -> None:
+        self.features = features
+        focal_scale = self.focal_scale
         labels = [lab.split(".")[-1] for lab in features.labels]
         self._pos = np.array([lab in _POSITIONAL for lab in labels])
         self._mom = np.array([lab in _SECOND_MOMENTS for lab in labels])
         self._scale = np.where(self._pos, 1.0 / focal_scale, np.where(self._mom, focal_scale**-2, 1.0))
-        self._perturbed = self.noise_px > 0 or focal_scale != 1.0
         # fast path: a set made only of points is projected in one vectorised step
         self._points = None
         if all(type(f) is Point for f in features.features):
             self._points = np.stack([f.xyz for f in features.features], axis=1)
-        self.reset()
 
     def reset(self) -> None:
         self.t = 0.0
@@ -214,7 +226,7 @@ def ideal_plant(sc) -> IdealPlant:
         K = Intrinsics.from_fovy(float(cam.fovy_deg), int(cam.width), int(cam.height))
     pt = sc.perturbations
     return IdealPlant(
-        sc.features,
+        sc.plant_features,
         sc.start_cMo,
         sc.dt,
         wMo_law=target_motion_law(sc.target_motion),

@@ -8,13 +8,13 @@ loop and the ``run`` command use is declared here too, so that nothing probes a 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..intrinsics import Intrinsics
 
-__all__ = ["Observation", "StepInfo", "Plant"]
+__all__ = ["Observation", "StepInfo", "Plant", "JointPlant"]
 
 
 @dataclass
@@ -114,3 +114,22 @@ class Plant(Protocol):
 
     def close(self) -> None:
         """Release the simulator (renderer, model); safe to call twice."""
+
+    def set_features(self, features, *, supply_terms: bool | None = None) -> None:
+        """Observe other features from the next observation on (a new phase); the robot and time go on."""
+
+
+@runtime_checkable
+class JointPlant(Plant, Protocol):
+    """A plant whose arm can also be moved in joint space (a joint-space phase)."""
+
+    @property
+    def q(self) -> np.ndarray:
+        """The arm's joint values (encoders, rad)."""
+
+    @property
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arm's joint limits ``(lower, upper)`` (rad)."""
+
+    def apply_joint_velocity(self, qdot_arm: np.ndarray) -> StepInfo:
+        """Turn the arm's joints at ``qdot_arm`` (rad/s) for one period, the base (if any) still."""
