@@ -213,8 +213,8 @@ def _visual(sc, plant, ph: VisualPhaseSpec, index: int, sl: slice, rows: _Rows, 
         try:
             feats.set_desired_pose(cdMo)
             L_d = feats.interaction(cdMo)
-        except DegenerateGeometryError as exc:
-            entry.update(status="error", message=f"its features have no image at the phase's start: {exc}")
+        except DegenerateGeometryError as exc:  # not in front of the camera: nothing to see, as a lost feature
+            entry.update(status="lost", message=f"its features have no image at the phase's start: {exc}", periods=0)
             return 0
         entry["L_d_from"] = "ground_truth"
     else:
