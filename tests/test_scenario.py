@@ -34,8 +34,11 @@ def write(tmp_path: Path, text: str, name: str = "x.toml") -> Path:
 def test_every_shipped_scenario_loads_with_a_description(name):
     """Each file in scenarios/ validates and says what it is."""
     sc = load_scenario(name)
-    assert sc.description and sc.features.s_d is not None
-    assert sc.L_desired().shape == (sc.features.size, 6)
+    assert sc.description
+    if sc.phases is None:
+        assert sc.features.s_d is not None and sc.L_desired().shape == (sc.features.size, 6)
+    else:
+        assert all(p.features.size for p in sc.phases if p.kind == "visual")
 
 
 def test_list_scenarios_gives_name_and_description():
