@@ -115,7 +115,7 @@ def _recorder(sc, plant, path: Path):
     )
 
 
-def _run_with_progress(sc, plant, task, n_max: int, recorder, quiet: bool) -> RunResult:
+def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool) -> RunResult:
     if quiet:
         return run(sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder)
     from rich.progress import BarColumn, Progress, TextColumn
@@ -126,7 +126,7 @@ def _run_with_progress(sc, plant, task, n_max: int, recorder, quiet: bool) -> Ru
         TextColumn("{task.completed}/{task.total}  ||s - s_d|| = {task.fields[err]}"),
         transient=True,
     ) as prog:
-        bar = prog.add_task(sc.name, total=n_max, err="?")
+        bar = prog.add_task(sc.name, total=n_max, err="?")  # None (phases): no total
         return run(
             sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder,
             progress=lambda i, en: prog.update(bar, completed=i, err=f"{en:.2e}"),
@@ -162,6 +162,8 @@ def cmd_run(args) -> int:
             raise
         recorder = result = None
         n_max = sc.stop.max_iterations if args.max_iter is None else args.max_iter
+        if sc.phases is not None and args.max_iter is None:
+            n_max = None  # the phases' own stop rules
         try:
             if outputs.rrd_tmp is not None:
                 recorder = _recorder(sc, plant, outputs.rrd_tmp)

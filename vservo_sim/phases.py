@@ -87,6 +87,11 @@ class _Rows:
         self.LIM = np.zeros(n_max, dtype=bool)
         self.PH = np.zeros(n_max, dtype=int)
         self.n = 0
+        self.cap = n_max
+
+    @property
+    def full(self) -> bool:
+        return self.n >= self.cap
 
     def add(self, phase: int, cMo: np.ndarray, T: np.ndarray, limited: bool, sl=None, e=None, en=None) -> None:
         i = self.n
@@ -112,10 +117,13 @@ def run_phases(
     sc: Scenario,
     *,
     plant: Plant,
+    max_iterations: int | None = None,
     recorder=None,
     progress: Callable[[int, float], None] | None = None,
 ) -> RunResult:
-    """Run every phase of ``sc`` in order on ``plant``; a phase that ends badly ends the run there."""
+    """Run every phase of ``sc`` in order on ``plant``; a phase that ends badly ends the run there.
+
+    ``max_iterations`` caps the periods of the whole sequence (status ``max_iterations`` when it cuts it)."""
     dt = sc.dt
     union: FeatureSet = sc.features
     slices, offset = [], 0
@@ -123,7 +131,8 @@ def run_phases(
         k = ph.features.size if ph.kind == "visual" else 0
         slices.append(slice(offset, offset + k))
         offset += k
-    rows = _Rows(sum(_periods(ph, dt) for ph in sc.phases), union.size)
+    n_all = sum(_periods(ph, dt) for ph in sc.phases)
+    rows = _Rows(n_all if max_iterations is None else min(n_all, int(max_iterations)), union.size)
     entries: list[dict[str, Any]] = []
     status, message = "completed", ""
     wall0 = time.perf_counter()
@@ -142,6 +151,9 @@ def run_phases(
             else:
                 limited = _joints(plant, ph, index, rows, current, recorder)
             plant_limited += limited
+            if current["status"] == "max_iterations":
+                status, message = "max_iterations", f"phase {ph.name}: the run's max_iterations ({rows.cap}) reached"
+                break
             if current["status"] not in ("completed", "converged"):
                 status, message = current["status"], f"phase {ph.name}: {current['message']}"
                 break
@@ -238,6 +250,9 @@ def _visual(sc, plant, ph: VisualPhaseSpec, index: int, sl: slice, rows: _Rows, 
     entry.update(status="completed", message="", periods=0)
     error_norms: list[float] = []
     for k in range(n_max):
+        if rows.full:
+            entry.update(status="max_iterations")
+            break
         obs = plant.observe()
         if obs.status != "ok":
             entry.update(status="lost", message=obs.message)
@@ -316,6 +331,9 @@ def _joints(plant, ph: JointsPhaseSpec, index: int, rows: _Rows, entry: dict, re
     dt = plant.dt
     limited = 0
     for _ in range(_periods(ph, dt)):
+        if rows.full:
+            entry.update(status="max_iterations")
+            break
         rem = target - plant.q
         if np.max(np.abs(rem)) < spec.tolerance:
             entry.update(status="completed")

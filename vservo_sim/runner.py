@@ -67,7 +67,7 @@ def run(
     plant = make_plant(sc) if plant is None else plant
     task = make_task(sc) if task is None and sc.phases is None else task
     if sc.phases is not None:
-        return run_phases(sc, plant=plant, recorder=recorder, progress=progress)
+        return run_phases(sc, plant=plant, max_iterations=max_iterations, recorder=recorder, progress=progress)
     stop = sc.stop
     n_max = stop.max_iterations if max_iterations is None else int(max_iterations)
     feats = sc.features

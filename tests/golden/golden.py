@@ -53,6 +53,9 @@ class Tolerance:
 #: Ideal runs are deterministic arithmetic: the same machine repeats them bit for bit; another CPU (another
 #: BLAS kernel, FMA or not) moves the last bits, which the contracting loop keeps near 1e-12.
 IDEAL_TOL = Tolerance(abs=1e-9, rel=1e-7)
+#: Exact features on the simulated cart: MuJoCo's physics is deterministic arithmetic too, but a contact solver
+#: amplifies last-bit differences more than the free camera does.
+EXACT_TOL = Tolerance(abs=1e-7, rel=1e-6)
 #: Rendered runs: llvmpipe's rasterisation repeats exactly on one machine; across machines the extraction may
 #: move by a fraction of its noise floor (0.02-0.08 px median, about 1e-4 in normalised units); a biased edge
 #: of 0.5 px is about 1e-3. The bound sits between the two.
@@ -62,7 +65,7 @@ RENDERED_TOL = Tolerance(abs=3e-4, rel=1e-3)
 @dataclass(frozen=True)
 class Case:
     scenario: str
-    mode: str  # "ideal" | "rendered"
+    mode: str  # "ideal" | "exact" (a phased cart scenario, exact features) | "rendered"
 
     @property
     def name(self) -> str:
@@ -74,7 +77,7 @@ class Case:
 
     @property
     def tolerance(self) -> Tolerance:
-        return IDEAL_TOL if self.mode == "ideal" else RENDERED_TOL
+        return {"ideal": IDEAL_TOL, "exact": EXACT_TOL}.get(self.mode, RENDERED_TOL)
 
 
 def cases() -> list[Case]:
@@ -82,17 +85,28 @@ def cases() -> list[Case]:
     out = []
     for p in sorted(SCENARIO_DIR.glob("*.toml")):
         sc = load_scenario(p.stem)
-        out.append(Case(p.stem, "ideal"))
+        # a phased scenario has joint moves the free camera cannot make: its "ideal" run is the robot's, with
+        # exact features (ground truth) instead of rendered ones
+        out.append(Case(p.stem, "ideal" if sc.phases is None else "exact"))
         if sc.robot != "ideal":
             out.append(Case(p.stem, "rendered"))
     return out
 
 
+#: Scenario edits per mode: a phased rendered case runs whole, at a quarter of the pixels.
+OVERRIDES = {"exact": {"cart.features": "exact"}}
+PHASED_RENDERED = {"camera.width": 320, "camera.height": 240}
+
+
 def run_case(case: Case) -> RunResult:
-    sc = load_scenario(case.scenario)
+    sc = load_scenario(case.scenario, OVERRIDES.get(case.mode))
+    if sc.phases is not None and case.mode == "rendered":
+        sc = load_scenario(case.scenario, PHASED_RENDERED)
     ideal = case.mode == "ideal"
     plant = make_plant(sc, ideal=ideal)
     try:
+        if sc.phases is not None:
+            return run(sc, plant=plant)
         n = min(sc.stop.max_iterations, IDEAL_MAX) if ideal else RENDERED_PERIODS
         return run(sc, plant=plant, max_iterations=n)
     finally:
@@ -102,6 +116,7 @@ def run_case(case: Case) -> RunResult:
 def record(result: RunResult) -> dict[str, Any]:
     """What a reference keeps of a run: summary metrics and a decimated trace."""
     n = len(result.iters)
+    nan_free = lambda a: [None if not math.isfinite(x) else x for x in np.asarray(a, dtype=float).ravel()]  # noqa: E731
     rows = sorted({0, n - 1, *np.linspace(0, n - 1, ROWS).round().astype(int).tolist()}) if n else []
     pose = result.cMo_tu()
     s = result.summary
@@ -110,8 +125,9 @@ def record(result: RunResult) -> dict[str, Any]:
         | {"final_cMo": s["final_cMo"], "limit_hits": (s["limits"] or {}).get("hits")},
         "trace": {
             "iter": [int(result.iters[i]) for i in rows],
-            "error": [result.error[i].tolist() for i in rows],
-            "error_norm": [float(result.error_norm[i]) for i in rows],
+            "error": [nan_free(result.error[i]) for i in rows],
+            "error_norm": nan_free([result.error_norm[i] for i in rows]),
+            "phase": None if result.phase is None else [int(result.phase[i]) for i in rows],
             "T_S": [result.T_S[i].tolist() for i in rows],
             "pose": [pose[i].tolist() for i in rows],
         },
@@ -119,7 +135,10 @@ def record(result: RunResult) -> dict[str, Any]:
 
 
 def _flat(x: Any) -> np.ndarray:
-    return np.asarray(x, dtype=float).reshape(-1) if x is not None else np.array([])
+    """Numbers as a flat float array; None (a value a phase does not have) is NaN, compared as equal to NaN."""
+    if x is None:
+        return np.array([])
+    return np.array([np.nan if v is None else v for v in np.ravel(np.asarray(x, dtype=object))], dtype=float)
 
 
 def differences(ref: dict[str, Any], new: dict[str, Any], tol: Tolerance) -> list[str]:
@@ -134,6 +153,8 @@ def differences(ref: dict[str, Any], new: dict[str, Any], tol: Tolerance) -> lis
     numbers = {f"summary.{k}": (rs.get(k), ns.get(k)) for k in NUMBER_KEYS}
     numbers["summary.final_cMo.t"] = (rs["final_cMo"]["t"], ns["final_cMo"]["t"])
     numbers["summary.final_cMo.thetau_deg"] = (rs["final_cMo"]["thetau_deg"], ns["final_cMo"]["thetau_deg"])
+    if ref["trace"].get("phase") != new["trace"].get("phase"):
+        out.append("trace.phase: the phases' rows moved")
     if ref["trace"]["iter"] != new["trace"]["iter"]:
         out.append(f"trace: rows {len(ref['trace']['iter'])} -> {len(new['trace']['iter'])} (iterations differ)")
     else:
@@ -147,6 +168,13 @@ def differences(ref: dict[str, Any], new: dict[str, Any], tol: Tolerance) -> lis
         if a.shape != b.shape:
             out.append(f"{key}: shape {a.shape} -> {b.shape}")
             continue
+        if not a.size:
+            continue
+        same_gaps = np.isnan(a) == np.isnan(b)
+        if not same_gaps.all():
+            out.append(f"{key}: the empty entries moved ({int((~same_gaps).sum())} differ)")
+            continue
+        a, b = a[~np.isnan(a)], b[~np.isnan(b)]
         if not a.size:
             continue
         excess = np.abs(b - a) - (tol.abs + tol.rel * np.abs(a))
