@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: setup run test test-fast bench lint clean golden
+.PHONY: setup run test test-fast bench lint clean golden docs
 
 setup: $(STAMP)
 
@@ -27,6 +27,9 @@ test-fast: setup
 
 golden: setup  ## re-run every shipped scenario, print what changed, rewrite tests/golden/*.json
 	$(BIN)/python tests/golden/golden.py
+
+docs: setup  ## regenerate the key reference of docs/scenarios.md from the schema
+	$(BIN)/vservo-sim schema --update-docs docs/scenarios.md
 
 lint: setup
 	$(BIN)/ruff check .

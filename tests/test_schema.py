@@ -15,11 +15,11 @@ DOCS = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
 
 
 def test_docs_key_reference_is_the_schema():
-    """The key table of docs/scenarios.md is exactly what the schema generates (regenerate: schema --markdown)."""
+    """The key table of docs/scenarios.md is exactly what the schema generates (regenerate: make docs)."""
     text = DOCS.read_text()
     block = re.search(r"<!-- schema:begin -->\n(.*?)<!-- schema:end -->", text, re.S)
     assert block, "docs/scenarios.md lost its schema markers"
-    assert block.group(1) == markdown_keys(), "docs/scenarios.md is stale: paste `vservo-sim schema --markdown`"
+    assert block.group(1) == markdown_keys(), "docs/scenarios.md is stale: run `make docs`"
 
 
 def test_every_key_of_the_docs_example_block_is_in_the_schema():

@@ -38,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
     s.add_argument("--markdown", action="store_true", help="print the key reference table of docs/scenarios.md")
+    s.add_argument("--update-docs", metavar="FILE", help="rewrite that table in FILE, between its schema markers")
 
     k = sub.add_parser("linkage", help="virtual-linkage report of a scenario's features or a canonical example")
     k.add_argument("what", nargs="?", help="a scenario name or path, or a canonical example (see --examples)")

@@ -27,7 +27,16 @@ import numpy as np
 from .features import DegenerateGeometryError, FeatureSet, wrap_angle
 from .geometry import inverse
 from .interrupt import RunInterrupted
-from .run_result import _RUN_ERRORS, PLANT_STOPS, RunResult, _pose_dict, _step_scalars, _true_pose
+from .run_result import (
+    _RUN_ERRORS,
+    PLANT_STOPS,
+    RunResult,
+    _pose_dict,
+    _step_scalars,
+    _true_pose,
+    plant_summary,
+    summary_head,
+)
 from .scenario import JointsPhaseSpec, Scenario, ScenarioError, VisualPhaseSpec
 from .scenario_task import phase_secondary
 from .sim.cart_metrics import MetricsError, corner_metrics, wall_metrics
@@ -177,14 +186,7 @@ def run_phases(
     visual_rows = np.flatnonzero(np.isfinite(rows.EN[:n]))
     final_en = float(rows.EN[visual_rows[-1]]) if visual_rows.size else None
     end = _true_pose(plant)
-    summary: dict[str, Any] = {
-        "scenario": sc.name,
-        "path": str(sc.path),
-        "robot": plant.robot,
-        "status": status,
-        "message": message,
-        "iterations": n,
-        "sim_time": float(n * dt),
+    summary: dict[str, Any] = summary_head(sc, plant, status, message, n) | {
         "converged_at": None,
         "final_error_norm": final_en,
         "final_cMo": _pose_dict(end if end is not None else rows.CM[n - 1] if n else sc.start_cMo),
@@ -202,10 +204,7 @@ def run_phases(
     }
     if final_en is None:
         summary["missing"] = {"final_error_norm": f"no visual period was run ({status}: {message})"}
-    try:
-        summary["plant"].update(plant.summary())
-    except Exception as exc:  # the summary must not lose the run
-        summary["plant"]["summary_error"] = f"{type(exc).__name__}: {exc}"
+    plant_summary(plant, summary["plant"])
     result = RunResult(
         summary, union.labels, np.arange(n), np.arange(n) * dt, rows.E[:n], rows.EN[:n], rows.TS[:n], rows.CM[:n],
         rows.LIM[:n], phase=rows.PH[:n], phase_names=[ph.name for ph in sc.phases],
@@ -282,11 +281,7 @@ def _visual(sc, plant, ph: VisualPhaseSpec, index: int, sl: slice, rows: _Rows, 
         positions.append(inverse(plant.cMo_true)[:3, 3])
         if recorder is not None:
             _log(recorder, rows.n - 1, sc.dt, sc.features.size, sl, obs, feats.s_d, e_s, en, T, wMc_obs, info)
-            if links:
-                recorder.log_robot(links)
-        if info.status != "ok":
-            status = info.status if info.status in PLANT_STOPS else "error"
-            entry.update(status=status, message=f"plant: {info.status}: {info.message}")
+        if _stopped(recorder, links, info, entry):
             break
         if progress is not None and rows.n % 25 == 0:
             progress(rows.n, en)
@@ -297,6 +292,17 @@ def _visual(sc, plant, ph: VisualPhaseSpec, index: int, sl: slice, rows: _Rows, 
         entry["screw"] = secondary.screw.tolist()
     entry["metrics"] = _positions_metrics(ph, positions)
     return limited
+
+
+def _stopped(recorder, links, info, entry: dict) -> bool:
+    """After a period: the robot's links to the recording; whether the plant stopped (``entry`` says why)."""
+    if recorder is not None and links:
+        recorder.log_robot(links)
+    if info.status == "ok":
+        return False
+    status = info.status if info.status in PLANT_STOPS else "error"
+    entry.update(status=status, message=f"plant: {info.status}: {info.message}")
+    return True
 
 
 def _log(recorder, iteration, dt, size, sl, obs, s_d, e_s, en, T, wMc_obs, info) -> None:
@@ -348,11 +354,7 @@ def _joints(plant, ph: JointsPhaseSpec, index: int, rows: _Rows, entry: dict, re
         entry["periods"] += 1
         if recorder is not None:
             recorder.log_joints(iteration=rows.n - 1, t=(rows.n - 1) * dt, wMc=wMc, scalars=_step_scalars(info))
-            if links:
-                recorder.log_robot(links)
-        if info.status != "ok":
-            status = info.status if info.status in PLANT_STOPS else "error"
-            entry.update(status=status, message=f"plant: {info.status}: {info.message}")
+        if _stopped(recorder, links, info, entry):
             break
     else:
         if np.max(np.abs(target - plant.q)) < spec.tolerance:

@@ -77,3 +77,25 @@ def _true_pose(plant: Plant) -> np.ndarray | None:
         return np.array(plant.cMo_true, dtype=float)
     except Exception:  # noqa: BLE001 (the pose is a nicety; the run's status and trace are what matter)
         return None
+
+
+def plant_summary(plant: Plant, into: dict[str, Any]) -> None:
+    """Merge ``plant.summary()`` into the run summary's ``plant`` entry; a failing summary is noted, not raised
+    (the summary must not lose the run)."""
+    try:
+        into.update(plant.summary())
+    except Exception as exc:  # noqa: BLE001
+        into["summary_error"] = f"{type(exc).__name__}: {exc}"
+
+
+def summary_head(sc, plant: Plant, status: str, message: str, periods: int) -> dict[str, Any]:
+    """The first keys of every run summary: what ran, on which plant, how it ended, how long."""
+    return {
+        "scenario": sc.name,
+        "path": str(sc.path),
+        "robot": plant.robot,
+        "status": status,
+        "message": message,
+        "iterations": periods,
+        "sim_time": float(periods * sc.dt),
+    }

@@ -24,7 +24,17 @@ from .features import wrap_angle
 from .interrupt import RunInterrupted
 from .phases import run_phases
 from .plants import make_plant
-from .run_result import _RUN_ERRORS, PLANT_STOPS, STATUSES, RunResult, _pose_dict, _step_scalars, _true_pose
+from .run_result import (
+    _RUN_ERRORS,
+    PLANT_STOPS,
+    STATUSES,
+    RunResult,
+    _pose_dict,
+    _step_scalars,
+    _true_pose,
+    plant_summary,
+    summary_head,
+)
 from .scenario import Scenario
 from .scenario_task import make_task
 from .sim.plant import Plant
@@ -158,14 +168,7 @@ def run(
     missing: dict[str, str] = {}
     if not n:
         missing["final_error_norm"] = f"no observation was made ({status}: {message})"
-    summary: dict[str, Any] = {
-        "scenario": sc.name,
-        "path": str(sc.path),
-        "robot": plant.robot,
-        "status": status,
-        "message": message,
-        "iterations": sent,
-        "sim_time": float(sent * sc.dt),
+    summary: dict[str, Any] = summary_head(sc, plant, status, message, sent) | {
         "converged_at": converged_at,
         "final_error_norm": float(tr.EN[n - 1]) if n else None,
         "final_cMo": _pose_dict(final_cMo),
@@ -184,10 +187,7 @@ def run(
     }
     if missing:
         summary["missing"] = missing
-    try:
-        summary["plant"].update(plant.summary())
-    except Exception as exc:  # the summary must not lose the run
-        summary["plant"]["summary_error"] = f"{type(exc).__name__}: {exc}"
+    plant_summary(plant, summary["plant"])
     if summary["plant"].get("extraction_error") is not None:
         # measured (image) vs exact features of the same frames: median and max per feature type
         summary["extraction_error"] = summary["plant"]["extraction_error"]

@@ -366,16 +366,7 @@ def build_scenario(raw: dict[str, Any], path: Path, where: str | None = None) ->
         targets += _features_of(entry, f"targets[{i}]", where)
     features = FeatureSet(targets)
     desired_cMo, L_d = _desired(features, spec.task.desired, start_cMo, "task.desired", where)
-    return Scenario(
-        name=path.stem,
-        path=path,
-        spec=spec,
-        targets=targets,
-        features=features,
-        start_cMo=start_cMo,
-        desired_cMo=desired_cMo,
-        L_d=L_d,
-    )
+    return Scenario(path.stem, path, spec, targets, features, start_cMo, desired_cMo, L_d)
 
 
 def _desired(features: FeatureSet, desired, start_cMo: np.ndarray, key0: str, where: str):

@@ -163,30 +163,36 @@ class SegmentTarget(_Target):
     p2: Vec3 = Field(description="end point 2 (m); alpha is the direction from p1 to p2")
 
 
-class LineTarget(_Target):
+class _Axis(Section):
+    """A straight line in space: a point on it and its direction (object frame)."""
+
+    point: Vec3 = Field(description="a point on the line, axis or edge (object frame, m)")
+    direction: Direction = Field(description="its direction")
+
+
+class _Round(Section):
+    """A sphere or a circle: its centre and radius (object frame)."""
+
+    center: Vec3 = Field(description="the centre (object frame, m)")
+    radius: Radius = Field(description="the radius (m)")
+
+
+class LineTarget(_Target, _Axis):
     type: Literal["line"]
-    point: Vec3 = Field(description="a point on the line (m)")
-    direction: Direction = Field(description="the line's direction")
 
 
-class CircleTarget(_Target):
+class CircleTarget(_Target, _Round):
     type: Literal["circle"]
-    center: Vec3 = Field(description="the circle's centre (m)")
     normal: Direction = Field(description="the normal of its plane")
-    radius: Radius = Field(description="its radius (m)")
 
 
-class SphereTarget(_Target):
+class SphereTarget(_Target, _Round):
     type: Literal["sphere"]
-    center: Vec3 = Field(description="the sphere's centre (m)")
-    radius: Radius = Field(description="its radius (m)")
 
 
-class CylinderTarget(_Target):
+class CylinderTarget(_Target, _Axis):
     type: Literal["cylinder"]
-    point: Vec3 = Field(description="a point on the axis (m)")
-    direction: Direction = Field(description="the axis direction")
-    radius: Radius = Field(description="its radius (m)")
+    radius: Radius = Field(description="the radius (m)")
 
 
 Target = Annotated[
@@ -323,11 +329,15 @@ class Task(Section):
 
 
 class ConstantMotion(Section):
+    """The object frame moves at a constant twist."""
+
     law: Literal["constant"]
     velocity: Vec6 = Field(description="the object frame's twist in the world: wMo(t) = exp(velocity t)")
 
 
 class SinusoidMotion(Section):
+    """The object frame oscillates about its start."""
+
     law: Literal["sinusoid"]
     amplitude: Vec6 = Field(description="wMo(t) = exp(amplitude sin(2 pi f t))")
     frequency: _number("a frequency in (0, 1000] Hz", 0.0, 1e3, lo_open=True) = Field(description="f (Hz)")
@@ -414,17 +424,17 @@ class CartSection(Section):
 # -- phases ----------------------------------------------------------------------------------------------------
 
 
-class WallMetrics(Section):
+class WallMetrics(_Axis):
+    """A wall: a line of it along the floor (``point``, ``direction``: travel is measured along it), its normal."""
+
     type: Literal["wall"]
-    point: Vec3 = Field(description="a point of the wall's plane (object frame, m)")
     normal: Direction = Field(description="the wall's normal, into the room")
-    direction: Direction = Field(description="the wall's direction along the floor (travel is measured along it)")
 
 
-class EdgeMetrics(Section):
+class EdgeMetrics(_Axis):
+    """An edge (a line): the camera's distance to it and its bearing around it."""
+
     type: Literal["edge"]
-    point: Vec3 = Field(description="a point of the edge (object frame, m)")
-    direction: Direction = Field(description="the edge's direction")
 
 
 PhaseMetrics = Annotated[Union[WallMetrics, EdgeMetrics], Field(discriminator="type")]  # noqa: UP007
@@ -733,6 +743,22 @@ def markdown_keys() -> str:
     rows = ["| key | meaning |", "|---|---|"]
     rows += [f"| `{k}` | {d.replace('|', chr(92) + '|')} |" for k, d in key_paths()]
     return "\n".join(rows) + "\n"
+
+
+DOCS_BEGIN, DOCS_END = "<!-- schema:begin -->", "<!-- schema:end -->"
+
+
+def update_docs(path) -> bool:
+    """Rewrite the key table between the schema markers of ``path`` (docs/scenarios.md); True if it changed."""
+    from pathlib import Path
+
+    path = Path(path)
+    text = path.read_text()
+    a, b = text.index(DOCS_BEGIN) + len(DOCS_BEGIN), text.index(DOCS_END)
+    new = text[:a] + "\n" + markdown_keys() + text[b:]
+    if new != text:
+        path.write_text(new)
+    return new != text
 
 
 def _strip_annotated(annotation: Any) -> Any:

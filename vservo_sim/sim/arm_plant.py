@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import InputError
 from ..robots.arm import IKError
 from .plant import StepInfo
-from .scene import SceneError
+from .scene import SceneError, image_settings
 from .vision_plant import VisionPlant
 from .world import World
 
@@ -126,9 +126,6 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
         ArmConfigError: an unknown or unusable scene, or a target the scene does not hold (names the key).
     """
     arm_cfg = sc.arm
-    cam = {k: v for k, v in DEFAULT_CAMERA.items()}
-    if sc.camera is not None:
-        cam.update({k: getattr(sc.camera, k) for k in cam if getattr(sc.camera, k) is not None})
     scene = arm_cfg.scene
     if scene is None:
         kind = getattr(getattr(sc.targets[0], "base", sc.targets[0]), "kind", "")
@@ -136,13 +133,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             raise ArmConfigError(f"{sc.path}: arm.scene: no default scene for a {kind!r} target: name one")
         scene = DEFAULT_SCENES[kind]
     try:
-        world = World(
-            scene,
-            width=int(cam["width"]),
-            height=int(cam["height"]),
-            fovy_deg=float(cam["fovy_deg"]),
-            physics_dt=arm_cfg.physics_dt,
-        )
+        world = World(scene, **image_settings(sc.camera, DEFAULT_CAMERA), physics_dt=arm_cfg.physics_dt)
     except SceneError as exc:
         raise ArmConfigError(f"{sc.path}: arm.scene: {exc}") from exc
     try:

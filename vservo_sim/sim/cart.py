@@ -46,7 +46,7 @@ from ..robots._dls import limit_reached, scale_to_limits  # noqa: E402
 from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map  # noqa: E402
 from .contacts import Collision, CollisionWatch  # noqa: E402
 from .plant import StepInfo  # noqa: E402
-from .scene import EyeInHandScene, SceneError  # noqa: E402
+from .scene import EyeInHandScene, SceneError, image_settings  # noqa: E402
 from .vision_plant import VisionPlant  # noqa: E402
 
 __all__ = [
@@ -431,18 +431,8 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
     mode, base = cfg.features, cfg.base
     q0 = np.asarray(cfg.q0 if cfg.q0 is not None else [0.0, 0.0, 0.0, *PAPER_ARM_Q], dtype=float)
     slip_stop = float(cfg.slip_stop)
-    cam = dict(DEFAULT_CAMERA)
-    if sc.camera is not None:
-        cam.update({k: getattr(sc.camera, k) for k in cam if getattr(sc.camera, k) is not None})
     try:
-        world = cart_world(
-            base,
-            cfg.scene,
-            width=int(cam["width"]),
-            height=int(cam["height"]),
-            fovy_deg=float(cam["fovy_deg"]),
-            physics_dt=cfg.physics_dt,
-        )
+        world = cart_world(base, cfg.scene, **image_settings(sc.camera, DEFAULT_CAMERA), physics_dt=cfg.physics_dt)
     except SceneError as exc:
         raise CartConfigError(f"{sc.path}: cart.scene: {exc}") from exc
     if cfg.joint_margin is not None:

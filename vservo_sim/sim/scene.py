@@ -47,6 +47,15 @@ def scene_path(name_or_path: str | Path) -> Path:
     return p
 
 
+def image_settings(camera, defaults: dict[str, float]) -> dict[str, float]:
+    """``width``, ``height``, ``fovy_deg`` for a world: the scenario's ``[camera]`` (``vservo_sim.schema.
+    CameraSection``, or None) where it gives them, the robot's ``defaults`` elsewhere."""
+    out = dict(defaults)
+    if camera is not None:
+        out.update({k: getattr(camera, k) for k in out if getattr(camera, k) is not None})
+    return {"width": int(out["width"]), "height": int(out["height"]), "fovy_deg": float(out["fovy_deg"])}
+
+
 class EyeInHandScene(ABC):
     """A loaded scene: camera, target body, the robot's joints and actuators, ground-truth poses.
 
