@@ -5,6 +5,7 @@ the second search after a rotation, the support of a partly hidden line, and the
 import numpy as np
 import pytest
 
+from vservo_sim.features import Line
 from vservo_sim.intrinsics import Intrinsics
 from vservo_sim.vision import FeatureTracker, GreyImage, search_normals, track_ellipse, track_line
 from vservo_sim.vision.ellipses import ellipse_to_normalized
@@ -166,11 +167,14 @@ def test_grey_levels_sampled_by_regions_equal_the_whole_frame_conversion():
         np.testing.assert_allclose(grey.sample(uv), ref, atol=5e-3)  # float32 interpolation
 
 
+LINE = Line([0, 0, 1], [0, 1, 0])
+
+
 def test_tracker_rejects_an_unknown_search_and_non_positive_steps():
     """FeatureTracker names the known searches, and refuses a zero step or band."""
     with pytest.raises(ValueError, match="moving_edges"):
-        FeatureTracker(["line"], K, search="hough")
+        FeatureTracker([LINE], K, search="hough")
     with pytest.raises(ValueError, match="positive"):
-        FeatureTracker(["line"], K, step_px=0.0)
+        FeatureTracker([LINE], K, step_px=0.0)
     with pytest.raises(ValueError, match="positive"):
-        FeatureTracker(["line"], K, band_px=-1.0)
+        FeatureTracker([LINE], K, band_px=-1.0)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from test_vision_support import inverse, look_at, place_camera, scene
 
-from vservo_sim.features import FeatureSet, Point
+from vservo_sim.features import Feature, FeatureSet, Line, Point
 from vservo_sim.features.cylinder import Cylinder
 from vservo_sim.features.sphere import Sphere
 from vservo_sim.geometry import pose
@@ -130,22 +130,45 @@ def test_point_leaving_the_image_is_lost(world):
     pytest.fail("the point never left the image")
 
 
-def test_unknown_kind_is_rejected():
-    """A kind the vision side cannot extract raises UnknownFeatureKind naming the known kinds."""
-    with pytest.raises(UnknownFeatureKind, match="known kinds"):
-        FeatureTracker(["torus"], None)
+class _Torus(Feature):
+    """A feature type that the vision side has no extractor for."""
+
+    labels = ("X", "Y")
+    angles = (False, False)
+    dims = (1, 1)
+
+    def project(self, cMo):
+        return np.zeros(2)
+
+    def terms(self, cMo):
+        return {}
+
+    def interaction_from(self, s, **terms):
+        return np.zeros((2, 6))
+
+    def image_shapes(self, s):
+        return []
+
+
+def test_a_feature_type_without_an_extractor_is_rejected_naming_the_known_ones():
+    """A feature whose measured class has no extractor raises UnknownFeatureKind naming the known classes;
+    a non-Feature is rejected too."""
+    with pytest.raises(UnknownFeatureKind, match="no extractor for _Torus"):
+        FeatureTracker([_Torus()], None)
+    with pytest.raises(UnknownFeatureKind, match="not a Feature"):
+        FeatureTracker(["point"], None)
 
 
 def test_update_before_init_is_rejected(world):
     """update() before init() raises a clear error."""
-    tracker = FeatureTracker(["point"], world[2].intrinsics)
+    tracker = FeatureTracker([Point([0, 0, 0])], world[2].intrinsics)
     with pytest.raises(RuntimeError, match="before init"):
         tracker.update(np.zeros((H, W, 3), np.uint8))
 
 
 def test_guess_of_the_wrong_size_is_rejected(world):
     """init() with a guess that does not match the kinds raises ValueError naming the expected size."""
-    tracker = FeatureTracker(["cylinder", "point"], world[2].intrinsics)
+    tracker = FeatureTracker([Cylinder([0, 0, 0], [0, 1, 0], 0.1), Point([0, 0, 0])], world[2].intrinsics)
     with pytest.raises(ValueError, match="expected 6"):
         tracker.init(np.zeros((H, W, 3), np.uint8), np.zeros(5))
 
@@ -155,5 +178,5 @@ def test_extraction_error_of_a_line_shifted_by_one_pixel_is_one_pixel(world):
     K = world[2].intrinsics
     s = np.array([0.1, 0.7])
     shifted = s + [1.0 / K.fx, np.deg2rad(0.05)]
-    err = extraction_error(["line"], shifted, s, K)["line"]
+    err = extraction_error([Line([0, 0, 1], [0, 1, 0])], shifted, s, K)["line"]
     np.testing.assert_allclose([err["rho_px"]["median"], err["theta_deg"]["max"]], [1.0, 0.05], rtol=1e-9)

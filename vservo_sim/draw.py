@@ -2,16 +2,17 @@
 
 Pure numpy (no Rerun, no MuJoCo): :mod:`vservo_sim.record` turns the results into Rerun archetypes.
 
-Image features are read by their component labels, so a wrapper that keeps only some components is drawn
-from what it keeps (a reduced sphere ``(Xc, Yc, mu)`` as a circle of radius ``sqrt(mu)``) and skipped when
-nothing drawable is left (a segment's length alone):
+Image features are drawn from the shapes their class says they describe
+(:meth:`vservo_sim.features.Feature.image_shapes`, :mod:`vservo_sim.features.shapes`), so this module knows no
+feature type:
 
-- a point ``(X, Y)`` (Eq. 4) -> a point;
+- a point (Eq. 4) -> a point;
 - a line ``X cos(theta) + Y sin(theta) = rho`` (Eq. 8) -> a polyline clipped to the image rectangle;
-  a cylinder's two limb lines ``(rho1, theta1, rho2, theta2)`` (Eq. 36) -> two of them;
-- ellipse moments ``(Xc, Yc, mu20, mu11, mu02)`` (Eq. 14) -> the curve ``(X - c)^T mu^-1 (X - c) = 1``
-  and its centre;
-- a segment ``(Xc, Yc, l, alpha)`` -> its two end points ``c -+ (l/2)(cos alpha, sin alpha)`` joined.
+- an ellipse of moments ``mu`` (Eq. 14) -> the curve ``(X - c)^T mu^-1 (X - c) = 1``;
+- a segment -> its two end points joined.
+
+A selection of components draws the shapes its kept components determine (a reduced sphere ``(Xc, Yc, mu)``
+as a circle of radius ``sqrt(mu)``; a segment's length alone, nothing).
 """
 
 from __future__ import annotations
@@ -22,13 +23,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .features import Circle, Cylinder, Feature, Line, Point, Segment, SelectedFeature, Sphere
+from .features.shapes import ImageConic, ImageLine, ImagePoint, ImageSegment, ImageShape
 from .geometry import as_matrix
-from .intrinsics import Intrinsics
+from .intrinsics import Intrinsics, clip_line_to_image
 
 __all__ = [
     "Drawing2D",
     "Drawing3D",
     "draw_feature",
+    "draw_shapes",
     "draw_target",
     "ellipse_polyline",
     "clip_line_to_image",
@@ -63,36 +67,10 @@ class Drawing3D:
     points: list[np.ndarray] = field(default_factory=list)
 
 
-def _key(label: str) -> str:
-    return label.lower().replace("_", "")
-
-
 def image_border(K: Intrinsics) -> np.ndarray:
     """The closed image rectangle (pixel edges at -0.5 and W - 0.5)."""
     x0, y0, x1, y1 = -0.5, -0.5, K.width - 0.5, K.height - 0.5
     return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]])
-
-
-def clip_line_to_image(rho: float, theta: float, K: Intrinsics) -> np.ndarray | None:
-    """The part of the image line ``X cos(theta) + Y sin(theta) = rho`` (Eq. 8) inside the image, in pixels.
-
-    Returns a ``(2, 2)`` array of end points, or ``None`` when the line misses the image.
-    """
-    n = np.array([np.cos(theta), np.sin(theta)])
-    p0 = K.to_pixels(rho * n)
-    d = K.to_pixels(rho * n + np.array([-n[1], n[0]])) - p0  # the pixel map is affine
-    lo, hi = -np.inf, np.inf
-    bounds = ((-0.5, K.width - 0.5), (-0.5, K.height - 0.5))
-    for i, (a, b) in enumerate(bounds):  # Liang-Barsky on the two slabs
-        if abs(d[i]) < 1e-12:
-            if not a <= p0[i] <= b:
-                return None
-            continue
-        t1, t2 = sorted(((a - p0[i]) / d[i], (b - p0[i]) / d[i]))
-        lo, hi = max(lo, t1), min(hi, t2)
-    if not hi > lo:
-        return None
-    return np.array([p0 + lo * d, p0 + hi * d])
 
 
 def ellipse_polyline(center: Sequence[float], mu: np.ndarray, n: int = CURVE_VERTICES) -> np.ndarray | None:
@@ -111,42 +89,59 @@ def ellipse_polyline(center: Sequence[float], mu: np.ndarray, n: int = CURVE_VER
     return (np.asarray(center, dtype=float)[:, None] + (V * np.sqrt(w)) @ unit).T
 
 
-def _labelled(labels: Sequence[str], s: np.ndarray) -> dict[str, float]:
-    return {_key(lab): float(v) for lab, v in zip(labels, s)}
-
-
-def draw_feature(labels: Sequence[str], s: np.ndarray, K: Intrinsics) -> Drawing2D:
-    """The image drawing (pixels) of one feature's values ``s`` named by its component ``labels``.
-
-    Components that cannot be drawn are ignored; non-finite values draw nothing.
-    """
-    v = _labelled(labels, np.asarray(s, dtype=float).reshape(-1))
+def draw_shapes(shapes: Sequence[ImageShape], K: Intrinsics) -> Drawing2D:
+    """The image drawing (pixels) of normalized image shapes; a shape with a non-finite parameter draws nothing."""
     out = Drawing2D()
-    if not all(np.isfinite(x) for x in v.values()):
-        return out
-    centre = None
-    if {"xc", "yc"} <= v.keys():
-        centre = np.array([v["xc"], v["yc"]])
-    elif {"x", "y"} <= v.keys():
-        out.points.append(K.to_pixels(np.array([v["x"], v["y"]])))
-    if centre is not None:
-        curve = None
-        if {"mu20", "mu11", "mu02"} <= v.keys():
-            curve = ellipse_polyline(centre, np.array([[v["mu20"], v["mu11"]], [v["mu11"], v["mu02"]]]))
-        elif "mu" in v:
-            curve = ellipse_polyline(centre, v["mu"] * np.eye(2))
-        elif {"l", "alpha"} <= v.keys():
-            u = 0.5 * v["l"] * np.array([np.cos(v["alpha"]), np.sin(v["alpha"])])
-            curve = np.array([centre - u, centre + u])
-        if curve is not None:
-            out.strips.append(K.to_pixels(curve))
-        out.points.append(K.to_pixels(centre))
-    for suffix in ("", "1", "2"):
-        if f"rho{suffix}" in v and f"theta{suffix}" in v:
-            seg = clip_line_to_image(v[f"rho{suffix}"], v[f"theta{suffix}"], K)
+    for shape in shapes:
+        if not shape.finite():
+            continue
+        if isinstance(shape, ImagePoint):
+            out.points.append(K.to_pixels(np.array([shape.X, shape.Y])))
+        elif isinstance(shape, ImageLine):
+            seg = clip_line_to_image(shape.rho, shape.theta, K)
             if seg is not None:
                 out.strips.append(seg)
+        elif isinstance(shape, ImageSegment):
+            out.strips.append(K.to_pixels(np.array([[shape.X1, shape.Y1], [shape.X2, shape.Y2]])))
+        elif isinstance(shape, ImageConic):
+            curve = ellipse_polyline((shape.Xc, shape.Yc), shape.mu)
+            if curve is not None:
+                out.strips.append(K.to_pixels(curve))
     return out
+
+
+def draw_feature(feature: Feature | Sequence[str], s: np.ndarray, K: Intrinsics) -> Drawing2D:
+    """The image drawing (pixels) of one feature's values ``s``: its class's image shapes
+    (:meth:`vservo_sim.features.Feature.image_shapes`). Non-finite values draw nothing.
+
+    ``feature`` may still be the feature's component labels (as the recorder passes them): the shapes are then
+    read from the labels of the known features (see :func:`_shapes_from_labels`). Pass the feature.
+    """
+    s = np.asarray(s, dtype=float).reshape(-1)
+    if isinstance(feature, Feature):
+        return draw_shapes(feature.image_shapes(s), K)
+    return draw_shapes(_shapes_from_labels(tuple(feature), s), K)
+
+
+def _shapes_from_labels(labels: tuple[str, ...], s: np.ndarray) -> list[ImageShape]:
+    """The shapes of values named by component labels only: those of the first feature type that has all the
+    labels (its other components unknown), e.g. ``("Xc", "Yc", "mu")`` a reduced sphere's circle; none when no
+    type has them all. For callers that pass labels in place of the feature."""
+    for f in _LABELLED:
+        if set(labels) <= set(f.labels):
+            return SelectedFeature(f, list(labels)).image_shapes(s)
+    return []
+
+
+#: One feature of each type, for :func:`_shapes_from_labels` (their geometry is not read).
+_LABELLED: tuple[Feature, ...] = (
+    Point([0.0, 0.0, 1.0]),
+    Line([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
+    Cylinder([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], 1.0),
+    Segment([0.0, 0.0, 1.0], [1.0, 0.0, 1.0]),
+    Circle([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], 1.0),
+    Sphere([0.0, 0.0, 1.0], 1.0, reduced=True),
+)
 
 
 # --- 3D targets -----------------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Intrinsics"]
+__all__ = ["Intrinsics", "clip_line_to_image", "line_to_pixels", "pixel_line_span"]
 
 
 @dataclass(frozen=True)
@@ -59,3 +59,40 @@ class Intrinsics:
             & (uv[..., 1] >= -0.5 + margin)
             & (uv[..., 1] <= self.height - 0.5 - margin)
         )
+
+
+def line_to_pixels(rho: float, theta: float, K: Intrinsics) -> tuple[np.ndarray, float]:
+    """The normalized line ``X cos(theta) + Y sin(theta) = rho`` (Eq. 8) in pixels: unit normal ``n`` and ``r``
+    with ``n . (u, v) = r``."""
+    a, b = math.cos(theta) / K.fx, math.sin(theta) / K.fy
+    r = rho + a * K.cx + b * K.cy
+    s = math.hypot(a, b)
+    return np.array([a / s, b / s]), r / s
+
+
+def pixel_line_span(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> tuple[float, float]:
+    """Range ``(lo, hi)`` of the abscissa ``t`` along ``d = (-n_y, n_x)`` (from the foot ``n r``) of the
+    pixel line ``n . uv = r`` inside the image (pixel edges at -0.5 and W - 0.5) shrunk by ``margin``
+    (Liang-Barsky on the two slabs); ``lo >= hi`` when it misses it."""
+    n0, n1 = float(n[0]), float(n[1])
+    p0, d = (n0 * r, n1 * r), (-n1, n0)
+    lo, hi = -math.inf, math.inf
+    for k, (a, b) in enumerate(((-0.5 + margin, width - 0.5 - margin), (-0.5 + margin, height - 0.5 - margin))):
+        if abs(d[k]) < 1e-12:
+            if not a <= p0[k] <= b:
+                return 0.0, 0.0
+            continue
+        t1, t2 = sorted(((a - p0[k]) / d[k], (b - p0[k]) / d[k]))
+        lo, hi = max(lo, t1), min(hi, t2)
+    return float(lo), float(hi)
+
+
+def clip_line_to_image(rho: float, theta: float, K: Intrinsics) -> np.ndarray | None:
+    """The part of the image line ``X cos(theta) + Y sin(theta) = rho`` (Eq. 8) inside the image, in pixels:
+    a ``(2, 2)`` array of end points, or ``None`` when the line misses the image."""
+    n, r = line_to_pixels(rho, theta, K)
+    lo, hi = pixel_line_span(n, r, K.width, K.height)
+    if not hi > lo:
+        return None
+    foot, d = n * r, np.array([-n[1], n[0]])
+    return np.array([foot + lo * d, foot + hi * d])

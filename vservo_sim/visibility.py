@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .features import FeatureSet
+from .features import Feature, FeatureSet
 from .intrinsics import Intrinsics
 
 __all__ = ["FieldOfView", "out_of_view"]
@@ -17,8 +17,9 @@ class FieldOfView:
     """The image rectangle of ``K`` in normalized coordinates (pixel centres at integers, so the image spans
     ``-0.5 .. W - 0.5`` and ``-0.5 .. H - 0.5``), with cheap tests for the features of a :class:`FeatureSet`.
 
-    Points and segment end points must be in the image, lines (and a cylinder's limbs) must cross it, and an
-    ellipse's centre must be in it. Components a selection dropped are not checked (a segment's length alone).
+    What must be in view is said by each feature's image shapes (:mod:`vservo_sim.features.shapes`): points
+    and segment end points must be in the image, lines (a cylinder's limbs) must cross it, an ellipse's centre
+    must be in it.
     """
 
     def __init__(self, K: Intrinsics) -> None:
@@ -35,32 +36,32 @@ class FieldOfView:
         sides = [X * c + Y * s - rho for X, Y in self.corners]
         return min(sides) <= 0.0 <= max(sides)
 
-    def why_out(self, labels: tuple[str, ...], s: np.ndarray) -> str | None:
-        """Why one feature (its component labels and values) is not in the image, or None."""
-        v = dict(zip(labels, (float(x) for x in s)))
-        if "X" in v and "Y" in v and not self.point_in(v["X"], v["Y"]):
-            return "the point is outside the image"
-        for r, t in (("rho", "theta"), ("rho1", "theta1"), ("rho2", "theta2")):
-            if r in v and t in v and not self.line_crosses(v[r], v[t]):
-                return f"the line ({r}, {t}) misses the image"
-        if "Xc" in v and "Yc" in v:
-            if "l" in v and "alpha" in v:  # a segment: both end points
-                dx, dy = 0.5 * v["l"] * math.cos(v["alpha"]), 0.5 * v["l"] * math.sin(v["alpha"])
-                if not (self.point_in(v["Xc"] - dx, v["Yc"] - dy) and self.point_in(v["Xc"] + dx, v["Yc"] + dy)):
-                    return "an end of the segment is outside the image"
-            elif not self.point_in(v["Xc"], v["Yc"]):
-                return "its centre is outside the image"
+    def why_out(self, feature: Feature, s: np.ndarray) -> str | None:
+        """Why one feature (with values ``s``) is not in the image, or None: the first of its image shapes
+        (:meth:`vservo_sim.features.Feature.image_shapes`) that is not in view. Shapes that the values leave
+        unknown (components a selection dropped) are not checked."""
+        for shape in feature.image_shapes(s):
+            if shape.finite():
+                why = shape.why_outside(self)
+                if why is not None:
+                    return why
         return None
 
-    def out_of_view(self, features: FeatureSet, s: np.ndarray) -> str | None:
-        """A message naming the first feature of ``s`` that is not inside the image, or None."""
+    def out_of_view(self, features: FeatureSet, s: np.ndarray, cMo: np.ndarray | None = None) -> str | None:
+        """A message naming the first feature of ``s`` that is not inside the image, or None.
+
+        With the pose ``cMo``, a derived feature (a selection of components) is checked as the feature the
+        image measures for it (:meth:`vservo_sim.features.Feature.measured`): a segment whose length alone is
+        kept is in view when both its ends are.
+        """
         for k, (f, sl) in enumerate(zip(features.features, features.slices)):
-            why = self.why_out(tuple(f.labels), s[sl])
+            m = f.measured()
+            why = self.why_out(f, s[sl]) if cMo is None or m is f else self.why_out(m, m.project(cMo))
             if why is not None:
                 return f"feature {k} ({f.kind}) left the field of view: {why}"
         return None
 
 
-def out_of_view(features: FeatureSet, s: np.ndarray, K: Intrinsics) -> str | None:
+def out_of_view(features: FeatureSet, s: np.ndarray, K: Intrinsics, cMo: np.ndarray | None = None) -> str | None:
     """:meth:`FieldOfView.out_of_view` for a one-off check."""
-    return FieldOfView(K).out_of_view(features, s)
+    return FieldOfView(K).out_of_view(features, s, cMo)

@@ -9,6 +9,13 @@ A primitive is defined in the object frame. For a pose ``cMo`` it has
   features plus those 3D terms: what a controller that does not know ``cMo`` uses;
 - ``interaction(cMo) = interaction_from(project(cMo), **terms(cMo))``.
 
+What the layers outside ``features/`` need of a type is said here, by the class: its size and angle components
+(``labels``, ``angles``), how its components scale with the focal length and take pixel noise (``dims``,
+:meth:`Feature.noise_sigma`), what it looks like in the image (:meth:`Feature.image_shapes`, which the drawing
+and the field-of-view check read), and which feature the image measures for it (:meth:`Feature.measured`: a
+selection of components or a reduced sphere is measured as its full feature, then reduced). The vision side
+finds a type's extractor by its class (:data:`vservo_sim.vision.extractors.EXTRACTORS`).
+
 Columns of ``L`` are ``(vx, vy, vz, wx, wy, wz)`` of the camera's own twist in the camera frame, so that
 ``s_dot = L T_S`` for a static target (Eq. 3 with ``T_T = 0``).
 """
@@ -22,6 +29,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..geometry import as_matrix
+from .shapes import ImageShape
 
 __all__ = ["DegenerateGeometryError", "Feature", "wrap_angle", "to_camera", "unit_vector"]
 
@@ -60,6 +68,10 @@ class Feature(ABC):
     labels: ClassVar[tuple[str, ...]] = ()
     #: Which components of ``s`` are angles (their errors are wrapped to (-pi, pi]).
     angles: ClassVar[tuple[bool, ...]] = ()
+    #: The power of the normalized length in each component: 1 for positions and lengths (``X``, ``rho``,
+    #: ``l``), 0 for angles, 2 for second moments (``mu..``). A focal length ``k f`` believed for ``f`` scales a
+    #: component by ``k^-dim``; pixel noise acts on it as :meth:`noise_sigma` says.
+    dims: ClassVar[tuple[int, ...]] = ()
 
     @property
     def size(self) -> int:
@@ -98,3 +110,41 @@ class Feature(ABC):
     def describe(self) -> str:
         """One line for reports."""
         return f"{self.kind}"
+
+    @abstractmethod
+    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
+        """The image shapes (normalized) that the values ``s`` describe: what is drawn and what must be in view."""
+
+    def measured(self) -> Feature:
+        """The feature an image measures to give this one: itself, or for a derived feature (a choice of
+        components, the reduced sphere) the full feature it is computed from. Trackers and the field of view
+        work on it; :meth:`from_measured` then gives this feature's ``s``."""
+        return self
+
+    def from_measured(self, s_m: np.ndarray) -> np.ndarray:
+        """This feature's ``s`` from the values ``s_m`` of :meth:`measured`."""
+        return np.asarray(s_m, dtype=float)
+
+    def to_measured(self, s: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+        """The values of :meth:`measured` that give ``s``; ``prior`` (earlier values of the measured feature)
+        supplies what ``s`` does not hold.
+
+        Raises:
+            DegenerateGeometryError: ``s`` does not determine them and there is no ``prior``.
+        """
+        return np.array(s, dtype=float)
+
+    def noise_sigma(self, s: np.ndarray, sigma: float) -> np.ndarray:
+        """Per-component standard deviation of Gaussian pixel noise of ``sigma`` (normalized units) on ``s``.
+
+        To first order: ``sigma`` on positions and lengths, ``sigma`` radians on angles (exact for points);
+        a second moment ``mu ~ R^2`` gets ``2 R sigma`` (a radius error of ``sigma``), ``R^2`` the mean of the
+        feature's first and last second moments (``mu20`` and ``mu02``, or the reduced ``mu``).
+        """
+        dims = np.array(self.dims)
+        out = np.full(dims.size, float(sigma))
+        mom = dims == 2
+        if mom.any():
+            R2 = float(np.mean(np.abs(np.asarray(s, dtype=float)[mom][[0, -1]])))
+            out[mom] = 2.0 * np.sqrt(R2) * sigma
+        return out

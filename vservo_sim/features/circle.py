@@ -9,7 +9,8 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
-from .ellipse import ELLIPSE_LABELS, ellipse_interaction
+from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction
+from .shapes import ImageShape, conic_of_moments
 
 __all__ = ["Circle"]
 
@@ -35,6 +36,7 @@ class Circle(Feature):
     kind: ClassVar[str] = "circle"
     labels: ClassVar[tuple[str, ...]] = ELLIPSE_LABELS
     angles: ClassVar[tuple[bool, ...]] = (False,) * 5
+    dims: ClassVar[tuple[int, ...]] = ELLIPSE_DIMS
 
     def __init__(self, center, normal, radius: float) -> None:
         self.center = np.asarray(center, dtype=float).reshape(3)
@@ -108,6 +110,9 @@ class Circle(Feature):
     def interaction_from(self, s: np.ndarray, *, a: float, b: float, c: float) -> np.ndarray:
         """Eq. 15 from the measured moments ``s`` and the circle's plane ``(a, b, c)``."""
         return ellipse_interaction(s, a, b, c)
+
+    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
+        return conic_of_moments(s)
 
     def describe(self) -> str:
         return (

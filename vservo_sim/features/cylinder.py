@@ -25,6 +25,7 @@ import numpy as np
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature, unit_vector
 from .line import MIN_DISTANCE, MIN_IMAGE_SLOPE, line_from_normal, line_interaction, line_lambdas
+from .shapes import ImageLine, ImageShape
 
 __all__ = ["Cylinder", "cylinder_interaction"]
 
@@ -79,6 +80,7 @@ class Cylinder(Feature):
     kind: ClassVar[str] = "cylinder"
     labels: ClassVar[tuple[str, ...]] = ("rho1", "theta1", "rho2", "theta2")
     angles: ClassVar[tuple[bool, ...]] = (False, True, False, True)
+    dims: ClassVar[tuple[int, ...]] = (1, 0, 1, 0)
 
     def __init__(self, point, direction, radius: float) -> None:
         self.point = np.asarray(point, dtype=float).reshape(3)
@@ -118,6 +120,10 @@ class Cylinder(Feature):
     def interaction_from(self, s: np.ndarray, *, x0: Sequence[float], radius: float) -> np.ndarray:
         """Eq. 22 from the measured limb lines, the nearest axis point ``x0`` (camera frame, m) and ``radius``."""
         return cylinder_interaction(s, x0, radius)
+
+    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
+        """The two limb lines."""
+        return [ImageLine(float(s[0]), float(s[1])), ImageLine(float(s[2]), float(s[3]))]
 
     def describe(self) -> str:
         return (

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature, unit_vector
+from .shapes import ImageLine, ImageShape
 
 __all__ = ["Line", "line_from_normal", "line_interaction", "line_lambdas"]
 
@@ -109,6 +110,7 @@ class Line(Feature):
     kind: ClassVar[str] = "line"
     labels: ClassVar[tuple[str, ...]] = ("rho", "theta")
     angles: ClassVar[tuple[bool, ...]] = (False, True)
+    dims: ClassVar[tuple[int, ...]] = (1, 0)
 
     def __init__(self, point, direction) -> None:
         self.point = np.asarray(point, dtype=float).reshape(3)
@@ -152,6 +154,9 @@ class Line(Feature):
     def interaction_from(self, s: np.ndarray, *, lambda_rho: float, lambda_theta: float) -> np.ndarray:
         """Eq. 9 from the measured ``(rho, theta)`` and the lambdas of :func:`line_lambdas`."""
         return line_interaction(s, lambda_rho, lambda_theta)
+
+    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
+        return [ImageLine(float(s[0]), float(s[1]))]
 
     def describe(self) -> str:
         return f"line through {np.round(self.point, 4).tolist()} along {np.round(self.direction, 4).tolist()}"

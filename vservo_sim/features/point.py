@@ -8,6 +8,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
+from .shapes import ImagePoint, ImageShape
 
 __all__ = ["Point", "point_interaction"]
 
@@ -38,6 +39,7 @@ class Point(Feature):
     kind: ClassVar[str] = "point"
     labels: ClassVar[tuple[str, ...]] = ("X", "Y")
     angles: ClassVar[tuple[bool, ...]] = (False, False)
+    dims: ClassVar[tuple[int, ...]] = (1, 1)
 
     def __init__(self, xyz) -> None:
         self.xyz = np.asarray(xyz, dtype=float).reshape(3)
@@ -60,6 +62,9 @@ class Point(Feature):
     def interaction_from(self, s: np.ndarray, *, z: float) -> np.ndarray:
         """Eq. 5 from the measured ``(X, Y)`` and a depth ``z`` (m)."""
         return point_interaction(float(s[0]), float(s[1]), z)
+
+    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
+        return [ImagePoint(float(s[0]), float(s[1]))]
 
     def describe(self) -> str:
         return f"point at {np.round(self.xyz, 4).tolist()}"

@@ -21,6 +21,7 @@ import numpy as np
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
 from .point import MIN_DEPTH
+from .shapes import ImagePoint, ImageSegment, ImageShape
 
 __all__ = ["Segment", "segment_interaction"]
 
@@ -99,6 +100,7 @@ class Segment(Feature):
     kind: ClassVar[str] = "segment"
     labels: ClassVar[tuple[str, ...]] = ("Xc", "Yc", "l", "alpha")
     angles: ClassVar[tuple[bool, ...]] = (False, False, False, True)
+    dims: ClassVar[tuple[int, ...]] = (1, 1, 1, 0)
 
     def __init__(self, p1, p2) -> None:
         self.p1 = np.asarray(p1, dtype=float).reshape(3)
@@ -140,6 +142,12 @@ class Segment(Feature):
     def interaction_from(self, s: np.ndarray, *, z1: float, z2: float) -> np.ndarray:
         """Eq. 6 (corrected) from the measured ``(Xc, Yc, l, alpha)`` and the end-point depths ``z1, z2`` (m)."""
         return segment_interaction(s, z1, z2)
+
+    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
+        """The segment from end point 1, ``c - (l/2)(cos alpha, sin alpha)``, to end point 2, and its centre."""
+        Xc, Yc, l, alpha = (float(v) for v in s)
+        dX, dY = 0.5 * l * math.cos(alpha), 0.5 * l * math.sin(alpha)
+        return [ImageSegment(Xc - dX, Yc - dY, Xc + dX, Yc + dY), ImagePoint(Xc, Yc)]
 
     def describe(self) -> str:
         return f"segment {np.round(self.p1, 4).tolist()} -> {np.round(self.p2, 4).tolist()}"

@@ -10,7 +10,8 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
-from .ellipse import ELLIPSE_LABELS, ellipse_interaction
+from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction
+from .shapes import ImageConic, ImagePoint, ImageShape, conic_of_moments
 
 __all__ = ["Sphere", "sphere_moments"]
 
@@ -65,6 +66,7 @@ class Sphere(Feature):
     kind: ClassVar[str] = "sphere"
     labels: ClassVar[tuple[str, ...]] = ELLIPSE_LABELS
     angles: ClassVar[tuple[bool, ...]] = (False,) * 5
+    dims: ClassVar[tuple[int, ...]] = ELLIPSE_DIMS
 
     def __init__(self, center, radius: float, *, reduced: bool = False) -> None:
         self.center = np.asarray(center, dtype=float).reshape(3)
@@ -75,6 +77,7 @@ class Sphere(Feature):
         if self.reduced:
             self.labels = REDUCED_LABELS  # type: ignore[misc]
             self.angles = (False,) * 3  # type: ignore[misc]
+            self.dims = (1, 1, 2)  # type: ignore[misc]
 
     def camera_center(self, cMo: np.ndarray) -> tuple[float, float, float]:
         """The sphere's centre in the camera frame, checked to give an elliptic image."""
@@ -115,6 +118,26 @@ class Sphere(Feature):
             return ellipse_interaction(s, a, b, c)
         L = ellipse_interaction(sphere_moments(float(s[0]), float(s[1]), float(s[2])), a, b, c)
         return np.vstack([L[:2], 0.5 * (L[2] + L[4])])
+
+    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
+        """The image ellipse and its centre; for the reduced features the circle ``mu I`` about the centre."""
+        if not self.reduced:
+            return conic_of_moments(s)
+        Xc, Yc, mu = (float(v) for v in s)
+        return [ImageConic(Xc, Yc, mu, 0.0, mu), ImagePoint(Xc, Yc)]
+
+    def measured(self) -> Feature:
+        """The reduced features are measured as the full moments of the sphere's image."""
+        return Sphere(self.center, self.radius) if self.reduced else self
+
+    def from_measured(self, s_m: np.ndarray) -> np.ndarray:
+        """``(Xc, Yc, (mu20 + mu02) / 2)`` from the full moments (§3.2.6), or the moments themselves."""
+        s_m = np.asarray(s_m, dtype=float)
+        return np.array([s_m[0], s_m[1], 0.5 * (s_m[2] + s_m[4])]) if self.reduced else s_m
+
+    def to_measured(self, s: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+        """The full moments of the reduced features (:func:`sphere_moments`), or the moments themselves."""
+        return sphere_moments(*(float(v) for v in s)) if self.reduced else np.array(s, dtype=float)
 
     def describe(self) -> str:
         name = "sphere (Xc, Yc, mu)" if self.reduced else "sphere"

@@ -48,8 +48,9 @@ class ArmPlant(VisionPlant):
         features: the scenario's FeatureSet (primitives in the object frame, ``s_d``).
         dt: the control (camera) period (s).
         tracker_factory: ``tracker_factory(features, intrinsics)`` -> a tracker with the interface of
-            :class:`vservo_sim.vision.FeatureTracker` (``init(image, s_guess)``, ``update(image)``, each
-            returning a result with ``ok``, ``s``, ``message``); default: that class.
+            :class:`vservo_sim.vision.FeatureTracker` (``init(image, cMo=...)``, ``update(image)``, each
+            returning a result with ``ok``, ``s``, ``s_measured``, ``message``; ``measured``, the features the
+            image measures); default: that class.
         start_cMo: where the camera starts (IK), unless ``q0`` is given.
         q0: initial joint configuration.
         supply_terms: also return the 3D terms of the current pose (ground truth, labelled).

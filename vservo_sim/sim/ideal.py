@@ -3,12 +3,13 @@
 Each period ``wMc <- wMc exp(T_S dt)`` (Pinocchio's ``exp6``). The world is the object frame at t = 0; a
 target may move with a known law (``wMo(t)``). Optional perturbations, all seeded by the scenario's seed:
 
-- image noise: Gaussian, ``sigma`` pixels, i.e. ``sigma / f`` in normalized units on positions and, as a
-  first-order approximation, radians on angles (exact for points); a second moment ``mu ~ R^2`` gets
-  ``2 R sigma / f`` (a radius error of ``sigma / f``), with ``R^2`` the mean of that feature's ``mu20, mu02``;
+- image noise: Gaussian, ``sigma`` pixels, i.e. ``sigma / f`` in normalized units, acting on each feature
+  as its class says (:meth:`vservo_sim.features.Feature.noise_sigma`: to first order ``sigma / f`` on
+  positions, radians on angles, ``2 R sigma / f`` on a second moment ``mu ~ R^2``);
 - an intrinsics error: the controller believes the focal length is ``focal_scale * f``. Normalized image
-  coordinates then shrink by ``1/focal_scale`` (about the principal point): positions (X, Y, Xc, Yc, rho, l)
-  scale by ``1/k`` and second moments (mu..) by ``1/k^2``, angles are unchanged (exact for ``fx = fy``);
+  coordinates then shrink by ``1/focal_scale`` (about the principal point): a component of power ``dim`` of
+  the normalized length (:attr:`vservo_sim.features.Feature.dims`: 1 for positions, 2 for second moments,
+  0 for angles) scales by ``focal_scale^-dim`` (exact for ``fx = fy``);
 - latency: the features observed are those of ``latency_frames`` periods earlier.
 """
 
@@ -28,9 +29,6 @@ from ..visibility import FieldOfView
 from .plant import Observation, StepInfo
 
 __all__ = ["IdealPlant", "target_motion_law"]
-
-_POSITIONAL = {"X", "Y", "Xc", "Yc", "rho", "rho1", "rho2", "l"}
-_SECOND_MOMENTS = {"mu", "mu20", "mu11", "mu02"}
 
 
 def target_motion_law(spec: dict | None) -> Callable[[float], np.ndarray] | None:
@@ -89,10 +87,9 @@ class IdealPlant:
         self.seed, self.supply_terms = int(seed), supply_terms
         self._fov = FieldOfView(intrinsics) if check_fov and intrinsics is not None else None
         self.noise_n = 0.0 if intrinsics is None else self.noise_px / intrinsics.fx
-        labels = [lab.split(".")[-1] for lab in features.labels]
-        self._pos = np.array([lab in _POSITIONAL for lab in labels])
-        self._mom = np.array([lab in _SECOND_MOMENTS for lab in labels])
-        self._scale = np.where(self._pos, 1.0 / focal_scale, np.where(self._mom, focal_scale**-2, 1.0))
+        dims = np.concatenate([np.array(f.dims, dtype=float) for f in features.features])
+        self._mom = dims == 2
+        self._scale = focal_scale**-dims
         self._perturbed = self.noise_px > 0 or focal_scale != 1.0
         # fast path: a set made only of points is projected in one vectorised step
         self._points = None
@@ -140,16 +137,13 @@ class IdealPlant:
         return s
 
     def _noise_sigma(self, s_true: np.ndarray) -> np.ndarray | float:
-        """Per-component standard deviation of the image noise (normalized units), see the module docstring."""
+        """Per-component standard deviation of the image noise (normalized units): each feature's
+        :meth:`vservo_sim.features.Feature.noise_sigma`."""
         if not self._mom.any():
             return self.noise_n
-        sigma = np.full(s_true.size, self.noise_n)
-        for sl in self.features.slices:
-            m = self._mom[sl]
-            if m.any():
-                R2 = float(np.mean(np.abs(s_true[sl][m][[0, -1]])))  # mu20 and mu02 (or the reduced mu)
-                sigma[sl][m] = 2.0 * np.sqrt(R2) * self.noise_n
-        return sigma
+        return np.concatenate(
+            [f.noise_sigma(s_true[sl], self.noise_n) for f, sl in zip(self.features.features, self.features.slices)]
+        )
 
     def observe(self) -> Observation:
         cMo = self.cMo()
@@ -159,7 +153,7 @@ class IdealPlant:
         except DegenerateGeometryError as exc:
             return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {exc}")
         if self._fov is not None:
-            why = self._fov.out_of_view(self.features, s_true)
+            why = self._fov.out_of_view(self.features, s_true, cMo)
             if why is not None:
                 return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {why}")
         s = s_true

@@ -108,7 +108,7 @@ class VisionPlant:
             if frame == 0:
                 # as a user clicking the features on the first image: the start pose's exact projection is the
                 # guess the tracker refines (within its init band) on the image
-                res = self.tracker.init(image, self.features.project(cMo))
+                res = self.tracker.init(image, cMo=cMo)
             else:
                 res = self.tracker.update(image)
             self.timings["render"].append(t1 - t0)
@@ -122,8 +122,9 @@ class VisionPlant:
             return Observation(None, cMo, status="lost", message=msg, s_true=s_true, image=image)
         s = np.asarray(s, dtype=float)
         if self.rendered and s_true is not None:
-            self._s_meas.append(s)
-            self._s_true.append(s_true)
+            # the extraction error is that of what the image measured (a selection's full base)
+            self._s_meas.append(res.s_measured)
+            self._s_true.append(np.concatenate([m.project(cMo) for m in self.tracker.measured]))
         terms = self.features.terms(cMo) if self.supply_terms else None
         return Observation(
             s,
@@ -157,14 +158,15 @@ class VisionPlant:
 
     def extraction_summary(self) -> dict[str, Any]:
         """Median and max over the run of each parameter's extraction error, per feature type (px, deg,
-        relative): :func:`vservo_sim.vision.extraction_error` of the measured vs. exact features (rendered
+        relative): :func:`vservo_sim.vision.extraction_error` of the measured vs. exact features the image
+        measures (the tracker's ``measured``: a selection's base, a reduced sphere's full moments; rendered
         mode only)."""
         if not self._s_meas:
             return {}
         from ..vision import extraction_error
 
         return extraction_error(
-            self.features, np.array(self._s_meas), np.array(self._s_true), self.world.camera.intrinsics
+            self.tracker.measured, np.array(self._s_meas), np.array(self._s_true), self.world.camera.intrinsics
         )
 
     def _mean_seconds(self) -> dict[str, float]:

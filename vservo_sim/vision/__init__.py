@@ -4,19 +4,20 @@ Usage, once per control period::
 
     from vservo_sim.vision import FeatureTracker, extraction_error
 
-    tracker = FeatureTracker(feature_set, camera.intrinsics)   # or kinds: ["cylinder"], ["point"] * 4
-    res = tracker.init(rgb0, s_guess)          # frame 0, from a rough guess of the stacked s
+    tracker = FeatureTracker(feature_set, camera.intrinsics)   # or a list of Feature objects
+    res = tracker.init(rgb0, cMo=cMo_guess)    # frame 0, from a rough pose (or s_guess, the stacked s)
     res = tracker.update(rgb, s_pred=None)     # next frames; s_pred optional (else constant velocity)
     if res.ok:
         s = res.s                              # stacked like the FeatureSet, normalized coordinates
     else:
         res.message                            # "frame 12: feature 0 (sphere) lost: the ellipse leaves the image"
-    extraction_error(feature_set, s_measured, s_exact, camera.intrinsics)  # for summary.json
+    extraction_error(tracker.measured, res.s_measured, s_exact, camera.intrinsics)  # for summary.json
 
-Kinds (:data:`KIND_SIZES`): ``"point"`` (X, Y), ``"segment"`` (Xc, Yc, l, alpha), ``"line"``
-(rho, theta), ``"cylinder"`` (rho1, theta1, rho2, theta2: two limbs, kept in the predicted order),
-``"circle"`` / ``"sphere"`` / ``"ellipse"`` (Xc, Yc, mu20, mu11, mu02, Eq. 14) and ``"sphere_reduced"``
-(Xc, Yc, mu = (mu20 + mu02) / 2; a ``Sphere(..., reduced=True)`` in a FeatureSet). Lines follow Eq. 8,
+Each feature is measured as the feature the image sees for it (``Feature.measured()``: a selection of
+components as its base, a reduced sphere as its full moments) by the extractor of that class
+(:data:`.extractors.EXTRACTORS`): a point (X, Y), a segment (Xc, Yc, l, alpha), a line (rho, theta), a
+cylinder (rho1, theta1, rho2, theta2: two limbs, kept in the predicted order), a circle or sphere
+(Xc, Yc, mu20, mu11, mu02, Eq. 14); then reduced to its own components. Lines follow Eq. 8,
 ``X cos(theta) + Y sin(theta) = rho``, oriented like the prediction (theta continuous from frame to
 frame). A lost feature is reported with ``status == "lost"``, the frame index and the reason; ``s`` is then
 ``None``.
@@ -28,16 +29,16 @@ features' length, not the image size (``search="whole_image"`` keeps the Canny p
 
 Modules: :mod:`.moving_edges` (grey-level profiles along normals), :mod:`.lines` (sub-pixel edges, line
 fits, LSD initialisation), :mod:`.ellipses`, :mod:`.segments`, :mod:`.points` (blob centroids),
-:mod:`.tracker`.
+:mod:`.extractors` (one per feature type), :mod:`.tracker`.
 """
 
-from .ellipses import EllipseFit, fit_ellipse, reduced_sphere, track_ellipse
+from .ellipses import EllipseFit, fit_ellipse, track_ellipse
+from .extractors import EXTRACTORS, extractor_for
 from .lines import EdgeMap, LineFit, edge_map, fit_line, lsd_segments, snap_to_lsd, track_line, track_lines
 from .moving_edges import EdgeSamples, GreyImage, search_normals
 from .points import BlobFit, fit_blob
 from .segments import SegmentFit, fit_segment, track_segment
 from .tracker import (
-    KIND_SIZES,
     SEARCHES,
     FeatureReport,
     FeatureTracker,
@@ -47,7 +48,7 @@ from .tracker import (
 )
 
 __all__ = [
-    "KIND_SIZES",
+    "EXTRACTORS",
     "SEARCHES",
     "BlobFit",
     "EdgeMap",
@@ -62,12 +63,12 @@ __all__ = [
     "UnknownFeatureKind",
     "edge_map",
     "extraction_error",
+    "extractor_for",
     "fit_blob",
     "fit_ellipse",
     "fit_line",
     "fit_segment",
     "lsd_segments",
-    "reduced_sphere",
     "search_normals",
     "snap_to_lsd",
     "track_ellipse",

@@ -4,9 +4,9 @@ The moments are those of ``vservo_sim.features.ellipse``: with ``mu = [[mu20, mu
 ellipse is ``(X - Xc)^T mu^-1 (X - Xc) = 1``, so for semi-axes ``A, B`` at angle ``phi``,
 ``mu = R(phi) diag(A^2, B^2) R(phi)^T`` and a circle of normalized radius ``R`` has ``mu20 = mu02 = R^2``.
 Fits are done in pixels and converted exactly, ``mu = D^-1 mu_px D^-1`` with ``D = diag(fx, fy)``.
-The outline of a sphere is such an ellipse; the reduced sphere feature ``(Xc, Yc, mu)`` is derived with
-:func:`reduced_sphere`. :func:`fit_ellipse` takes the whole frame's Canny points (initialisation);
-:func:`track_ellipse` searches along the predicted outline's normals only (moving edges, tracking).
+The outline of a sphere is such an ellipse (its reduced features ``(Xc, Yc, mu)`` are derived by
+:meth:`vservo_sim.features.Sphere.from_measured`). :func:`fit_ellipse` takes the whole frame's Canny points
+(initialisation); :func:`track_ellipse` searches along the predicted outline's normals only (moving edges, tracking).
 """
 
 from __future__ import annotations
@@ -27,7 +27,6 @@ __all__ = [
     "fit_ellipse",
     "perimeter_px",
     "radial_distance",
-    "reduced_sphere",
     "track_ellipse",
 ]
 
@@ -62,13 +61,6 @@ def perimeter_px(mu_px: np.ndarray) -> float:
     a, b = np.sqrt(np.maximum(np.linalg.eigvalsh(mu_px), 0.0))
     h = ((a - b) / (a + b)) ** 2 if a + b > 0 else 0.0
     return float(np.pi * (a + b) * (1.0 + 3.0 * h / (10.0 + np.sqrt(4.0 - 3.0 * h))))
-
-
-def reduced_sphere(s: np.ndarray) -> np.ndarray:
-    """The reduced sphere feature ``(Xc, Yc, mu)`` of §3.2.6 from the 5 moments: ``mu = (mu20 + mu02) / 2``
-    (as :class:`vservo_sim.features.sphere.Sphere` with ``reduced=True``)."""
-    s = np.asarray(s, dtype=float)
-    return np.array([s[0], s[1], 0.5 * (s[2] + s[4])])
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from ..features.base import wrap_angle
-from ..intrinsics import Intrinsics
+from ..intrinsics import Intrinsics, line_to_pixels, pixel_line_span
 from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage, search_normals, to_grey
 
 __all__ = [
@@ -106,15 +106,6 @@ def edge_map(image: np.ndarray, low: float = 20.0, high: float = 60.0) -> EdgeMa
     return EdgeMap(uv=p + t[:, None] * n, normal=n, strength=m0, grey=g)
 
 
-def line_to_pixels(rho: float, theta: float, K: Intrinsics) -> tuple[np.ndarray, float]:
-    """The normalized line ``X cos(theta) + Y sin(theta) = rho`` in pixels: unit normal ``n`` and ``r``
-    with ``n . (u, v) = r``."""
-    a, b = math.cos(theta) / K.fx, math.sin(theta) / K.fy
-    r = rho + a * K.cx + b * K.cy
-    s = math.hypot(a, b)
-    return np.array([a / s, b / s]), r / s
-
-
 def line_to_normalized(n: np.ndarray, r: float, K: Intrinsics) -> tuple[float, float]:
     """A pixel line ``n . (u, v) = r`` as normalized ``(rho, theta)`` (exact, also for ``fx != fy``)."""
     n0, n1 = float(n[0]), float(n[1])
@@ -131,25 +122,9 @@ def orient_line(rho: float, theta: float, theta_ref: float) -> tuple[float, floa
     return float(rho), float(wrap_angle(theta))
 
 
-def _span(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> tuple[float, float]:
-    """Range ``(lo, hi)`` of the abscissa ``t`` along ``d = (-n_y, n_x)`` (from the foot ``n r``) of the
-    pixel line ``n . uv = r`` inside the image shrunk by ``margin``; ``lo >= hi`` when it misses it."""
-    n0, n1 = float(n[0]), float(n[1])
-    p0, d = (n0 * r, n1 * r), (-n1, n0)
-    lo, hi = -math.inf, math.inf
-    for k, (a, b) in enumerate(((-0.5 + margin, width - 0.5 - margin), (-0.5 + margin, height - 0.5 - margin))):
-        if abs(d[k]) < 1e-12:
-            if not a <= p0[k] <= b:
-                return 0.0, 0.0
-            continue
-        t1, t2 = sorted(((a - p0[k]) / d[k], (b - p0[k]) / d[k]))
-        lo, hi = max(lo, t1), min(hi, t2)
-    return float(lo), float(hi)
-
-
 def visible_length(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> float:
     """Length (px) of the pixel line ``n . uv = r`` inside the image (shrunk by ``margin``)."""
-    lo, hi = _span(n, r, width, height, margin)
+    lo, hi = pixel_line_span(n, r, width, height, margin)
     return max(0.0, hi - lo)
 
 
@@ -356,7 +331,7 @@ def track_lines(
         for i in todo:
             n, r = line_to_pixels(*preds[i], K)
             d = np.array([-n[1], n[0]])
-            lo, hi = _span(n, r, K.width, K.height, margin=0.5)
+            lo, hi = pixel_line_span(n, r, K.width, K.height, margin=0.5)
             if extent is not None:
                 t1, t2 = sorted((float(extent[0] @ d), float(extent[1] @ d)))
                 lo, hi = max(lo, t1), min(hi, t2)

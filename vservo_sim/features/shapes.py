@@ -1,0 +1,108 @@
+"""What a feature looks like in the image, in normalized coordinates: the few plane shapes that every feature's
+``s`` describes (a point, a line of Eq. 8, a segment, an ellipse of Eq. 14).
+
+A feature class says which shapes its ``s`` draws (:meth:`vservo_sim.features.Feature.image_shapes`); the
+drawing (:mod:`vservo_sim.draw`) and the field-of-view check (:mod:`vservo_sim.visibility`) read only these
+shapes, so a new feature type needs no code of its own in either. Each shape decides whether it is in view
+through a ``view`` with two tests, ``point_in(X, Y)`` and ``line_crosses(rho, theta)``
+(:class:`vservo_sim.visibility.FieldOfView`). A shape with a non-finite parameter (a component a selection
+dropped) is not drawn and not checked.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+__all__ = ["ImageConic", "ImageLine", "ImagePoint", "ImageSegment", "ImageShape", "View", "conic_of_moments"]
+
+
+class View(Protocol):
+    """The image rectangle in normalized coordinates."""
+
+    def point_in(self, X: float, Y: float) -> bool: ...
+
+    def line_crosses(self, rho: float, theta: float) -> bool: ...
+
+
+@dataclass(frozen=True)
+class ImagePoint:
+    """An image point ``(X, Y)`` (Eq. 4)."""
+
+    X: float
+    Y: float
+
+    def finite(self) -> bool:
+        return math.isfinite(self.X) and math.isfinite(self.Y)
+
+    def why_outside(self, view: View) -> str | None:
+        return None if view.point_in(self.X, self.Y) else "the point is outside the image"
+
+
+@dataclass(frozen=True)
+class ImageLine:
+    """The image line ``X cos(theta) + Y sin(theta) = rho`` (Eq. 8)."""
+
+    rho: float
+    theta: float
+
+    def finite(self) -> bool:
+        return math.isfinite(self.rho) and math.isfinite(self.theta)
+
+    def why_outside(self, view: View) -> str | None:
+        if view.line_crosses(self.rho, self.theta):
+            return None
+        return f"the line (rho, theta) = ({self.rho:.4g}, {self.theta:.4g}) misses the image"
+
+
+@dataclass(frozen=True)
+class ImageSegment:
+    """The image segment from ``(X1, Y1)`` to ``(X2, Y2)``: both ends must be in view."""
+
+    X1: float
+    Y1: float
+    X2: float
+    Y2: float
+
+    def finite(self) -> bool:
+        return all(math.isfinite(v) for v in (self.X1, self.Y1, self.X2, self.Y2))
+
+    def why_outside(self, view: View) -> str | None:
+        if view.point_in(self.X1, self.Y1) and view.point_in(self.X2, self.Y2):
+            return None
+        return "an end of the segment is outside the image"
+
+
+@dataclass(frozen=True)
+class ImageConic:
+    """The ellipse ``(X - c)^T mu^-1 (X - c) = 1`` of centre ``(Xc, Yc)`` and moment matrix
+    ``mu = [[mu20, mu11], [mu11, mu02]]`` (Eq. 14); in view when its centre is."""
+
+    Xc: float
+    Yc: float
+    mu20: float
+    mu11: float
+    mu02: float
+
+    def finite(self) -> bool:
+        return all(math.isfinite(v) for v in (self.Xc, self.Yc, self.mu20, self.mu11, self.mu02))
+
+    @property
+    def mu(self) -> np.ndarray:
+        return np.array([[self.mu20, self.mu11], [self.mu11, self.mu02]])
+
+    def why_outside(self, view: View) -> str | None:
+        return None if view.point_in(self.Xc, self.Yc) else "its centre is outside the image"
+
+
+ImageShape = ImagePoint | ImageLine | ImageSegment | ImageConic
+
+
+def conic_of_moments(s: np.ndarray) -> list[ImageShape]:
+    """The shapes of ellipse moments ``(Xc, Yc, mu20, mu11, mu02)``: the ellipse and its centre (the centre
+    alone when the moments are unknown)."""
+    Xc, Yc, m20, m11, m02 = (float(v) for v in s)
+    return [ImageConic(Xc, Yc, m20, m11, m02), ImagePoint(Xc, Yc)]
