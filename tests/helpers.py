@@ -17,6 +17,16 @@ def random_pose(rng: np.random.Generator, depth=(0.8, 3.0), lateral=0.4, max_ang
     return pose(t, axis * angle)
 
 
+def assert_measured_interaction_matches_fd(feature: Feature, cMo: np.ndarray, L=None, rtol=1e-6, h=1e-6) -> None:
+    """What a controller computes from the image, ``interaction_from(s, **terms)`` with ``s`` the features seen
+    at ``cMo`` and their 3D terms (or the given ``L``), is the finite-difference ``s_dot = L T_S`` at ``cMo``."""
+    if L is None:
+        L = feature.interaction_from(feature.project(cMo), **feature.terms(cMo))
+    L_fd = numerical_interaction(feature, cMo, h=h)
+    err = np.abs(L - L_fd).max() / max(1.0, np.abs(L_fd).max())
+    assert err < rtol, f"{feature.describe()}: max |L(s, terms) - L_fd| / scale = {err:.3g}\nL=\n{L}\nL_fd=\n{L_fd}"
+
+
 def assert_interaction_matches_fd(feature: Feature, cMo: np.ndarray, rtol=1e-6, h=1e-6) -> None:
     """L equals the central finite difference of project() to a relative ``rtol`` (of the largest entry)."""
     L = feature.interaction(cMo)

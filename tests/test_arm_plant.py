@@ -16,6 +16,14 @@ SMALL = {"robot": "ur5", "camera.width": 320, "camera.height": 240, "camera.fovy
 def sphere_runs():
     sc = load_scenario("sphere", overrides=SMALL)
     plant = arm_plant(sc)
+    plant.conds = []  # cond(J_c) at each commanded configuration, computed here independently
+    apply = plant.apply
+
+    def recording_apply(T_S):
+        plant.conds.append(float(np.linalg.cond(plant.world.arm.jacobian(plant.world.q))))
+        return apply(T_S)
+
+    plant.apply = recording_apply
     rendered = runner.run(sc, plant=plant, max_iterations=60)
     ideal = runner.run(sc, plant=runner.make_plant(sc, ideal=True), max_iterations=60)
     yield sc, plant, rendered, ideal
@@ -47,13 +55,24 @@ def test_camera_follows_the_ideal_trajectory(sphere_runs):
     assert np.linalg.norm(rendered.cMo[-1][:3, 3] - ideal.cMo[-1][:3, 3]) < 0.01
 
 
-def test_summary_reports_extraction_error_and_conditioning(sphere_runs):
-    """The plant summary has the Jacobian's worst condition number and per-type extraction errors."""
+def test_summary_reports_the_worst_conditioning_of_the_run(sphere_runs):
+    """``cond_max`` is the largest condition number of the camera Jacobian over the commanded configurations."""
     _, plant, rendered, _ = sphere_runs
-    summary = rendered.summary["plant"]
-    assert summary["cond_max"] >= 1.0
-    err = summary["extraction_error"]["sphere_reduced"]
-    assert err["centre_px"]["median"] <= err["centre_px"]["max"]
+    assert len(plant.conds) == rendered.summary["iterations"]
+    assert rendered.summary["plant"]["cond_max"] == pytest.approx(max(plant.conds), rel=1e-9)
+
+
+def test_summary_reports_the_extraction_error_of_the_measured_sphere(sphere_runs):
+    """The reduced sphere is measured as its full outline: its extraction error is the pixel distance between the
+    measured and the true centres over the frames (median and max), and the moments relative to mu."""
+    sc, plant, rendered, _ = sphere_runs
+    err = rendered.summary["plant"]["extraction_error"]["sphere"]
+    m, e = np.array(plant._s_meas), np.array(plant._s_true)
+    K = plant.intrinsics
+    d = np.linalg.norm(K.to_pixels(m[:, :2]) - K.to_pixels(e[:, :2]), axis=1)
+    assert err["centre_px"]["median"] == pytest.approx(np.median(d), rel=1e-12)
+    assert err["centre_px"]["max"] == pytest.approx(d.max(), rel=1e-12)
+    assert set(err) == {"centre_px", "mu20_rel", "mu11_rel", "mu02_rel"}
     assert len(plant.timings["render"]) == rendered.summary["iterations"] + 1
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from helpers import assert_interaction_matches_fd, random_pose
+from helpers import assert_interaction_matches_fd, assert_measured_interaction_matches_fd, random_pose
 from vservo_sim.features.base import DegenerateGeometryError, to_camera
 from vservo_sim.features.circle import Circle
 from vservo_sim.features.ellipse import ellipse_interaction
@@ -103,12 +103,11 @@ def test_circle_facing_the_camera_has_moments_r_squared_over_z_squared():
     np.testing.assert_allclose(s, [0.0, 0.0, 0.01, 0.0, 0.01], atol=1e-15)
 
 
-def test_circle_interaction_from_measured_features_equals_pose_based():
-    """interaction_from(project(cMo), **terms(cMo)) equals interaction(cMo)."""
+def test_circle_interaction_from_measured_features_is_the_feature_velocity():
+    """L from the measured moments and the circle's plane (Eq. 15) gives s_dot = L T_S (finite differences)."""
     rng = np.random.default_rng(5)
-    circle, cMo = random_circle(rng), random_pose(rng)
-    L = circle.interaction_from(circle.project(cMo), **circle.terms(cMo))
-    np.testing.assert_array_equal(L, circle.interaction(cMo))
+    for _ in range(5):
+        assert_measured_interaction_matches_fd(random_circle(rng), random_pose(rng))
 
 
 def test_circle_seen_edge_on_is_rejected():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from helpers import assert_interaction_matches_fd, random_pose
+from helpers import assert_interaction_matches_fd, assert_measured_interaction_matches_fd, random_pose
 from vservo_sim.features import DegenerateGeometryError
 from vservo_sim.features.cylinder import Cylinder, cylinder_interaction
 from vservo_sim.features.line import Line
@@ -93,12 +93,13 @@ def test_each_limb_is_the_image_of_its_tangent_generator():
             np.testing.assert_allclose(gen.interaction(np.eye(4)), L[k : k + 2], atol=1e-9)
 
 
-def test_interaction_from_projected_features_and_terms_equals_interaction():
-    """interaction_from(project(cMo), **terms(cMo)) and cylinder_interaction(s, x0, r) are interaction(cMo)."""
+def test_interaction_from_measured_limbs_and_axis_is_the_feature_velocity():
+    """L from the measured limb lines, the axis point x0 and r (Eq. 22), through the method or
+    cylinder_interaction, gives s_dot = L T_S (finite differences)."""
     cyl, cMo = Cylinder([0.1, 0.0, 0.0], [0.2, 1.0, 0.1], 0.08), pose([0.0, 0.1, 1.4], [0.1, -0.2, 0.1])
     s, t = cyl.project(cMo), cyl.terms(cMo)
-    np.testing.assert_allclose(cyl.interaction_from(s, **t), cyl.interaction(cMo))
-    np.testing.assert_allclose(cylinder_interaction(s, t["x0"], t["radius"]), cyl.interaction(cMo))
+    assert_measured_interaction_matches_fd(cyl, cMo)
+    assert_measured_interaction_matches_fd(cyl, cMo, L=cylinder_interaction(s, t["x0"], t["radius"]))
 
 
 def test_terms_x0_is_the_axis_point_nearest_the_optical_centre():

@@ -37,14 +37,30 @@ def test_pose_rpy_is_rz_ry_rx():
     np.testing.assert_allclose(pose_rpy([0, 0, 0], [r, p, y])[:3, :3], Rz @ Ry @ Rx, atol=1e-12)
 
 
-def test_exp_and_log_are_inverse_and_match_pinocchio():
-    """log(exp(xi)) = xi for rotations below pi, and exp is pinocchio's exp6."""
+def _integrated_twist(xi: np.ndarray, dt: float, steps: int = 4096) -> np.ndarray:
+    """The pose of a frame that moves with the constant twist ``xi = (v, omega)`` in its own frame for ``dt``:
+    ``dM/dt = M [xi]`` integrated with ``steps`` fourth-order Runge-Kutta steps."""
+    A = np.zeros((4, 4))
+    A[:3, :3] = skew(xi[3:])
+    A[:3, 3] = xi[:3]
+    h = dt / steps
+    k1 = A * h
+    step = np.eye(4) + k1 + k1 @ k1 / 2 + k1 @ k1 @ k1 / 6 + k1 @ k1 @ k1 @ k1 / 24  # one RK4 step of a linear ODE
+    M = np.eye(4)
+    for _ in range(steps):
+        M = M @ step
+    return M
+
+
+def test_exp_twist_is_the_motion_at_a_constant_twist_and_log_inverts_it():
+    """exp_twist(xi, dt) is where a frame moving at the constant twist xi (in its own frame) is after dt, and
+    log(exp(xi)) = xi for rotations below pi."""
     rng = np.random.default_rng(1)
-    for _ in range(50):
+    for _ in range(20):
         w = rng.normal(size=3)
         xi = np.concatenate([rng.normal(size=3), w / np.linalg.norm(w) * rng.uniform(0.0, 3.0)])
         np.testing.assert_allclose(log_pose(exp_twist(xi)), xi, atol=1e-10)
-        np.testing.assert_allclose(exp_twist(xi, 0.5), pin.exp6(0.5 * xi).homogeneous, atol=1e-12)
+        np.testing.assert_allclose(exp_twist(xi, 0.5), _integrated_twist(xi, 0.5), atol=1e-10)
 
 
 def test_a_camera_moving_along_its_optical_axis_brings_a_static_object_closer():

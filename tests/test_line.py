@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from helpers import assert_interaction_matches_fd, random_pose
+from helpers import assert_interaction_matches_fd, assert_measured_interaction_matches_fd, random_pose
 from vservo_sim.features import DegenerateGeometryError, numerical_interaction, wrap_angle
 from vservo_sim.features.line import Line, line_from_normal, line_interaction, line_lambdas
 from vservo_sim.geometry import move_camera, pose
@@ -38,10 +38,11 @@ def test_points_of_the_3d_line_project_onto_its_image_line():
         np.testing.assert_allclose(X * np.cos(theta) + Y * np.sin(theta) - rho, 0.0, atol=1e-9)
 
 
-def test_interaction_from_projected_features_and_terms_equals_interaction():
-    """interaction_from(project(cMo), **terms(cMo)) is interaction(cMo)."""
-    line, cMo = Line([0.1, -0.2, 0.3], [1.0, 0.5, -0.2]), pose([0.1, 0.0, 1.5], [0.1, 0.2, 0.0])
-    np.testing.assert_allclose(line.interaction_from(line.project(cMo), **line.terms(cMo)), line.interaction(cMo))
+def test_interaction_from_measured_features_and_lambdas_is_the_feature_velocity():
+    """L from the measured (rho, theta) and the lambdas (Eq. 9) gives s_dot = L T_S (finite differences)."""
+    assert_measured_interaction_matches_fd(
+        Line([0.1, -0.2, 0.3], [1.0, 0.5, -0.2]), pose([0.1, 0.0, 1.5], [0.1, 0.2, 0.0])
+    )
 
 
 def test_lambdas_do_not_depend_on_the_choice_of_second_plane():

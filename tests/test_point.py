@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from helpers import assert_interaction_matches_fd, random_pose
+from helpers import assert_interaction_matches_fd, assert_measured_interaction_matches_fd, random_pose
 from vservo_sim.features import DegenerateGeometryError, Point
 from vservo_sim.geometry import pose
 
@@ -22,10 +22,9 @@ def test_point_projects_to_x_over_z():
     np.testing.assert_allclose(s, [0.05, -0.1])
 
 
-def test_interaction_from_measured_features_equals_pose_based():
-    """L from (X, Y, z) equals L from cMo."""
-    p, cMo = Point([0.1, 0.2, 0.3]), pose([0.1, 0.0, 1.5], [0.1, 0.2, 0.0])
-    np.testing.assert_allclose(p.interaction_from(p.project(cMo), **p.terms(cMo)), p.interaction(cMo))
+def test_interaction_from_measured_features_is_the_feature_velocity():
+    """L from the measured (X, Y) and the depth z (Eq. 5) gives s_dot = L T_S (finite differences)."""
+    assert_measured_interaction_matches_fd(Point([0.1, 0.2, 0.3]), pose([0.1, 0.0, 1.5], [0.1, 0.2, 0.0]))
 
 
 @pytest.mark.parametrize("z", [0.0, -1.0])

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from helpers import assert_interaction_matches_fd, random_pose
+from helpers import assert_interaction_matches_fd, assert_measured_interaction_matches_fd, random_pose
 from vservo_sim.features import DegenerateGeometryError, Point, point_interaction, wrap_angle
 from vservo_sim.features.segment import Segment, segment_interaction
 from vservo_sim.geometry import pose
@@ -57,12 +57,13 @@ def test_interaction_equals_the_chain_rule_through_the_end_points():
         np.testing.assert_allclose(seg.interaction(cMo), J @ L_points, atol=1e-12)
 
 
-def test_interaction_from_projected_features_and_terms_equals_interaction():
-    """interaction_from(project(cMo), **terms(cMo)) and segment_interaction(s, z1, z2) are interaction(cMo)."""
+def test_interaction_from_measured_features_and_depths_is_the_feature_velocity():
+    """L from the measured (Xc, Yc, l, alpha) and the end depths, through the method or segment_interaction,
+    gives s_dot = L T_S (finite differences)."""
     seg, cMo = Segment([0.1, -0.2, 0.3], [-0.2, 0.1, 0.0]), pose([0.1, 0.0, 1.5], [0.1, 0.2, 0.0])
     s, t = seg.project(cMo), seg.terms(cMo)
-    np.testing.assert_allclose(seg.interaction_from(s, **t), seg.interaction(cMo))
-    np.testing.assert_allclose(segment_interaction(s, t["z1"], t["z2"]), seg.interaction(cMo))
+    assert_measured_interaction_matches_fd(seg, cMo)
+    assert_measured_interaction_matches_fd(seg, cMo, L=segment_interaction(s, t["z1"], t["z2"]))
 
 
 def test_terms_are_the_end_point_depths():

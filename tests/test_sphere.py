@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from helpers import assert_interaction_matches_fd, random_pose
+from helpers import assert_interaction_matches_fd, assert_measured_interaction_matches_fd, random_pose
 from vservo_sim.features.base import DegenerateGeometryError, to_camera
 from vservo_sim.features.ellipse import conic_moments
 from vservo_sim.features.feature_set import FeatureSet
@@ -103,12 +103,11 @@ def test_full_moments_are_recovered_from_reduced_features():
 
 
 @pytest.mark.parametrize("reduced", [False, True], ids=["moments", "reduced"])
-def test_sphere_interaction_from_measured_features_equals_pose_based(reduced):
-    """interaction_from(project(cMo), **terms(cMo)) equals interaction(cMo)."""
+def test_sphere_interaction_from_measured_features_is_the_feature_velocity(reduced):
+    """L from the measured (or reduced) moments and the limb plane gives s_dot = L T_S (finite differences)."""
     rng = np.random.default_rng(17)
-    sphere, cMo = random_sphere(rng, reduced), random_pose(rng)
-    L = sphere.interaction_from(sphere.project(cMo), **sphere.terms(cMo))
-    np.testing.assert_array_equal(L, sphere.interaction(cMo))
+    for _ in range(5):
+        assert_measured_interaction_matches_fd(random_sphere(rng, reduced), random_pose(rng))
 
 
 def test_reduced_sphere_stacks_with_three_components():

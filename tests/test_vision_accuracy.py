@@ -69,58 +69,70 @@ def measure(world, name: str, n_poses: int = 3, seed: int = 2, search: str = "mo
             assert res.ok, res.message
             measured.append(res.s)
             exact.append(s)
-    return extraction_error(fs, np.array(measured), np.array(exact), cam.intrinsics)[
-        "point" if name == "point" else name
-    ]
+    m, e = np.array(measured), np.array(exact)
+    if name == "sphere_reduced":  # (Xc, Yc, mu): the centre in pixels, mu relative
+        centre = np.linalg.norm(cam.intrinsics.to_pixels(m[:, :2]) - cam.intrinsics.to_pixels(e[:, :2]), axis=1)
+        mu = np.abs(m[:, 2] - e[:, 2]) / e[:, 2]
+        return {k: {"median": float(np.median(v))} for k, v in (("centre_px", centre), ("mu_rel", mu))}
+    return extraction_error(fs, m, e, cam.intrinsics)[fs.features[0].kind]
 
 
-def test_cylinder_limbs_within_a_third_of_a_pixel_and_a_tenth_of_a_degree(world):
-    """Both limbs of a rendered cylinder: median rho error <= 0.3 px, theta <= 0.1 deg, in Eq. 21's order."""
-    err = measure(world, "cylinder")
-    assert err["rho_px"]["median"] <= 0.3 and err["theta_deg"]["median"] <= 0.1, err
+#: Median extraction errors allowed, per case and parameter: about twice the worst median measured over the
+#: seeds 0-5 of :func:`measure` (the tests use seed 2), so that a regression to a few tenths of a pixel fails.
+#: Measured (2-core CPU, llvmpipe, 640x480), seed 2 [worst of seeds 0-5]:
+#: cylinder rho 0.039 px [0.039], theta 0.0006 deg [0.0011]; sphere centre 0.008 px [0.019], moments 0.0008
+#: [0.0014]; reduced sphere centre 0.022 px [0.022], mu 0.0009 [0.0009]; disc centre 0.053 px [0.056], moments
+#: 0.0010 [0.0017]; dots 0.087 px [0.129]; segment centre 1.02 px [1.06], length 0.72 px [1.30], alpha 0.004
+#: deg [0.0064]. The whole-image search measures the same within 10 %.
+BOUNDS = {
+    "cylinder": {"rho_px": 0.08, "theta_deg": 0.003},
+    "sphere": {"centre_px": 0.04, "mu20_rel": 0.003, "mu11_rel": 0.003, "mu02_rel": 0.003},
+    "sphere_reduced": {"centre_px": 0.05, "mu_rel": 0.002},
+    "circle": {"centre_px": 0.12, "mu20_rel": 0.004, "mu11_rel": 0.004, "mu02_rel": 0.004},
+    "point": {"XY_px": 0.2},
+    "segment": {"centre_px": 1.6, "length_px": 1.6, "alpha_deg": 0.013},
+}
 
 
-def test_sphere_outline_centre_within_a_third_of_a_pixel_and_moments_within_2_percent(world):
-    """A rendered sphere's outline: centre median <= 0.3 px, each moment (Eq. 14) within 2 %."""
-    err = measure(world, "sphere")
-    assert err["centre_px"]["median"] <= 0.3, err
-    assert max(err[k]["median"] for k in ("mu20_rel", "mu11_rel", "mu02_rel")) <= 0.02, err
+def assert_within_bounds(err: dict, name: str) -> None:
+    over = {k: (err[k]["median"], b) for k, b in BOUNDS[name].items() if not err[k]["median"] <= b}
+    assert not over, f"{name}: medians over their bounds (median, bound): {over}"
 
 
-def test_reduced_sphere_features_within_a_third_of_a_pixel_and_2_percent(world):
-    """(Xc, Yc, mu = (mu20 + mu02)/2) of a sphere: centre <= 0.3 px, mu within 2 % (medians)."""
-    err = measure(world, "sphere_reduced")
-    assert err["centre_px"]["median"] <= 0.3 and err["mu_rel"]["median"] <= 0.02, err
+def test_cylinder_limbs_within_a_twelfth_of_a_pixel_and_3_thousandths_of_a_degree(world):
+    """Both limbs of a rendered cylinder, in Eq. 21's order: median rho error <= 0.08 px, theta <= 0.003 deg."""
+    assert_within_bounds(measure(world, "cylinder"), "cylinder")
 
 
-def test_disc_ellipse_centre_within_a_third_of_a_pixel_and_moments_within_2_percent(world):
-    """A tilted rendered disc: ellipse centre median <= 0.3 px, each moment within 2 % (Circle's s)."""
-    err = measure(world, "circle")
-    assert err["centre_px"]["median"] <= 0.3, err
-    assert max(err[k]["median"] for k in ("mu20_rel", "mu11_rel", "mu02_rel")) <= 0.02, err
+def test_sphere_outline_centre_within_a_25th_of_a_pixel_and_moments_within_a_third_of_a_percent(world):
+    """A rendered sphere's outline: centre median <= 0.04 px, each moment (Eq. 14) within 0.3 %."""
+    assert_within_bounds(measure(world, "sphere"), "sphere")
 
 
-def test_four_dots_within_a_third_of_a_pixel(world):
-    """Four dots on the floor: blob centroids within 0.3 px (median) of their projected centres, in order."""
-    err = measure(world, "point")
-    assert err["XY_px"]["median"] <= 0.3, err
+def test_reduced_sphere_features_within_a_20th_of_a_pixel_and_a_fifth_of_a_percent(world):
+    """(Xc, Yc, mu = (mu20 + mu02)/2) of a sphere, measured as its outline then reduced: centre <= 0.05 px,
+    mu within 0.2 % (medians)."""
+    assert_within_bounds(measure(world, "sphere_reduced"), "sphere_reduced")
+
+
+def test_disc_ellipse_centre_within_an_eighth_of_a_pixel_and_moments_within_0_4_percent(world):
+    """A tilted rendered disc: ellipse centre median <= 0.12 px, each moment within 0.4 % (Circle's s)."""
+    assert_within_bounds(measure(world, "circle"), "circle")
+
+
+def test_four_dots_within_a_fifth_of_a_pixel(world):
+    """Four dots on the floor: blob centroids within 0.2 px (median) of their projected centres, in order."""
+    assert_within_bounds(measure(world, "point"), "point")
 
 
 def test_box_corner_edge_as_a_segment(world):
-    """A vertical box edge: direction within 0.1 deg; centre and length within 2 px (medians): the end
-    points are only as sharp as the corners, where the adjacent faces' edges pull them (about 1-2 px)."""
-    err = measure(world, "segment")
-    assert err["alpha_deg"]["median"] <= 0.1, err
-    assert err["centre_px"]["median"] <= 2.0 and err["length_px"]["median"] <= 2.0, err
+    """A vertical box edge: direction within 0.013 deg; centre and length within 1.6 px (medians): the end
+    points are only as sharp as the corners, where the adjacent faces' edges pull them (about 1 px)."""
+    assert_within_bounds(measure(world, "segment"), "segment")
 
 
 @pytest.mark.parametrize("name", ["cylinder", "sphere"])
 def test_whole_image_search_kept_for_comparison_is_as_accurate(world, name):
-    """update() with search="whole_image" (Canny on the whole frame) meets the same targets as the
-    default moving edges: rho 0.3 px and theta 0.1 deg, or centre 0.3 px and moments 2 % (medians)."""
-    err = measure(world, name, search="whole_image")
-    if name == "cylinder":
-        assert err["rho_px"]["median"] <= 0.3 and err["theta_deg"]["median"] <= 0.1, err
-    else:
-        assert err["centre_px"]["median"] <= 0.3, err
-        assert max(err[k]["median"] for k in ("mu20_rel", "mu11_rel", "mu02_rel")) <= 0.02, err
+    """update() with search="whole_image" (Canny on the whole frame) meets the same bounds as the default
+    moving edges."""
+    assert_within_bounds(measure(world, name, search="whole_image"), name)
