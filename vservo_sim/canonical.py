@@ -14,15 +14,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .features import FeatureSet, Point
+from .features import Circle, Cylinder, FeatureSet, Line, Point, Segment, SelectedFeature, Sphere
 from .geometry import pose
-
-if TYPE_CHECKING:
-    from .linkage import Linkage
+from .linkage import Linkage, analyse
 
 __all__ = [
     "CanonicalTask",
@@ -90,7 +87,7 @@ class CanonicalTask:
         summary: one line for ``--examples``.
         reference: the paper's section and equations.
         expected: the linkage the paper (or, where it errs, the analysis) says this task realises.
-        build: returns the :class:`Realisation`; primitives are imported only then.
+        build: returns the :class:`Realisation`.
         allowed: 6 x m allowed camera twists, or None (all six).
         at: camera-frame point where the report also expresses the kernel (e.g. the axis point, Eq. 35).
     """
@@ -109,8 +106,6 @@ class CanonicalTask:
 
     def analyse(self, **kwargs) -> Linkage:
         """The virtual linkage of this task (keyword arguments go to :func:`vservo_sim.linkage.analyse`)."""
-        from .linkage import analyse
-
         kwargs.setdefault("allowed", self.allowed)
         kwargs.setdefault("at", self.at)
         return analyse(self.interaction(), **kwargs)
@@ -140,8 +135,6 @@ def four_points(z_d: float = 1.0, side: float = 0.2) -> Realisation:
 
 def three_lines(z_d: float = 1.0, direction=(1.0, 0.0, 0.0)) -> Realisation:
     """Three parallel lines of ``direction``, not coplanar (§3.2.2): prismatic along ``direction``."""
-    from .features.line import Line
-
     d = np.asarray(direction, dtype=float)
     e1 = np.cross(d, (0.0, 0.0, 1.0)) if abs(d[2]) < 0.9 * np.linalg.norm(d) else np.cross(d, (1.0, 0.0, 0.0))
     e1 /= np.linalg.norm(e1)
@@ -153,8 +146,6 @@ def three_lines(z_d: float = 1.0, direction=(1.0, 0.0, 0.0)) -> Realisation:
 def circle_and_centre(z_d: float = 0.8, radius: float = 0.1) -> Realisation:
     """A centred circle parallel to the image plus the image of its centre (§3.2.3, Fig. 2): revolute about
     the optical axis (Eq. 26)."""
-    from .features.circle import Circle
-
     feats = [Circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), radius), Point((0.0, 0.0, 0.0))]
     return _from_features(feats, pose((0.0, 0.0, z_d)))
 
@@ -162,8 +153,6 @@ def circle_and_centre(z_d: float = 0.8, radius: float = 0.1) -> Realisation:
 def two_circles(z_d: float = 0.8, radii=(0.1, 0.15)) -> Realisation:
     """Two concentric circles in one plane parallel to the image (§3.2.3, Fig. 2): revolute about the
     optical axis (Eq. 26)."""
-    from .features.circle import Circle
-
     feats = [Circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), r) for r in radii]
     return _from_features(feats, pose((0.0, 0.0, z_d)))
 
@@ -171,25 +160,18 @@ def two_circles(z_d: float = 0.8, radii=(0.1, 0.15)) -> Realisation:
 def centred_circle(z_d: float = 0.8, radius: float = 0.1) -> Realisation:
     """One centred circle parallel to the image, by its moments (Eqs. 27-28). Its kernel has class 3: the
     rotations about ``(0, 0, z_d (1 + R^2))``, ``R = radius / z_d`` (a spherical linkage, not Eq. 26)."""
-    from .features.circle import Circle
-
     return _from_features([Circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), radius)], pose((0.0, 0.0, z_d)))
 
 
 def cylinder(z_d: float = 0.8, radius: float = 0.1, direction=(0.6, 0.8, 0.0)) -> Realisation:
     """A cylinder whose generating line is parallel to the image and meets ``(0, 0, z_d)`` (Eqs. 30-35):
     cylindrical along that line."""
-    from .features.cylinder import Cylinder
-
     return _from_features([Cylinder((0.0, 0.0, 0.0), direction, radius)], pose((0.0, 0.0, z_d)))
 
 
 def mesh_edges(z_d: float = 1.0, edge: float = 0.1) -> Realisation:
     """The lengths ``l`` of the three edges of a triangle of a regular planar mesh parallel to the image,
     around the image centre (Eq. 37): planar with normal ``z``."""
-    from .features import SelectedFeature
-    from .features.segment import Segment
-
     R = edge / np.sqrt(3.0)
     v = [(R * np.cos(a), R * np.sin(a), 0.0) for a in np.deg2rad([90.0, 210.0, 330.0])]
     feats = [SelectedFeature(Segment(v[i], v[(i + 1) % 3]), ["l"]) for i in range(3)]
@@ -199,8 +181,6 @@ def mesh_edges(z_d: float = 1.0, edge: float = 0.1) -> Realisation:
 def sphere(z_d: float = 0.8, radius: float = 0.1) -> Realisation:
     """A sphere centred at ``(0, 0, z_d)``, seen as ``(Xc, Yc, mu)`` (Eqs. 38-39): spherical about its
     centre."""
-    from .features.sphere import Sphere
-
     return _from_features([Sphere((0.0, 0.0, 0.0), radius, reduced=True)], pose((0.0, 0.0, z_d)))
 
 
@@ -215,8 +195,6 @@ def corner_segment(x0: float = 0.0145816 / 0.126032, z0: float = 1.0 / 0.126032,
     The paper gives only the kernel (Eq. 60); the segment is placed where that kernel says (the rotation
     axis of Eq. 60 passes through ``(0.1157, 0, 7.934)`` along ``y``): a reconstruction, not the paper's data.
     """
-    from .features.segment import Segment
-
     return _from_features([Segment((x0, -half, z0), (x0, half, z0))], np.eye(4))
 
 

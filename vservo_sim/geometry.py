@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 __all__ = [
+    "DOF_NAMES",
     "as_matrix",
     "as_se3",
     "pose",
@@ -28,7 +29,18 @@ __all__ = [
     "screw_at",
     "adjoint",
     "skew",
+    "wrap_angle",
 ]
+
+
+#: Names of the six components of a twist ``(v, omega)``, in order (camera frame, linear first).
+DOF_NAMES: tuple[str, ...] = ("vx", "vy", "vz", "wx", "wy", "wz")
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles to (-pi, pi]."""
+    w = np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+    return float(w) if np.ndim(w) == 0 else w
 
 
 def as_matrix(M: np.ndarray | pin.SE3) -> np.ndarray:

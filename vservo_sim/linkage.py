@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .geometry import screw_at
+from .geometry import screw_at, skew
 
 __all__ = ["Linkage", "Screw", "analyse", "screw_of", "DEFAULT_TOL", "DEFAULT_GEOM_TOL"]
 
@@ -365,7 +365,7 @@ def _name(screws: list[Screw], K: np.ndarray, geom_tol: float) -> dict[str, Any]
 
 def _common_point(R: np.ndarray, geom_tol: float) -> np.ndarray | None:
     """The point where all screws of R (6 x n) have zero velocity, or None if there is none."""
-    M = np.vstack([_skew(w) for w in R[3:].T])  # omega x c = -v for each screw
+    M = np.vstack([skew(w) for w in R[3:].T])  # omega x c = -v for each screw
     b = -R[:3].T.reshape(-1)
     c, *_ = np.linalg.lstsq(M, b, rcond=None)
     resid = np.linalg.norm(M @ c - b)
@@ -374,11 +374,6 @@ def _common_point(R: np.ndarray, geom_tol: float) -> np.ndarray | None:
 
 def _parallel(a: np.ndarray, b: np.ndarray, geom_tol: float) -> bool:
     return float(np.linalg.norm(np.cross(a, b))) <= geom_tol * float(np.linalg.norm(a) * np.linalg.norm(b))
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    x, y, z = w
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 # --- validation and formatting ----------------------------------------------------------------------------

@@ -16,13 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from . import canonical
+from . import canonical, scenario
 from .errors import UserError
+from .geometry import DOF_NAMES
 from .linkage import Linkage, analyse
 
 __all__ = ["cmd_linkage", "resolve", "Subject", "render_text", "report_dict"]
 
-DOF_NAMES = ("vx", "vy", "vz", "wx", "wy", "wz")
 EXAMPLE_PREFIX = "example:"
 
 
@@ -41,23 +41,14 @@ class Subject:
     reference: str | None = None
 
 
-def _scenario_module():
-    try:
-        from . import scenario
-    except ImportError as exc:  # pragma: no cover - only before scenario.py exists
-        raise UserError(f"scenarios cannot be read here ({exc}); try a canonical example (--examples)") from exc
-    return scenario
-
-
 def _is_path(what: str) -> bool:
     p = Path(what)
     return p.suffix == ".toml" or len(p.parts) > 1 or p.is_file()
 
 
 def _from_scenario(what: str) -> Subject:
-    sc = _scenario_module()
     try:
-        s = sc.load_scenario(what)
+        s = scenario.load_scenario(what)
         L = s.L_desired()
     except ValueError as exc:  # ScenarioError, or a degenerate desired pose
         raise UserError(str(exc)) from exc
@@ -99,7 +90,7 @@ def _from_example(name: str) -> Subject:
 
 def _scenario_names() -> list[str]:
     try:
-        return [n for n, _ in _scenario_module().list_scenarios()]
+        return [n for n, _ in scenario.list_scenarios()]
     except UserError:
         return []
 

@@ -18,6 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import wrap_angle
+from .limits import scale_to_limits
+
 __all__ = [
     "TaskError",
     "Decomposition",
@@ -188,13 +191,12 @@ class VelocityLimits:
         self.hits = 0
 
     def apply(self, T_S: np.ndarray) -> tuple[np.ndarray, bool]:
-        ratio = np.abs(T_S) / self.vmax
-        r = ratio.max()
-        if r <= 1.0:
+        scaled, limited = scale_to_limits(T_S, self.vmax)
+        if not limited:
             return T_S, False
         self.hits += 1
         if self.mode == "scale":
-            return T_S / r, True
+            return scaled, True
         return np.clip(T_S, -self.vmax, self.vmax), True
 
 
@@ -296,7 +298,7 @@ class TaskFunction:
                 de = e_s - self._prev_e
                 if self._has_angles:
                     m = self.angle_mask
-                    de[m] = np.pi - np.mod(np.pi - de[m], 2.0 * np.pi)
+                    de[m] = wrap_angle(de[m])
                 self.ds_hat = self.estimator.update(de / self.dt - self._prev_move)
             self._prev_e = e_s.copy()
             dedt = K @ self.ds_hat

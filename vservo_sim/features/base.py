@@ -28,7 +28,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..geometry import as_matrix
+from ..geometry import as_matrix, wrap_angle
 from .shapes import ImageShape
 
 __all__ = ["DegenerateGeometryError", "Feature", "wrap_angle", "to_camera", "unit_vector"]
@@ -36,12 +36,6 @@ __all__ = ["DegenerateGeometryError", "Feature", "wrap_angle", "to_camera", "uni
 
 class DegenerateGeometryError(ValueError):
     """The primitive has no well-defined image (or interaction matrix) at this pose; the message says why."""
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    """Wrap angles to (-pi, pi]."""
-    w = np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
-    return float(w) if np.ndim(w) == 0 else w
 
 
 def unit_vector(v, what: str) -> np.ndarray:

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import as_matrix
+from ..geometry import as_matrix, wrap_angle
 from .base import Feature
 
 __all__ = ["FeatureSet"]
@@ -73,7 +73,7 @@ class FeatureSet:
         e = np.asarray(s, dtype=float) - s_d
         if self.angle_mask.any():
             m = self.angle_mask
-            e[m] = np.pi - np.mod(np.pi - e[m], 2.0 * np.pi)
+            e[m] = wrap_angle(e[m])
         return e
 
     def __len__(self) -> int:

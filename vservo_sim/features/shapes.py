@@ -12,7 +12,7 @@ dropped) is not drawn and not checked.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 from typing import Protocol
 
 import numpy as np
@@ -28,29 +28,31 @@ class View(Protocol):
     def line_crosses(self, rho: float, theta: float) -> bool: ...
 
 
+class _Shape:
+    """What every shape has: its parameters are numbers, of which any may be unknown (NaN)."""
+
+    def finite(self) -> bool:
+        """Whether every parameter is known (finite)."""
+        return all(math.isfinite(v) for v in astuple(self))
+
+
 @dataclass(frozen=True)
-class ImagePoint:
+class ImagePoint(_Shape):
     """An image point ``(X, Y)`` (Eq. 4)."""
 
     X: float
     Y: float
-
-    def finite(self) -> bool:
-        return math.isfinite(self.X) and math.isfinite(self.Y)
 
     def why_outside(self, view: View) -> str | None:
         return None if view.point_in(self.X, self.Y) else "the point is outside the image"
 
 
 @dataclass(frozen=True)
-class ImageLine:
+class ImageLine(_Shape):
     """The image line ``X cos(theta) + Y sin(theta) = rho`` (Eq. 8)."""
 
     rho: float
     theta: float
-
-    def finite(self) -> bool:
-        return math.isfinite(self.rho) and math.isfinite(self.theta)
 
     def why_outside(self, view: View) -> str | None:
         if view.line_crosses(self.rho, self.theta):
@@ -59,16 +61,13 @@ class ImageLine:
 
 
 @dataclass(frozen=True)
-class ImageSegment:
+class ImageSegment(_Shape):
     """The image segment from ``(X1, Y1)`` to ``(X2, Y2)``: both ends must be in view."""
 
     X1: float
     Y1: float
     X2: float
     Y2: float
-
-    def finite(self) -> bool:
-        return all(math.isfinite(v) for v in (self.X1, self.Y1, self.X2, self.Y2))
 
     def why_outside(self, view: View) -> str | None:
         if view.point_in(self.X1, self.Y1) and view.point_in(self.X2, self.Y2):
@@ -77,7 +76,7 @@ class ImageSegment:
 
 
 @dataclass(frozen=True)
-class ImageConic:
+class ImageConic(_Shape):
     """The ellipse ``(X - c)^T mu^-1 (X - c) = 1`` of centre ``(Xc, Yc)`` and moment matrix
     ``mu = [[mu20, mu11], [mu11, mu02]]`` (Eq. 14); in view when its centre is."""
 
@@ -86,9 +85,6 @@ class ImageConic:
     mu20: float
     mu11: float
     mu02: float
-
-    def finite(self) -> bool:
-        return all(math.isfinite(v) for v in (self.Xc, self.Yc, self.mu20, self.mu11, self.mu02))
 
     @property
     def mu(self) -> np.ndarray:

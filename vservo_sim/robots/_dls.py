@@ -6,7 +6,8 @@ Both robots realise a camera twist ``T_S`` through their camera Jacobian ``J`` (
 - ``J`` is singular, and the robot stops, when its smallest singular value is below ``sigma_stop``;
 - below ``sigma_damp`` the pseudo-inverse is damped (Nakamura's variable damping,
   ``lambda^2 = (1 - (sigma_min/sigma_damp)^2) damping_max^2``), ``x = J^T (J J^T + lambda^2 I)^-1 T_S``;
-- the whole ``x`` is scaled down if any component exceeds its limit (the twist keeps its direction);
+- the whole ``x`` is scaled down if any component exceeds its limit (the twist keeps its direction):
+  :func:`vservo_sim.limits.scale_to_limits`, which the task's camera-twist limits use too;
 - a joint within ``joint_margin`` of a limit (or that would cross it within ``dt``), driven towards it,
   stops the robot.
 """
@@ -16,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..limits import scale_to_limits
 
 __all__ = ["DampedSolution", "damped_solve", "scale_to_limits", "limit_reached"]
 
@@ -55,14 +58,6 @@ def damped_solve(
     if sig[-1] < sigma_damp:
         lam2 = (1.0 - (sig[-1] / sigma_damp) ** 2) * damping_max**2
     return DampedSolution(Vt.T @ ((sig / (sig**2 + lam2)) * (U.T @ b)), cond, lam2)
-
-
-def scale_to_limits(x: np.ndarray, x_max: np.ndarray) -> tuple[np.ndarray, bool]:
-    """``x`` scaled as a whole so that ``|x_i| <= x_max_i``, and whether it had to be."""
-    ratio = float(np.max(np.abs(x) / x_max))
-    if ratio > 1.0:
-        return x / ratio, True
-    return x, False
 
 
 def limit_reached(

@@ -74,9 +74,12 @@ def _refine_ends(
     return out[0], out[1]
 
 
-def _predicted(s_pred: np.ndarray, K: Intrinsics) -> tuple[np.ndarray, np.ndarray, float, float, float] | str:
-    """Pixel end points, length and the supporting line ``(rho, theta)`` of the predicted segment, or why
-    it cannot be measured."""
+def _predicted(
+    s_pred: np.ndarray, K: Intrinsics
+) -> tuple[np.ndarray, np.ndarray, float, float, float, tuple[np.ndarray, np.ndarray]] | str:
+    """Pixel end points, length and the supporting line ``(rho, theta)`` of the predicted segment, and the
+    window searched along it (the segment lengthened by a quarter, at least 8 px, at each end); or why it
+    cannot be measured."""
     p1, p2 = (K.to_pixels(p) for p in segment_end_points(s_pred))
     l_px = float(np.linalg.norm(p2 - p1))
     if l_px < 3.0:
@@ -87,7 +90,9 @@ def _predicted(s_pred: np.ndarray, K: Intrinsics) -> tuple[np.ndarray, np.ndarra
     d_n = (X2 - X1) / np.linalg.norm(X2 - X1)
     theta = float(np.arctan2(d_n[0], -d_n[1]))  # the normal (-dy, dx): X cos + Y sin = rho
     rho = float(np.array([np.cos(theta), np.sin(theta)]) @ X1)
-    return p1, p2, l_px, rho, theta
+    d_px = (p2 - p1) / l_px
+    margin = max(8.0, 0.25 * l_px)
+    return p1, p2, l_px, rho, theta, (p1 - margin * d_px, p2 + margin * d_px)
 
 
 def _from_line(
@@ -133,10 +138,8 @@ def fit_segment(
     pred = _predicted(s_pred, K)
     if isinstance(pred, str):
         return None, pred
-    p1, p2, l_px, rho, theta = pred
-    d_px = (p2 - p1) / l_px
-    margin = max(8.0, 0.25 * l_px)
-    line = fit_line(edges, rho, theta, K, band=band, extent=(p1 - margin * d_px, p2 + margin * d_px))
+    p1, p2, l_px, rho, theta, ext = pred
+    line = fit_line(edges, rho, theta, K, band=band, extent=ext)
     if line is None:
         return None, "no edge points along the predicted segment"
     return _from_line(line, GreyImage(edges.grey), p1, p2, s_pred, K, max_gap, l_px)
@@ -157,10 +160,7 @@ def track_segment(
     pred = _predicted(s_pred, K)
     if isinstance(pred, str):
         return None, pred
-    p1, p2, l_px, rho, theta = pred
-    d_px = (p2 - p1) / l_px
-    margin = max(8.0, 0.25 * l_px)
-    ext = (p1 - margin * d_px, p2 + margin * d_px)
+    p1, p2, l_px, rho, theta, ext = pred
     line = track_line(grey, rho, theta, K, band=band, step=step, min_contrast=min_contrast, extent=ext)
     if line is None:
         return None, "no edge points along the predicted segment"

@@ -22,7 +22,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..features import Feature
+from ..features import Feature, FeatureSet
 from ..features.base import wrap_angle
 from ..geometry import as_matrix
 from ..intrinsics import Intrinsics
@@ -177,13 +177,10 @@ class FeatureTracker:
             cv2.setNumThreads(int(cv_threads))
         self.min_support, self.max_residual_px = float(min_support), float(max_residual_px)
         self.use_velocity, self.canny = bool(use_velocity), canny
-        self.slices: list[slice] = []
-        i = 0
-        for f in self.features:
-            self.slices.append(slice(i, i + f.size))
-            i += f.size
-        self.size = i
-        self.angle_mask = np.concatenate([f.angle_mask for f in self.features])
+        stacked = FeatureSet(self.features)
+        self.slices: list[slice] = stacked.slices
+        self.size: int = stacked.size
+        self.angle_mask: np.ndarray = stacked.angle_mask
         self._frame = -1
         self._state: list[np.ndarray | None] = []  # last measurement of each measured feature
         self._prev: list[np.ndarray | None] = []
