@@ -75,16 +75,20 @@ def test_cylinder_secondary_task_moves_the_camera_as_in_the_ideal_run(cylinder):
     assert np.abs(err).max() < 2e-3
 
 
-def test_cylinder_extraction_is_within_the_accuracy_targets(cylinder):
-    """Over the whole run, the limb lines' median errors: rho <= 0.3 px, theta <= 0.1 degree."""
-    ee = cylinder[1].summary["extraction_error"]["cylinder"]
-    assert ee["rho_px"]["median"] <= 0.3
-    assert ee["theta_deg"]["median"] <= 0.1
+#: Median extraction errors over the whole runs, allowed: about twice those measured (2-core CPU, llvmpipe,
+#: 640x480): cylinder limbs rho 0.075 px, theta 0.0016 deg; sphere outline centre 0.017 px, moments mu20 0.39 %,
+#: mu11 0.13 %, mu02 0.48 % (relative to (mu20 + mu02) / 2). The runs are deterministic on one machine.
+BOUNDS = {
+    "cylinder": {"rho_px": 0.15, "theta_deg": 0.004},
+    "sphere": {"centre_px": 0.04, "mu20_rel": 0.01, "mu11_rel": 0.005, "mu02_rel": 0.01},
+}
 
 
-def test_sphere_extraction_is_within_the_accuracy_targets(sphere):
-    """Over the whole run, the outline's median errors: centre <= 0.3 px, mu within 2 %."""
-    ee = sphere[1].summary["extraction_error"]
-    errs = ee["sphere_reduced"]
-    assert errs["centre_px"]["median"] <= 0.3, errs
-    assert errs["mu_rel"]["median"] <= 0.02, errs
+@pytest.mark.parametrize("name", ["cylinder", "sphere"])
+def test_extraction_over_the_run_is_as_accurate_as_measured(name, request):
+    """Over the whole run, each parameter's median extraction error (the measured feature against the exact
+    projection of the same frame) is within about twice what was measured: cylinder rho 0.15 px and theta
+    0.004 degree, sphere centre 0.04 px and moments 1 %."""
+    ee = request.getfixturevalue(name)[1].summary["extraction_error"][name]
+    over = {k: (ee[k]["median"], b) for k, b in BOUNDS[name].items() if not ee[k]["median"] <= b}
+    assert not over, f"{name}: medians over their bounds (median, bound): {over}"

@@ -1,0 +1,131 @@
+"""What a feature type is, said once (issue 8, §1): every layer outside ``features/`` reads a type's needs from
+its class (sizes, angles, powers of length, image shapes, the feature the image measures), so a selection of
+components works wherever its base does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vservo_sim.draw import draw_feature
+from vservo_sim.features import (
+    Circle,
+    Cylinder,
+    DegenerateGeometryError,
+    FeatureSet,
+    Line,
+    Point,
+    Segment,
+    SelectedFeature,
+    Sphere,
+)
+from vservo_sim.geometry import pose
+from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.sim.ideal import IdealPlant
+from vservo_sim.visibility import out_of_view
+from vservo_sim.vision import EXTRACTORS, FeatureTracker, extractor_for
+
+K = Intrinsics.from_fovy(60.0, 640, 480)
+CMO = pose([0.02, -0.01, 1.0], [0.05, -0.03, 0.1])
+TYPES = [
+    Point([0.05, 0.02, 0.0]),
+    Line([0.0, 0.0, 0.0], [1.0, 0.2, 0.1]),
+    Segment([-0.1, 0.0, 0.0], [0.1, 0.05, 0.0]),
+    Cylinder([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.05),
+    Circle([0.0, 0.0, 0.0], [0.1, 0.0, 1.0], 0.08),
+    Sphere([0.0, 0.0, 0.0], 0.05),
+    Sphere([0.0, 0.0, 0.0], 0.05, reduced=True),
+]
+
+
+@pytest.mark.parametrize("f", TYPES, ids=lambda f: f.describe())
+def test_a_type_declares_one_angle_flag_and_one_power_of_length_per_component(f):
+    """labels, angles and dims have one entry per component; the angles are exactly the components of power 0."""
+    assert len(f.labels) == len(f.angles) == len(f.dims) == f.project(CMO).size
+    assert list(f.angles) == [d == 0 for d in f.dims]
+
+
+@pytest.mark.parametrize("f", TYPES, ids=lambda f: f.describe())
+def test_every_type_has_an_extractor_found_by_its_class_and_measures_itself_back(f):
+    """The vision side finds each type's extractor by the class of the feature the image measures, and the
+    measured values give the feature's own: from_measured(to_measured(s)) = s."""
+    assert type(f.measured()) in EXTRACTORS and extractor_for(f) is EXTRACTORS[type(f.measured())]
+    s = f.project(CMO)
+    np.testing.assert_allclose(f.from_measured(f.to_measured(s)), s, rtol=1e-12)
+    np.testing.assert_allclose(f.from_measured(f.measured().project(CMO)), s, rtol=1e-12)
+
+
+def test_a_selection_is_measured_as_its_base_and_keeps_its_components():
+    """A selection's measured feature is its base's; it picks its components from the base's values and sets
+    them back into a prior, since its components alone do not give the base."""
+    cyl = Cylinder([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.05)
+    sel = SelectedFeature(cyl, ["rho2", "rho1"])
+    full = cyl.project(CMO)
+    assert sel.measured() is cyl and sel.dims == (1, 1) and sel.angles == (False, False)
+    np.testing.assert_array_equal(sel.from_measured(full), full[[2, 0]])
+    np.testing.assert_array_equal(sel.to_measured(np.array([0.3, 0.1]), full), [0.1, full[1], 0.3, full[3]])
+    with pytest.raises(DegenerateGeometryError, match="start the tracker from a pose"):
+        sel.to_measured(np.array([0.3, 0.1]))
+
+
+def test_a_selection_of_a_reduced_sphere_is_measured_as_the_full_sphere():
+    """Selections compose: (mu) of a reduced sphere is measured as the sphere's five moments."""
+    red = Sphere([0.0, 0.0, 0.0], 0.05, reduced=True)
+    sel = SelectedFeature(red, ["mu"])
+    assert type(sel.measured()) is Sphere and not sel.measured().reduced
+    np.testing.assert_allclose(sel.from_measured(sel.measured().project(CMO)), red.project(CMO)[[2]], rtol=1e-12)
+
+
+def test_the_tracker_sizes_a_selection_as_itself_and_tracks_its_base():
+    """FeatureTracker stacks a selection by its own size and measures its base (the crash of issue 8: a
+    selection sized as its whole base)."""
+    seg = Segment([-0.1, 0.0, 0.0], [0.1, 0.05, 0.0])
+    tracker = FeatureTracker([SelectedFeature(seg, ["l"]), Point([0.0, 0.0, 0.0])], K)
+    assert tracker.size == 3 and tracker.measured[0] is seg
+    with pytest.raises(DegenerateGeometryError, match="start the tracker from a pose"):
+        tracker.init(np.zeros((K.height, K.width, 3), np.uint8), np.zeros(3))
+
+
+def test_a_selection_is_in_view_when_its_base_is():
+    """With the pose, a segment kept for its length alone is out of view when one of its ends is; from its
+    values alone (the length) nothing can be said."""
+    seg = SelectedFeature(Segment([0.0, 0.0, 0.0], [3.0, 0.0, 0.0]), ["l"])
+    fs = FeatureSet([seg])
+    cMo = pose([0.0, 0.0, 1.0])
+    assert "an end of the segment is outside the image" in out_of_view(fs, fs.project(cMo), K, cMo)
+    assert out_of_view(fs, fs.project(cMo), K) is None
+
+
+def test_a_selection_draws_the_shapes_its_components_determine():
+    """One limb of a cylinder draws one line; the centre of a circle draws a point; a length alone, nothing."""
+    cyl = Cylinder([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.05)
+    one_limb = SelectedFeature(cyl, ["rho1", "theta1"])
+    d = draw_feature(one_limb, one_limb.project(CMO), K)
+    assert len(d.strips) == 1 and not d.points
+    circle = SelectedFeature(Circle([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.08), ["Xc", "Yc"])
+    d = draw_feature(circle, circle.project(CMO), K)
+    np.testing.assert_allclose(d.points, [K.to_pixels(circle.project(CMO))])
+    assert not d.strips
+    length = SelectedFeature(Segment([-0.1, 0.0, 0.0], [0.1, 0.0, 0.0]), ["l"])
+    d = draw_feature(length, length.project(CMO), K)
+    assert d.strips == [] and d.points == []
+
+
+def test_the_ideal_plants_focal_error_scales_each_component_by_its_power_of_length():
+    """With focal_scale k, a position scales by 1/k, a second moment by 1/k^2 and an angle not at all, for a
+    selection as for a whole feature."""
+    feats = [
+        SelectedFeature(Cylinder([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.05), ["theta1", "rho1"]),
+        SelectedFeature(Circle([0.0, 0.0, 0.0], [0.1, 0.0, 1.0], 0.08), ["mu11", "Xc"]),
+    ]
+    fs = FeatureSet(feats)
+    plant = IdealPlant(fs, CMO, 0.04, intrinsics=K, focal_scale=2.0)
+    s_true = fs.project(CMO)
+    np.testing.assert_allclose(plant.observe().s, s_true * [1.0, 0.5, 0.25, 0.5], rtol=1e-12)
+
+
+def test_pixel_noise_on_a_second_moment_is_twice_the_radius_times_sigma():
+    """mu ~ R^2 takes 2 R sigma (a radius error of sigma), positions and angles sigma: the class's noise_sigma."""
+    sphere = Sphere([0.0, 0.0, 0.0], 0.05, reduced=True)
+    s = sphere.project(CMO)
+    np.testing.assert_allclose(sphere.noise_sigma(s, 1e-3), [1e-3, 1e-3, 2.0 * np.sqrt(s[2]) * 1e-3])
