@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vservo_sim.draw import draw_feature
+from vservo_sim.draw import draw_feature, draw_target
 from vservo_sim.features import (
     Circle,
     Cylinder,
@@ -109,6 +109,13 @@ def test_a_selection_draws_the_shapes_its_components_determine():
     length = SelectedFeature(Segment([-0.1, 0.0, 0.0], [0.1, 0.0, 0.0]), ["l"])
     d = draw_feature(length, length.project(CMO), K)
     assert d.strips == [] and d.points == []
+
+
+def test_a_selection_target_is_drawn_in_3d_as_its_base():
+    """The 3D view draws a selection's primitive: a segment kept for its length is still its two ends joined."""
+    seg = Segment([-0.1, 0.0, 0.0], [0.1, 0.05, 0.0])
+    (strip,) = draw_target(SelectedFeature(seg, ["l"]), np.eye(4)).strips
+    np.testing.assert_allclose(strip, [seg.p1, seg.p2])
 
 
 def test_the_ideal_plants_focal_error_scales_each_component_by_its_power_of_length():

@@ -149,6 +149,9 @@ class _Torus(Feature):
     def image_shapes(self, s):
         return []
 
+    def solids(self):
+        return []
+
 
 def test_a_feature_type_without_an_extractor_is_rejected_naming_the_known_ones():
     """A feature whose measured class has no extractor raises UnknownFeatureKind naming the known classes;

@@ -24,7 +24,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .features import Circle, Cylinder, Feature, Line, Point, Segment, SelectedFeature, Sphere
-from .features.shapes import ImageConic, ImageLine, ImagePoint, ImageSegment, ImageShape
+from .features.shapes import (
+    ImageConic,
+    ImageLine,
+    ImagePoint,
+    ImageSegment,
+    ImageShape,
+    Solid,
+    SolidCircle,
+    SolidCylinder,
+    SolidLine,
+    SolidPoint,
+    SolidSegment,
+    SolidSphere,
+)
 from .geometry import as_matrix
 from .intrinsics import Intrinsics, clip_line_to_image
 
@@ -147,15 +160,6 @@ _LABELLED: tuple[Feature, ...] = (
 # --- 3D targets -----------------------------------------------------------------------------------------
 
 
-def _attr(obj: object, *names: str) -> np.ndarray | float | None:
-    for n in names:
-        if hasattr(obj, n):
-            val = getattr(obj, n)
-            if val is not None and not callable(val):
-                return np.asarray(val, dtype=float)
-    return None
-
-
 def _circle3d(c: np.ndarray, normal: np.ndarray, r: float, n: int = CURVE_VERTICES) -> np.ndarray:
     normal = normal / np.linalg.norm(normal)
     a = np.cross(normal, [1.0, 0.0, 0.0])
@@ -175,52 +179,43 @@ def _line_piece(p: np.ndarray, u: np.ndarray, half: float = LINE_HALF_LENGTH) ->
 
 
 def draw_target(target: object, wMo: np.ndarray) -> Drawing3D:
-    """The 3D drawing of a target primitive, in the world frame, by its ``kind``.
+    """The 3D drawing of a target primitive, in the world frame, from its solids
+    (:meth:`vservo_sim.features.Feature.solids`).
 
     A point as a point, a line as a long strip, a cylinder as its axis, four generating lines and three
-    circles, a circle as a circle, a sphere as three great circles, a segment as its two end points joined.
-    A primitive whose geometry cannot be read (unknown kind or attributes) draws nothing, with a warning.
+    circles, a circle as a circle, a sphere as three great circles and its centre, a segment as its two end
+    points joined. An object that is not a feature draws nothing, with a warning.
     """
-    kind = getattr(target, "kind", "")
-    out = Drawing3D()
-    try:
-        if kind == "point":
-            out.points.append(_attr(target, "xyz", "point", "p").reshape(3))
-        elif kind == "segment":
-            p1, p2 = _attr(target, "p1", "a", "end1", "start"), _attr(target, "p2", "b", "end2", "end")
-            if p1 is None or p2 is None:
-                ends = _attr(target, "ends", "endpoints", "points")
-                p1, p2 = ends[0], ends[1]
-            out.strips.append(np.array([p1, p2]))
-        elif kind in ("line", "cylinder"):
-            p = _attr(target, "point", "p", "p0", "origin", "center", "centre")
-            u = _attr(target, "direction", "u", "axis", "dir")
-            c, h = _line_piece(p.reshape(3), u.reshape(3))
-            if kind == "line":
-                out.strips.append(np.array([c - h, c + h]))
-            else:
-                r = float(_attr(target, "radius", "r"))
-                out.strips.append(np.array([c - h, c + h]))
-                rings = [_circle3d(c + k * h, h, r, n=CURVE_VERTICES) for k in (-1.0, 0.0, 1.0)]
-                out.strips += rings
-                for j in range(0, CURVE_VERTICES, CURVE_VERTICES // 4):
-                    out.strips.append(np.array([rings[0][j], rings[2][j]]))
-        elif kind == "circle":
-            c = _attr(target, "center", "centre", "c", "point")
-            nrm = _attr(target, "normal", "n", "axis")
-            out.strips.append(_circle3d(c.reshape(3), nrm.reshape(3), float(_attr(target, "radius", "r"))))
-        elif kind == "sphere":
-            c, r = _attr(target, "center", "centre", "c", "point").reshape(3), float(_attr(target, "radius", "r"))
-            out.strips += [_circle3d(c, np.eye(3)[i], r) for i in range(3)]
-            out.points.append(c)
-        else:
-            log.warning("no 3D drawing for a target of kind %r", kind)
-            return out
-    except (AttributeError, TypeError, ValueError, IndexError) as exc:
-        log.warning("cannot draw the %s target %r in 3D: %s", kind or "unknown", target, exc)
+    if not isinstance(target, Feature):
+        log.warning("no 3D drawing for %r: not a feature", target)
         return Drawing3D()
+    out = Drawing3D()
+    for solid in target.solids():
+        _draw_solid(solid, out)
     M = as_matrix(wMo)
     R, t = M[:3, :3], M[:3, 3]
     out.strips = [np.asarray(s, dtype=float) @ R.T + t for s in out.strips]
     out.points = [R @ np.asarray(p, dtype=float) + t for p in out.points]
     return out
+
+
+def _draw_solid(solid: Solid, out: Drawing3D) -> None:
+    """Append the polylines and points of one solid (object frame) to ``out``."""
+    if isinstance(solid, SolidPoint):
+        out.points.append(np.array(solid.xyz))
+    elif isinstance(solid, SolidSegment):
+        out.strips.append(np.array([solid.p1, solid.p2]))
+    elif isinstance(solid, SolidLine | SolidCylinder):
+        c, h = _line_piece(np.array(solid.point), np.array(solid.direction))
+        out.strips.append(np.array([c - h, c + h]))
+        if isinstance(solid, SolidCylinder):
+            rings = [_circle3d(c + k * h, h, solid.radius) for k in (-1.0, 0.0, 1.0)]
+            out.strips += rings
+            for j in range(0, CURVE_VERTICES, CURVE_VERTICES // 4):
+                out.strips.append(np.array([rings[0][j], rings[2][j]]))
+    elif isinstance(solid, SolidCircle):
+        out.strips.append(_circle3d(np.array(solid.center), np.array(solid.normal), solid.radius))
+    elif isinstance(solid, SolidSphere):
+        c = np.array(solid.center)
+        out.strips += [_circle3d(c, np.eye(3)[i], solid.radius) for i in range(3)]
+        out.points.append(c)

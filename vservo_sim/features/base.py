@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..geometry import as_matrix, wrap_angle
-from .shapes import ImageShape
+from .shapes import ImageShape, Solid
 
 __all__ = ["DegenerateGeometryError", "Feature", "wrap_angle", "to_camera", "unit_vector"]
 
@@ -108,6 +108,10 @@ class Feature(ABC):
     @abstractmethod
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         """The image shapes (normalized) that the values ``s`` describe: what is drawn and what must be in view."""
+
+    @abstractmethod
+    def solids(self) -> list[Solid]:
+        """The primitive in the object frame, as the solids the 3D view draws."""
 
     def measured(self) -> Feature:
         """The feature an image measures to give this one: itself, or for a derived feature (a choice of

@@ -10,7 +10,7 @@ import numpy as np
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
 from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction
-from .shapes import ImageShape, conic_of_moments
+from .shapes import ImageShape, Solid, SolidCircle, conic_of_moments, xyz
 
 __all__ = ["Circle"]
 
@@ -113,6 +113,9 @@ class Circle(Feature):
 
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         return conic_of_moments(s)
+
+    def solids(self) -> list[Solid]:
+        return [SolidCircle(xyz(self.center), xyz(self.normal), self.radius)]
 
     def describe(self) -> str:
         return (

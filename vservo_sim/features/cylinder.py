@@ -25,7 +25,7 @@ import numpy as np
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature, unit_vector
 from .line import MIN_DISTANCE, MIN_IMAGE_SLOPE, line_from_normal, line_interaction, line_lambdas
-from .shapes import ImageLine, ImageShape
+from .shapes import ImageLine, ImageShape, Solid, SolidCylinder, xyz
 
 __all__ = ["Cylinder", "cylinder_interaction"]
 
@@ -124,6 +124,9 @@ class Cylinder(Feature):
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         """The two limb lines."""
         return [ImageLine(float(s[0]), float(s[1])), ImageLine(float(s[2]), float(s[3]))]
+
+    def solids(self) -> list[Solid]:
+        return [SolidCylinder(xyz(self.point), xyz(self.direction), self.radius)]
 
     def describe(self) -> str:
         return (

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature, unit_vector
-from .shapes import ImageLine, ImageShape
+from .shapes import ImageLine, ImageShape, Solid, SolidLine, xyz
 
 __all__ = ["Line", "line_from_normal", "line_interaction", "line_lambdas"]
 
@@ -157,6 +157,9 @@ class Line(Feature):
 
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         return [ImageLine(float(s[0]), float(s[1]))]
+
+    def solids(self) -> list[Solid]:
+        return [SolidLine(xyz(self.point), xyz(self.direction))]
 
     def describe(self) -> str:
         return f"line through {np.round(self.point, 4).tolist()} along {np.round(self.direction, 4).tolist()}"

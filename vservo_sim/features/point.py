@@ -8,7 +8,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
-from .shapes import ImagePoint, ImageShape
+from .shapes import ImagePoint, ImageShape, Solid, SolidPoint, xyz
 
 __all__ = ["Point", "point_interaction"]
 
@@ -65,6 +65,9 @@ class Point(Feature):
 
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         return [ImagePoint(float(s[0]), float(s[1]))]
+
+    def solids(self) -> list[Solid]:
+        return [SolidPoint(xyz(self.xyz))]
 
     def describe(self) -> str:
         return f"point at {np.round(self.xyz, 4).tolist()}"

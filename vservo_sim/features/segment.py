@@ -21,7 +21,7 @@ import numpy as np
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
 from .point import MIN_DEPTH
-from .shapes import ImagePoint, ImageSegment, ImageShape
+from .shapes import ImagePoint, ImageSegment, ImageShape, Solid, SolidSegment, xyz
 
 __all__ = ["Segment", "segment_interaction"]
 
@@ -148,6 +148,9 @@ class Segment(Feature):
         Xc, Yc, l, alpha = (float(v) for v in s)
         dX, dY = 0.5 * l * math.cos(alpha), 0.5 * l * math.sin(alpha)
         return [ImageSegment(Xc - dX, Yc - dY, Xc + dX, Yc + dY), ImagePoint(Xc, Yc)]
+
+    def solids(self) -> list[Solid]:
+        return [SolidSegment(xyz(self.p1), xyz(self.p2))]
 
     def describe(self) -> str:
         return f"segment {np.round(self.p1, 4).tolist()} -> {np.round(self.p2, 4).tolist()}"

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from .base import DegenerateGeometryError, Feature
-from .shapes import ImageShape
+from .shapes import ImageShape, Solid
 
 __all__ = ["SelectedFeature"]
 
@@ -49,6 +49,9 @@ class SelectedFeature(Feature):
         full = np.full(self.base.size, np.nan)
         full[self.index] = s
         return self.base.image_shapes(full)
+
+    def solids(self) -> list[Solid]:
+        return self.base.solids()
 
     def measured(self) -> Feature:
         return self.base.measured()

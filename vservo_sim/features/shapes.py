@@ -7,6 +7,9 @@ shapes, so a new feature type needs no code of its own in either. Each shape dec
 through a ``view`` with two tests, ``point_in(X, Y)`` and ``line_crosses(rho, theta)``
 (:class:`vservo_sim.visibility.FieldOfView`). A shape with a non-finite parameter (a component a selection
 dropped) is not drawn and not checked.
+
+The primitive itself, in the object frame, is one of a few solids (:meth:`vservo_sim.features.Feature.solids`),
+which the 3D view draws (:func:`vservo_sim.draw.draw_target`).
 """
 
 from __future__ import annotations
@@ -17,7 +20,23 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["ImageConic", "ImageLine", "ImagePoint", "ImageSegment", "ImageShape", "View", "conic_of_moments"]
+__all__ = [
+    "ImageConic",
+    "ImageLine",
+    "ImagePoint",
+    "ImageSegment",
+    "ImageShape",
+    "Solid",
+    "SolidCircle",
+    "SolidCylinder",
+    "SolidLine",
+    "SolidPoint",
+    "SolidSegment",
+    "SolidSphere",
+    "View",
+    "conic_of_moments",
+    "xyz",
+]
 
 
 class View(Protocol):
@@ -102,3 +121,64 @@ def conic_of_moments(s: np.ndarray) -> list[ImageShape]:
     alone when the moments are unknown)."""
     Xc, Yc, m20, m11, m02 = (float(v) for v in s)
     return [ImageConic(Xc, Yc, m20, m11, m02), ImagePoint(Xc, Yc)]
+
+
+# --- the primitives in the object frame, for the 3D view ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SolidPoint:
+    """A point of the object frame."""
+
+    xyz: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SolidSegment:
+    """The segment from ``p1`` to ``p2``."""
+
+    p1: tuple[float, float, float]
+    p2: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SolidLine:
+    """The infinite line through ``point`` along ``direction``."""
+
+    point: tuple[float, float, float]
+    direction: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SolidCircle:
+    """The circle of ``center``, plane ``normal`` and ``radius``."""
+
+    center: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class SolidCylinder:
+    """The infinite cylinder about the line through ``point`` along ``direction``, of ``radius``."""
+
+    point: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class SolidSphere:
+    """The sphere of ``center`` and ``radius``."""
+
+    center: tuple[float, float, float]
+    radius: float
+
+
+Solid = SolidPoint | SolidSegment | SolidLine | SolidCircle | SolidCylinder | SolidSphere
+
+
+def xyz(v: np.ndarray) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of floats."""
+    x, y, z = (float(c) for c in np.asarray(v, dtype=float).reshape(3))
+    return x, y, z

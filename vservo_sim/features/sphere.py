@@ -11,7 +11,7 @@ import numpy as np
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
 from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction
-from .shapes import ImageConic, ImagePoint, ImageShape, conic_of_moments
+from .shapes import ImageConic, ImagePoint, ImageShape, Solid, SolidSphere, conic_of_moments, xyz
 
 __all__ = ["Sphere", "sphere_moments"]
 
@@ -125,6 +125,9 @@ class Sphere(Feature):
             return conic_of_moments(s)
         Xc, Yc, mu = (float(v) for v in s)
         return [ImageConic(Xc, Yc, mu, 0.0, mu), ImagePoint(Xc, Yc)]
+
+    def solids(self) -> list[Solid]:
+        return [SolidSphere(xyz(self.center), self.radius)]
 
     def measured(self) -> Feature:
         """The reduced features are measured as the full moments of the sphere's image."""

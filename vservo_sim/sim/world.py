@@ -112,9 +112,8 @@ class World(EyeInHandScene):
         bid = self.model.body(self.target_body).id
         geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == bid]
         for feature in targets:
-            base = getattr(feature, "base", feature)
-            kind = getattr(base, "kind", "")
-            if kind not in ("cylinder", "sphere"):
+            base = feature.measured()  # a selection's (or a reduced sphere's) whole primitive
+            if base.kind not in ("cylinder", "sphere"):
                 continue
             if not any(self._geom_matches(g, base) for g in geoms):
                 names = [self.model.geom(g).name for g in geoms]
