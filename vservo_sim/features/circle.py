@@ -115,6 +115,7 @@ class Circle(Feature):
         return conic_of_moments(s)
 
     def solids(self) -> list[Solid]:
+        """The circle in its plane."""
         return [SolidCircle(xyz(self.center), xyz(self.normal), self.radius)]
 
     def describe(self) -> str:
