@@ -121,12 +121,12 @@ class Cylinder(Feature):
         """Eq. 22 from the measured limb lines, the nearest axis point ``x0`` (camera frame, m) and ``radius``."""
         return cylinder_interaction(s, x0, radius)
 
+    def solids(self) -> list[Solid]:
+        return [SolidCylinder(xyz(self.point), xyz(self.direction), self.radius)]
+
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         """The two limb lines."""
         return [ImageLine(float(s[0]), float(s[1])), ImageLine(float(s[2]), float(s[3]))]
-
-    def solids(self) -> list[Solid]:
-        return [SolidCylinder(xyz(self.point), xyz(self.direction), self.radius)]
 
     def describe(self) -> str:
         return (
