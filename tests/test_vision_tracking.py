@@ -183,3 +183,16 @@ def test_extraction_error_of_a_line_shifted_by_one_pixel_is_one_pixel(world):
     shifted = s + [1.0 / K.fx, np.deg2rad(0.05)]
     err = extraction_error([Line([0, 0, 1], [0, 1, 0])], shifted, s, K)["line"]
     np.testing.assert_allclose([err["rho_px"]["median"], err["theta_deg"]["max"]], [1.0, 0.05], rtol=1e-9)
+
+
+def test_both_limbs_guessed_on_one_edge_are_lost_not_measured_twice(world):
+    """A cylinder guess whose two limbs lie on the same edge is a loss ("both limbs snapped to the same
+    edge"), not one edge reported as both limbs; the same guess in the right places is tracked."""
+    model, data, cam = world
+    fs, K = FeatureSet([Cylinder([0, 1.5, 0.1], [1, 0, 0], 0.03)]), cam.intrinsics
+    wMc = look_at([0.05, 1.05, 0.5], [0.0, 1.5, 0.1])
+    place_camera(model, data, wMc)
+    s = fs.project(inverse(wMc))
+    assert FeatureTracker(fs, K).init(cam.rgb(data), s).ok
+    res = FeatureTracker(fs, K).init(cam.rgb(data), np.r_[s[:2], s[:2]])
+    assert not res.ok and "same edge" in res.message, res.message
