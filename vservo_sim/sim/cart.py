@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -59,42 +58,18 @@ class CartConfigError(ValueError):
 
 
 class CartWorld(EyeInHandScene):
-    """A MuJoCo scene holding the cart (``models/cart/cart.xml``) and a body ``target`` (the object frame).
-
-    Args:
-        scene: scene name or path (``vservo_sim.sim.scene.scene_path``).
-        width, height, fovy_deg: the camera image and its vertical field of view (default: the model's).
-        physics_dt: physics step (s); default the scene's.
-        robot_mjcf: the cart MJCF the scene includes (for the Pinocchio model).
+    """A MuJoCo scene holding the cart (``models/cart/cart.xml``) and a body ``target`` (the object frame): an
+    :class:`vservo_sim.sim.scene.EyeInHandScene`, whose arguments it takes (default scene ``cart_room``).
 
     ``q`` is ``(x, y, phi, q1, q2, q3)``.
     """
 
     _target_role = "the object frame"
+    ROBOT_MJCF = CART_MJCF
+    DEFAULT_SCENE = "cart_room"
 
-    def __init__(
-        self,
-        scene: str | Path = "cart_room",
-        *,
-        width: int = 640,
-        height: int = 480,
-        fovy_deg: float | None = None,
-        physics_dt: float | None = None,
-        robot_mjcf: str | Path = CART_MJCF,
-        camera: str = "camera",
-        target_body: str = "target",
-    ) -> None:
-        self._robot_mjcf = robot_mjcf
-        super().__init__(
-            scene,
-            width=width,
-            height=height,
-            fovy_deg=fovy_deg,
-            physics_dt=physics_dt,
-            camera=camera,
-            target_body=target_body,
-        )
-        self.reset(np.r_[0.0, 0.0, 0.0, PAPER_ARM_Q])
+    def _home(self) -> np.ndarray:
+        return np.r_[0.0, 0.0, 0.0, PAPER_ARM_Q]
 
     def _attach_robot(self, camera: str) -> None:
         self.cart = Cart(self._robot_mjcf, camera_frame=camera)

@@ -16,6 +16,7 @@ import os
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import ClassVar
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -55,8 +56,12 @@ class EyeInHandScene(ABC):
         width, height: image size (px).
         fovy_deg: the camera's vertical field of view; default: the model's.
         physics_dt: physics time step (s); default: the scene's ``<option timestep>``.
-        camera: name of the MuJoCo camera (and of the vision-frame site).
+        camera: name of the MuJoCo camera (and of the vision-frame site of the robot).
         target_body: name of the body holding the target (its frame is the object frame).
+        robot_mjcf: the robot's own MJCF, for its kinematic model (what the scene includes); default
+            :attr:`ROBOT_MJCF`.
+
+    The world starts at rest at :meth:`_home`.
 
     Raises:
         SceneError: no such scene, MuJoCo cannot load it, a bad ``physics_dt``, no target body or camera.
@@ -64,18 +69,27 @@ class EyeInHandScene(ABC):
 
     #: How construction errors name the target body.
     _target_role = "the target"
+    #: The robot's own MJCF, unless the constructor names another.
+    ROBOT_MJCF: ClassVar[Path]
+    #: The scene loaded when none is named; None: one must be named.
+    DEFAULT_SCENE: ClassVar[str | None] = None
 
     def __init__(
         self,
-        scene: str | Path,
+        scene: str | Path | None = None,
         *,
-        width: int,
-        height: int,
-        fovy_deg: float | None,
-        physics_dt: float | None,
-        camera: str,
-        target_body: str,
+        width: int = 640,
+        height: int = 480,
+        fovy_deg: float | None = None,
+        physics_dt: float | None = None,
+        camera: str = "camera",
+        target_body: str = "target",
+        robot_mjcf: str | Path | None = None,
     ) -> None:
+        scene = self.DEFAULT_SCENE if scene is None else scene
+        if scene is None:
+            raise SceneError(f"{type(self).__name__} needs a scene (scenes in {SCENES_DIR})")
+        self._robot_mjcf = self.ROBOT_MJCF if robot_mjcf is None else robot_mjcf
         self.scene = scene_path(scene)
         try:
             self.model = mujoco.MjModel.from_xml_path(str(self.scene))
@@ -98,12 +112,21 @@ class EyeInHandScene(ABC):
             self.model.cam_fovy[cam_id] = float(fovy_deg)
         self.camera = OffscreenCamera(self.model, cam_id, width, height)
         self._site = self.model.site(camera).id
+        self.reset(self._home())
 
     # -- what a robot world provides ---------------------------------------------------------------------
 
     @abstractmethod
     def _attach_robot(self, camera: str) -> None:
         """Build the robot's kinematic model (camera frame ``camera``), then :meth:`_bind`; raise SceneError."""
+
+    @abstractmethod
+    def _home(self) -> np.ndarray:
+        """The configuration a new world starts at."""
+
+    @abstractmethod
+    def reset(self, q0: np.ndarray) -> None:
+        """Put the robot at rest at ``q0`` (time 0)."""
 
     @abstractmethod
     def _link_bodies(self) -> list[int]:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Sequence
-from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -44,41 +43,13 @@ class TargetMismatchError(SceneError):
 
 
 class World(EyeInHandScene):
-    """A scene with an eye-in-hand arm (an :class:`vservo_sim.sim.scene.EyeInHandScene`).
+    """A scene with an eye-in-hand arm (an :class:`vservo_sim.sim.scene.EyeInHandScene`, whose arguments it
+    takes; the robot is the UR5 of ``models/ur5/ur5.xml`` unless ``robot_mjcf`` names another)."""
 
-    Args:
-        scene: scene name or path (see :func:`scene_path`).
-        width, height: image size (px).
-        fovy_deg: the camera's vertical field of view; default: the model's.
-        physics_dt: physics time step (s); default: the scene's ``<option timestep>``.
-        camera: name of the MuJoCo camera (and of the vision-frame site of the arm).
-        target_body: name of the body holding the target (its frame is the object frame).
-        robot_mjcf: the robot's own MJCF, for the Pinocchio model (must be what the scene includes).
-    """
+    ROBOT_MJCF = UR5_MJCF
 
-    def __init__(
-        self,
-        scene: str | Path,
-        *,
-        width: int = 640,
-        height: int = 480,
-        fovy_deg: float | None = None,
-        physics_dt: float | None = None,
-        camera: str = "camera",
-        target_body: str = "target",
-        robot_mjcf: str | Path = UR5_MJCF,
-    ) -> None:
-        self._robot_mjcf = robot_mjcf
-        super().__init__(
-            scene,
-            width=width,
-            height=height,
-            fovy_deg=fovy_deg,
-            physics_dt=physics_dt,
-            camera=camera,
-            target_body=target_body,
-        )
-        self.reset(UR5_HOME if self.arm.nq == UR5_HOME.size else np.zeros(self.arm.nq))
+    def _home(self) -> np.ndarray:
+        return UR5_HOME if self.arm.nq == UR5_HOME.size else np.zeros(self.arm.nq)
 
     # -- construction checks -----------------------------------------------------------------------------
 
