@@ -20,7 +20,30 @@ import numpy as np
 
 from ..limits import scale_to_limits
 
-__all__ = ["DampedSolution", "damped_solve", "scale_to_limits", "limit_reached"]
+__all__ = ["DampedSolution", "RobotCommand", "damped_solve", "scale_to_limits", "limit_reached"]
+
+
+@dataclass(frozen=True)
+class RobotCommand:
+    """What a robot chose for a camera twist, and what limited it.
+
+    Attributes:
+        qdot: joint velocities (rad/s, m/s for a prismatic or wheel joint).
+        T_S_applied: the camera twist those velocities produce (camera frame, (v, omega)).
+        cond: condition number of ``J_c`` (sigma_max / sigma_min).
+        damping: the damped-least-squares factor used (0 away from singularities).
+        limited: the velocity limits scaled the whole command down.
+        status: ``"ok"``, ``"joint_limit"`` or ``"singular"``; when not ok, the command is zero.
+        message: why, when the status is not ok.
+    """
+
+    qdot: np.ndarray
+    T_S_applied: np.ndarray
+    cond: float
+    damping: float = 0.0
+    limited: bool = False
+    status: str = "ok"
+    message: str = ""
 
 
 @dataclass(frozen=True)

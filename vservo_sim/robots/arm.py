@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..geometry import as_matrix, as_se3
-from ._dls import damped_solve, limit_reached, scale_to_limits
+from ._dls import RobotCommand, damped_solve, limit_reached, scale_to_limits
 from ._mjcf import custom_numeric
 
 __all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOME"]
@@ -41,26 +41,9 @@ class IKError(ValueError):
 
 
 @dataclass(frozen=True)
-class ArmCommand:
-    """The joint velocities chosen for a camera twist, and what limited them.
-
-    Attributes:
-        qdot: joint velocities (rad/s).
-        T_S_applied: the camera twist those velocities produce, ``J_c qdot`` (camera frame, (v, omega)).
-        cond: condition number of ``J_c`` (sigma_max / sigma_min).
-        damping: the damped-least-squares factor used (0 away from singularities).
-        limited: the velocity limits scaled the whole command down.
-        status: ``"ok"``, ``"joint_limit"`` or ``"singular"``; when not ok, ``qdot`` is zero.
-        message: why, when the status is not ok.
-    """
-
-    qdot: np.ndarray
-    T_S_applied: np.ndarray
-    cond: float
-    damping: float = 0.0
-    limited: bool = False
-    status: str = "ok"
-    message: str = ""
+class ArmCommand(RobotCommand):
+    """The joint velocities chosen for a camera twist (``T_S_applied = J_c qdot``), and what limited them
+    (:class:`vservo_sim.robots._dls.RobotCommand`)."""
 
 
 class Arm:

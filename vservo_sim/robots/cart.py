@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ._dls import damped_solve, limit_reached, scale_to_limits
+from ._dls import RobotCommand, damped_solve, limit_reached, scale_to_limits
 from ._mjcf import custom_numeric
 
 __all__ = [
@@ -64,31 +64,18 @@ def nonholonomic_map(q: np.ndarray) -> np.ndarray:
     return S
 
 
-@dataclass(frozen=True)
-class CartCommand:
-    """The inputs chosen for a camera twist, and what limited them.
+@dataclass(frozen=True, kw_only=True)
+class CartCommand(RobotCommand):
+    """The inputs chosen for a camera twist, and what limited them (:class:`vservo_sim.robots._dls.RobotCommand`:
+    ``qdot = S(q) u``, ``T_S_applied = J_c u``; ``limited``: the input limits scaled ``u`` down), plus
 
     Attributes:
-        u: ``(v, omega, q1dot, q2dot, q3dot)`` (m/s, rad/s).
-        qdot: the joint velocities ``S(q) u``.
-        T_S_applied: the camera twist ``J_c u`` they produce (camera frame, (v, omega)).
+        u: ``(v, omega, q1dot, q2dot, q3dot)`` (m/s, rad/s); zero when the status is not ok.
         residual: ``|T_S - J_c u|`` before any scaling: the part of ``T_S`` outside ``range(J_c)``.
-        cond: condition number of ``J_c`` (sigma_max / sigma_min).
-        damping: the damped-least-squares factor used (0 away from singularities).
-        limited: the input limits scaled the whole command down.
-        status: ``"ok"``, ``"joint_limit"`` or ``"singular"``; when not ok, ``u`` is zero.
-        message: why, when the status is not ok.
     """
 
     u: np.ndarray
-    qdot: np.ndarray
-    T_S_applied: np.ndarray
     residual: float
-    cond: float
-    damping: float = 0.0
-    limited: bool = False
-    status: str = "ok"
-    message: str = ""
 
 
 class Cart:
@@ -175,7 +162,13 @@ class Cart:
         sol = damped_solve(J, T_S, self.sigma_damp, self.damping_max, self.sigma_stop)
         if sol.x is None:
             return CartCommand(
-                np.zeros(5), np.zeros(6), np.zeros(6), float("nan"), sol.cond, status="singular", message=sol.message
+                qdot=np.zeros(6),
+                T_S_applied=np.zeros(6),
+                cond=sol.cond,
+                status="singular",
+                message=sol.message,
+                u=np.zeros(5),
+                residual=float("nan"),
             )
         residual = float(np.linalg.norm(T_S - J @ sol.x))
         u, limited = scale_to_limits(sol.x, self.u_max)
@@ -186,9 +179,19 @@ class Cart:
             msg = f"joint {JOINTS[j]} at {q[j]:.4f} would reach its limit {bound:.4f} (margin {self.joint_margin})"
             zero = np.zeros(5)
             return CartCommand(
-                zero, S @ zero, np.zeros(6), residual, sol.cond, sol.damping, limited, "joint_limit", msg
+                qdot=S @ zero,
+                T_S_applied=np.zeros(6),
+                cond=sol.cond,
+                damping=sol.damping,
+                limited=limited,
+                status="joint_limit",
+                message=msg,
+                u=zero,
+                residual=residual,
             )
-        return CartCommand(u, qdot, J @ u, residual, sol.cond, sol.damping, limited)
+        return CartCommand(
+            qdot=qdot, T_S_applied=J @ u, cond=sol.cond, damping=sol.damping, limited=limited, u=u, residual=residual
+        )
 
 
 def _input_limits(mjcf: Path) -> np.ndarray:
