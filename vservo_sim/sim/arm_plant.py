@@ -24,14 +24,15 @@ from typing import Any
 
 import numpy as np
 
+from ..features import Cylinder, Feature, Sphere
 from .plant import StepInfo
 from .vision_plant import VisionPlant
 from .world import World
 
 __all__ = ["ArmPlant", "ArmConfigError", "arm_plant"]
 
-#: Scene used for a scenario whose [arm] names none, by the kind of its first target.
-DEFAULT_SCENES = {"cylinder": "ur5_cylinder", "sphere": "ur5_sphere"}
+#: Scene used for a scenario whose [arm] names none, by the class of its first target's primitive.
+DEFAULT_SCENES: dict[type[Feature], str] = {Cylinder: "ur5_cylinder", Sphere: "ur5_sphere"}
 #: Camera defaults when the scenario has no [camera] section.
 DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 45.0}
 
@@ -134,10 +135,10 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
     cam = {**DEFAULT_CAMERA, **(sc.camera or {})}
     scene = arm_cfg.get("scene")
     if scene is None:
-        kind = getattr(getattr(sc.targets[0], "base", sc.targets[0]), "kind", "")
-        if kind not in DEFAULT_SCENES:
-            raise ArmConfigError(f"{sc.path}: arm.scene: no default scene for a {kind!r} target: name one")
-        scene = DEFAULT_SCENES[kind]
+        primitive = sc.targets[0].measured()
+        if type(primitive) not in DEFAULT_SCENES:
+            raise ArmConfigError(f"{sc.path}: arm.scene: no default scene for a {primitive.kind!r} target: name one")
+        scene = DEFAULT_SCENES[type(primitive)]
     world = World(
         scene,
         width=int(cam["width"]),

@@ -26,6 +26,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..features.base import Feature  # noqa: E402
+from ..features.shapes import SolidCylinder, SolidSphere  # noqa: E402
 from ..geometry import inverse  # noqa: E402
 from ..robots.arm import UR5_HOME, UR5_MJCF, Arm  # noqa: E402
 from .scene import SCENES_DIR, EyeInHandScene, SceneError, scene_path  # noqa: E402
@@ -83,33 +84,33 @@ class World(EyeInHandScene):
         bid = self.model.body(self.target_body).id
         geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == bid]
         for feature in targets:
-            base = feature.measured()  # a selection's (or a reduced sphere's) whole primitive
-            if base.kind not in ("cylinder", "sphere"):
-                continue
-            if not any(self._geom_matches(g, base) for g in geoms):
-                names = [self.model.geom(g).name for g in geoms]
-                raise TargetMismatchError(
-                    f"scene {self.scene.name}: no geom of body {self.target_body!r} (geoms {names}) matches the "
-                    f"scenario's {base.describe()} (object frame)"
-                )
+            for solid in feature.solids():  # a selection's (or a reduced sphere's) whole primitive
+                if not isinstance(solid, SolidCylinder | SolidSphere):
+                    continue
+                if not any(self._geom_matches(g, solid) for g in geoms):
+                    names = [self.model.geom(g).name for g in geoms]
+                    raise TargetMismatchError(
+                        f"scene {self.scene.name}: no geom of body {self.target_body!r} (geoms {names}) matches the "
+                        f"scenario's {feature.describe()} (object frame)"
+                    )
 
-    def _geom_matches(self, g: int, base: Feature) -> bool:
+    def _geom_matches(self, g: int, solid: SolidCylinder | SolidSphere) -> bool:
         gtype, size = self.model.geom_type[g], self.model.geom_size[g]
         pos = self.model.geom_pos[g]
         R = np.empty(9)
         mujoco.mju_quat2Mat(R, self.model.geom_quat[g])
         axis = R.reshape(3, 3)[:, 2]
-        if base.kind == "sphere":
+        if isinstance(solid, SolidSphere):
             return (
                 gtype == mujoco.mjtGeom.mjGEOM_SPHERE
-                and abs(size[0] - base.radius) < TARGET_TOL
-                and np.allclose(pos, base.center, atol=TARGET_TOL)
+                and abs(size[0] - solid.radius) < TARGET_TOL
+                and np.allclose(pos, solid.center, atol=TARGET_TOL)
             )
-        u = base.direction
-        off = pos - base.point
+        u = np.array(solid.direction)
+        off = pos - np.array(solid.point)
         return (
             gtype == mujoco.mjtGeom.mjGEOM_CYLINDER
-            and abs(size[0] - base.radius) < TARGET_TOL
+            and abs(size[0] - solid.radius) < TARGET_TOL
             and abs(abs(axis @ u) - 1.0) < TARGET_TOL
             and np.linalg.norm(off - (off @ u) * u) < TARGET_TOL
         )
