@@ -101,7 +101,7 @@ def test_damped_near_wrist_singularity(arm):
 def test_stops_at_joint_limit_with_reason(arm):
     """Driving a joint that sits at its limit further out stops the arm, naming the joint."""
     q = UR5_HOME.copy()
-    q[2] = arm.q_upper[2] - 0.5 * arm.joint_margin
+    q[2] = arm.q_upper[2] - 0.5 * arm.rate.joint_margin
     qdot = np.zeros(6)
     qdot[2] = 0.5
     T_S = arm.jacobian(q) @ qdot

@@ -20,7 +20,29 @@ import numpy as np
 
 from ..limits import scale_to_limits
 
-__all__ = ["DampedSolution", "RobotCommand", "damped_solve", "scale_to_limits", "limit_reached"]
+__all__ = ["DampedSolution", "ResolvedRate", "RobotCommand", "damped_solve", "scale_to_limits", "limit_reached"]
+
+
+@dataclass
+class ResolvedRate:
+    """The settings of the resolved-rate control above, one set per robot.
+
+    Attributes:
+        sigma_damp: below this smallest singular value of ``J``, damped least squares is used (Nakamura's
+            variable damping, ``lambda^2 = (1 - (sigma/sigma_damp)^2) damping_max^2``).
+        damping_max: the largest damping factor (at sigma_min = 0).
+        sigma_stop: below this smallest singular value the robot is declared singular and stops.
+        joint_margin: a joint closer than this (rad, or m) to a limit, and commanded towards it, stops the robot.
+    """
+
+    sigma_damp: float = 0.02
+    damping_max: float = 0.02
+    sigma_stop: float = 1e-5
+    joint_margin: float = 0.02
+
+    def solve(self, J: np.ndarray, b: np.ndarray) -> DampedSolution:
+        """:func:`damped_solve` with these settings."""
+        return damped_solve(J, b, self.sigma_damp, self.damping_max, self.sigma_stop)
 
 
 @dataclass(frozen=True)

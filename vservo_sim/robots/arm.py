@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..geometry import as_matrix, as_se3
-from ._dls import RobotCommand, damped_solve, limit_reached, scale_to_limits
+from ._dls import ResolvedRate, RobotCommand, limit_reached, scale_to_limits
 from ._mjcf import custom_numeric
 
 __all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOME"]
@@ -54,11 +54,8 @@ class Arm:
         camera_frame: name of the site at the camera, in the vision frame (z forward, x right, y down).
         wMb: pose of the model's world (the robot base) in the simulation world.
         qdot_max: joint velocity limits (rad/s); default: the model's ``<numeric name="*velocity_limit">``.
-        sigma_damp: below this smallest singular value of ``J_c``, damped least squares is used (Nakamura's
-            variable damping, ``lambda^2 = (1 - (sigma/sigma_damp)^2) damping_max^2``).
-        damping_max: the largest damping factor (at sigma_min = 0).
-        sigma_stop: below this smallest singular value the arm is declared singular and stops.
-        joint_margin: a joint closer than this (rad) to a limit, and commanded towards it, stops the arm.
+        rate: the damping, singularity and joint-margin settings (:class:`vservo_sim.robots._dls.ResolvedRate`,
+            kept as ``rate``); default its defaults.
     """
 
     def __init__(
@@ -68,10 +65,7 @@ class Arm:
         *,
         wMb: np.ndarray | None = None,
         qdot_max: np.ndarray | None = None,
-        sigma_damp: float = 0.02,
-        damping_max: float = 0.02,
-        sigma_stop: float = 1e-5,
-        joint_margin: float = 0.02,
+        rate: ResolvedRate | None = None,
     ) -> None:
         mjcf = Path(mjcf).resolve()
         if not mjcf.is_file():
@@ -92,8 +86,7 @@ class Arm:
         if self.qdot_max.shape != (self.nq,) or np.any(self.qdot_max <= 0):
             raise ArmModelError(f"qdot_max must be {self.nq} positive values, got {self.qdot_max}")
         self.wMb = np.eye(4) if wMb is None else as_matrix(wMb).copy()
-        self.sigma_damp, self.damping_max, self.sigma_stop = float(sigma_damp), float(damping_max), float(sigma_stop)
-        self.joint_margin = float(joint_margin)
+        self.rate = ResolvedRate() if rate is None else rate
 
     # -- kinematics --------------------------------------------------------------------------------------
 
@@ -120,25 +113,25 @@ class Arm:
         """Joint velocities realising the camera twist ``T_S``: ``qdot = J_c+ T_S``.
 
         Damped least squares ``qdot = J^T (J J^T + lambda^2 I)^-1 T_S`` when the smallest singular value
-        of ``J_c`` drops below ``sigma_damp``; the whole ``qdot`` is scaled down if any joint would exceed
+        of ``J_c`` drops below ``rate.sigma_damp``; the whole ``qdot`` is scaled down if any joint would exceed
         its velocity limit (the twist keeps its direction). The arm stops (``qdot = 0``) when ``J_c`` is
-        singular, or when a joint within ``joint_margin`` of a limit (or one that would cross it within
+        singular, or when a joint within ``rate.joint_margin`` of a limit (or one that would cross it within
         ``dt``) is driven towards it.
         """
         q = self._check_q(q)
         T_S = np.asarray(T_S, dtype=float).reshape(6)
         J = self.jacobian(q)
-        sol = damped_solve(J, T_S, self.sigma_damp, self.damping_max, self.sigma_stop)
+        sol = self.rate.solve(J, T_S)
         zero = np.zeros(self.nq)
         if sol.x is None:
             return ArmCommand(zero, np.zeros(6), sol.cond, status="singular", message=sol.message)
         qdot, limited = scale_to_limits(sol.x, self.qdot_max)
-        hit = limit_reached(q, qdot, dt, self.q_lower, self.q_upper, self.joint_margin)
+        hit = limit_reached(q, qdot, dt, self.q_lower, self.q_upper, self.rate.joint_margin)
         if hit is not None:
             j, bound = hit
             msg = (
                 f"joint {self.joint_names[j]} at {q[j]:.4f} rad would reach its limit {bound:.4f} rad "
-                f"(margin {self.joint_margin} rad)"
+                f"(margin {self.rate.joint_margin} rad)"
             )
             return ArmCommand(zero, np.zeros(6), sol.cond, sol.damping, limited, "joint_limit", msg)
         return ArmCommand(qdot, J @ qdot, sol.cond, sol.damping, limited)
@@ -185,9 +178,10 @@ class Arm:
             norm = float(np.linalg.norm(err))
             best = min(best, norm)
             q = self._wrap_into_limits(q)
-            if norm < tol and q is not None and np.linalg.svd(self.jacobian(q), compute_uv=False)[-1] > self.sigma_damp:
-                log.debug("IK converged from start %d to %.2e", k, norm)
-                return q
+            if norm < tol and q is not None:
+                if np.linalg.svd(self.jacobian(q), compute_uv=False)[-1] > self.rate.sigma_damp:
+                    log.debug("IK converged from start %d to %.2e", k, norm)
+                    return q
         raise IKError(f"no IK solution for the camera pose within the joint limits (best residual {best:.2e})")
 
     def _wrap_into_limits(self, q: np.ndarray) -> np.ndarray | None:
@@ -196,8 +190,8 @@ class Arm:
         for j in range(self.nq):
             candidates = out[j] + 2.0 * np.pi * np.arange(-3, 4)
             ok = candidates[
-                (candidates >= self.q_lower[j] + self.joint_margin)
-                & (candidates <= self.q_upper[j] - self.joint_margin)
+                (candidates >= self.q_lower[j] + self.rate.joint_margin)
+                & (candidates <= self.q_upper[j] - self.rate.joint_margin)
             ]
             if ok.size == 0:
                 return None

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ._dls import RobotCommand, damped_solve, limit_reached, scale_to_limits
+from ._dls import ResolvedRate, RobotCommand, limit_reached, scale_to_limits
 from ._mjcf import custom_numeric
 
 __all__ = [
@@ -85,7 +85,7 @@ class Cart:
         mjcf: the robot MJCF (the cart alone; its world is the simulation world).
         camera_frame: the site at the camera, in the vision frame.
         u_max: limits on ``|u_i|``; default the model's ``<numeric name="cart_input_limit">``.
-        sigma_damp, damping_max, sigma_stop, joint_margin: as for :class:`vservo_sim.robots.Arm`.
+        rate: as for :class:`vservo_sim.robots.Arm`.
     """
 
     def __init__(
@@ -94,10 +94,7 @@ class Cart:
         camera_frame: str = "camera",
         *,
         u_max: np.ndarray | None = None,
-        sigma_damp: float = 0.02,
-        damping_max: float = 0.02,
-        sigma_stop: float = 1e-5,
-        joint_margin: float = 0.02,
+        rate: ResolvedRate | None = None,
     ) -> None:
         mjcf = Path(mjcf).resolve()
         if not mjcf.is_file():
@@ -116,8 +113,7 @@ class Cart:
         self.u_max = np.asarray(u_max, dtype=float) if u_max is not None else _input_limits(mjcf)
         if self.u_max.shape != (5,) or np.any(self.u_max <= 0):
             raise CartModelError(f"u_max must be 5 positive values, got {self.u_max}")
-        self.sigma_damp, self.damping_max, self.sigma_stop = float(sigma_damp), float(damping_max), float(sigma_stop)
-        self.joint_margin = float(joint_margin)
+        self.rate = ResolvedRate() if rate is None else rate
 
     @staticmethod
     def _check_q(q: np.ndarray) -> np.ndarray:
@@ -150,16 +146,16 @@ class Cart:
     def velocity(self, q: np.ndarray, T_S: np.ndarray, dt: float | None = None) -> CartCommand:
         """The inputs realising the camera twist ``T_S`` in the least-squares sense: ``u = J_c+ T_S``.
 
-        Damped least squares when the smallest singular value of ``J_c`` drops below ``sigma_damp``; the whole
+        Damped least squares when the smallest singular value of ``J_c`` drops below ``rate.sigma_damp``; the whole
         ``u`` is scaled down if any input would exceed its limit. The cart stops (``u = 0``) when ``J_c`` is
-        singular, or when an arm joint within ``joint_margin`` of a limit (or that would cross it within
+        singular, or when an arm joint within ``rate.joint_margin`` of a limit (or that would cross it within
         ``dt``) is driven towards it.
         """
         q = self._check_q(q)
         T_S = np.asarray(T_S, dtype=float).reshape(6)
         S = nonholonomic_map(q)
         J = self.jacobian_local(q) @ S
-        sol = damped_solve(J, T_S, self.sigma_damp, self.damping_max, self.sigma_stop)
+        sol = self.rate.solve(J, T_S)
         if sol.x is None:
             return CartCommand(
                 qdot=np.zeros(6),
@@ -173,10 +169,10 @@ class Cart:
         residual = float(np.linalg.norm(T_S - J @ sol.x))
         u, limited = scale_to_limits(sol.x, self.u_max)
         qdot = S @ u
-        hit = limit_reached(q, qdot, dt, self.q_lower, self.q_upper, self.joint_margin)
+        hit = limit_reached(q, qdot, dt, self.q_lower, self.q_upper, self.rate.joint_margin)
         if hit is not None:
             j, bound = hit
-            msg = f"joint {JOINTS[j]} at {q[j]:.4f} would reach its limit {bound:.4f} (margin {self.joint_margin})"
+            msg = f"joint {JOINTS[j]} at {q[j]:.4f} would reach its limit {bound:.4f} (margin {self.rate.joint_margin})"
             zero = np.zeros(5)
             return CartCommand(
                 qdot=S @ zero,

@@ -147,7 +147,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
         physics_dt=arm_cfg.get("physics_dt"),
     )
     if "joint_margin" in arm_cfg:
-        world.arm.joint_margin = float(arm_cfg["joint_margin"])
+        world.arm.rate.joint_margin = float(arm_cfg["joint_margin"])
     world.check_targets(sc.targets)
     q0 = arm_cfg.get("q0")
     if q0 is not None:

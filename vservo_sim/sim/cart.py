@@ -224,7 +224,7 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
         physics_dt=cfg.get("physics_dt"),
     )
     if "joint_margin" in cfg:
-        world.cart.joint_margin = float(cfg["joint_margin"])
+        world.cart.rate.joint_margin = float(cfg["joint_margin"])
     try:
         world.reset(q0)
     except ValueError as exc:
