@@ -12,13 +12,16 @@ from vservo_sim.features import (
     Circle,
     Cylinder,
     DegenerateGeometryError,
+    Feature,
     FeatureSet,
     Line,
     Point,
     Segment,
     SelectedFeature,
     Sphere,
+    point_interaction,
 )
+from vservo_sim.features.shapes import ImagePoint, SolidPoint
 from vservo_sim.geometry import pose
 from vservo_sim.intrinsics import Intrinsics
 from vservo_sim.sim.ideal import IdealPlant
@@ -136,3 +139,63 @@ def test_pixel_noise_on_a_second_moment_is_twice_the_radius_times_sigma():
     sphere = Sphere([0.0, 0.0, 0.0], 0.05, reduced=True)
     s = sphere.project(CMO)
     np.testing.assert_allclose(sphere.noise_sigma(s, 1e-3), [1e-3, 1e-3, 2.0 * np.sqrt(s[2]) * 1e-3])
+
+
+class _Dot(Feature):
+    """A new feature type written as a user would add one: a dot ``(X, Y)`` (Eqs. 4-5), not derived from Point."""
+
+    kind = "dot"
+    labels = ("X", "Y")
+    angles = (False, False)
+    dims = (1, 1)
+
+    def __init__(self, xyz) -> None:
+        self.xyz = np.asarray(xyz, dtype=float)
+
+    def project(self, cMo):
+        x, y, z = cMo[:3, :3] @ self.xyz + cMo[:3, 3]
+        return np.array([x / z, y / z])
+
+    def terms(self, cMo):
+        return {"z": float((cMo[:3, :3] @ self.xyz + cMo[:3, 3])[2])}
+
+    def interaction_from(self, s, *, z):
+        return point_interaction(float(s[0]), float(s[1]), z)
+
+    def image_shapes(self, s):
+        return [ImagePoint(float(s[0]), float(s[1]))]
+
+    def solids(self):
+        return [SolidPoint(tuple(self.xyz))]
+
+
+def test_a_new_type_needs_only_its_class_and_one_extractor_entry(monkeypatch):
+    """With its class and one line in EXTRACTORS, a new type is tracked in a rendered image, drawn in 2D and
+    3D, checked in view and perturbed by the ideal camera's noise, selections included: no other edit."""
+    from test_vision_support import inverse, look_at, place_camera, scene
+    from test_vision_tracking import OBJECTS
+
+    from vservo_sim.vision.extractors import PointExtractor
+
+    monkeypatch.setitem(EXTRACTORS, _Dot, PointExtractor())
+    dot = _Dot([1.2, 0.0, -0.0198])  # the dark dot of test_vision_tracking's scene
+    model, data, cam = scene(OBJECTS, 320, 240)
+    try:
+        wMc = look_at([1.2, -0.2, 0.4], [1.2, 0.0, -0.02])
+        place_camera(model, data, wMc)
+        cMo = inverse(wMc)
+        for f in (dot, SelectedFeature(dot, ["Y"])):
+            res = FeatureTracker([f], cam.intrinsics).init(cam.rgb(data), cMo=cMo)
+            assert res.ok, res.message
+            px = cam.intrinsics.to_pixels
+            np.testing.assert_allclose(px(res.s_measured), px(dot.project(cMo)), atol=0.5)
+            np.testing.assert_array_equal(res.s, f.from_measured(res.s_measured))
+    finally:
+        cam.close()
+    near = _Dot([0.05, 0.02, 0.0])  # near the optical axis of CMO
+    s = near.project(CMO)
+    assert len(draw_feature(near, s, K).points) == 1 and len(draw_target(near, np.eye(4)).points) == 1
+    fs = FeatureSet([near])
+    assert out_of_view(fs, s, K) is None and out_of_view(fs, s + [5.0, 0.0], K) is not None
+    noisy = IdealPlant(fs, CMO, 0.04, intrinsics=K, noise_px=1.0, seed=3).observe().s
+    assert 0.0 < np.abs(noisy - s).max() < 5.0 / K.fx
