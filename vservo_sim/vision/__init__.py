@@ -35,7 +35,7 @@ fits, LSD initialisation), :mod:`.ellipses`, :mod:`.segments`, :mod:`.points` (b
 from .ellipses import EllipseFit, fit_ellipse, track_ellipse
 from .extractors import EXTRACTORS, extractor_for
 from .lines import EdgeMap, LineFit, edge_map, fit_line, lsd_segments, snap_to_lsd, track_line, track_lines
-from .moving_edges import EdgeSamples, GreyImage, search_normals
+from .moving_edges import EdgeSamples, GreyImage, MovingEdges, search_normals
 from .points import BlobFit, fit_blob
 from .segments import SegmentFit, fit_segment, track_segment
 from .tracker import (
@@ -58,6 +58,7 @@ __all__ = [
     "FeatureTracker",
     "GreyImage",
     "LineFit",
+    "MovingEdges",
     "SegmentFit",
     "TrackResult",
     "UnknownFeatureKind",

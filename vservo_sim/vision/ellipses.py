@@ -18,7 +18,7 @@ import numpy as np
 
 from ..intrinsics import Intrinsics
 from .lines import EdgeMap
-from .moving_edges import SOBEL_PER_GREY_LEVEL, EdgeSamples, GreyImage, search_normals
+from .moving_edges import MOVING_EDGES, EdgeSamples, GreyImage, MovingEdges, search_normals
 
 __all__ = [
     "EllipseFit",
@@ -155,17 +155,15 @@ def track_ellipse(
     s_pred: np.ndarray,
     K: Intrinsics,
     *,
-    band: float = 4.0,
-    step: float = 3.0,
-    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
+    search: MovingEdges = MOVING_EDGES,
     max_angle_deg: float = 30.0,
     passes: int = 2,
 ) -> EllipseFit | None:
     """Measure the ellipse near the prediction ``s_pred`` (normalized moments) by moving edges.
 
-    Sites about every ``step`` px around the predicted outline are searched along its normals within
-    ``band`` px (:func:`.moving_edges.search_normals`); the edge points are fitted (``cv2.fitEllipse``),
-    then those within 1.5 and 1 px (radially) of the fit, twice. When the fit lies over ``band / 2`` px
+    Sites about every ``search.step`` px around the predicted outline are searched along its normals within
+    ``search.band`` px (:func:`.moving_edges.search_normals`); the edge points are fitted (``cv2.fitEllipse``),
+    then those within 1.5 and 1 px (radially) of the fit, twice. When the fit lies over ``search.band / 2`` px
     from the prediction somewhere, the outline is searched again from the fit, up to ``passes`` searches
     in all. Returns ``None`` with fewer than 6 supporting points or a degenerate fit.
     """
@@ -175,15 +173,17 @@ def track_ellipse(
         lam, V = np.linalg.eigh(mu_px)
         if not np.all(lam > 0):
             return None
-        m = max(24, int(np.ceil(perimeter_px(mu_px) / step)))
+        m = max(24, int(np.ceil(perimeter_px(mu_px) / search.step)))
         phi = np.arange(m) * (2.0 * np.pi / m)
         rel = (np.stack([np.cos(phi), np.sin(phi)], axis=1) * np.sqrt(lam)) @ V.T
         normals = rel @ np.linalg.inv(mu_px)
         normals /= np.linalg.norm(normals, axis=1)[:, None]
         sites = centre + rel
-        found = search_normals(grey, sites, normals, band, min_contrast=min_contrast, max_angle_deg=max_angle_deg)
+        found = search_normals(
+            grey, sites, normals, search.band, min_contrast=search.min_contrast, max_angle_deg=max_angle_deg
+        )
         fit = _fit_found(found, K)
-        if fit is None or np.max(np.abs(radial_distance(sites, fit.centre_px, fit.mu_px))) <= 0.5 * band:
+        if fit is None or np.max(np.abs(radial_distance(sites, fit.centre_px, fit.mu_px))) <= 0.5 * search.band:
             break
         centre, mu_px = fit.centre_px, fit.mu_px
     return fit

@@ -19,6 +19,7 @@ from ..features.base import wrap_angle
 from ..intrinsics import Intrinsics, line_to_pixels
 from .ellipses import ellipse_to_pixels, fit_ellipse, track_ellipse
 from .lines import fit_line, snap_to_lsd, track_lines, visible_length
+from .moving_edges import MovingEdges
 from .points import fit_blob
 from .segments import fit_segment, track_segment
 
@@ -35,14 +36,13 @@ class UnknownFeatureKind(ValueError):
 @dataclass(frozen=True)
 class Search:
     """Where and how one frame is searched: the frame (``image``, ``grey``, ``edges``, ``lsd``), the
-    camera, the half-width of the band about the prediction, the spacing of moving-edge sites, their contrast
-    threshold, and whether the whole frame is searched (``whole``; ``snap``: lines first snapped to LSD)."""
+    camera, the half-width of the band about the prediction, the moving-edge search (the same band), and
+    whether the whole frame is searched (``whole``; ``snap``: lines first snapped to LSD)."""
 
     frame: Any
     K: Intrinsics
     band: float
-    step: float
-    contrast: float
+    moving_edges: MovingEdges
     whole: bool
     snap: bool
 
@@ -106,9 +106,7 @@ class SegmentExtractor:
         if search.whole:
             fit, why = fit_segment(search.frame.edges, pred, search.K, band=search.band)
         else:
-            fit, why = track_segment(
-                search.frame.grey, pred, search.K, band=search.band, step=search.step, min_contrast=search.contrast
-            )
+            fit, why = track_segment(search.frame.grey, pred, search.K, search=search.moving_edges)
         if fit is None:
             return None, np.nan, np.nan, why
         return fit.s, fit.residual, fit.support / fit.expected, ""
@@ -147,7 +145,7 @@ class LinesExtractor:
                 )
                 fits.append(fit_line(search.frame.edges, *(snapped or (rho, theta)), K, band=band))
         else:
-            fits = track_lines(search.frame.grey, lines, K, band=band, step=search.step, min_contrast=search.contrast)
+            fits = track_lines(search.frame.grey, lines, K, search=search.moving_edges)
         out, res, sups = [], [], []
         for j, fit in enumerate(fits):
             if fit is None:
@@ -200,9 +198,7 @@ class EllipseExtractor:
         if search.whole:
             fit = fit_ellipse(search.frame.edges, pred, K, band=search.band)
         else:
-            fit = track_ellipse(
-                search.frame.grey, pred, K, band=search.band, step=search.step, min_contrast=search.contrast
-            )
+            fit = track_ellipse(search.frame.grey, pred, K, search=search.moving_edges)
         if fit is None:
             return None, np.nan, np.nan, "no ellipse edge near the prediction"
         return fit.s, fit.residual, fit.support / fit.expected, ""

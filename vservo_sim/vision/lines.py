@@ -21,7 +21,7 @@ import numpy as np
 
 from ..features.base import wrap_angle
 from ..intrinsics import Intrinsics, line_to_pixels, pixel_line_span
-from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage, search_normals, to_grey
+from .moving_edges import MOVING_EDGES, GreyImage, MovingEdges, search_normals, to_grey
 
 __all__ = [
     "EdgeMap",
@@ -306,21 +306,19 @@ def track_lines(
     lines: list[tuple[float, float]],
     K: Intrinsics,
     *,
-    band: float = 4.0,
-    step: float = 3.0,
-    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
+    search: MovingEdges = MOVING_EDGES,
     max_angle_deg: float = 20.0,
     extent: tuple[np.ndarray, np.ndarray] | None = None,
     passes: int = 2,
 ) -> list[LineFit | None]:
     """Measure lines near their predictions ``(rho, theta)`` (normalized) by moving edges.
 
-    Sites every ``step`` px along each predicted line inside the image (or between the two pixel points
-    of ``extent``) are searched along its normal within ``band`` px, all lines' sites at once
+    Sites every ``search.step`` px along each predicted line inside the image (or between the two pixel
+    points of ``extent``) are searched along its normal within ``search.band`` px, all lines' sites at once
     (:func:`.moving_edges.search_normals`). Each line's edge points are fitted robustly (least squares on
     those within 1.5 then 1 px of the median offset and of the previous fit: :func:`_fit_offsets`). A
-    line whose fit lies over ``band / 2`` px from its prediction somewhere in the image (a rotation: only
-    part of it was within the band) is searched again from the fit, up to ``passes`` searches in all. A
+    line whose fit lies over ``search.band / 2`` px from its prediction somewhere in the image (a rotation:
+    only part of it was within the band) is searched again from the fit, up to ``passes`` searches in all. A
     line gets ``None`` when fewer than 5 edge points support it.
     """
     fits: list[LineFit | None] = [None] * len(lines)
@@ -335,6 +333,7 @@ def track_lines(
             if extent is not None:
                 t1, t2 = sorted((float(extent[0] @ d), float(extent[1] @ d)))
                 lo, hi = max(lo, t1), min(hi, t2)
+            step = search.step
             t = np.arange(lo + 0.5 * ((hi - lo) % step), hi, step) if hi - lo >= step else np.zeros(0)
             frames.append((n, r, d))
             sites.append(n * r + t[:, None] * d)
@@ -345,8 +344,8 @@ def track_lines(
             grey,
             np.concatenate(sites),
             np.concatenate(normals),
-            band,
-            min_contrast=min_contrast,
+            search.band,
+            min_contrast=search.min_contrast,
             max_angle_deg=max_angle_deg,
         )
         first = np.cumsum([0] + counts)
@@ -359,7 +358,7 @@ def track_lines(
             fit = _fit_found(found.uv[part], t_m, found.offset[part], *frames[m], lines[i][1], counts[m], K)
             fits[i] = fit
             ends = sites[m][[0, -1]] if counts[m] else np.zeros((0, 2))
-            if fit is not None and len(ends) and np.max(np.abs(ends @ fit.n - fit.r)) > 0.5 * band:
+            if fit is not None and len(ends) and np.max(np.abs(ends @ fit.n - fit.r)) > 0.5 * search.band:
                 again.append(i)
                 preds[i] = (fit.rho, fit.theta)
         if not again:

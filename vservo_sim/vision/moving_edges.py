@@ -19,11 +19,35 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["SOBEL_PER_GREY_LEVEL", "EdgeSamples", "GreyImage", "search_normals", "to_grey"]
+__all__ = [
+    "MOVING_EDGES",
+    "SOBEL_PER_GREY_LEVEL",
+    "EdgeSamples",
+    "GreyImage",
+    "MovingEdges",
+    "search_normals",
+    "to_grey",
+]
 
 #: The L2 Sobel 3x3 magnitude (what Canny thresholds) of a unit grey-level-per-pixel ramp: 8 times the
 #: central difference ``(I(x+1) - I(x-1)) / 2``. Divides the tracker's Canny thresholds into profile contrasts.
 SOBEL_PER_GREY_LEVEL = 8.0
+
+
+
+@dataclass(frozen=True)
+class MovingEdges:
+    """How a predicted primitive is searched for along its normals (what the line, ellipse and segment
+    trackers share): sites about every ``step`` px along it, each searched within ``band`` px either side for
+    an edge of at least ``min_contrast`` grey levels per px."""
+
+    band: float = 4.0
+    step: float = 3.0
+    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL
+
+
+#: The default search of the line and ellipse trackers.
+MOVING_EDGES = MovingEdges()
 
 _COLS = 1024  # cv2.remap wants maps under SHRT_MAX on each side: long sample lists are folded into rows
 

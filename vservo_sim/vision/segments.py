@@ -10,6 +10,7 @@ points (initialisation), :func:`track_segment` moving edges along the predicted 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,9 +18,12 @@ import numpy as np
 from ..features.base import wrap_angle
 from ..intrinsics import Intrinsics
 from .lines import EdgeMap, LineFit, fit_line, track_line
-from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage
+from .moving_edges import GreyImage, MovingEdges
 
 __all__ = ["SegmentFit", "fit_segment", "segment_end_points", "segment_from_end_points", "track_segment"]
+
+#: The default search of :func:`track_segment`: sites every 2 px.
+SEGMENT_MOVING_EDGES = MovingEdges(step=2.0)
 
 
 def segment_end_points(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,14 +139,11 @@ def fit_segment(
 ) -> tuple[SegmentFit | None, str]:
     """Measure the segment near ``s_pred`` from the frame's Canny points; returns ``(fit, "")`` or
     ``(None, reason)``."""
-    pred = _predicted(s_pred, K)
-    if isinstance(pred, str):
-        return None, pred
-    p1, p2, l_px, rho, theta, ext = pred
-    line = fit_line(edges, rho, theta, K, band=band, extent=ext)
-    if line is None:
-        return None, "no edge points along the predicted segment"
-    return _from_line(line, GreyImage(edges.grey), p1, p2, s_pred, K, max_gap, l_px)
+
+    def line_near(rho: float, theta: float, ext) -> LineFit | None:
+        return fit_line(edges, rho, theta, K, band=band, extent=ext)
+
+    return _segment_near(s_pred, K, line_near, lambda: GreyImage(edges.grey), max_gap, 1.0)
 
 
 def track_segment(
@@ -150,18 +151,35 @@ def track_segment(
     s_pred: np.ndarray,
     K: Intrinsics,
     *,
-    band: float = 4.0,
-    step: float = 2.0,
+    search: MovingEdges = SEGMENT_MOVING_EDGES,
     max_gap: float = 4.0,
-    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
 ) -> tuple[SegmentFit | None, str]:
     """Measure the segment near ``s_pred`` by moving edges (:func:`.lines.track_line` on a window along
-    the predicted segment); ``max_gap`` is at least 1.5 ``step``. Returns ``(fit, "")`` or ``(None, reason)``."""
+    the predicted segment); ``max_gap`` is at least 1.5 ``search.step``. Returns ``(fit, "")`` or
+    ``(None, reason)``."""
+
+    def line_near(rho: float, theta: float, ext) -> LineFit | None:
+        return track_line(grey, rho, theta, K, search=search, extent=ext)
+
+    return _segment_near(s_pred, K, line_near, lambda: grey, max(max_gap, 1.5 * search.step), 1.0 / search.step)
+
+
+def _segment_near(
+    s_pred: np.ndarray,
+    K: Intrinsics,
+    line_near: Callable[[float, float, tuple[np.ndarray, np.ndarray]], LineFit | None],
+    grey: Callable[[], GreyImage],
+    max_gap: float,
+    sites_per_px: float,
+) -> tuple[SegmentFit | None, str]:
+    """The segment near ``s_pred``: its supporting line measured by ``line_near(rho, theta, window)``, then
+    its extent along that line (:func:`_from_line`, on the image ``grey()``); ``sites_per_px`` converts the
+    predicted length into the support expected."""
     pred = _predicted(s_pred, K)
     if isinstance(pred, str):
         return None, pred
     p1, p2, l_px, rho, theta, ext = pred
-    line = track_line(grey, rho, theta, K, band=band, step=step, min_contrast=min_contrast, extent=ext)
+    line = line_near(rho, theta, ext)
     if line is None:
         return None, "no edge points along the predicted segment"
-    return _from_line(line, grey, p1, p2, s_pred, K, max(max_gap, 1.5 * step), l_px / step)
+    return _from_line(line, grey(), p1, p2, s_pred, K, max_gap, l_px * sites_per_px)

@@ -28,7 +28,7 @@ from ..geometry import as_matrix
 from ..intrinsics import Intrinsics
 from .extractors import Extractor, Search, UnknownFeatureKind, extractor_for
 from .lines import EdgeMap, edge_map, lsd_segments
-from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage
+from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage, MovingEdges
 
 __all__ = [
     "SEARCHES",
@@ -257,7 +257,8 @@ class FeatureTracker:
         t0 = time.perf_counter()
         frame = _Frame(image, self.canny)
         whole = snap or self.search == "whole_image"
-        search = Search(frame, self.K, band, self.step_px, self.canny[1] / SOBEL_PER_GREY_LEVEL, whole, snap)
+        moving = MovingEdges(band, self.step_px, self.canny[1] / SOBEL_PER_GREY_LEVEL)
+        search = Search(frame, self.K, band, moving, whole, snap)
         reports = []
         for i, (f, pred) in enumerate(zip(self.features, preds)):
             if self._lost[i]:
