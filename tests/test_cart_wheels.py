@@ -192,7 +192,7 @@ def test_swinging_the_arm_into_a_wall_is_a_collision_naming_the_arm():
 
 
 def test_on_a_slippery_floor_the_run_stops_with_slip_instead_of_drifting():
-    """wheel_friction = 0.02: the wheels spin; the run ends with status error 'plant: slip' and the summary
+    """wheel_friction = 0.02: the wheels spin; the run ends with status slip ('plant: slip: ...') and the summary
     reports the slip, while the same run on the normal floor has no slip to report."""
     sc = load_scenario("wall_following", {"cart.features": "exact", "cart.wheel_friction": 0.02, **SMALL})
     plant = make_plant(sc)
@@ -200,7 +200,7 @@ def test_on_a_slippery_floor_the_run_stops_with_slip_instead_of_drifting():
         result = run(sc, plant=plant, max_iterations=20)
     finally:
         plant.close()
-    assert result.status == "error" and "plant: slip" in result.summary["message"]
+    assert result.status == "slip" and "plant: slip" in result.summary["message"]
     slip = result.summary["plant"]["wheel_slip_m_s"]
     assert slip["max"] > slip["slip_stop"] and slip["periods_over_stop"] >= 1
 

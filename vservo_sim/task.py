@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .features.base import wrap_angle
+from .geometry import wrap_angle
+from .limits import scale_to_limits
 
 __all__ = [
     "TaskError",
@@ -200,13 +201,12 @@ class VelocityLimits:
         self.hits = 0
 
     def apply(self, T_S: np.ndarray) -> tuple[np.ndarray, bool]:
-        ratio = np.abs(T_S) / self.vmax
-        r = ratio.max()
-        if r <= 1.0:
+        scaled, limited = scale_to_limits(T_S, self.vmax)
+        if not limited:
             return T_S, False
         self.hits += 1
         if self.mode == "scale":
-            return T_S / r, True
+            return scaled, True
         return np.clip(T_S, -self.vmax, self.vmax), True
 
 

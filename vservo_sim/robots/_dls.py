@@ -6,7 +6,8 @@ Both robots realise a camera twist ``T_S`` through their camera Jacobian ``J`` (
 - ``J`` is singular, and the robot stops, when its smallest singular value is below ``sigma_stop``;
 - below ``sigma_damp`` the pseudo-inverse is damped (Nakamura's variable damping,
   ``lambda^2 = (1 - (sigma_min/sigma_damp)^2) damping_max^2``), ``x = J^T (J J^T + lambda^2 I)^-1 T_S``;
-- the whole ``x`` is scaled down if any component exceeds its limit (the twist keeps its direction);
+- the whole ``x`` is scaled down if any component exceeds its limit (the twist keeps its direction):
+  :func:`vservo_sim.limits.scale_to_limits`, which the task's camera-twist limits use too;
 - a joint within ``joint_margin`` of a limit (or that would cross it within ``dt``), driven towards it,
   stops the robot.
 """
@@ -17,7 +18,54 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DampedSolution", "damped_solve", "scale_to_limits", "limit_reached"]
+from ..limits import scale_to_limits
+
+__all__ = ["DampedSolution", "ResolvedRate", "RobotCommand", "damped_solve", "scale_to_limits", "limit_reached"]
+
+
+@dataclass
+class ResolvedRate:
+    """The settings of the resolved-rate control above, one set per robot.
+
+    Attributes:
+        sigma_damp: below this smallest singular value of ``J``, damped least squares is used (Nakamura's
+            variable damping, ``lambda^2 = (1 - (sigma/sigma_damp)^2) damping_max^2``).
+        damping_max: the largest damping factor (at sigma_min = 0).
+        sigma_stop: below this smallest singular value the robot is declared singular and stops.
+        joint_margin: a joint closer than this (rad, or m) to a limit, and commanded towards it, stops the robot.
+    """
+
+    sigma_damp: float = 0.02
+    damping_max: float = 0.02
+    sigma_stop: float = 1e-5
+    joint_margin: float = 0.02
+
+    def solve(self, J: np.ndarray, b: np.ndarray) -> DampedSolution:
+        """:func:`damped_solve` with these settings."""
+        return damped_solve(J, b, self.sigma_damp, self.damping_max, self.sigma_stop)
+
+
+@dataclass(frozen=True)
+class RobotCommand:
+    """What a robot chose for a camera twist, and what limited it.
+
+    Attributes:
+        qdot: joint velocities (rad/s, m/s for a prismatic or wheel joint).
+        T_S_applied: the camera twist those velocities produce (camera frame, (v, omega)).
+        cond: condition number of ``J_c`` (sigma_max / sigma_min).
+        damping: the damped-least-squares factor used (0 away from singularities).
+        limited: the velocity limits scaled the whole command down.
+        status: ``"ok"``, ``"joint_limit"`` or ``"singular"``; when not ok, the command is zero.
+        message: why, when the status is not ok.
+    """
+
+    qdot: np.ndarray
+    T_S_applied: np.ndarray
+    cond: float
+    damping: float = 0.0
+    limited: bool = False
+    status: str = "ok"
+    message: str = ""
 
 
 @dataclass(frozen=True)
@@ -55,14 +103,6 @@ def damped_solve(
     if sig[-1] < sigma_damp:
         lam2 = (1.0 - (sig[-1] / sigma_damp) ** 2) * damping_max**2
     return DampedSolution(Vt.T @ ((sig / (sig**2 + lam2)) * (U.T @ b)), cond, lam2)
-
-
-def scale_to_limits(x: np.ndarray, x_max: np.ndarray) -> tuple[np.ndarray, bool]:
-    """``x`` scaled as a whole so that ``|x_i| <= x_max_i``, and whether it had to be."""
-    ratio = float(np.max(np.abs(x) / x_max))
-    if ratio > 1.0:
-        return x / ratio, True
-    return x, False
 
 
 def limit_reached(

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..features import Cylinder, Feature, Sphere
 from ..robots.arm import IKError
 from .plant import StepInfo
 from .scene import SceneError, image_settings
@@ -29,8 +30,8 @@ from .world import World
 
 __all__ = ["ArmPlant", "ArmConfigError", "arm_plant"]
 
-#: Scene used for a scenario whose [arm] names none, by the kind of its first target.
-DEFAULT_SCENES = {"cylinder": "ur5_cylinder", "sphere": "ur5_sphere"}
+#: Scene used for a scenario whose [arm] names none, by the class of its first target's primitive.
+DEFAULT_SCENES: dict[type[Feature], str] = {Cylinder: "ur5_cylinder", Sphere: "ur5_sphere"}
 #: Camera defaults when the scenario has no [camera] section.
 DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 45.0}
 
@@ -47,8 +48,9 @@ class ArmPlant(VisionPlant):
         features: the scenario's FeatureSet (primitives in the object frame, ``s_d``).
         dt: the control (camera) period (s).
         tracker_factory: ``tracker_factory(features, intrinsics)`` -> a tracker with the interface of
-            :class:`vservo_sim.vision.FeatureTracker` (``init(image, s_guess)``, ``update(image)``, each
-            returning a result with ``ok``, ``s``, ``message``); default: that class.
+            :class:`vservo_sim.vision.FeatureTracker` (``init(image, cMo=...)``, ``update(image)``, each
+            returning a result with ``ok``, ``s``, ``s_measured``, ``message``; ``measured``, the features the
+            image measures); default: that class.
         start_cMo: where the camera starts (IK), unless ``q0`` is given.
         q0: initial joint configuration.
         supply_terms: also return the 3D terms of the current pose (ground truth, labelled).
@@ -128,17 +130,17 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
     arm_cfg = sc.arm
     scene = arm_cfg.scene
     if scene is None:
-        kind = getattr(getattr(sc.targets[0], "base", sc.targets[0]), "kind", "")
-        if kind not in DEFAULT_SCENES:
-            raise ArmConfigError(f"{sc.path}: arm.scene: no default scene for a {kind!r} target: name one")
-        scene = DEFAULT_SCENES[kind]
+        primitive = sc.targets[0].measured()
+        if type(primitive) not in DEFAULT_SCENES:
+            raise ArmConfigError(f"{sc.path}: arm.scene: no default scene for a {primitive.kind!r} target: name one")
+        scene = DEFAULT_SCENES[type(primitive)]
     try:
         world = World(scene, **image_settings(sc.camera, DEFAULT_CAMERA), physics_dt=arm_cfg.physics_dt)
     except SceneError as exc:
         raise ArmConfigError(f"{sc.path}: arm.scene: {exc}") from exc
     try:
         if arm_cfg.joint_margin is not None:
-            world.arm.joint_margin = float(arm_cfg.joint_margin)
+            world.arm.rate.joint_margin = float(arm_cfg.joint_margin)
         try:
             world.check_targets(sc.targets)
         except SceneError as exc:

@@ -68,13 +68,8 @@ class CartConfigError(InputError):
 
 
 class CartWorld(EyeInHandScene):
-    """A MuJoCo scene holding the cart (``models/cart/cart.xml``) and a body ``target`` (the object frame).
-
-    Args:
-        scene: scene name or path (``vservo_sim.sim.scene.scene_path``).
-        width, height, fovy_deg: the camera image and its vertical field of view (default: the model's).
-        physics_dt: physics step (s); default the scene's.
-        robot_mjcf: the cart MJCF the scene includes (for the Pinocchio model).
+    """A MuJoCo scene holding the cart (``models/cart/cart.xml``) and a body ``target`` (the object frame): an
+    :class:`vservo_sim.sim.scene.EyeInHandScene`, whose arguments it takes (default scene ``cart_room``).
 
     ``q`` is ``(x, y, phi, q1, q2, q3)``; ``q_arm`` its last three (the arm's encoders). ``collision`` is the
     first contact of the cart or the arm with the room (None until one), ``period`` what the last period
@@ -83,30 +78,11 @@ class CartWorld(EyeInHandScene):
 
     base = "kinematic"
     _target_role = "the object frame"
+    ROBOT_MJCF = CART_MJCF
+    DEFAULT_SCENE = "cart_room"
 
-    def __init__(
-        self,
-        scene: str | Path = "cart_room",
-        *,
-        width: int = 640,
-        height: int = 480,
-        fovy_deg: float | None = None,
-        physics_dt: float | None = None,
-        robot_mjcf: str | Path = CART_MJCF,
-        camera: str = "camera",
-        target_body: str = "target",
-    ) -> None:
-        self._robot_mjcf = robot_mjcf
-        super().__init__(
-            scene,
-            width=width,
-            height=height,
-            fovy_deg=fovy_deg,
-            physics_dt=physics_dt,
-            camera=camera,
-            target_body=target_body,
-        )
-        self.reset(np.r_[0.0, 0.0, 0.0, PAPER_ARM_Q])
+    def _home(self) -> np.ndarray:
+        return np.r_[0.0, 0.0, 0.0, PAPER_ARM_Q]
 
     def _attach_robot(self, camera: str) -> None:
         self.cart = Cart(self._robot_mjcf, camera_frame=camera)
@@ -273,13 +249,13 @@ class CartPlant(VisionPlant):
         q = self._q_control()
         u, limited = scale_to_limits(np.r_[0.0, 0.0, qdot_arm], cart.u_max)
         status, message = "ok", ""
-        hit = limit_reached(q[3:], u[2:], self.dt, cart.q_lower[3:], cart.q_upper[3:], cart.joint_margin)
+        hit = limit_reached(q[3:], u[2:], self.dt, cart.q_lower[3:], cart.q_upper[3:], cart.rate.joint_margin)
         if hit is not None:
             j, bound = hit
             status = "joint_limit"
             message = (
                 f"joint {JOINTS[j + 3]} at {q[j + 3]:.4f} would reach its limit {bound:.4f}"
-                f" (margin {cart.joint_margin})"
+                f" (margin {cart.rate.joint_margin})"
             )
             u = np.zeros(5)
         J = cart.jacobian(q)
@@ -436,7 +412,7 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
     except SceneError as exc:
         raise CartConfigError(f"{sc.path}: cart.scene: {exc}") from exc
     if cfg.joint_margin is not None:
-        world.cart.joint_margin = float(cfg.joint_margin)
+        world.cart.rate.joint_margin = float(cfg.joint_margin)
     if cfg.wheel_friction is not None:
         try:
             set_wheel_friction(world, float(cfg.wheel_friction))

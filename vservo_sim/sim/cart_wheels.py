@@ -22,7 +22,6 @@ between its rim speed ``r theta_dot`` (encoder) and the speed of the chassis ove
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -94,26 +93,11 @@ class WheeledCartWorld(EyeInHandScene):
     base = "wheels"
     _target_role = "the object frame"
 
-    def __init__(
-        self,
-        scene: str | Path = "cart_room_wheels",
-        *,
-        width: int = 640,
-        height: int = 480,
-        fovy_deg: float | None = None,
-        physics_dt: float | None = None,
-        robot_mjcf: str | Path = CART_MJCF,
-        camera: str = "camera",
-        target_body: str = "target",
-    ) -> None:
-        self._robot_mjcf = robot_mjcf
-        super().__init__(
-            scene, width=width, height=height, fovy_deg=fovy_deg, physics_dt=physics_dt, camera=camera,
-            target_body=target_body,
-        )
-        self.collision: Collision | None = None
-        self.period: dict[str, float] = {}
-        self.reset(np.r_[0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    ROBOT_MJCF = CART_MJCF
+    DEFAULT_SCENE = "cart_room_wheels"
+
+    def _home(self) -> np.ndarray:
+        return np.zeros(6)
 
     def _attach_robot(self, camera: str) -> None:
         self.cart = Cart(self._robot_mjcf, camera_frame=camera)
@@ -142,6 +126,8 @@ class WheeledCartWorld(EyeInHandScene):
         )
         self._arm_lower = self.cart.q_lower[3:]
         self._arm_upper = self.cart.q_upper[3:]
+        self.collision: Collision | None = None
+        self.period: dict[str, float] = {}
 
     def _link_bodies(self) -> list[int]:
         return [self.model.body(name).id for name in LINKS]

@@ -19,7 +19,6 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Sequence
-from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -27,6 +26,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..features.base import Feature  # noqa: E402
+from ..features.shapes import SolidCylinder, SolidSphere  # noqa: E402
 from ..geometry import inverse  # noqa: E402
 from ..robots.arm import UR5_HOME, UR5_MJCF, Arm  # noqa: E402
 from .scene import SCENES_DIR, EyeInHandScene, SceneError, scene_path  # noqa: E402
@@ -44,41 +44,13 @@ class TargetMismatchError(SceneError):
 
 
 class World(EyeInHandScene):
-    """A scene with an eye-in-hand arm (an :class:`vservo_sim.sim.scene.EyeInHandScene`).
+    """A scene with an eye-in-hand arm (an :class:`vservo_sim.sim.scene.EyeInHandScene`, whose arguments it
+    takes; the robot is the UR5 of ``models/ur5/ur5.xml`` unless ``robot_mjcf`` names another)."""
 
-    Args:
-        scene: scene name or path (see :func:`scene_path`).
-        width, height: image size (px).
-        fovy_deg: the camera's vertical field of view; default: the model's.
-        physics_dt: physics time step (s); default: the scene's ``<option timestep>``.
-        camera: name of the MuJoCo camera (and of the vision-frame site of the arm).
-        target_body: name of the body holding the target (its frame is the object frame).
-        robot_mjcf: the robot's own MJCF, for the Pinocchio model (must be what the scene includes).
-    """
+    ROBOT_MJCF = UR5_MJCF
 
-    def __init__(
-        self,
-        scene: str | Path,
-        *,
-        width: int = 640,
-        height: int = 480,
-        fovy_deg: float | None = None,
-        physics_dt: float | None = None,
-        camera: str = "camera",
-        target_body: str = "target",
-        robot_mjcf: str | Path = UR5_MJCF,
-    ) -> None:
-        self._robot_mjcf = robot_mjcf
-        super().__init__(
-            scene,
-            width=width,
-            height=height,
-            fovy_deg=fovy_deg,
-            physics_dt=physics_dt,
-            camera=camera,
-            target_body=target_body,
-        )
-        self.reset(UR5_HOME if self.arm.nq == UR5_HOME.size else np.zeros(self.arm.nq))
+    def _home(self) -> np.ndarray:
+        return UR5_HOME if self.arm.nq == UR5_HOME.size else np.zeros(self.arm.nq)
 
     # -- construction checks -----------------------------------------------------------------------------
 
@@ -112,34 +84,33 @@ class World(EyeInHandScene):
         bid = self.model.body(self.target_body).id
         geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == bid]
         for feature in targets:
-            base = getattr(feature, "base", feature)
-            kind = getattr(base, "kind", "")
-            if kind not in ("cylinder", "sphere"):
-                continue
-            if not any(self._geom_matches(g, base) for g in geoms):
-                names = [self.model.geom(g).name for g in geoms]
-                raise TargetMismatchError(
-                    f"scene {self.scene.name}: no geom of body {self.target_body!r} (geoms {names}) matches the "
-                    f"scenario's {base.describe()} (object frame)"
-                )
+            for solid in feature.solids():  # a selection's (or a reduced sphere's) whole primitive
+                if not isinstance(solid, SolidCylinder | SolidSphere):
+                    continue
+                if not any(self._geom_matches(g, solid) for g in geoms):
+                    names = [self.model.geom(g).name for g in geoms]
+                    raise TargetMismatchError(
+                        f"scene {self.scene.name}: no geom of body {self.target_body!r} (geoms {names}) matches the "
+                        f"scenario's {feature.describe()} (object frame)"
+                    )
 
-    def _geom_matches(self, g: int, base: Feature) -> bool:
+    def _geom_matches(self, g: int, solid: SolidCylinder | SolidSphere) -> bool:
         gtype, size = self.model.geom_type[g], self.model.geom_size[g]
         pos = self.model.geom_pos[g]
         R = np.empty(9)
         mujoco.mju_quat2Mat(R, self.model.geom_quat[g])
         axis = R.reshape(3, 3)[:, 2]
-        if base.kind == "sphere":
+        if isinstance(solid, SolidSphere):
             return (
                 gtype == mujoco.mjtGeom.mjGEOM_SPHERE
-                and abs(size[0] - base.radius) < TARGET_TOL
-                and np.allclose(pos, base.center, atol=TARGET_TOL)
+                and abs(size[0] - solid.radius) < TARGET_TOL
+                and np.allclose(pos, solid.center, atol=TARGET_TOL)
             )
-        u = base.direction
-        off = pos - base.point
+        u = np.array(solid.direction)
+        off = pos - np.array(solid.point)
         return (
             gtype == mujoco.mjtGeom.mjGEOM_CYLINDER
-            and abs(size[0] - base.radius) < TARGET_TOL
+            and abs(size[0] - solid.radius) < TARGET_TOL
             and abs(abs(axis @ u) - 1.0) < TARGET_TOL
             and np.linalg.norm(off - (off @ u) * u) < TARGET_TOL
         )

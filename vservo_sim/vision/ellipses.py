@@ -4,9 +4,9 @@ The moments are those of ``vservo_sim.features.ellipse``: with ``mu = [[mu20, mu
 ellipse is ``(X - Xc)^T mu^-1 (X - Xc) = 1``, so for semi-axes ``A, B`` at angle ``phi``,
 ``mu = R(phi) diag(A^2, B^2) R(phi)^T`` and a circle of normalized radius ``R`` has ``mu20 = mu02 = R^2``.
 Fits are done in pixels and converted exactly, ``mu = D^-1 mu_px D^-1`` with ``D = diag(fx, fy)``.
-The outline of a sphere is such an ellipse; the reduced sphere feature ``(Xc, Yc, mu)`` is derived with
-:func:`reduced_sphere`. :func:`fit_ellipse` takes the whole frame's Canny points (initialisation);
-:func:`track_ellipse` searches along the predicted outline's normals only (moving edges, tracking).
+The outline of a sphere is such an ellipse (its reduced features ``(Xc, Yc, mu)`` are derived by
+:meth:`vservo_sim.features.Sphere.from_measured`). :func:`fit_ellipse` takes the whole frame's Canny points
+(initialisation); :func:`track_ellipse` searches along the predicted outline's normals only (moving edges, tracking).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 
 from ..intrinsics import Intrinsics
 from .lines import EdgeMap
-from .moving_edges import SOBEL_PER_GREY_LEVEL, EdgeSamples, GreyImage, search_normals
+from .moving_edges import MOVING_EDGES, EdgeSamples, GreyImage, MovingEdges, search_normals
 
 __all__ = [
     "EllipseFit",
@@ -27,7 +27,6 @@ __all__ = [
     "fit_ellipse",
     "perimeter_px",
     "radial_distance",
-    "reduced_sphere",
     "track_ellipse",
 ]
 
@@ -62,13 +61,6 @@ def perimeter_px(mu_px: np.ndarray) -> float:
     a, b = np.sqrt(np.maximum(np.linalg.eigvalsh(mu_px), 0.0))
     h = ((a - b) / (a + b)) ** 2 if a + b > 0 else 0.0
     return float(np.pi * (a + b) * (1.0 + 3.0 * h / (10.0 + np.sqrt(4.0 - 3.0 * h))))
-
-
-def reduced_sphere(s: np.ndarray) -> np.ndarray:
-    """The reduced sphere feature ``(Xc, Yc, mu)`` of §3.2.6 from the 5 moments: ``mu = (mu20 + mu02) / 2``
-    (as :class:`vservo_sim.features.sphere.Sphere` with ``reduced=True``)."""
-    s = np.asarray(s, dtype=float)
-    return np.array([s[0], s[1], 0.5 * (s[2] + s[4])])
 
 
 @dataclass(frozen=True)
@@ -163,17 +155,15 @@ def track_ellipse(
     s_pred: np.ndarray,
     K: Intrinsics,
     *,
-    band: float = 4.0,
-    step: float = 3.0,
-    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
+    search: MovingEdges = MOVING_EDGES,
     max_angle_deg: float = 30.0,
     passes: int = 2,
 ) -> EllipseFit | None:
     """Measure the ellipse near the prediction ``s_pred`` (normalized moments) by moving edges.
 
-    Sites about every ``step`` px around the predicted outline are searched along its normals within
-    ``band`` px (:func:`.moving_edges.search_normals`); the edge points are fitted (``cv2.fitEllipse``),
-    then those within 1.5 and 1 px (radially) of the fit, twice. When the fit lies over ``band / 2`` px
+    Sites about every ``search.step`` px around the predicted outline are searched along its normals within
+    ``search.band`` px (:func:`.moving_edges.search_normals`); the edge points are fitted (``cv2.fitEllipse``),
+    then those within 1.5 and 1 px (radially) of the fit, twice. When the fit lies over ``search.band / 2`` px
     from the prediction somewhere, the outline is searched again from the fit, up to ``passes`` searches
     in all. Returns ``None`` with fewer than 6 supporting points or a degenerate fit.
     """
@@ -183,15 +173,17 @@ def track_ellipse(
         lam, V = np.linalg.eigh(mu_px)
         if not np.all(lam > 0):
             return None
-        m = max(24, int(np.ceil(perimeter_px(mu_px) / step)))
+        m = max(24, int(np.ceil(perimeter_px(mu_px) / search.step)))
         phi = np.arange(m) * (2.0 * np.pi / m)
         rel = (np.stack([np.cos(phi), np.sin(phi)], axis=1) * np.sqrt(lam)) @ V.T
         normals = rel @ np.linalg.inv(mu_px)
         normals /= np.linalg.norm(normals, axis=1)[:, None]
         sites = centre + rel
-        found = search_normals(grey, sites, normals, band, min_contrast=min_contrast, max_angle_deg=max_angle_deg)
+        found = search_normals(
+            grey, sites, normals, search.band, min_contrast=search.min_contrast, max_angle_deg=max_angle_deg
+        )
         fit = _fit_found(found, K)
-        if fit is None or np.max(np.abs(radial_distance(sites, fit.centre_px, fit.mu_px))) <= 0.5 * band:
+        if fit is None or np.max(np.abs(radial_distance(sites, fit.centre_px, fit.mu_px))) <= 0.5 * search.band:
             break
         centre, mu_px = fit.centre_px, fit.mu_px
     return fit

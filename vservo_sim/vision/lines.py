@@ -20,8 +20,8 @@ import cv2
 import numpy as np
 
 from ..features.base import wrap_angle
-from ..intrinsics import Intrinsics
-from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage, search_normals, to_grey
+from ..intrinsics import Intrinsics, line_to_pixels, pixel_line_span
+from .moving_edges import MOVING_EDGES, GreyImage, MovingEdges, search_normals, to_grey
 
 __all__ = [
     "EdgeMap",
@@ -106,15 +106,6 @@ def edge_map(image: np.ndarray, low: float = 20.0, high: float = 60.0) -> EdgeMa
     return EdgeMap(uv=p + t[:, None] * n, normal=n, strength=m0, grey=g)
 
 
-def line_to_pixels(rho: float, theta: float, K: Intrinsics) -> tuple[np.ndarray, float]:
-    """The normalized line ``X cos(theta) + Y sin(theta) = rho`` in pixels: unit normal ``n`` and ``r``
-    with ``n . (u, v) = r``."""
-    a, b = math.cos(theta) / K.fx, math.sin(theta) / K.fy
-    r = rho + a * K.cx + b * K.cy
-    s = math.hypot(a, b)
-    return np.array([a / s, b / s]), r / s
-
-
 def line_to_normalized(n: np.ndarray, r: float, K: Intrinsics) -> tuple[float, float]:
     """A pixel line ``n . (u, v) = r`` as normalized ``(rho, theta)`` (exact, also for ``fx != fy``)."""
     n0, n1 = float(n[0]), float(n[1])
@@ -131,25 +122,9 @@ def orient_line(rho: float, theta: float, theta_ref: float) -> tuple[float, floa
     return float(rho), float(wrap_angle(theta))
 
 
-def _span(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> tuple[float, float]:
-    """Range ``(lo, hi)`` of the abscissa ``t`` along ``d = (-n_y, n_x)`` (from the foot ``n r``) of the
-    pixel line ``n . uv = r`` inside the image shrunk by ``margin``; ``lo >= hi`` when it misses it."""
-    n0, n1 = float(n[0]), float(n[1])
-    p0, d = (n0 * r, n1 * r), (-n1, n0)
-    lo, hi = -math.inf, math.inf
-    for k, (a, b) in enumerate(((-0.5 + margin, width - 0.5 - margin), (-0.5 + margin, height - 0.5 - margin))):
-        if abs(d[k]) < 1e-12:
-            if not a <= p0[k] <= b:
-                return 0.0, 0.0
-            continue
-        t1, t2 = sorted(((a - p0[k]) / d[k], (b - p0[k]) / d[k]))
-        lo, hi = max(lo, t1), min(hi, t2)
-    return float(lo), float(hi)
-
-
 def visible_length(n: np.ndarray, r: float, width: int, height: int, margin: float = 0.0) -> float:
     """Length (px) of the pixel line ``n . uv = r`` inside the image (shrunk by ``margin``)."""
-    lo, hi = _span(n, r, width, height, margin)
+    lo, hi = pixel_line_span(n, r, width, height, margin)
     return max(0.0, hi - lo)
 
 
@@ -331,21 +306,19 @@ def track_lines(
     lines: list[tuple[float, float]],
     K: Intrinsics,
     *,
-    band: float = 4.0,
-    step: float = 3.0,
-    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
+    search: MovingEdges = MOVING_EDGES,
     max_angle_deg: float = 20.0,
     extent: tuple[np.ndarray, np.ndarray] | None = None,
     passes: int = 2,
 ) -> list[LineFit | None]:
     """Measure lines near their predictions ``(rho, theta)`` (normalized) by moving edges.
 
-    Sites every ``step`` px along each predicted line inside the image (or between the two pixel points
-    of ``extent``) are searched along its normal within ``band`` px, all lines' sites at once
+    Sites every ``search.step`` px along each predicted line inside the image (or between the two pixel
+    points of ``extent``) are searched along its normal within ``search.band`` px, all lines' sites at once
     (:func:`.moving_edges.search_normals`). Each line's edge points are fitted robustly (least squares on
     those within 1.5 then 1 px of the median offset and of the previous fit: :func:`_fit_offsets`). A
-    line whose fit lies over ``band / 2`` px from its prediction somewhere in the image (a rotation: only
-    part of it was within the band) is searched again from the fit, up to ``passes`` searches in all. A
+    line whose fit lies over ``search.band / 2`` px from its prediction somewhere in the image (a rotation:
+    only part of it was within the band) is searched again from the fit, up to ``passes`` searches in all. A
     line gets ``None`` when fewer than 5 edge points support it.
     """
     fits: list[LineFit | None] = [None] * len(lines)
@@ -356,10 +329,11 @@ def track_lines(
         for i in todo:
             n, r = line_to_pixels(*preds[i], K)
             d = np.array([-n[1], n[0]])
-            lo, hi = _span(n, r, K.width, K.height, margin=0.5)
+            lo, hi = pixel_line_span(n, r, K.width, K.height, margin=0.5)
             if extent is not None:
                 t1, t2 = sorted((float(extent[0] @ d), float(extent[1] @ d)))
                 lo, hi = max(lo, t1), min(hi, t2)
+            step = search.step
             t = np.arange(lo + 0.5 * ((hi - lo) % step), hi, step) if hi - lo >= step else np.zeros(0)
             frames.append((n, r, d))
             sites.append(n * r + t[:, None] * d)
@@ -370,8 +344,8 @@ def track_lines(
             grey,
             np.concatenate(sites),
             np.concatenate(normals),
-            band,
-            min_contrast=min_contrast,
+            search.band,
+            min_contrast=search.min_contrast,
             max_angle_deg=max_angle_deg,
         )
         first = np.cumsum([0] + counts)
@@ -384,7 +358,7 @@ def track_lines(
             fit = _fit_found(found.uv[part], t_m, found.offset[part], *frames[m], lines[i][1], counts[m], K)
             fits[i] = fit
             ends = sites[m][[0, -1]] if counts[m] else np.zeros((0, 2))
-            if fit is not None and len(ends) and np.max(np.abs(ends @ fit.n - fit.r)) > 0.5 * band:
+            if fit is not None and len(ends) and np.max(np.abs(ends @ fit.n - fit.r)) > 0.5 * search.band:
                 again.append(i)
                 preds[i] = (fit.rho, fit.theta)
         if not again:

@@ -10,6 +10,7 @@ points (initialisation), :func:`track_segment` moving edges along the predicted 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,9 +18,12 @@ import numpy as np
 from ..features.base import wrap_angle
 from ..intrinsics import Intrinsics
 from .lines import EdgeMap, LineFit, fit_line, track_line
-from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage
+from .moving_edges import GreyImage, MovingEdges
 
 __all__ = ["SegmentFit", "fit_segment", "segment_end_points", "segment_from_end_points", "track_segment"]
+
+#: The default search of :func:`track_segment`: sites every 2 px.
+SEGMENT_MOVING_EDGES = MovingEdges(step=2.0)
 
 
 def segment_end_points(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -82,9 +86,12 @@ def _refine_ends(
     return out[0], out[1]
 
 
-def _predicted(s_pred: np.ndarray, K: Intrinsics) -> tuple[np.ndarray, np.ndarray, float, float, float] | str:
-    """Pixel end points, length and the supporting line ``(rho, theta)`` of the predicted segment, or why
-    it cannot be measured."""
+def _predicted(
+    s_pred: np.ndarray, K: Intrinsics
+) -> tuple[np.ndarray, np.ndarray, float, float, float, tuple[np.ndarray, np.ndarray]] | str:
+    """Pixel end points, length and the supporting line ``(rho, theta)`` of the predicted segment, and the
+    window searched along it (the segment lengthened by a quarter, at least 8 px, at each end); or why it
+    cannot be measured."""
     p1, p2 = (K.to_pixels(p) for p in segment_end_points(s_pred))
     l_px = float(np.linalg.norm(p2 - p1))
     if l_px < 3.0:
@@ -95,7 +102,9 @@ def _predicted(s_pred: np.ndarray, K: Intrinsics) -> tuple[np.ndarray, np.ndarra
     d_n = (X2 - X1) / np.linalg.norm(X2 - X1)
     theta = float(np.arctan2(d_n[0], -d_n[1]))  # the normal (-dy, dx): X cos + Y sin = rho
     rho = float(np.array([np.cos(theta), np.sin(theta)]) @ X1)
-    return p1, p2, l_px, rho, theta
+    d_px = (p2 - p1) / l_px
+    margin = max(8.0, 0.25 * l_px)
+    return p1, p2, l_px, rho, theta, (p1 - margin * d_px, p2 + margin * d_px)
 
 
 def _from_line(
@@ -138,16 +147,11 @@ def fit_segment(
 ) -> tuple[SegmentFit | None, str]:
     """Measure the segment near ``s_pred`` from the frame's Canny points; returns ``(fit, "")`` or
     ``(None, reason)``."""
-    pred = _predicted(s_pred, K)
-    if isinstance(pred, str):
-        return None, pred
-    p1, p2, l_px, rho, theta = pred
-    d_px = (p2 - p1) / l_px
-    margin = max(8.0, 0.25 * l_px)
-    line = fit_line(edges, rho, theta, K, band=band, extent=(p1 - margin * d_px, p2 + margin * d_px))
-    if line is None:
-        return None, "no edge points along the predicted segment"
-    return _from_line(line, GreyImage(edges.grey), p1, p2, s_pred, K, max_gap, l_px)
+
+    def line_near(rho: float, theta: float, ext) -> LineFit | None:
+        return fit_line(edges, rho, theta, K, band=band, extent=ext)
+
+    return _segment_near(s_pred, K, line_near, lambda: GreyImage(edges.grey), max_gap, 1.0)
 
 
 def track_segment(
@@ -155,21 +159,35 @@ def track_segment(
     s_pred: np.ndarray,
     K: Intrinsics,
     *,
-    band: float = 4.0,
-    step: float = 2.0,
+    search: MovingEdges = SEGMENT_MOVING_EDGES,
     max_gap: float = 4.0,
-    min_contrast: float = 60.0 / SOBEL_PER_GREY_LEVEL,
 ) -> tuple[SegmentFit | None, str]:
     """Measure the segment near ``s_pred`` by moving edges (:func:`.lines.track_line` on a window along
-    the predicted segment); ``max_gap`` is at least 1.5 ``step``. Returns ``(fit, "")`` or ``(None, reason)``."""
+    the predicted segment); ``max_gap`` is at least 1.5 ``search.step``. Returns ``(fit, "")`` or
+    ``(None, reason)``."""
+
+    def line_near(rho: float, theta: float, ext) -> LineFit | None:
+        return track_line(grey, rho, theta, K, search=search, extent=ext)
+
+    return _segment_near(s_pred, K, line_near, lambda: grey, max(max_gap, 1.5 * search.step), 1.0 / search.step)
+
+
+def _segment_near(
+    s_pred: np.ndarray,
+    K: Intrinsics,
+    line_near: Callable[[float, float, tuple[np.ndarray, np.ndarray]], LineFit | None],
+    grey: Callable[[], GreyImage],
+    max_gap: float,
+    sites_per_px: float,
+) -> tuple[SegmentFit | None, str]:
+    """The segment near ``s_pred``: its supporting line measured by ``line_near(rho, theta, window)``, then
+    its extent along that line (:func:`_from_line`, on the image ``grey()``); ``sites_per_px`` converts the
+    predicted length into the support expected."""
     pred = _predicted(s_pred, K)
     if isinstance(pred, str):
         return None, pred
-    p1, p2, l_px, rho, theta = pred
-    d_px = (p2 - p1) / l_px
-    margin = max(8.0, 0.25 * l_px)
-    ext = (p1 - margin * d_px, p2 + margin * d_px)
-    line = track_line(grey, rho, theta, K, band=band, step=step, min_contrast=min_contrast, extent=ext)
+    p1, p2, l_px, rho, theta, ext = pred
+    line = line_near(rho, theta, ext)
     if line is None:
         return None, "no edge points along the predicted segment"
-    return _from_line(line, grey, p1, p2, s_pred, K, max(max_gap, 1.5 * step), l_px / step)
+    return _from_line(line, grey(), p1, p2, s_pred, K, max_gap, l_px * sites_per_px)
