@@ -1,22 +1,33 @@
-"""Cost of recording a run to Rerun, with and without a 640x480 image: what the control loop pays per step
-(caller side: ``log_step`` + ``log_robot``), the drain at ``close``, the total, and the file size per 100 frames.
+"""Cost of recording a run to Rerun.
 
-Three cases per image setting:
+Default: one ideal cylinder run (``vservo-sim run cylinder --ideal --rrd``: the free camera, exact features,
+no image) of ``--iterations`` (30,000) iterations with the recorder, and the same run without it. Printed:
+the cost per step over iterations 1..W and over N-W+1..N (W = ``--window``, 1,000), as wall time and as the
+process's CPU time (which counts the recorder's worker thread and Rerun's own threads), and their ratio
+(last / first: 1.0 means the recorder's cost per step does not grow with the run; target <= 1.2), beside the
+ideal step's cost without recording over the same windows. Then the close time and the file size. Each
+run is repeated ``--repeat`` times (3), alternating with and without recording; the run with the median
+ratio is shown, with all ratios (a neighbour's load on a shared machine moves one window by 20 %).
+
+Before the camera path was bounded in time (the writer turned the whole path, a growing list, into an array
+every step), the same runs took 1.6 s / 4.5 s / 14.2 s for 1,000 / 5,000 / 10,000 iterations here, and the
+issue measured about 600 s for 30,000.
+
+``--synthetic`` adds the older microbenchmark, with and without a 640x480 image: what the control loop pays
+per step (caller side: ``log_step`` + ``log_robot``), the drain at ``close``, the total and the file size
+per 100 frames, in three cases per image setting:
 
 - ``inline``: ``Recorder(..., background=False)``: drawing, JPEG and writing inside ``log_step``;
 - ``background``: the default: ``log_step`` copies into a queue and a worker thread does the rest;
-- ``loop``: ``background`` inside a loop whose other work is a stand-in for the render (a GIL-releasing
-  OpenCV filter on both cores, about ``--render-ms`` long), timed against the same loop without recording:
-  the worker then competes with the "render" for the two cores, as it does in the real loop.
+- ``loop``: ``background`` inside a loop whose other work is a MuJoCo render, timed against the same loop
+  without recording.
 
-The image is a synthetic scene that changes every frame (a moving disc and line on a shaded background,
-plus mild sensor noise), so neither JPEG nor the file's LZ4 compression sees repeated frames. Each step also
-logs the runner's robot content: six joint velocities, cond(J) and seven link poses.
+The synthetic image changes every frame (a moving disc and line on a shaded background, plus mild sensor
+noise), so neither JPEG nor the file's LZ4 compression sees repeated frames. Each step also logs the
+runner's robot content: six joint velocities, cond(J) and seven link poses.
 
-Before this version (commit 5efa26e, everything inline with one ``rr.log`` per scalar), on the 2-core
-development machine: 1.93 ms/step without an image, 2.83 ms/step with one (300 steps, 4 points, no robot).
-
-Run: ``.venv/bin/python benchmarks/bench_record.py [--steps N] [--render-ms MS]``
+Run: ``.venv/bin/python benchmarks/bench_record.py [--iterations N] [--window W] [--repeat R]``
+``[--synthetic [--steps N]]``
 """
 
 from __future__ import annotations
@@ -31,10 +42,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from vservo_sim import runner
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.geometry import inverse, pose
 from vservo_sim.intrinsics import Intrinsics
 from vservo_sim.record import Recorder
+from vservo_sim.scenario import load_scenario
 
 K = Intrinsics.from_fovy(60.0, 640, 480)
 LINKS = ("base", "shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "camera")
@@ -130,6 +143,75 @@ def run(steps: int, out: Path, mode: str, image_at: Callable[[int], np.ndarray |
     }
 
 
+def long_run(iterations: int, window: int, rrd: Path | None) -> dict:
+    """One ideal cylinder run of ``iterations`` iterations, recorded to ``rrd`` (or not, when None): wall and
+    CPU seconds per step over the first and the last ``window`` iterations, the close time and the file size."""
+    sc = load_scenario("cylinder", {"task.stop.at_convergence": False})
+    plant, task = runner.make_plant(sc, ideal=True), runner.make_task(sc)
+    rec = None
+    if rrd is not None:
+        rec = Recorder(
+            rrd, scenario_name=sc.name, features=sc.features, targets=sc.targets,
+            intrinsics=getattr(plant, "intrinsics", None), wMo=plant.wMo,
+        )  # fmt: skip
+    marks = {0, window, iterations - window, iterations}
+    stamps: dict[int, tuple[float, float]] = {}
+
+    def progress(it: int, _en: float) -> None:  # called every 25 iterations, after iteration it
+        if it in marks:
+            stamps[it] = (time.perf_counter(), time.process_time())
+
+    # iteration `iterations` must run (not be the last observation) for its progress call to come
+    runner.run(sc, plant=plant, task=task, max_iterations=iterations + 1, recorder=rec, progress=progress)
+    c0 = time.perf_counter()
+    if rec is not None:
+        rec.close()
+    close = time.perf_counter() - c0
+
+    def per_step(a: int, b: int) -> tuple[float, float]:
+        (w0, c0), (w1, c1) = stamps[a], stamps[b]
+        return (w1 - w0) / (b - a), (c1 - c0) / (b - a)
+
+    return {
+        "first": per_step(0, window),
+        "last": per_step(iterations - window, iterations),
+        "close": close,
+        "MB": rrd.stat().st_size / 1e6 if rrd is not None else float("nan"),
+    }
+
+
+def _median_ratio(runs: list[dict]) -> dict:
+    """The run whose wall-time ratio (last / first window) is the median of ``runs``."""
+    return sorted(runs, key=lambda r: r["last"][0] / r["first"][0])[len(runs) // 2]
+
+
+def print_long_run(iterations: int, window: int, repeat: int, d: Path) -> None:
+    if window % 25 or iterations % 25 or not 0 < window <= iterations // 2:
+        raise SystemExit("--window and --iterations: multiples of 25, with window <= iterations / 2")
+    plains, recordeds = [], []
+    for _ in range(repeat):  # alternated, so that a neighbour's load hits both alike
+        plains.append(long_run(iterations, window, None))
+        recordeds.append(long_run(iterations, window, d / "cylinder.rrd"))
+    plain, recorded = _median_ratio(plains), _median_ratio(recordeds)
+    a, b = f"1-{window:,}", f"{iterations - window + 1:,}-{iterations:,}"
+    print(f"ideal cylinder run, {iterations:,} iterations: us per step over iterations {a} and {b}")
+    all_ratios = ", ".join(f"{r['last'][0] / r['first'][0]:.2f}" for r in recordeds)
+    print(f"(median of {repeat} runs by wall-time ratio; the recorded runs' ratios: {all_ratios})")
+    cols = (f"wall {a}", f"wall {b}", "ratio", f"CPU {a}", f"CPU {b}", "ratio")
+    print(f"{'':20s}" + "".join(f"{c:>19s}" if c != "ratio" else f"{c:>7s}" for c in cols))
+    for label, r in (("without recording", plain), ("with --rrd", recorded)):
+        (w0, c0), (w1, c1) = r["first"], r["last"]
+        figures = (w0 * 1e6, w1 * 1e6, w1 / w0, c0 * 1e6, c1 * 1e6, c1 / c0)
+        print(f"{label:20s}" + "".join(f"{x:7.2f}" if k in (2, 5) else f"{x:19.1f}" for k, x in enumerate(figures)))
+    (w0, c0), (w1, c1) = recorded["first"], recorded["last"]
+    (p0, q0), (p1, q1) = plain["first"], plain["last"]
+    print(
+        f"recording's own cost per step (with - without): wall {(w0 - p0) * 1e6:.1f} -> {(w1 - p1) * 1e6:.1f} us, "
+        f"CPU {(c0 - q0) * 1e6:.1f} -> {(c1 - q1) * 1e6:.1f} us; close {recorded['close'] * 1e3:.0f} ms; "
+        f"file {recorded['MB']:.1f} MB"
+    )
+
+
 def _median(results: list[dict]) -> dict:
     return sorted(results, key=lambda r: r["total"])[len(results) // 2]
 
@@ -140,36 +222,47 @@ def _row(label: str, r: dict, extra: str = "") -> str:
     )
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=300)
-    ap.add_argument("--rounds", type=int, default=3, help="alternated rounds of the rendered loop (median kept)")
-    args = ap.parse_args()
+def print_synthetic(steps: int, rounds: int, d: Path) -> None:
     rng = np.random.default_rng(0)
-    frames = [synthetic_image(i, rng, K) for i in range(args.steps)]
-    print(f"{args.steps} steps, 4 points, 6 qdot + cond(J) + {len(LINKS)} link poses per step, 640x480")
+    frames = [synthetic_image(i, rng, K) for i in range(steps)]
+    print(f"{steps} steps, 4 points, 6 qdot + cond(J) + {len(LINKS)} link poses per step, 640x480")
     print(f"{'case':40s} {'caller':>7s} {'p95':>7s} {'close':>7s} {'total':>7s} {'MB/100':>7s}")
-    with tempfile.TemporaryDirectory() as d:
-        for label, at in (("no image", lambda i: None), ("JPEG q85", lambda i: frames[i])):
-            for mode in ("inline", "background"):
-                print(_row(f"recording only, {label}, {mode}", run(args.steps, Path(d), mode, at)))
-        render = Render()
-        try:
-            for label, keep in (("no image", False), ("JPEG q85", True)):
-                results: dict[str, list[dict]] = {m: [] for m in ("none", "inline", "background")}
-                for _ in range(args.rounds):  # alternated: a neighbour's load hits every mode alike
-                    for mode, rs in results.items():
-                        rs.append(run(args.steps, Path(d), mode, render.source(keep)))
-                base = _median(results["none"])["total"]
+    for label, at in (("no image", lambda i: None), ("JPEG q85", lambda i: frames[i])):
+        for mode in ("inline", "background"):
+            print(_row(f"recording only, {label}, {mode}", run(steps, d, mode, at)))
+    render = Render()
+    try:
+        for label, keep in (("no image", False), ("JPEG q85", True)):
+            results: dict[str, list[dict]] = {m: [] for m in ("none", "inline", "background")}
+            for _ in range(rounds):  # alternated: a neighbour's load hits every mode alike
                 for mode, rs in results.items():
-                    r = _median(rs)
-                    print(_row(f"render loop, {label}, {mode}", r, f"  x{r['total'] / base:.3f} of the loop alone"))
-        finally:
-            render.close()
+                    rs.append(run(steps, d, mode, render.source(keep)))
+            base = _median(results["none"])["total"]
+            for mode, rs in results.items():
+                r = _median(rs)
+                print(_row(f"render loop, {label}, {mode}", r, f"  x{r['total'] / base:.3f} of the loop alone"))
+    finally:
+        render.close()
     print(
         "ms per step: caller = log_step + log_robot (mean, 95th percentile); close = the drain at close (ms);"
         " total = (loop + close) / steps; MB/100 = file size per 100 frames"
     )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--iterations", type=int, default=30_000, help="length of the ideal cylinder run")
+    ap.add_argument("--window", type=int, default=1_000, help="iterations averaged at the start and at the end")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each kind (the median ratio is shown)")
+    ap.add_argument("--synthetic", action="store_true", help="also run the synthetic per-step microbenchmark")
+    ap.add_argument("--steps", type=int, default=300, help="steps of the synthetic cases")
+    ap.add_argument("--rounds", type=int, default=3, help="alternated rounds of the rendered loop (median kept)")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        print_long_run(args.iterations, args.window, args.repeat, Path(d))
+        if args.synthetic:
+            print()
+            print_synthetic(args.steps, args.rounds, Path(d))
 
 
 if __name__ == "__main__":

@@ -192,6 +192,28 @@ def test_camera_path_grows_by_one_centre_per_step(square_run):
     np.testing.assert_allclose(np.array(strips[-1][0]), [st["wMc"][:3, 3] for st in logged], atol=1e-6)
 
 
+@pytest.mark.parametrize("bound", [3, 4])
+def test_a_long_camera_path_is_drawn_with_a_bounded_number_of_vertices(tmp_path, monkeypatch, bound):
+    """However long the run, each step's path strip has at most bound + 1 vertices, taken in order from the
+    logged centres, from the first centre to the current one (so the work per step does not grow)."""
+    monkeypatch.setattr(record_writer, "MAX_PATH_VERTICES", bound)
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    logged = record_run(tmp_path / "long.rrd", fs, SQUARE, images=False)
+    centres = np.array([st["wMc"][:3, 3] for st in logged])
+    its, strips = columns(tmp_path / "long.rrd", "/world/camera_path", "LineStrips3D:strips")
+    assert its == list(range(STEPS))
+    for i, cell in zip(its, strips):
+        strip = np.array(cell[0])
+        assert 1 <= len(strip) <= bound + 1
+        np.testing.assert_allclose(strip[0], centres[0], atol=1e-6)
+        np.testing.assert_allclose(strip[-1], centres[i], atol=1e-6)
+        picked = [int(np.argmin(np.linalg.norm(centres[: i + 1] - v, axis=1))) for v in strip]
+        np.testing.assert_allclose(strip, centres[picked], atol=1e-6)  # every vertex is a logged centre
+        assert picked == sorted(set(picked))  # in order, none twice
+    assert len(np.array(strips[-1][0])) > bound // 2  # subsampled, not cut to the first and last centres
+
+
 def test_pinhole_is_static_with_the_intrinsics_and_rdf_convention(tmp_path):
     """The frustum is a static Pinhole with K, the image size and camera_xyz RDF (our x right, y down, z fwd)."""
     path = tmp_path / "p.rrd"

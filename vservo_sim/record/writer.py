@@ -34,10 +34,43 @@ from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS, _entity_part
 from .errors import RecordingError
 from .items import _STOP, _describe, _Links, _Series, _Step
 
-#: Most vertices kept in the drawn camera path (older vertices are subsampled so a step costs O(1)).
+#: Most vertices kept in the drawn camera path besides the latest centre (see :class:`_CameraPath`).
 MAX_PATH_VERTICES = 256
 #: Steps buffered by the worker between two writes of the series to the file.
 FLUSH_EVERY = 200
+
+
+class _CameraPath:
+    """The camera centres drawn as ``world/camera_path``, in constant time and memory per step.
+
+    Every ``stride``-th centre is kept (the first one included); when more than ``max_vertices`` are kept,
+    every other one is dropped and the stride doubles. The strip logged at a step is the kept centres, then
+    the latest one when it is not kept: it starts at the start, ends at the camera, and has at most
+    ``max_vertices + 1`` vertices, however long the run.
+    """
+
+    def __init__(self, max_vertices: int) -> None:
+        self._xyz = np.empty((max_vertices + 1, 3))
+        self._step = np.empty(max_vertices + 1, dtype=np.int64)
+        self._n = 0
+        self._stride = 1
+        self._count = 0
+
+    def add(self, centre: np.ndarray) -> np.ndarray:
+        """Add the centre of the next step; return the strip to draw (a new ``(m, 3)`` array)."""
+        i = self._count
+        self._count += 1
+        if i % self._stride == 0:
+            self._xyz[self._n], self._step[self._n] = centre, i
+            self._n += 1
+            if self._n == len(self._xyz):  # one over the bound: keep every other centre, double the stride
+                self._n = (self._n + 1) // 2
+                self._xyz[: self._n] = self._xyz[::2].copy()
+                self._step[: self._n] = self._step[::2].copy()
+                self._stride *= 2
+        if self._step[self._n - 1] == i:
+            return self._xyz[: self._n].copy()
+        return np.vstack([self._xyz[: self._n], np.reshape(centre, (1, 3))])
 
 
 class _Writer:
@@ -48,7 +81,7 @@ class _Writer:
         self.error_paths = [f"plots/error/{_entity_part(lab)}" for lab in features.labels]
         self.measurement_paths = [p.replace("plots/error/", "plots/measurement_error/", 1) for p in self.error_paths]
         self._buffers: dict[object, _Buffer] = {}
-        self._path: list[np.ndarray] = []
+        self._path = _CameraPath(MAX_PATH_VERTICES)
         self._s_d: np.ndarray | None = None
         self._now: tuple[int, float] = (0, 0.0)
         self._steps = 0
@@ -104,11 +137,7 @@ class _Writer:
         self._row("camera", lambda: _send_transforms(["world/camera"]), M)
         if self._steps == 0:
             self.rec.log("world/camera_start", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
-        self._path.append(M[:3, 3])
-        path = np.asarray(self._path)
-        if len(path) > MAX_PATH_VERTICES:
-            stride = -(-len(path) // MAX_PATH_VERTICES)
-            path = np.vstack([path[:-1:stride], path[-1:]])
+        path = self._path.add(M[:3, 3])
         self._row("path", lambda: _send_one("world/camera_path", _strips3d_columns), path)
         if st.image is not None:
             yield_to_foreground()
