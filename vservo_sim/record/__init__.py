@@ -3,6 +3,10 @@
 A recording (one ``.rrd`` file, written offline) holds, on the timelines ``iteration`` (sequence) and
 ``time`` (duration):
 
+- ``writer`` (static JSON): the recording format and the vservo-sim and rerun-sdk versions that wrote it;
+- ``summary`` (static JSON): the run's summary, given to :meth:`Recorder.close` (``close(summary)``) when the
+  run has ended, however it ended (``status = "interrupted"`` after a signal). Only a closed recording holds
+  one, and a closed recording has Rerun's footer: replay calls a file without either incomplete;
 - ``world/targets/<k>_<kind>``: the target primitives in world coordinates (static);
 - ``world/camera``: the camera pose ``wMc`` (with its axes); ``world/camera/image``: its pinhole (frustum,
   RDF = our x right, y down, z forward), the JPEG image and the current / desired / true features drawn in
@@ -22,15 +26,16 @@ releases the GIL) and buffers every series; the buffers go to the file as column
 :data:`FLUSH_EVERY` steps and at :meth:`Recorder.close`, which drains the queue and finishes the file. The
 queue is processed in order, so the content does not depend on thread timing; a full queue blocks the
 caller rather than dropping a frame. A failure in the worker is raised as :class:`RecordingError` by the
-next ``log_*`` call or by ``close``.
+next ``log_*`` call or by ``close``. ``close`` is safe after an exception raised in the caller's thread in
+the middle of a ``log_*`` call, safe twice, and bounded in time when the worker died or hangs.
 
 The public API is re-exported here; tuning constants are read where they are used (``writer.FLUSH_EVERY``,
 ``recorder.QUEUE_STEPS``), so that is where a test patches them.
 
 Modules: :mod:`.recorder` (the caller side, the queue and the static scene), :mod:`.items` (what is queued),
 :mod:`.writer` (the worker: drawings, JPEG, buffered series), :mod:`.columns` (buffers as Rerun columns),
-:mod:`.entities` (shared entity paths), :mod:`.layout` (the blueprint), :mod:`.replay` (reading back and
-``vservo-sim replay``), :mod:`.errors`.
+:mod:`.entities` (shared entity paths), :mod:`.metadata` (the ``writer`` and ``summary`` documents),
+:mod:`.layout` (the blueprint), :mod:`.replay` (reading back and ``vservo-sim replay``), :mod:`.errors`.
 """
 
 from __future__ import annotations
@@ -38,7 +43,8 @@ from __future__ import annotations
 from .entities import IMAGE, TWIST_LABELS
 from .errors import RecordingError
 from .layout import blueprint
-from .recorder import DEFAULT_INTRINSICS, QUEUE_STEPS, Recorder
+from .metadata import FORMAT, SUMMARY, WRITER, strict_json
+from .recorder import CLOSE_TIMEOUT, DEFAULT_INTRINSICS, QUEUE_STEPS, Recorder
 from .replay import EntitySummary, RecordingSummary, cmd_replay, format_summary, read_scalars, summarize
 from .writer import FLUSH_EVERY
 
@@ -53,6 +59,11 @@ __all__ = [
     "cmd_replay",
     "blueprint",
     "DEFAULT_INTRINSICS",
+    "CLOSE_TIMEOUT",
+    "FORMAT",
+    "SUMMARY",
+    "WRITER",
+    "strict_json",
     "FLUSH_EVERY",
     "IMAGE",
     "QUEUE_STEPS",

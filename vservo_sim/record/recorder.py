@@ -7,6 +7,7 @@ import logging
 import os
 import queue
 import threading
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS
 from .errors import RecordingError
 from .items import _STOP, _describe, _Links, _Series, _Step
 from .layout import blueprint
+from .metadata import SUMMARY, WRITER, log_json, strict_json, writer_info
 from .writer import _work, _Writer
 
 log = logging.getLogger(__package__)
@@ -30,6 +32,11 @@ log = logging.getLogger(__package__)
 DEFAULT_INTRINSICS = Intrinsics.from_fovy(60.0, 640, 480)
 #: Steps waiting in the queue before log_step blocks (640x480 RGB: about 0.9 MB each).
 QUEUE_STEPS = 32
+#: Longest :meth:`Recorder.close` waits for the worker to write what is queued (s) before finishing the file
+#: without it (a worker that hangs must not hang the caller's exit).
+CLOSE_TIMEOUT = 30.0
+#: How often a caller blocked on a full queue checks that the worker is still alive (s).
+_POLL = 0.2
 
 CURRENT_COLOR = (40, 220, 60)
 DESIRED_COLOR = (230, 40, 40)
@@ -80,7 +87,8 @@ class Recorder:
         self.wMo = as_matrix(wMo)
         self.jpeg_quality = int(jpeg_quality)
         self._steps = 0
-        self._closed = False
+        self._closed = False  # no more log_* calls
+        self._finished = False  # the file has its footer
         self._failure: tuple[str, Exception] | None = None
         self._reported = False
         self.rec = rr.RecordingStream("vservo-sim", recording_id=f"{scenario_name}-{os.getpid()}-{id(self):x}")
@@ -91,11 +99,15 @@ class Recorder:
         self._log_static(scenario_name, targets, image_plane_distance)
         self.rec.send_blueprint(blueprint())
         self._queue: queue.Queue | None = None
+        self._drained = threading.Event()  # set by the worker once it has written everything, at _STOP
         self._thread: threading.Thread | None = None
         if background:
             self._queue = queue.Queue(maxsize=QUEUE_STEPS)
             self._thread = threading.Thread(
-                target=_work, args=(self._queue, self._writer, self._fail), name="vservo-record", daemon=True
+                target=_work,
+                args=(self._queue, self._writer, self._fail, self._drained),
+                name="vservo-record",
+                daemon=True,
             )
             self._thread.start()
 
@@ -103,6 +115,7 @@ class Recorder:
 
     def _log_static(self, scenario_name: str, targets: Sequence[Feature], plane: float) -> None:
         rec, K = self.rec, self.K
+        log_json(rec, WRITER, strict_json(writer_info()))
         lines = [f"# {scenario_name}", "", "features:"] + [f"- {f.describe()}" for f in self.features.features]
         rec.log("scenario", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -155,9 +168,21 @@ class Recorder:
         if self._closed:
             raise RecordingError(f"{what} on a closed Recorder")
 
+    def _put(self, item: object, *, deadline: float | None = None) -> bool:
+        """Queue ``item`` for the worker; False when the worker is gone or ``deadline`` (monotonic) passed."""
+        while True:
+            try:
+                self._queue.put(item, timeout=_POLL)
+                return True
+            except queue.Full:
+                if not self._thread.is_alive() or (deadline is not None and time.monotonic() > deadline):
+                    return False
+
     def _submit(self, item: _Step | _Links | _Series) -> None:
         if self._queue is not None:
-            self._queue.put(item)
+            if not self._put(item):
+                self._check("")
+                raise RecordingError(f"the recording worker of {self.path} has stopped")
             return
         try:
             self._writer.handle(item)
@@ -258,30 +283,68 @@ class Recorder:
         """Number of steps logged so far."""
         return self._steps
 
-    def close(self) -> None:
-        """Drain the queue, write what is buffered and finish the file (idempotent).
+    def close(self, summary: Mapping[str, Any] | None = None) -> None:
+        """Write what is queued and buffered, log ``summary``, and finish the file with its footer.
+
+        Call it once the run has ended, however it ended: after an exception raised in the caller's thread in
+        the middle of a ``log_*`` call (a KeyboardInterrupt, or an exception raised by a signal handler), a
+        failed or dead worker, or a worker that hangs (it waits at most :data:`CLOSE_TIMEOUT`). A second call
+        does nothing. The file is finished even when this raises.
+
+        Args:
+            summary: the run's summary (e.g. ``status``, ``iterations``, ``final_error_norm``), logged
+                statically at ``summary`` as strict JSON (NaN and infinities become ``null``). A recording
+                without a summary replays as incomplete: give one for every run that ended, interrupted
+                ones included (``status = "interrupted"``).
 
         Raises:
-            RecordingError: when the worker failed and no ``log_*`` call has reported it yet.
+            RecordingError: when the worker failed and no ``log_*`` call has reported it yet, or when
+                ``summary`` has a value with no JSON form.
         """
-        if self._closed:
+        if self._finished:
             return
         self._closed = True
+        text, bad_summary = None, None
         try:
-            if self._thread is not None:
-                self._queue.put(_STOP)
-                self._thread.join()
-            else:
+            if summary is not None:
                 try:
-                    self._writer.flush()
-                except Exception as exc:
-                    self._fail("the final write", exc)
+                    text = strict_json(summary)
+                except RecordingError as exc:
+                    bad_summary = exc
+            self._stop_worker()
         finally:
-            self.rec.flush()
-            self.rec.disconnect()
+            try:
+                if text is not None:
+                    log_json(self.rec, SUMMARY, text)
+            finally:
+                self.rec.flush()
+                self.rec.disconnect()
+                self._finished = True
         log.info("recorded %d steps to %s", self._steps, self.path)
         if self._failure is not None and not self._reported:
             self._check("close")
+        if bad_summary is not None:
+            raise bad_summary
+
+    def _stop_worker(self) -> None:
+        """Let the worker (or, inline, the writer) write everything, waiting at most CLOSE_TIMEOUT."""
+        if self._thread is None:
+            try:
+                self._writer.flush()
+            except Exception as exc:
+                self._fail("the final write", exc)
+            return
+        deadline = time.monotonic() + CLOSE_TIMEOUT
+        if self._thread.is_alive() and self._put(_STOP, deadline=deadline):
+            self._thread.join(max(0.0, deadline - time.monotonic()))
+        if self._thread.is_alive():
+            self._fail("close", TimeoutError(f"the worker did not finish within {CLOSE_TIMEOUT:g} s"))
+        elif not self._drained.is_set():  # it died before _STOP: write what it had buffered
+            self._fail("close", RuntimeError("the worker stopped before writing every step"))
+            try:
+                self._writer.flush()
+            except Exception as exc:
+                log.error("recording to %s: the buffered steps could not be written: %s", self.path, exc)
 
     def __enter__(self) -> Recorder:
         return self

@@ -7,6 +7,7 @@ the end it writes its buffers with ``send_columns``.
 from __future__ import annotations
 
 import queue
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -179,9 +180,10 @@ class _Writer:
         self._row("joints", lambda: _send_one("world/robot/joints", _joints_columns), (links.names, origins))
 
 
-def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None]) -> None:
-    """The worker thread: handle items in order until _STOP, then write what is buffered. After a failure,
-    later items are drained unhandled (the caller never blocks on a full queue) and the rest is still written."""
+def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None], drained: threading.Event) -> None:
+    """The worker thread: handle items in order until _STOP, then write what is buffered and set ``drained``.
+    After a failure, later items are drained unhandled (the caller never blocks on a full queue) and the rest
+    is still written."""
     failed = False
     while (item := q.get()) is not _STOP:
         if failed:
@@ -196,3 +198,4 @@ def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None
         writer.flush()
     except Exception as exc:
         fail("the final write", exc)
+    drained.set()

@@ -1,0 +1,264 @@
+"""Closing a recording: the run summary inside it, and a finished file however the run ended."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+
+from vservo_sim.features import FeatureSet, Point
+from vservo_sim.geometry import pose
+from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.record import Recorder, RecordingError
+from vservo_sim.record import recorder as record_recorder
+from vservo_sim.record import writer as record_writer
+from vservo_sim.record.metadata import FORMAT
+
+K = Intrinsics.from_fovy(60.0, 64, 48)
+SQUARE = [Point(p) for p in ([-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0])]
+
+
+def step(i: int) -> dict:
+    """log_step arguments of step i (four points, a small image)."""
+    z = np.full(8, 0.01 * i)
+    img = np.full((K.height, K.width, 3), i % 256, np.uint8)
+    return dict(iteration=i, t=0.04 * i, s=z, s_d=z, error=z, error_norm=0.1 / (i + 1), T_S=np.zeros(6),
+                wMc=pose([0.0, 0.0, -1.0 + 0.01 * i]), image=img)  # fmt: skip
+
+
+def recorder(path: Path, **kw) -> Recorder:
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    return Recorder(path, scenario_name="close", features=fs, targets=SQUARE, intrinsics=K, wMo=np.eye(4), **kw)
+
+
+def has_footer(path: Path) -> bool:
+    """Whether the file ends with Rerun's footer (what `rerun rrd verify` asks of a finished file)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            rr.chunk.RrdReader(path).store()
+        except RuntimeError:
+            return False
+    return True
+
+
+def static_json(path: Path, entity: str):
+    """The JSON document logged statically at ``entity``, or None."""
+    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
+        if ch.entity_path == "/" + entity and ch.is_static:
+            return json.loads(ch.to_record_batch().column("TextDocument:text").to_pylist()[0][0])
+    return None
+
+
+def iterations(path: Path) -> list[int]:
+    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
+        if ch.entity_path == "/plots/error_norm" and not ch.is_static:
+            return sorted(ch.to_record_batch().column("iteration").to_pylist())
+    return []
+
+
+def within(seconds: float, fn) -> None:
+    """Run ``fn`` on a daemon thread; fail (rather than hang the suite) when it takes longer than ``seconds``.
+    Its exception, if any, is raised here."""
+    out: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            fn()
+        except BaseException as exc:  # noqa: BLE001 - handed back to the test
+            out.append(exc)
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    t.join(seconds)
+    assert not t.is_alive(), f"still blocked after {seconds} s"
+    if out:
+        raise out[0]
+
+
+def test_close_logs_the_summary_as_strict_json_and_finishes_the_file(tmp_path):
+    """close(summary) stores the summary at `summary`; NaN and infinities become null; the file has a footer."""
+    path = tmp_path / "s.rrd"
+    rec = recorder(path)
+    for i in range(3):
+        rec.log_step(**step(i))
+    rec.close({"status": "converged", "iterations": np.int64(3), "final_error_norm": float("nan"),
+               "limits": {"max": np.array([0.5, np.inf])}, "path": Path("a/b.toml")})  # fmt: skip
+    assert has_footer(path)
+    assert static_json(path, "summary") == {
+        "status": "converged", "iterations": 3, "final_error_norm": None, "limits": {"max": [0.5, None]},
+        "path": "a/b.toml",
+    }  # fmt: skip
+    assert iterations(path) == [0, 1, 2]
+
+
+def test_the_recording_names_the_versions_that_wrote_it(tmp_path):
+    """The static `writer` document gives the recording format and the vservo-sim and rerun-sdk versions."""
+    import vservo_sim
+
+    path = tmp_path / "w.rrd"
+    recorder(path).close()
+    info = static_json(path, "writer")
+    assert info["vservo_sim"] == vservo_sim.__version__ and info["rerun_sdk"] == rr.__version__
+    assert info["format"] == FORMAT
+
+
+def test_a_recording_closed_without_a_summary_holds_none(tmp_path):
+    """Without a summary, close still finishes the file, and no `summary` entity exists."""
+    path = tmp_path / "n.rrd"
+    recorder(path).close()
+    assert has_footer(path) and static_json(path, "summary") is None
+
+
+def test_a_second_close_does_nothing(tmp_path):
+    """close twice: the second call neither raises nor replaces the summary."""
+    path = tmp_path / "twice.rrd"
+    rec = recorder(path)
+    rec.log_step(**step(0))
+    rec.close({"status": "max_iterations"})
+    rec.close({"status": "other"})
+    assert static_json(path, "summary") == {"status": "max_iterations"}
+
+
+def test_a_summary_without_a_json_form_is_an_error_and_the_file_is_still_finished(tmp_path):
+    """A value that JSON cannot hold raises RecordingError naming its key, after the file was finished."""
+    path = tmp_path / "bad.rrd"
+    rec = recorder(path)
+    rec.log_step(**step(0))
+    with pytest.raises(RecordingError, match=r"summary\.plant\.obj is a object"):
+        rec.close({"plant": {"obj": object()}})
+    assert has_footer(path) and iterations(path) == [0]
+
+
+@pytest.mark.parametrize("queued", [True, False], ids=["after-the-put", "before-the-put"])
+def test_close_after_an_interruption_inside_log_step_keeps_every_whole_step(tmp_path, queued):
+    """A KeyboardInterrupt raised in the middle of log_step (as a signal handler raises it), then
+    close(summary): the file is finished, holds the steps before (and the step itself when it was queued),
+    and its summary says interrupted."""
+    path = tmp_path / "int.rrd"
+    rec = recorder(path)
+    for i in range(5):
+        rec.log_step(**step(i))
+    put = rec._queue.put
+
+    def interrupted(item, **kw):
+        if queued:
+            put(item, **kw)
+        raise KeyboardInterrupt
+
+    rec._queue.put = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        rec.log_step(**step(5))
+    rec._queue.put = put
+    rec.close({"status": "interrupted", "iterations": 5})
+    assert has_footer(path)
+    assert static_json(path, "summary")["status"] == "interrupted"
+    assert iterations(path) == list(range(6 if queued else 5))
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
+def test_a_dead_worker_blocks_neither_log_step_nor_close(tmp_path, monkeypatch):
+    """When the worker thread dies (not through an Exception), a caller on a full queue gets a RecordingError
+    instead of waiting for ever, and close finishes the file with the summary."""
+    monkeypatch.setattr(record_recorder, "QUEUE_STEPS", 2)
+
+    def die(self, item):
+        raise SystemExit  # ends the thread without the worker's own error handling
+
+    monkeypatch.setattr(record_writer._Writer, "handle", die)
+    path = tmp_path / "dead.rrd"
+    rec = recorder(path)
+
+    def log_ten() -> None:
+        for i in range(10):
+            rec.log_step(**step(i))
+
+    with pytest.raises(RecordingError, match="worker .* has stopped"):
+        within(10.0, log_ten)
+    with pytest.raises(RecordingError, match="stopped before writing every step"):
+        within(10.0, lambda: rec.close({"status": "error"}))
+    assert has_footer(path) and static_json(path, "summary") == {"status": "error"}
+
+
+def test_a_hung_worker_delays_close_by_at_most_close_timeout(tmp_path, monkeypatch):
+    """A worker stuck in a step: close gives up after CLOSE_TIMEOUT, says so, and still finishes the file."""
+    monkeypatch.setattr(record_recorder, "CLOSE_TIMEOUT", 0.3)
+    release = threading.Event()
+    monkeypatch.setattr(record_writer._Writer, "handle", lambda self, item: release.wait(30))
+    path = tmp_path / "hung.rrd"
+    rec = recorder(path)
+    rec.log_step(**step(0))
+    try:
+        with pytest.raises(RecordingError, match="did not finish within 0.3 s"):
+            within(5.0, lambda: rec.close({"status": "interrupted"}))
+    finally:
+        release.set()
+    assert has_footer(path) and static_json(path, "summary") == {"status": "interrupted"}
+
+
+DRIVER = textwrap.dedent(
+    """
+    import signal, sys
+    import numpy as np
+    sys.path.insert(0, {tests!r})
+    from test_record_close import recorder, step
+
+    class Stop(Exception):
+        pass
+
+    def stop(signum, frame):
+        raise Stop(signum)
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    rec = recorder({path!r})
+    i = 0
+    try:
+        while True:
+            rec.log_step(**step(i))
+            i += 1
+            if i == 20:
+                print("ready", flush=True)
+    except Stop as exc:
+        rec.close({{"status": "interrupted", "signal": exc.args[0], "iterations": i}})
+        sys.exit(128 + exc.args[0])
+    """
+)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_mid_run_leaves_a_finished_recording_that_rerun_verifies(tmp_path, sig):
+    """A process that logs steps until a signal, whose handler raises, then closes with an interrupted summary:
+    `rerun rrd verify` accepts the file, and the summary holds the signal and the step count."""
+    path = tmp_path / "sig.rrd"
+    code = DRIVER.format(tests=str(Path(__file__).parent), path=str(path))
+    env = dict(os.environ, CI="true")
+
+    def default_signals() -> None:  # a shell's background job may have SIGINT ignored
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=env, text=True,
+                            preexec_fn=default_signals)  # fmt: skip
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        proc.send_signal(sig)
+        assert proc.wait(60) == 128 + sig
+    finally:
+        proc.kill()
+    summary = static_json(path, "summary")
+    assert summary["status"] == "interrupted" and summary["signal"] == sig
+    assert iterations(path)[-1] in (summary["iterations"] - 1, summary["iterations"])
+    rerun = Path(sys.executable).with_name("rerun")
+    verify = subprocess.run([str(rerun), "rrd", "verify", str(path)], env=env, capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
