@@ -11,8 +11,8 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from vservo_sim.cli import UserError
 from vservo_sim.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
+from vservo_sim.errors import UserError
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.circle import Circle
 from vservo_sim.features.cylinder import Cylinder
@@ -77,6 +77,7 @@ def record_run(
             if robot:
                 rec.log_robot(links_at(i))
             logged.append(step)
+        rec.close({"status": "max_iterations", "iterations": STEPS})  # the with block's close then does nothing
     return logged
 
 

@@ -61,11 +61,17 @@ def static_json(path: Path, entity: str):
     return None
 
 
-def iterations(path: Path) -> list[int]:
-    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
-        if ch.entity_path == "/plots/error_norm" and not ch.is_static:
-            return sorted(ch.to_record_batch().column("iteration").to_pylist())
-    return []
+def iterations(path: Path, entity: str | None = "/plots/error_norm") -> list[int]:
+    """The iterations that ``entity`` (any entity when None) holds rows of, sorted, without repeats."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chunks = list(rr.chunk.RrdReader(path).stream().collect().stream())
+    out: set[int] = set()
+    for ch in chunks:
+        if (entity is None or ch.entity_path == entity) and not ch.is_static:
+            names = ch.to_record_batch().schema.names
+            out |= set(ch.to_record_batch().column("iteration").to_pylist()) if "iteration" in names else set()
+    return sorted(out)
 
 
 def within(seconds: float, fn) -> None:

@@ -45,7 +45,15 @@ from .errors import RecordingError
 from .layout import blueprint
 from .metadata import FORMAT, SUMMARY, WRITER, strict_json
 from .recorder import CLOSE_TIMEOUT, DEFAULT_INTRINSICS, QUEUE_STEPS, Recorder
-from .replay import EntitySummary, RecordingSummary, cmd_replay, format_summary, read_scalars, summarize
+from .replay import (
+    EntitySummary,
+    RecordingSummary,
+    cmd_replay,
+    format_summary,
+    incomplete_message,
+    read_scalars,
+    summarize,
+)
 from .writer import FLUSH_EVERY
 
 __all__ = [
@@ -55,6 +63,7 @@ __all__ = [
     "EntitySummary",
     "summarize",
     "format_summary",
+    "incomplete_message",
     "read_scalars",
     "cmd_replay",
     "blueprint",
