@@ -49,9 +49,19 @@ def links_at(i: int) -> dict[str, np.ndarray]:
 
 
 def record_run(
-    path, features: FeatureSet, targets, *, images: bool, intrinsics=K, s_true: bool = False, robot: bool = False, **kw
+    path,
+    features: FeatureSet,
+    targets,
+    *,
+    images: bool,
+    intrinsics=K,
+    s_true: bool = False,
+    robot: bool = False,
+    scalars: bool = True,
+    **kw,
 ) -> list[dict]:
-    """Record STEPS steps (with the robot's links when robot); return what was logged at each step."""
+    """Record STEPS steps (with the robot's links when robot, qdot and cond(J) when scalars); return what was
+    logged at each step."""
     logged = []
     with Recorder(
         path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo, **kw
@@ -70,7 +80,7 @@ def record_run(
                 T_S=0.01 * np.arange(1, 7) * (i + 1),
                 wMc=wMo @ inverse(cMo),
                 image=frame(i) if images and i % 2 == 0 else None,
-                scalars={"cond_J": 2.0 + i} | {f"qdot/{j}": -0.1 * i * (j + 1) for j in range(6)},
+                scalars={"cond_J": 2.0 + i} | {f"qdot/{j}": -0.1 * i * (j + 1) for j in range(6)} if scalars else None,
                 s_true=s + 1e-3 if s_true else None,
             )
             rec.log_step(**step)

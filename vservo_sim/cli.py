@@ -43,6 +43,7 @@ def _parser() -> argparse.ArgumentParser:
     y = sub.add_parser("replay", help="summarise (or open in the viewer) a recording")
     y.add_argument("rrd", help="a .rrd file written by `run --rrd`")
     y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
+    y.add_argument("--report", metavar="DIR", help="write summary.json and figure.png (the paper's Fig. 6) here")
     return p
 
 

@@ -1,7 +1,8 @@
 """What a recording says about itself: who wrote it (``writer``) and how the run ended (``summary``).
 
 Both are static JSON text documents. ``writer`` is logged when the recording opens: the recording format
-(:data:`FORMAT`, raised when a change would mislead an older reader), the vservo-sim and rerun-sdk versions.
+(:data:`FORMAT`, raised when a change would mislead an older reader), the vservo-sim and rerun-sdk versions,
+and the feature labels in the order of ``s``.
 ``summary`` is logged by :meth:`~vservo_sim.record.Recorder.close` when the caller gives the run's summary:
 a recording holds its summary only when it was closed, so replay can tell a finished file from a cut one.
 """
@@ -27,11 +28,12 @@ SUMMARY = "summary"
 FORMAT = 1
 
 
-def writer_info() -> dict[str, Any]:
-    """The ``writer`` document: recording format, vservo-sim and rerun-sdk versions."""
+def writer_info(labels: list[str] | tuple[str, ...] = ()) -> dict[str, Any]:
+    """The ``writer`` document: recording format, vservo-sim and rerun-sdk versions, and the feature labels
+    in the order of ``s`` (the order in which a reader lists the ``plots/error/<label>`` series)."""
     from .. import __version__
 
-    return {"format": FORMAT, "vservo_sim": __version__, "rerun_sdk": rr.__version__}
+    return {"format": FORMAT, "vservo_sim": __version__, "rerun_sdk": rr.__version__, "labels": list(labels)}
 
 
 def _plain(x: Any, where: str) -> Any:

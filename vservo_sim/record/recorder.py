@@ -115,7 +115,7 @@ class Recorder:
 
     def _log_static(self, scenario_name: str, targets: Sequence[Feature], plane: float) -> None:
         rec, K = self.rec, self.K
-        log_json(rec, WRITER, strict_json(writer_info()))
+        log_json(rec, WRITER, strict_json(writer_info(self.features.labels)))
         lines = [f"# {scenario_name}", "", "features:"] + [f"- {f.describe()}" for f in self.features.features]
         rec.log("scenario", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)

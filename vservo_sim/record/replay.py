@@ -104,8 +104,12 @@ def _check_header(p: Path) -> None:
         )
 
 
-def _open(path: str | os.PathLike):
-    """The chunk store of a recording, and whether the file has its footer."""
+def open_recording(path: str | os.PathLike):
+    """The chunk store of a recording, and whether the file has its footer.
+
+    Raises:
+        UserError: the file is missing, is not a Rerun recording, or comes from a newer Rerun.
+    """
     p = Path(path)
     if not p.is_file():
         raise UserError(f"recording not found: {p}")
@@ -125,10 +129,10 @@ def _open(path: str | os.PathLike):
 
 
 def _store(path: str | os.PathLike):
-    return _open(path)[0]
+    return open_recording(path)[0]
 
 
-def _check_writer(p: Path, writer: dict[str, Any] | None) -> None:
+def check_writer(p: Path, writer: dict[str, Any] | None) -> None:
     """A recording whose format is newer than this vservo-sim reads: UserError."""
     if writer is None:
         return
@@ -147,7 +151,7 @@ def _check_writer(p: Path, writer: dict[str, Any] | None) -> None:
         )
 
 
-def _json_document(p: Path, entity: str, batch) -> dict[str, Any]:
+def json_document(p: Path, entity: str, batch) -> dict[str, Any]:
     try:
         doc = json.loads(batch.column("TextDocument:text").to_pylist()[0][0])
     except (KeyError, IndexError, TypeError, ValueError) as exc:
@@ -182,7 +186,7 @@ def summarize(path: str | os.PathLike) -> RecordingSummary:
             format or a newer Rerun than this one reads.
     """
     p = Path(path)
-    store, footer = _open(p)
+    store, footer = open_recording(p)
     entities: dict[str, EntitySummary] = {}
     iterations: set[int] = set()
     last_norm: tuple[int, float] | None = None
@@ -210,8 +214,8 @@ def summarize(path: str | os.PathLike) -> RecordingSummary:
         if ep == "/scenario" and "TextDocument:text" in b.schema.names:
             scenario = b.column("TextDocument:text").to_pylist()[0][0].splitlines()[0].lstrip("# ")
         if ep in (f"/{WRITER}", f"/{SUMMARY}") and ch.is_static:
-            docs[ep[1:]] = _json_document(p, ep[1:], b)
-    _check_writer(p, docs.get(WRITER))
+            docs[ep[1:]] = json_document(p, ep[1:], b)
+    check_writer(p, docs.get(WRITER))
     timelines = set().union(*(e.timelines for e in entities.values())) if entities else set()
     return RecordingSummary(
         p, entities, timelines, len(iterations), None if last_norm is None else last_norm[1], scenario,
@@ -238,8 +242,13 @@ def format_summary(s: RecordingSummary) -> str:
         f"iterations: {s.iterations}"
         + ("" if s.last_iteration is None else f" (data up to iteration {s.last_iteration})"),
         f"final error norm: {norm}",
-        f"entities ({len(s.entities)}):",
     ]
+    if s.run is not None:
+        flat = {k: v for k, v in s.run.items() if v is None or isinstance(v, str | int | float | bool)}
+        w = max((len(k) for k in flat), default=0)
+        out.append("run summary:")
+        out += [f"  {k:<{w}}  {'n/a' if v is None else v}" for k, v in flat.items()]
+    out.append(f"entities ({len(s.entities)}):")
     width = max((len(p) for p in s.entities), default=0)
     for p in sorted(s.entities):
         e = s.entities[p]
@@ -250,7 +259,8 @@ def format_summary(s: RecordingSummary) -> str:
 
 
 def cmd_replay(args) -> int:
-    """``vservo-sim replay FILE [--viewer]``: summarise a recording, or open it in the Rerun viewer.
+    """``vservo-sim replay FILE [--report DIR] [--viewer]``: summarise a recording (and write its report:
+    summary.json and figure.png, from the recording alone), or open it in the Rerun viewer.
 
     Returns 0 for a complete recording (whatever the run's status, ``interrupted`` included) and 1 for an
     incomplete one, after a line on stderr saying why and up to which iteration it holds data.
@@ -261,6 +271,11 @@ def cmd_replay(args) -> int:
     summary = summarize(args.rrd)
     if not getattr(args, "viewer", False):
         print(format_summary(summary))
+        if getattr(args, "report", None):
+            from ..report import write_report
+
+            figure = write_report(args.rrd, args.report)
+            print(f"report: {figure.parent / 'summary.json'}, {figure}")
         if not summary.complete:
             print(f"vservo-sim: {incomplete_message(summary)}", file=sys.stderr)
             return 1

@@ -1,0 +1,73 @@
+"""What a report shows of a run: :class:`RunData`, filled from a recording (:mod:`.reading`) or in memory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class ImageView:
+    """The camera image at one iteration, with the features drawn in pixels.
+
+    ``image`` is the recorded RGB frame, or None (ideal mode: a blank image plane is drawn). ``current`` and
+    ``desired`` are ``(strips, points)``: a list of ``(m, 2)`` polylines and an ``(p, 2)`` array of points.
+    """
+
+    iteration: int
+    image: np.ndarray | None
+    current: tuple[list[np.ndarray], np.ndarray]
+    desired: tuple[list[np.ndarray], np.ndarray]
+
+
+def no_drawing() -> tuple[list[np.ndarray], np.ndarray]:
+    return [], np.zeros((0, 2))
+
+
+@dataclass
+class RunData:
+    """A run as the paper's Figures 6 and 7 show it. Series share the time axis ``t``.
+
+    Attributes:
+        name: the scenario's name (the figure's title).
+        t: ``(n,)`` times (s) of the iterations ``iterations``.
+        labels: the names of the components of ``s``.
+        error: ``(n, k)`` ``s - s_d`` per component (angles wrapped).
+        error_norm: ``(n,)`` ``||s - s_d||``.
+        T_S: ``(n, 6)`` the camera screw ``(v, omega)`` sent (Eq. 3); NaN where none was sent.
+        wMc: ``(n, 4, 4)`` the camera pose in the world (NaN where unknown).
+        K, width, height: the camera's intrinsic matrix and image size (pixels).
+        targets: 3D polylines ``(m, 3)`` of the targets, in the world.
+        target_points: ``(p, 3)`` target points in the world.
+        start, end: the camera image at the first and the last iteration.
+        qdot: ``(n, j)`` joint velocities, or None (the free camera).
+        cond_J: ``(n,)`` condition number of the robot's Jacobian, or None.
+        transitions: ``(iteration, name)`` of each phase or task change, marked on every time plot.
+        summary: the run's summary, or None.
+    """
+
+    name: str
+    t: np.ndarray
+    iterations: np.ndarray
+    labels: list[str]
+    error: np.ndarray
+    error_norm: np.ndarray
+    T_S: np.ndarray
+    wMc: np.ndarray
+    K: np.ndarray
+    width: int
+    height: int
+    targets: list[np.ndarray] = field(default_factory=list)
+    target_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    start: ImageView | None = None
+    end: ImageView | None = None
+    qdot: np.ndarray | None = None
+    cond_J: np.ndarray | None = None
+    transitions: list[tuple[int, str]] = field(default_factory=list)
+    summary: dict[str, Any] | None = None
+
+    def time_of(self, iteration: int) -> float:
+        """The time (s) of ``iteration`` (interpolated between logged iterations)."""
+        return float(np.interp(iteration, self.iterations, self.t))
