@@ -2,7 +2,12 @@
 beside the render-only time of the same scene and camera (the loop's own states, rendered back to back),
 and the peak RSS.
 
-Run: ``.venv/bin/python benchmarks/bench_loop.py [--scenario cylinder] [--iterations 150] [--json]``
+Each round runs the loop recorded and unrecorded, on fresh plants, alternately (a neighbour's load on a shared
+machine hits both alike); medians over ``--rounds`` are shown, with recorded / unrecorded and each over
+render-only, all from the same invocation.
+
+Run: ``.venv/bin/python benchmarks/bench_loop.py [--scenario cylinder] [--iterations 150] [--rounds 3]``
+``[--image-every K] [--no-record] [--json]``
 
 Targets (issue 4, 2-core machine, 640x480): total per iteration <= 1.25 x render-only; >= 2x real time
 with a 30 Hz camera (<= 16.7 ms per iteration); peak RSS <= 600 MB.
@@ -50,13 +55,15 @@ class _TimedRecorder:
         self.times[-1] += time.perf_counter() - t0
 
 
-def _make_recorder(sc, plant, rrd: Path):
-    """The runner's Rerun recorder (as ``vservo-sim run --rrd`` builds it)."""
+def _make_recorder(sc, plant, rrd: Path, image_every: int | None = None):
+    """The runner's Rerun recorder (as ``vservo-sim run --rrd`` builds it), with ``image_every`` if given."""
     from vservo_sim.record import Recorder
 
+    kw = {} if image_every is None else {"image_every": image_every}
     return Recorder(
-        rrd, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics, wMo=plant.wMo
-    )
+        rrd, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
+        wMo=plant.wMo, **kw,
+    )  # fmt: skip
 
 
 def _record_states(plant) -> list[np.ndarray]:
@@ -88,68 +95,101 @@ def _render_only(plant, states: list[np.ndarray]) -> float:
     return total / max(len(states), 1)
 
 
+def measure(sc, iterations: int, record: bool, image_every: int | None) -> dict:
+    """One rendered run on a fresh plant (recorded or not), then the render-only time of its own states."""
+    plant = arm_plant(sc)
+    states = _record_states(plant)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            inner = _make_recorder(sc, plant, Path(tmp) / "bench.rrd", image_every) if record else None
+            rec = _TimedRecorder(inner)
+            t0 = time.perf_counter()
+            res = runner.run(sc, plant=plant, max_iterations=iterations, recorder=rec)
+            if inner is not None:  # the background writer's backlog counts: drain it inside the timing
+                inner.close()
+            wall = time.perf_counter() - t0
+        n = max(res.summary["iterations"], 1)
+        parts = {k: float(np.mean(v)) * 1e3 for k, v in plant.timings.items()}
+        parts["record"] = float(np.mean(rec.times)) * 1e3 if rec.times else 0.0
+        total = wall / (n + 1) * 1e3
+        parts["other"] = total - sum(parts.values())
+        render_only = _render_only(plant, states) * 1e3
+        return {"status": res.status, "n": n, "total": total, "parts": parts, "render_only": render_only,
+                "extraction_error": res.summary["plant"].get("extraction_error", {})}  # fmt: skip
+    finally:
+        plant.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="cylinder")
     ap.add_argument("--iterations", type=int, default=150)
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
-    ap.add_argument("--no-record", action="store_true", help="do not log to Rerun")
+    ap.add_argument("--rounds", type=int, default=3, help="alternated rounds of each mode (medians shown)")
+    ap.add_argument("--image-every", type=int, default=None, help="the recorder's image_every (its default if unset)")
+    ap.add_argument("--no-record", action="store_true", help="only the unrecorded loop")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args(argv)
 
     sc = load_scenario(
         args.scenario, overrides={"robot": "ur5", "camera.width": args.width, "camera.height": args.height}
     )
-    plant = arm_plant(sc)
-    states = _record_states(plant)
-    with tempfile.TemporaryDirectory() as tmp:
-        inner = None if args.no_record else _make_recorder(sc, plant, Path(tmp) / "bench.rrd")
-        rec = _TimedRecorder(inner)
-        t0 = time.perf_counter()
-        res = runner.run(sc, plant=plant, max_iterations=args.iterations, recorder=rec)
-        if inner is not None:  # the background writer's backlog counts: drain it inside the timing
-            inner.close()
-        wall = time.perf_counter() - t0
-    n = max(res.summary["iterations"], 1)
-    parts = {k: float(np.mean(v)) * 1e3 for k, v in plant.timings.items()}
-    parts["record"] = float(np.mean(rec.times)) * 1e3 if rec.times else 0.0
-    total = wall / (n + 1) * 1e3
-    parts["other"] = total - sum(parts.values())
-    render_only = _render_only(plant, states) * 1e3
+    modes = ("unrecorded",) if args.no_record else ("recorded", "unrecorded")
+    runs: dict[str, list[dict]] = {m: [] for m in modes}
+    for _ in range(args.rounds):  # alternated: a neighbour's load on a shared machine hits both modes alike
+        for m in modes:
+            runs[m].append(measure(sc, args.iterations, m == "recorded", args.image_every))
+    med = {m: {k: float(np.median([r[k] for r in rs])) for k in ("total", "render_only")} for m, rs in runs.items()}
+    for m, rs in runs.items():
+        med[m]["parts"] = {k: float(np.median([r["parts"][k] for r in rs])) for k in rs[0]["parts"]}
+    render_only = float(np.median([r["render_only"] for rs in runs.values() for r in rs]))
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     period_ms = 1e3 / CAMERA_HZ
+    first = runs[modes[0]][0]
     out = {
         "scenario": args.scenario,
-        "status": res.status,
-        "iterations": n,
+        "status": first["status"],
+        "iterations": first["n"],
         "image": [args.width, args.height],
-        "recording": inner is not None,
-        "ms_per_iteration": {"total": total, **parts},
+        "rounds": args.rounds,
+        "image_every": args.image_every,
+        "ms_per_iteration": {m: {"total": v["total"], **v["parts"]} for m, v in med.items()},
         "render_only_ms": render_only,
-        "total_over_render_only": total / render_only,
-        # the loop's own work besides rendering, against the render-only time: what the loop adds to a render
-        "besides_render_over_render_only": (total - parts["render"]) / render_only,
-        "in_loop_render_over_render_only": parts["render"] / render_only,
-        "real_time_factor_30hz": period_ms / total,
+        "total_over_render_only": {m: v["total"] / render_only for m, v in med.items()},
+        # per round (the two runs of a round are neighbours in time), then the median over rounds
+        "recorded_over_unrecorded": float(
+            np.median([r["total"] / u["total"] for r, u in zip(runs["recorded"], runs["unrecorded"])])
+        )
+        if "recorded" in runs
+        else None,
+        "recorded_over_its_render_only": float(np.median([r["total"] / r["render_only"] for r in runs["recorded"]]))
+        if "recorded" in runs
+        else None,
+        "real_time_factor_30hz": {m: period_ms / v["total"] for m, v in med.items()},
         "peak_rss_mb": rss_mb,
-        "extraction_error": res.summary["plant"].get("extraction_error", {}),
+        "extraction_error": first["extraction_error"],
         "targets": {"total_over_render_only": 1.25, "real_time_factor_30hz": 2.0, "peak_rss_mb": 600},
     }
-    plant.close()
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"rendered closed loop, {args.scenario}, {args.width}x{args.height}, {n} iterations ({res.status})")
-    for k, v in out["ms_per_iteration"].items():
-        print(f"  {k:<8s} {v:7.2f} ms")
-    print(f"  render-only (same scene and camera): {render_only:.2f} ms")
-    print(f"  total / render-only: {out['total_over_render_only']:.2f} (target <= 1.25)")
     print(
-        f"  of which: in-loop render / render-only {out['in_loop_render_over_render_only']:.2f},"
-        f" work besides rendering / render-only {out['besides_render_over_render_only']:.2f}"
+        f"rendered closed loop, {args.scenario}, {args.width}x{args.height}, {first['n']} iterations "
+        f"({first['status']}), median of {args.rounds} alternated rounds"
     )
-    print(f"  real-time factor at {CAMERA_HZ:g} Hz: {out['real_time_factor_30hz']:.2f} (target >= 2)")
+    names = list(next(iter(med.values()))["parts"])
+    print(f"  {'ms per iteration':<18s}" + "".join(f"{m:>12s}" for m in med))
+    for k in ["total", *names]:
+        print(f"  {k:<18s}" + "".join(f"{(v['total'] if k == 'total' else v['parts'][k]):12.2f}" for v in med.values()))
+    print(f"  render-only (same scene and camera): {render_only:.2f} ms")
+    for m, v in out["total_over_render_only"].items():
+        print(f"  {m} total / render-only: {v:.2f} (target <= 1.25)")
+    if out["recorded_over_unrecorded"] is not None:
+        print(f"  recorded / unrecorded total, per round: {out['recorded_over_unrecorded']:.2f} (median of rounds)")
+        print(f"  recorded total / its own render-only, per run: {out['recorded_over_its_render_only']:.2f}")
+    for m, v in out["real_time_factor_30hz"].items():
+        print(f"  {m} real-time factor at {CAMERA_HZ:g} Hz: {v:.2f} (target >= 2)")
     print(f"  peak RSS: {rss_mb:.0f} MB (target <= 600)")
     return 0
 

@@ -63,6 +63,7 @@ def record_run(
     """Record STEPS steps (with the robot's links when robot, qdot and cond(J) when scalars); return what was
     logged at each step."""
     logged = []
+    kw.setdefault("image_every", 1)
     with Recorder(
         path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo, **kw
     ) as rec:
@@ -173,6 +174,29 @@ def test_image_rows_equal_the_steps_that_had_an_image(square_run):
     path, _, logged = square_run
     its, _ = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
     assert its == [st["iteration"] for st in logged if st["image"] is not None]
+
+
+@pytest.mark.parametrize("every", [2, 3, 5])
+def test_one_image_in_image_every_is_logged_and_the_last_one_always(tmp_path, every):
+    """With image_every = k, the images of the 1st, (k+1)-th, ... steps that bring one are logged, and the
+    run's last image at close, each at its own iteration and equal to its frame; the series stay per step."""
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    path = tmp_path / "every.rrd"
+    record_run(path, fs, SQUARE, images=True, image_every=every)
+    with_image = list(range(0, STEPS, 2))  # record_run gives an image on even steps
+    expected = sorted(set(with_image[::every]) | {with_image[-1]})
+    its, blobs = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
+    assert its == expected
+    for i, blob in zip(its, blobs):
+        assert np.abs(decode(blob).astype(float) - frame(i)).mean() < 3.0
+    assert columns(path, "/plots/error_norm", "Scalars:scalars")[0] == list(range(STEPS))
+
+
+def test_image_every_below_one_is_refused(tmp_path):
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    with pytest.raises(RecordingError, match="image_every must be a positive integer"):
+        Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo, image_every=0)
 
 
 def test_images_are_jpeg_that_decode_to_the_logged_rgb_frame(square_run):
@@ -765,7 +789,7 @@ def test_what_was_logged_before_a_worker_failure_is_still_in_the_file(tmp_path, 
     monkeypatch.setattr(record_writer._Writer, "_jpeg", explode_at_3)
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     path = tmp_path / "partial.rrd"
-    rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo)
+    rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo, image_every=1)
     errors = []
     for i in range(5):  # the failure surfaces at a later log_step or, if the worker is slower, at close
         try:

@@ -25,6 +25,15 @@ class _Step:
 
 
 @dataclass(frozen=True)
+class _Image:
+    """A camera image held back by ``image_every`` and logged at close: the run's last image."""
+
+    iteration: int
+    t: float
+    image: np.ndarray
+
+
+@dataclass(frozen=True)
 class _Links:
     """World poses ``(n, 4, 4)`` of the named robot links, at the latest step's time."""
 
@@ -44,6 +53,6 @@ _STOP = object()
 
 def _describe(item: object) -> str:
     """Where a failure happened, for the error message: ``iteration <i>``, the robot links, or the scalars."""
-    if isinstance(item, _Step):
+    if isinstance(item, _Step | _Image):
         return f"iteration {item.iteration}"
     return "the robot links" if isinstance(item, _Links) else "the extra scalars"

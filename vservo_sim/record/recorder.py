@@ -21,7 +21,7 @@ from ..geometry import as_matrix
 from ..intrinsics import Intrinsics
 from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS
 from .errors import RecordingError
-from .items import _STOP, _describe, _Links, _Series, _Step
+from .items import _STOP, _describe, _Image, _Links, _Series, _Step
 from .layout import blueprint
 from .metadata import SUMMARY, WRITER, log_json, strict_json, writer_info
 from .writer import _work, _Writer
@@ -30,6 +30,10 @@ log = logging.getLogger(__package__)
 
 #: The image plane used for drawing features when the run gives no intrinsics (ideal mode).
 DEFAULT_INTRINSICS = Intrinsics.from_fovy(60.0, 640, 480)
+#: Default of ``Recorder(image_every=...)``: one camera image in this many is encoded and logged (at 25 Hz,
+#: about 6 images per second of the run), the run's last image always. Encoding (JPEG) is most of the
+#: recorder's CPU work, and it competes with the renderer for the cores (``benchmarks/bench_loop.py``).
+IMAGE_EVERY = 4
 #: Steps waiting in the queue before log_step blocks (640x480 RGB: about 0.9 MB each).
 QUEUE_STEPS = 32
 #: Longest :meth:`Recorder.close` waits for the worker to write what is queued (s) before finishing the file
@@ -61,6 +65,8 @@ class Recorder:
         wMo: pose of the object frame in the world.
         jpeg_quality: JPEG quality of logged images.
         image_plane_distance: depth (m) at which the frustum's image plane is drawn in 3D.
+        image_every: log one camera image in this many of the steps that bring one (the first included),
+            and the last one at :meth:`close`; 1 logs them all. Features and series are logged every step.
         background: draw, encode and write on a worker thread (the default); ``False`` does it all inside
             the ``log_*`` calls, with the same content.
     """
@@ -77,9 +83,15 @@ class Recorder:
         jpeg_quality: int = 85,
         image_plane_distance: float = 0.1,
         background: bool = True,
+        image_every: int = IMAGE_EVERY,
     ) -> None:
         if not 1 <= int(jpeg_quality) <= 100:
             raise RecordingError(f"jpeg_quality must be in [1, 100], got {jpeg_quality}")
+        if int(image_every) < 1:
+            raise RecordingError(f"image_every must be a positive integer, got {image_every}")
+        self.image_every = int(image_every)
+        self._images = 0  # steps that brought an image
+        self._held: _Image | None = None  # the latest image not logged (image_every), logged at close
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.features = features
@@ -178,7 +190,7 @@ class Recorder:
                 if not self._thread.is_alive() or (deadline is not None and time.monotonic() > deadline):
                     return False
 
-    def _submit(self, item: _Step | _Links | _Series) -> None:
+    def _submit(self, item: _Step | _Image | _Links | _Series) -> None:
         if self._queue is not None:
             if not self._put(item):
                 self._check("")
@@ -235,7 +247,8 @@ class Recorder:
             error_norm: ``||s - s_d||``.
             T_S: the camera screw ``(v, omega)`` applied (Eq. 3).
             wMc: the camera pose in the world.
-            image: the camera image (H, W, 3) RGB or (H, W) grey, uint8, of the intrinsics' size.
+            image: the camera image (H, W, 3) RGB or (H, W) grey, uint8, of the intrinsics' size; one in
+                ``image_every`` is logged, and the last one at close.
             scalars: extra series, e.g. ``{"qdot/0": ..., "cond_J": ...}``, logged under ``plots/extra``.
             s_true: the exact features when ``s`` is measured: drawn, and ``s - s_true`` plotted.
 
@@ -244,6 +257,14 @@ class Recorder:
         """
         self._check("log_step")
         n = self.features.size
+        img = None
+        if image is not None:
+            img = self._image(image)
+            if self._images % self.image_every:
+                self._held, img = _Image(int(iteration), float(t), img), None
+            else:
+                self._held = None
+            self._images += 1
         step = _Step(
             iteration=int(iteration),
             t=float(t),
@@ -253,7 +274,7 @@ class Recorder:
             error_norm=float(error_norm),
             T_S=self._vector("T_S", T_S, 6),
             wMc=as_matrix(wMc).copy(),
-            image=None if image is None else self._image(image),
+            image=img,
             scalars=tuple((str(k), float(v)) for k, v in (scalars or {}).items()),
             s_true=None if s_true is None else self._vector("s_true", s_true, n),
         )
@@ -311,6 +332,12 @@ class Recorder:
                     text = strict_json(summary)
                 except RecordingError as exc:
                     bad_summary = exc
+            if self._held is not None and self._failure is None:  # the run's last image
+                held, self._held = self._held, None
+                try:
+                    self._submit(held)
+                except RecordingError:
+                    pass  # the worker failed or stopped: reported below
             self._stop_worker()
         finally:
             try:

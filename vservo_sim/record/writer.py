@@ -33,7 +33,7 @@ from .columns import (
 )
 from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS, _entity_part
 from .errors import RecordingError
-from .items import _STOP, _describe, _Links, _Series, _Step
+from .items import _STOP, _describe, _Image, _Links, _Series, _Step
 
 #: Most vertices kept in the drawn camera path besides the latest centre (see :class:`_CameraPath`).
 MAX_PATH_VERTICES = 256
@@ -87,9 +87,12 @@ class _Writer:
         self._now: tuple[int, float] = (0, 0.0)
         self._steps = 0
 
-    def handle(self, item: _Step | _Links | _Series) -> None:
+    def handle(self, item: _Step | _Image | _Links | _Series) -> None:
         if isinstance(item, _Step):
             self._step(item)
+        elif isinstance(item, _Image):
+            self._now = (item.iteration, item.t)
+            self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(item.image))
         elif isinstance(item, _Links):
             self._robot(item)
         else:
