@@ -268,3 +268,34 @@ def test_a_signal_mid_run_leaves_a_finished_recording_that_rerun_verifies(tmp_pa
     rerun = Path(sys.executable).with_name("rerun")
     verify = subprocess.run([str(rerun), "rrd", "verify", str(path)], env=env, capture_output=True, text=True)
     assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+def test_two_recorders_in_one_process_are_independent(tmp_path):
+    """Two runs recorded at once from two threads: each file holds its own steps and summary only."""
+    paths = [tmp_path / "a.rrd", tmp_path / "b.rrd"]
+    errors: list[BaseException] = []
+
+    def run(path: Path, offset: int) -> None:
+        try:
+            rec = recorder(path)
+            for i in range(30):
+                rec.log_step(**(step(i) | {"error_norm": float(offset + i)}))
+            rec.close({"status": "converged", "offset": offset})
+        except BaseException as exc:  # noqa: BLE001 - handed back to the test
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run, args=(p, 1000 * k)) for k, p in enumerate(paths)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert not errors
+    for k, path in enumerate(paths):
+        assert static_json(path, "summary") == {"status": "converged", "offset": 1000 * k}
+        norms = [
+            v[0]
+            for ch in rr.chunk.RrdReader(path).stream().collect().stream()
+            if ch.entity_path == "/plots/error_norm" and not ch.is_static
+            for v in ch.to_record_batch().column("Scalars:scalars").to_pylist()
+        ]
+        assert sorted(norms) == [1000.0 * k + i for i in range(30)]

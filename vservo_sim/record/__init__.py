@@ -29,6 +29,15 @@ caller rather than dropping a frame. A failure in the worker is raised as :class
 next ``log_*`` call or by ``close``. ``close`` is safe after an exception raised in the caller's thread in
 the middle of a ``log_*`` call, safe twice, and bounded in time when the worker died or hangs.
 
+Each step's cost is constant: the series are buffered and written in blocks, and the camera path drawn
+at a step has at most ``writer.MAX_PATH_VERTICES + 1`` vertices however long the run. Only one camera image
+in ``Recorder(image_every=k)`` (default :data:`~.recorder.IMAGE_EVERY` = 4) is JPEG-encoded, plus the
+run's last: encoding is most of the worker's CPU time, and on a machine without a GPU it competes with the
+renderer (llvmpipe renders on every core). With k = 4 the rendered UR5 loop recorded costs what it costs
+unrecorded (``benchmarks/bench_loop.py``, 5 alternated rounds, recorded / unrecorded per round: 0.98, against
+1.43 with k = 1), with no coordination between the camera and the recorder and no process-wide state: every
+recorder owns its queue, worker and stream, and two can record at once.
+
 The public API is re-exported here; tuning constants are read where they are used (``writer.FLUSH_EVERY``,
 ``recorder.QUEUE_STEPS``), so that is where a test patches them.
 
@@ -44,7 +53,7 @@ from .entities import IMAGE, TWIST_LABELS
 from .errors import RecordingError
 from .layout import blueprint
 from .metadata import FORMAT, SUMMARY, WRITER, strict_json
-from .recorder import CLOSE_TIMEOUT, DEFAULT_INTRINSICS, QUEUE_STEPS, Recorder
+from .recorder import CLOSE_TIMEOUT, DEFAULT_INTRINSICS, IMAGE_EVERY, QUEUE_STEPS, Recorder
 from .replay import (
     EntitySummary,
     RecordingSummary,
@@ -69,6 +78,7 @@ __all__ = [
     "blueprint",
     "DEFAULT_INTRINSICS",
     "CLOSE_TIMEOUT",
+    "IMAGE_EVERY",
     "FORMAT",
     "SUMMARY",
     "WRITER",

@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from ..cpu_gate import yield_to_foreground
 from ..draw import Drawing2D, draw_feature
 from ..features import FeatureSet
 from ..intrinsics import Intrinsics
@@ -144,7 +143,6 @@ class _Writer:
         path = self._path.add(M[:3, 3])
         self._row("path", lambda: _send_one("world/camera_path", _strips3d_columns), path)
         if st.image is not None:
-            yield_to_foreground()
             self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(st.image))
         self._drawing("current", st.s)
         if self._s_d is None or not np.array_equal(st.s_d, self._s_d):  # a fixed s_d is drawn once
@@ -160,7 +158,6 @@ class _Writer:
         self._scalars(st.scalars)
         self._steps += 1
         if self._steps % FLUSH_EVERY == 0:
-            yield_to_foreground()
             self.flush(yield_gil=True)
 
     def _scalars(self, items: tuple[tuple[str, float], ...]) -> None:
@@ -192,7 +189,6 @@ def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None
         if failed:
             continue
         try:
-            yield_to_foreground()
             writer.handle(item)
         except Exception as exc:
             failed = True

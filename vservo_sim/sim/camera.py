@@ -17,7 +17,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..cpu_gate import foreground
 from ..intrinsics import Intrinsics  # noqa: E402
 
 __all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV"]
@@ -106,8 +105,7 @@ class OffscreenCamera:
     def _render(self, data: mujoco.MjData) -> np.ndarray:
         r = self._open_renderer()
         r.update_scene(data, camera=self._cam_id)
-        with foreground():  # background work (the recorder) waits: llvmpipe renders on every core
-            return r.render()
+        return r.render()
 
     def rgb(self, data: mujoco.MjData) -> np.ndarray:
         """The rendered colour image, ``(H, W, 3)`` uint8: the only input of feature extraction."""
