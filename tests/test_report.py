@@ -155,3 +155,19 @@ def test_the_report_of_a_cut_recording_says_incomplete_and_replay_exits_1(tmp_pa
     summary = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert summary["status"] is None and any("no footer" in p for p in summary["incomplete"])
     assert (tmp_path / "rep" / "figure.png").exists()
+
+
+def test_phases_logged_by_the_recorder_are_the_figures_transitions(tmp_path):
+    """Recorder.log_phase after the step of iteration 4 gives the transition (4, name) read back."""
+    from test_record_close import recorder, step
+
+    path = tmp_path / "phases.rrd"
+    rec = recorder(path)
+    for i in range(8):
+        rec.log_step(**step(i))
+        if i == 0:
+            rec.log_phase("approach")
+        if i == 4:
+            rec.log_phase("align")
+    rec.close({"status": "converged"})
+    assert read_run(path).transitions == [(0, "approach"), (4, "align")]

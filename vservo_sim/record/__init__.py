@@ -7,6 +7,8 @@ A recording (one ``.rrd`` file, written offline) holds, on the timelines ``itera
 - ``summary`` (static JSON): the run's summary, given to :meth:`Recorder.close` (``close(summary)``) when the
   run has ended, however it ended (``status = "interrupted"`` after a signal). Only a closed recording holds
   one, and a closed recording has Rerun's footer: replay calls a file without either incomplete;
+- ``phase`` (a text row per transition, :meth:`Recorder.log_phase`): the phase or task changes, marked on the
+  report's time plots;
 - ``world/targets/<k>_<kind>``: the target primitives in world coordinates (static);
 - ``world/camera``: the camera pose ``wMc`` (with its axes); ``world/camera/image``: its pinhole (frustum,
   RDF = our x right, y down, z forward), the JPEG image and the current / desired / true features drawn in

@@ -15,3 +15,7 @@ IMAGE = "world/camera/image"
 def _entity_part(name: str) -> str:
     """``name`` as entity path parts: split at ``/``, each part escaped."""
     return "/".join(rr.escape_entity_path_part(p) for p in str(name).split("/") if p)
+
+
+#: Phase or task transitions: a text row (its name) at the iteration where each begins.
+PHASE = "phase"

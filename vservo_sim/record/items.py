@@ -34,6 +34,13 @@ class _Image:
 
 
 @dataclass(frozen=True)
+class _Phase:
+    """A phase or task transition, named, at the latest step's time."""
+
+    name: str
+
+
+@dataclass(frozen=True)
 class _Links:
     """World poses ``(n, 4, 4)`` of the named robot links, at the latest step's time."""
 
@@ -55,4 +62,6 @@ def _describe(item: object) -> str:
     """Where a failure happened, for the error message: ``iteration <i>``, the robot links, or the scalars."""
     if isinstance(item, _Step | _Image):
         return f"iteration {item.iteration}"
+    if isinstance(item, _Phase):
+        return f"the phase {item.name!r}"
     return "the robot links" if isinstance(item, _Links) else "the extra scalars"

@@ -21,7 +21,7 @@ from ..geometry import as_matrix
 from ..intrinsics import Intrinsics
 from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS
 from .errors import RecordingError
-from .items import _STOP, _describe, _Image, _Links, _Series, _Step
+from .items import _STOP, _describe, _Image, _Links, _Phase, _Series, _Step
 from .layout import blueprint
 from .metadata import SUMMARY, WRITER, log_json, strict_json, writer_info
 from .writer import _work, _Writer
@@ -190,7 +190,7 @@ class Recorder:
                 if not self._thread.is_alive() or (deadline is not None and time.monotonic() > deadline):
                     return False
 
-    def _submit(self, item: _Step | _Image | _Links | _Series) -> None:
+    def _submit(self, item: _Step | _Image | _Links | _Phase | _Series) -> None:
         if self._queue is not None:
             if not self._put(item):
                 self._check("")
@@ -292,6 +292,13 @@ class Recorder:
         if poses.shape[1:] != (4, 4):
             raise RecordingError(f"link poses: expected 4x4 matrices, got shape {poses.shape[1:]}")
         self._submit(_Links(names, poses))
+
+    def log_phase(self, name: str) -> None:
+        """Mark a phase or task transition named ``name`` at the time of the latest :meth:`log_step` (the
+        first iteration of the new phase): a text row at ``phase``, drawn as a vertical line on the report's
+        time plots."""
+        self._check("log_phase")
+        self._submit(_Phase(str(name)))
 
     def log_joint_velocities(self, qdot) -> None:
         """Log joint velocities as ``plots/extra/qdot/<i>``, at the time of the latest :meth:`log_step`."""

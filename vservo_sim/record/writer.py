@@ -30,9 +30,9 @@ from .columns import (
     _strips2d_columns,
     _strips3d_columns,
 )
-from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS, _entity_part
+from .entities import AXIS_LENGTH, IMAGE, PHASE, TWIST_LABELS, _entity_part
 from .errors import RecordingError
-from .items import _STOP, _describe, _Image, _Links, _Series, _Step
+from .items import _STOP, _describe, _Image, _Links, _Phase, _Series, _Step
 
 #: Most vertices kept in the drawn camera path besides the latest centre (see :class:`_CameraPath`).
 MAX_PATH_VERTICES = 256
@@ -86,7 +86,7 @@ class _Writer:
         self._now: tuple[int, float] = (0, 0.0)
         self._steps = 0
 
-    def handle(self, item: _Step | _Image | _Links | _Series) -> None:
+    def handle(self, item: _Step | _Image | _Links | _Phase | _Series) -> None:
         if isinstance(item, _Step):
             self._step(item)
         elif isinstance(item, _Image):
@@ -94,6 +94,8 @@ class _Writer:
             self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(item.image))
         elif isinstance(item, _Links):
             self._robot(item)
+        elif isinstance(item, _Phase):
+            self._row("phase", lambda: _send_one(PHASE, lambda rows: rr.TextLog.columns(text=rows)), item.name)
         else:
             self._scalars(item.items)
 

@@ -91,7 +91,7 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
     Args:
         path: a ``.rrd`` file written by :class:`~vservo_sim.record.Recorder`.
         transitions: phase or task changes to mark, as ``(iteration, name)``; None reads them from the
-            recording's ``phase`` text entity when it has one.
+            recording's ``phase`` entity (:meth:`~vservo_sim.record.Recorder.log_phase`).
 
     Raises:
         UserError: the file is missing or not a recording, was written by a newer recording format or Rerun,
