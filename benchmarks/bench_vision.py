@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -41,7 +42,8 @@ def run_case(model, data, cam, name: str, frames: int, threads: int) -> dict:
     for m in SEARCHES:
         wMc = look_at(np.asarray(target) + off, target)
         place_camera(model, data, wMc)
-        tracker = FeatureTracker(fs, K, search=m, cv_threads=threads)
+        cv2.setNumThreads(threads)
+        tracker = FeatureTracker(fs, K, search=m)
         init_ms = tracker.init(cam.rgb(data), fs.project(inverse(wMc))).time_ms
         render, update, meas, exact = [], [], [], []
         for _ in range(frames):

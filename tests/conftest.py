@@ -1,3 +1,5 @@
-import os
+"""The tests' process settings, once, as the ``vservo-sim`` command makes them (vservo_sim.process)."""
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+from vservo_sim.process import configure
+
+configure()

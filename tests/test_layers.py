@@ -93,3 +93,17 @@ def test_math_and_control_import_no_simulator(module):
 def test_library_code_raises_no_cli_error():
     """Only cli.py maps errors to exit statuses: no library module imports the CLI."""
     assert [m for m, (deps, _) in GRAPH.items() if "vservo_sim.cli" in deps and m != "vservo_sim.cli"] == []
+
+
+def test_process_wide_settings_are_made_only_at_the_entry_point():
+    """Environment variables and OpenCV's thread count are set in vservo_sim.process (called by the CLI), not
+    as a side effect of importing a module or building an object."""
+    offenders = []
+    for p in sorted(PKG.rglob("*.py")):
+        if p.name in ("process.py", "cli.py"):
+            continue
+        text = p.read_text()
+        for needle in ("os.environ.setdefault", "os.environ[", "setNumThreads", "os.putenv"):
+            if needle in text:
+                offenders.append(f"{p.relative_to(PKG)}: {needle}")
+    assert offenders == []

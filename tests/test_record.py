@@ -49,10 +49,21 @@ def links_at(i: int) -> dict[str, np.ndarray]:
 
 
 def record_run(
-    path, features: FeatureSet, targets, *, images: bool, intrinsics=K, s_true: bool = False, robot: bool = False, **kw
+    path,
+    features: FeatureSet,
+    targets,
+    *,
+    images: bool,
+    intrinsics=K,
+    s_true: bool = False,
+    robot: bool = False,
+    scalars: bool = True,
+    **kw,
 ) -> list[dict]:
-    """Record STEPS steps (with the robot's links when robot); return what was logged at each step."""
+    """Record STEPS steps (with the robot's links when robot, qdot and cond(J) when scalars); return what was
+    logged at each step."""
     logged = []
+    kw.setdefault("image_every", 1)
     with Recorder(
         path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo, **kw
     ) as rec:
@@ -70,13 +81,14 @@ def record_run(
                 T_S=0.01 * np.arange(1, 7) * (i + 1),
                 wMc=wMo @ inverse(cMo),
                 image=frame(i) if images and i % 2 == 0 else None,
-                scalars={"cond_J": 2.0 + i} | {f"qdot/{j}": -0.1 * i * (j + 1) for j in range(6)},
+                scalars={"cond_J": 2.0 + i} | {f"qdot/{j}": -0.1 * i * (j + 1) for j in range(6)} if scalars else None,
                 s_true=s + 1e-3 if s_true else None,
             )
             rec.log_step(**step)
             if robot:
                 rec.log_robot(links_at(i))
             logged.append(step)
+        rec.close({"status": "max_iterations", "iterations": STEPS})  # the with block's close then does nothing
     return logged
 
 
@@ -164,6 +176,29 @@ def test_image_rows_equal_the_steps_that_had_an_image(square_run):
     assert its == [st["iteration"] for st in logged if st["image"] is not None]
 
 
+@pytest.mark.parametrize("every", [2, 3, 5])
+def test_one_image_in_image_every_is_logged_and_the_last_one_always(tmp_path, every):
+    """With image_every = k, the images of the 1st, (k+1)-th, ... steps that bring one are logged, and the
+    run's last image at close, each at its own iteration and equal to its frame; the series stay per step."""
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    path = tmp_path / "every.rrd"
+    record_run(path, fs, SQUARE, images=True, image_every=every)
+    with_image = list(range(0, STEPS, 2))  # record_run gives an image on even steps
+    expected = sorted(set(with_image[::every]) | {with_image[-1]})
+    its, blobs = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
+    assert its == expected
+    for i, blob in zip(its, blobs):
+        assert np.abs(decode(blob).astype(float) - frame(i)).mean() < 3.0
+    assert columns(path, "/plots/error_norm", "Scalars:scalars")[0] == list(range(STEPS))
+
+
+def test_image_every_below_one_is_refused(tmp_path):
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    with pytest.raises(RecordingError, match="image_every must be a positive integer"):
+        Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo, image_every=0)
+
+
 def test_images_are_jpeg_that_decode_to_the_logged_rgb_frame(square_run):
     """Each image is stored as JPEG and decodes (BGR->RGB) to the logged frame up to JPEG loss."""
     path, _, logged = square_run
@@ -190,6 +225,28 @@ def test_camera_path_grows_by_one_centre_per_step(square_run):
     path, _, logged = square_run
     _, strips = columns(path, "/world/camera_path", "LineStrips3D:strips")
     np.testing.assert_allclose(np.array(strips[-1][0]), [st["wMc"][:3, 3] for st in logged], atol=1e-6)
+
+
+@pytest.mark.parametrize("bound", [3, 4])
+def test_a_long_camera_path_is_drawn_with_a_bounded_number_of_vertices(tmp_path, monkeypatch, bound):
+    """However long the run, each step's path strip has at most bound + 1 vertices, taken in order from the
+    logged centres, from the first centre to the current one (so the work per step does not grow)."""
+    monkeypatch.setattr(record_writer, "MAX_PATH_VERTICES", bound)
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    logged = record_run(tmp_path / "long.rrd", fs, SQUARE, images=False)
+    centres = np.array([st["wMc"][:3, 3] for st in logged])
+    its, strips = columns(tmp_path / "long.rrd", "/world/camera_path", "LineStrips3D:strips")
+    assert its == list(range(STEPS))
+    for i, cell in zip(its, strips):
+        strip = np.array(cell[0])
+        assert 1 <= len(strip) <= bound + 1
+        np.testing.assert_allclose(strip[0], centres[0], atol=1e-6)
+        np.testing.assert_allclose(strip[-1], centres[i], atol=1e-6)
+        picked = [int(np.argmin(np.linalg.norm(centres[: i + 1] - v, axis=1))) for v in strip]
+        np.testing.assert_allclose(strip, centres[picked], atol=1e-6)  # every vertex is a logged centre
+        assert picked == sorted(set(picked))  # in order, none twice
+    assert len(np.array(strips[-1][0])) > bound // 2  # subsampled, not cut to the first and last centres
 
 
 def test_pinhole_is_static_with_the_intrinsics_and_rdf_convention(tmp_path):
@@ -732,7 +789,7 @@ def test_what_was_logged_before_a_worker_failure_is_still_in_the_file(tmp_path, 
     monkeypatch.setattr(record_writer._Writer, "_jpeg", explode_at_3)
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     path = tmp_path / "partial.rrd"
-    rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo)
+    rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo, image_every=1)
     errors = []
     for i in range(5):  # the failure surfaces at a later log_step or, if the worker is slower, at close
         try:

@@ -8,6 +8,7 @@ line naming the problem and exits 2. Anything else is a bug and shows its traceb
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -31,6 +32,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--ideal", action="store_true", help="free-flying camera with exact features (ground truth)")
     r.add_argument("--out", metavar="DIR", help="write summary.json and trace.csv here")
     r.add_argument("--rrd", metavar="FILE", help="record the run to this Rerun file (.rrd)")
+    r.add_argument("--report", metavar="DIR", help="write figure.png (the paper's Fig. 6) and summary.json here")
     r.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
     r.add_argument("--quiet", action="store_true", help="no progress display, no summary table")
 
@@ -48,12 +50,17 @@ def _parser() -> argparse.ArgumentParser:
     y = sub.add_parser("replay", help="summarise (or open in the viewer) a recording")
     y.add_argument("rrd", help="a .rrd file written by `run --rrd`")
     y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
+    y.add_argument("--report", metavar="DIR", help="write summary.json and figure.png (the paper's Fig. 6) here")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    os.environ.setdefault("RUST_LOG", "error")  # Rerun's reader warns on stderr about cut files: replay says it
     parser = _parser()
     args = parser.parse_args(argv)
+    from .process import configure
+
+    configure()  # MUJOCO_GL=egl (before MuJoCo is imported), one OpenCV thread
     try:
         if args.command == "run":
             from .commands import cmd_run

@@ -71,8 +71,11 @@ def summary_table(result: RunResult):
 class _Outputs:
     """Where a run writes, checked and locked before it starts."""
 
-    def __init__(self, out: str | None, rrd: str | None) -> None:
+    def __init__(self, out: str | None, rrd: str | None, report: str | None = None) -> None:
         self.out = None if out is None else check_out_dir(out, "--out")
+        self.report = None if report is None else check_out_dir(report, "--report")
+        if rrd is None and self.report is not None:  # the report is drawn from a recording: keep it beside
+            rrd = str(self.report / "run.rrd")
         self.rrd = None if rrd is None else check_file_path(rrd, "--rrd", suffix=".rrd")
         self.lock = None if self.out is None else OutputLock(self.out, "--out")
         self.rrd_tmp: Path | None = None
@@ -90,10 +93,11 @@ class _Outputs:
             self.rrd_tmp = Path(tmp)
 
     def finish(self, result: RunResult | None, recorder) -> None:
-        """Close the recording (renamed into place) and write the summary and trace."""
+        """Close the recording with the run's summary (renamed into place), write the summary and trace, and
+        draw the report from the finished recording."""
         try:
             if recorder is not None:
-                recorder.close()
+                recorder.close(None if result is None else result.summary)
                 os.replace(self.rrd_tmp, self.rrd)
             elif self.rrd_tmp is not None:
                 self.rrd_tmp.unlink(missing_ok=True)
@@ -104,6 +108,10 @@ class _Outputs:
             finally:
                 if self.lock is not None:
                     self.lock.release()
+        if result is not None and recorder is not None and self.report is not None:
+            from .report import write_report
+
+            write_report(self.rrd, self.report)
 
 
 def _recorder(sc, plant, path: Path):
@@ -134,14 +142,14 @@ def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool
 
 
 def cmd_run(args) -> int:
-    """``vservo-sim run SCENARIO [--ideal] [--out DIR] [--rrd FILE] [--max-iter N] [--quiet]``."""
+    """``vservo-sim run SCENARIO [--ideal] [--out DIR] [--rrd FILE] [--report DIR] [--max-iter N] [--quiet]``."""
     if args.max_iter is not None and not 1 <= args.max_iter <= MAX_ITERATIONS:
         raise InputError(f"--max-iter: expected an integer in [1, {MAX_ITERATIONS}], got {args.max_iter}")
     with interruptible() as sig:
         plant = outputs = None
         try:
             sc = load_scenario(args.scenario)
-            outputs = _Outputs(args.out, args.rrd)
+            outputs = _Outputs(args.out, args.rrd, args.report)
             plant = make_plant(sc, ideal=args.ideal)
             check_phases(sc, plant)
             task = None if sc.phases is not None else make_task(sc)
@@ -187,7 +195,7 @@ def cmd_run(args) -> int:
 
         Console(stderr=result.status == "interrupted").print(summary_table(result))
     if result.status == "interrupted":
-        where = ", ".join(str(p) for p in (outputs.out, outputs.rrd) if p is not None)
+        where = ", ".join(str(p) for p in (outputs.out, outputs.rrd, outputs.report) if p is not None)
         sys.stderr.write(f"vservo-sim: {result.summary['message']}" + (f"; written: {where}\n" if where else "\n"))
         return sig.exit_status or 130
     if sig.exit_status is not None:  # a signal arrived while the outputs were being written

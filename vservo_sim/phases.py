@@ -153,8 +153,6 @@ def run_phases(
         for index, ph in enumerate(sc.phases):
             current = {"name": ph.name, "type": ph.kind, "start_iteration": rows.n, "status": "running"}
             entries.append(current)
-            if recorder is not None:
-                recorder.log_phase(iteration=rows.n, t=rows.n * dt, name=ph.name)
             if ph.kind == "visual":
                 limited = _visual(sc, plant, ph, index, slices[index], rows, current, recorder, progress)
             else:
@@ -280,7 +278,10 @@ def _visual(sc, plant, ph: VisualPhaseSpec, index: int, sl: slice, rows: _Rows, 
         entry["periods"] += 1
         positions.append(inverse(plant.cMo_true)[:3, 3])
         if recorder is not None:
-            _log(recorder, rows.n - 1, sc.dt, sc.features.size, sl, obs, feats.s_d, e_s, en, T, wMc_obs, info)
+            _log(recorder, rows.n - 1, sc.dt, sc.features.size, sl, obs.s, feats.s_d, e_s, en, T, wMc_obs, info,
+                 image=obs.image, s_true=None if obs.s_true is obs.s else obs.s_true)
+            if entry["periods"] == 1:  # the phase's first period: its marker in the recording
+                recorder.log_phase(ph.name)
         if _stopped(recorder, links, info, entry):
             break
         if progress is not None and rows.n % 25 == 0:
@@ -305,18 +306,17 @@ def _stopped(recorder, links, info, entry: dict) -> bool:
     return True
 
 
-def _log(recorder, iteration, dt, size, sl, obs, s_d, e_s, en, T, wMc_obs, info) -> None:
-    """The recording's step of a visual phase: vectors over every phase's features, NaN outside this phase's."""
+def _log(recorder, iteration, dt, size, sl, s, s_d, e_s, en, T, wMc, info, image=None, s_true=None) -> None:
+    """A period of a phase, recorded: vectors over every phase's features, NaN outside this phase's (``sl``)."""
 
-    def pad(v: np.ndarray) -> np.ndarray:
+    def pad(v) -> np.ndarray:
         out = np.full(size, np.nan)
         out[sl] = v
         return out
 
     recorder.log_step(
-        iteration=iteration, t=iteration * dt, s=pad(obs.s), s_d=pad(s_d), error=pad(e_s), error_norm=en, T_S=T,
-        wMc=wMc_obs, image=obs.image, s_true=None if obs.s_true is None or obs.s_true is obs.s else pad(obs.s_true),
-        scalars=_step_scalars(info),
+        iteration=iteration, t=iteration * dt, s=pad(s), s_d=pad(s_d), error=pad(e_s), error_norm=en, T_S=T,
+        wMc=wMc, image=image, s_true=None if s_true is None else pad(s_true), scalars=_step_scalars(info),
     )
 
 
@@ -352,8 +352,11 @@ def _joints(plant, ph: JointsPhaseSpec, index: int, rows: _Rows, entry: dict, re
         limited += bool(info.limited)
         rows.add(index, cMo, info.T_S_applied, bool(info.limited))
         entry["periods"] += 1
-        if recorder is not None:
-            recorder.log_joints(iteration=rows.n - 1, t=(rows.n - 1) * dt, wMc=wMc, scalars=_step_scalars(info))
+        if recorder is not None:  # no features are measured during a joint move: every feature series is empty
+            _log(recorder, rows.n - 1, dt, recorder.features.size, slice(0, 0), (), (), (), math.nan,
+                 info.T_S_applied, wMc, info)
+            if entry["periods"] == 1:
+                recorder.log_phase(ph.name)
         if _stopped(recorder, links, info, entry):
             break
     else:

@@ -7,6 +7,7 @@ import logging
 import os
 import queue
 import threading
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -20,16 +21,26 @@ from ..geometry import as_matrix
 from ..intrinsics import Intrinsics
 from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS
 from .errors import RecordingError
-from .items import _STOP, _describe, _Links, _Series, _Step
+from .items import _STOP, _describe, _Image, _Links, _Phase, _Series, _Step
 from .layout import blueprint
+from .metadata import SUMMARY, WRITER, log_json, strict_json, writer_info
 from .writer import _work, _Writer
 
 log = logging.getLogger(__package__)
 
 #: The image plane used for drawing features when the run gives no intrinsics (ideal mode).
 DEFAULT_INTRINSICS = Intrinsics.from_fovy(60.0, 640, 480)
+#: Default of ``Recorder(image_every=...)``: one camera image in this many is encoded and logged (at 25 Hz,
+#: about 6 images per second of the run), the run's last image always. Encoding (JPEG) is most of the
+#: recorder's CPU work, and it competes with the renderer for the cores (``benchmarks/bench_loop.py``).
+IMAGE_EVERY = 4
 #: Steps waiting in the queue before log_step blocks (640x480 RGB: about 0.9 MB each).
 QUEUE_STEPS = 32
+#: Longest :meth:`Recorder.close` waits for the worker to write what is queued (s) before finishing the file
+#: without it (a worker that hangs must not hang the caller's exit).
+CLOSE_TIMEOUT = 30.0
+#: How often a caller blocked on a full queue checks that the worker is still alive (s).
+_POLL = 0.2
 
 CURRENT_COLOR = (40, 220, 60)
 DESIRED_COLOR = (230, 40, 40)
@@ -54,6 +65,8 @@ class Recorder:
         wMo: pose of the object frame in the world.
         jpeg_quality: JPEG quality of logged images.
         image_plane_distance: depth (m) at which the frustum's image plane is drawn in 3D.
+        image_every: log one camera image in this many of the steps that bring one (the first included),
+            and the last one at :meth:`close`; 1 logs them all. Features and series are logged every step.
         background: draw, encode and write on a worker thread (the default); ``False`` does it all inside
             the ``log_*`` calls, with the same content.
     """
@@ -70,9 +83,15 @@ class Recorder:
         jpeg_quality: int = 85,
         image_plane_distance: float = 0.1,
         background: bool = True,
+        image_every: int = IMAGE_EVERY,
     ) -> None:
         if not 1 <= int(jpeg_quality) <= 100:
             raise RecordingError(f"jpeg_quality must be in [1, 100], got {jpeg_quality}")
+        if int(image_every) < 1:
+            raise RecordingError(f"image_every must be a positive integer, got {image_every}")
+        self.image_every = int(image_every)
+        self._images = 0  # steps that brought an image
+        self._held: _Image | None = None  # the latest image not logged (image_every), logged at close
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.features = features
@@ -80,7 +99,8 @@ class Recorder:
         self.wMo = as_matrix(wMo)
         self.jpeg_quality = int(jpeg_quality)
         self._steps = 0
-        self._closed = False
+        self._closed = False  # no more log_* calls
+        self._finished = False  # the file has its footer
         self._failure: tuple[str, Exception] | None = None
         self._reported = False
         self.rec = rr.RecordingStream("vservo-sim", recording_id=f"{scenario_name}-{os.getpid()}-{id(self):x}")
@@ -91,11 +111,15 @@ class Recorder:
         self._log_static(scenario_name, targets, image_plane_distance)
         self.rec.send_blueprint(blueprint())
         self._queue: queue.Queue | None = None
+        self._drained = threading.Event()  # set by the worker once it has written everything, at _STOP
         self._thread: threading.Thread | None = None
         if background:
             self._queue = queue.Queue(maxsize=QUEUE_STEPS)
             self._thread = threading.Thread(
-                target=_work, args=(self._queue, self._writer, self._fail), name="vservo-record", daemon=True
+                target=_work,
+                args=(self._queue, self._writer, self._fail, self._drained),
+                name="vservo-record",
+                daemon=True,
             )
             self._thread.start()
 
@@ -103,6 +127,7 @@ class Recorder:
 
     def _log_static(self, scenario_name: str, targets: Sequence[Feature], plane: float) -> None:
         rec, K = self.rec, self.K
+        log_json(rec, WRITER, strict_json(writer_info(self.features.labels)))
         lines = [f"# {scenario_name}", "", "features:"] + [f"- {f.describe()}" for f in self.features.features]
         rec.log("scenario", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -155,9 +180,21 @@ class Recorder:
         if self._closed:
             raise RecordingError(f"{what} on a closed Recorder")
 
-    def _submit(self, item: _Step | _Links | _Series) -> None:
+    def _put(self, item: object, *, deadline: float | None = None) -> bool:
+        """Queue ``item`` for the worker; False when the worker is gone or ``deadline`` (monotonic) passed."""
+        while True:
+            try:
+                self._queue.put(item, timeout=_POLL)
+                return True
+            except queue.Full:
+                if not self._thread.is_alive() or (deadline is not None and time.monotonic() > deadline):
+                    return False
+
+    def _submit(self, item: _Step | _Image | _Links | _Phase | _Series) -> None:
         if self._queue is not None:
-            self._queue.put(item)
+            if not self._put(item):
+                self._check("")
+                raise RecordingError(f"the recording worker of {self.path} has stopped")
             return
         try:
             self._writer.handle(item)
@@ -210,7 +247,8 @@ class Recorder:
             error_norm: ``||s - s_d||``.
             T_S: the camera screw ``(v, omega)`` applied (Eq. 3).
             wMc: the camera pose in the world.
-            image: the camera image (H, W, 3) RGB or (H, W) grey, uint8, of the intrinsics' size.
+            image: the camera image (H, W, 3) RGB or (H, W) grey, uint8, of the intrinsics' size; one in
+                ``image_every`` is logged, and the last one at close.
             scalars: extra series, e.g. ``{"qdot/0": ..., "cond_J": ...}``, logged under ``plots/extra``.
             s_true: the exact features when ``s`` is measured: drawn, and ``s - s_true`` plotted.
 
@@ -219,6 +257,14 @@ class Recorder:
         """
         self._check("log_step")
         n = self.features.size
+        img = None
+        if image is not None:
+            img = self._image(image)
+            if self._images % self.image_every:
+                self._held, img = _Image(int(iteration), float(t), img), None
+            else:
+                self._held = None
+            self._images += 1
         step = _Step(
             iteration=int(iteration),
             t=float(t),
@@ -228,7 +274,7 @@ class Recorder:
             error_norm=float(error_norm),
             T_S=self._vector("T_S", T_S, 6),
             wMc=as_matrix(wMc).copy(),
-            image=None if image is None else self._image(image),
+            image=img,
             scalars=tuple((str(k), float(v)) for k, v in (scalars or {}).items()),
             s_true=None if s_true is None else self._vector("s_true", s_true, n),
         )
@@ -247,6 +293,13 @@ class Recorder:
             raise RecordingError(f"link poses: expected 4x4 matrices, got shape {poses.shape[1:]}")
         self._submit(_Links(names, poses))
 
+    def log_phase(self, name: str) -> None:
+        """Mark a phase or task transition named ``name`` at the time of the latest :meth:`log_step` (the
+        first iteration of the new phase): a text row at ``phase``, drawn as a vertical line on the report's
+        time plots."""
+        self._check("log_phase")
+        self._submit(_Phase(str(name)))
+
     def log_joint_velocities(self, qdot) -> None:
         """Log joint velocities as ``plots/extra/qdot/<i>``, at the time of the latest :meth:`log_step`."""
         self._check("log_joint_velocities")
@@ -258,30 +311,74 @@ class Recorder:
         """Number of steps logged so far."""
         return self._steps
 
-    def close(self) -> None:
-        """Drain the queue, write what is buffered and finish the file (idempotent).
+    def close(self, summary: Mapping[str, Any] | None = None) -> None:
+        """Write what is queued and buffered, log ``summary``, and finish the file with its footer.
+
+        Call it once the run has ended, however it ended: after an exception raised in the caller's thread in
+        the middle of a ``log_*`` call (a KeyboardInterrupt, or an exception raised by a signal handler), a
+        failed or dead worker, or a worker that hangs (it waits at most :data:`CLOSE_TIMEOUT`). A second call
+        does nothing. The file is finished even when this raises.
+
+        Args:
+            summary: the run's summary (e.g. ``status``, ``iterations``, ``final_error_norm``), logged
+                statically at ``summary`` as strict JSON (NaN and infinities become ``null``). A recording
+                without a summary replays as incomplete: give one for every run that ended, interrupted
+                ones included (``status = "interrupted"``).
 
         Raises:
-            RecordingError: when the worker failed and no ``log_*`` call has reported it yet.
+            RecordingError: when the worker failed and no ``log_*`` call has reported it yet, or when
+                ``summary`` has a value with no JSON form.
         """
-        if self._closed:
+        if self._finished:
             return
         self._closed = True
+        text, bad_summary = None, None
         try:
-            if self._thread is not None:
-                self._queue.put(_STOP)
-                self._thread.join()
-            else:
+            if summary is not None:
                 try:
-                    self._writer.flush()
-                except Exception as exc:
-                    self._fail("the final write", exc)
+                    text = strict_json(summary)
+                except RecordingError as exc:
+                    bad_summary = exc
+            if self._held is not None and self._failure is None:  # the run's last image
+                held, self._held = self._held, None
+                try:
+                    self._submit(held)
+                except RecordingError:
+                    pass  # the worker failed or stopped: reported below
+            self._stop_worker()
         finally:
-            self.rec.flush()
-            self.rec.disconnect()
+            try:
+                if text is not None:
+                    log_json(self.rec, SUMMARY, text)
+            finally:
+                self.rec.flush()
+                self.rec.disconnect()
+                self._finished = True
         log.info("recorded %d steps to %s", self._steps, self.path)
         if self._failure is not None and not self._reported:
             self._check("close")
+        if bad_summary is not None:
+            raise bad_summary
+
+    def _stop_worker(self) -> None:
+        """Let the worker (or, inline, the writer) write everything, waiting at most CLOSE_TIMEOUT."""
+        if self._thread is None:
+            try:
+                self._writer.flush()
+            except Exception as exc:
+                self._fail("the final write", exc)
+            return
+        deadline = time.monotonic() + CLOSE_TIMEOUT
+        if self._thread.is_alive() and self._put(_STOP, deadline=deadline):
+            self._thread.join(max(0.0, deadline - time.monotonic()))
+        if self._thread.is_alive():
+            self._fail("close", TimeoutError(f"the worker did not finish within {CLOSE_TIMEOUT:g} s"))
+        elif not self._drained.is_set():  # it died before _STOP: write what it had buffered
+            self._fail("close", RuntimeError("the worker stopped before writing every step"))
+            try:
+                self._writer.flush()
+            except Exception as exc:
+                log.error("recording to %s: the buffered steps could not be written: %s", self.path, exc)
 
     def __enter__(self) -> Recorder:
         return self

@@ -7,6 +7,7 @@ the end it writes its buffers with ``send_columns``.
 from __future__ import annotations
 
 import queue
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -14,7 +15,6 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from ..cpu_gate import yield_to_foreground
 from ..draw import Drawing2D, draw_feature
 from ..features import FeatureSet
 from ..intrinsics import Intrinsics
@@ -30,14 +30,47 @@ from .columns import (
     _strips2d_columns,
     _strips3d_columns,
 )
-from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS, _entity_part
+from .entities import AXIS_LENGTH, IMAGE, PHASE, TWIST_LABELS, _entity_part
 from .errors import RecordingError
-from .items import _STOP, _describe, _Links, _Series, _Step
+from .items import _STOP, _describe, _Image, _Links, _Phase, _Series, _Step
 
-#: Most vertices kept in the drawn camera path (older vertices are subsampled so a step costs O(1)).
+#: Most vertices kept in the drawn camera path besides the latest centre (see :class:`_CameraPath`).
 MAX_PATH_VERTICES = 256
 #: Steps buffered by the worker between two writes of the series to the file.
 FLUSH_EVERY = 200
+
+
+class _CameraPath:
+    """The camera centres drawn as ``world/camera_path``, in constant time and memory per step.
+
+    Every ``stride``-th centre is kept (the first one included); when more than ``max_vertices`` are kept,
+    every other one is dropped and the stride doubles. The strip logged at a step is the kept centres, then
+    the latest one when it is not kept: it starts at the start, ends at the camera, and has at most
+    ``max_vertices + 1`` vertices, however long the run.
+    """
+
+    def __init__(self, max_vertices: int) -> None:
+        self._xyz = np.empty((max_vertices + 1, 3))
+        self._step = np.empty(max_vertices + 1, dtype=np.int64)
+        self._n = 0
+        self._stride = 1
+        self._count = 0
+
+    def add(self, centre: np.ndarray) -> np.ndarray:
+        """Add the centre of the next step; return the strip to draw (a new ``(m, 3)`` array)."""
+        i = self._count
+        self._count += 1
+        if i % self._stride == 0:
+            self._xyz[self._n], self._step[self._n] = centre, i
+            self._n += 1
+            if self._n == len(self._xyz):  # one over the bound: keep every other centre, double the stride
+                self._n = (self._n + 1) // 2
+                self._xyz[: self._n] = self._xyz[::2].copy()
+                self._step[: self._n] = self._step[::2].copy()
+                self._stride *= 2
+        if self._step[self._n - 1] == i:
+            return self._xyz[: self._n].copy()
+        return np.vstack([self._xyz[: self._n], np.reshape(centre, (1, 3))])
 
 
 class _Writer:
@@ -48,16 +81,21 @@ class _Writer:
         self.error_paths = [f"plots/error/{_entity_part(lab)}" for lab in features.labels]
         self.measurement_paths = [p.replace("plots/error/", "plots/measurement_error/", 1) for p in self.error_paths]
         self._buffers: dict[object, _Buffer] = {}
-        self._path: list[np.ndarray] = []
+        self._path = _CameraPath(MAX_PATH_VERTICES)
         self._s_d: np.ndarray | None = None
         self._now: tuple[int, float] = (0, 0.0)
         self._steps = 0
 
-    def handle(self, item: _Step | _Links | _Series) -> None:
+    def handle(self, item: _Step | _Image | _Links | _Phase | _Series) -> None:
         if isinstance(item, _Step):
             self._step(item)
+        elif isinstance(item, _Image):
+            self._now = (item.iteration, item.t)
+            self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(item.image))
         elif isinstance(item, _Links):
             self._robot(item)
+        elif isinstance(item, _Phase):
+            self._row("phase", lambda: _send_one(PHASE, lambda rows: rr.TextLog.columns(text=rows)), item.name)
         else:
             self._scalars(item.items)
 
@@ -104,14 +142,9 @@ class _Writer:
         self._row("camera", lambda: _send_transforms(["world/camera"]), M)
         if self._steps == 0:
             self.rec.log("world/camera_start", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
-        self._path.append(M[:3, 3])
-        path = np.asarray(self._path)
-        if len(path) > MAX_PATH_VERTICES:
-            stride = -(-len(path) // MAX_PATH_VERTICES)
-            path = np.vstack([path[:-1:stride], path[-1:]])
+        path = self._path.add(M[:3, 3])
         self._row("path", lambda: _send_one("world/camera_path", _strips3d_columns), path)
         if st.image is not None:
-            yield_to_foreground()
             self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(st.image))
         self._drawing("current", st.s)
         if self._s_d is None or not np.array_equal(st.s_d, self._s_d):  # a fixed s_d is drawn once
@@ -127,7 +160,6 @@ class _Writer:
         self._scalars(st.scalars)
         self._steps += 1
         if self._steps % FLUSH_EVERY == 0:
-            yield_to_foreground()
             self.flush(yield_gil=True)
 
     def _scalars(self, items: tuple[tuple[str, float], ...]) -> None:
@@ -150,15 +182,15 @@ class _Writer:
         self._row("joints", lambda: _send_one("world/robot/joints", _joints_columns), (links.names, origins))
 
 
-def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None]) -> None:
-    """The worker thread: handle items in order until _STOP, then write what is buffered. After a failure,
-    later items are drained unhandled (the caller never blocks on a full queue) and the rest is still written."""
+def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None], drained: threading.Event) -> None:
+    """The worker thread: handle items in order until _STOP, then write what is buffered and set ``drained``.
+    After a failure, later items are drained unhandled (the caller never blocks on a full queue) and the rest
+    is still written."""
     failed = False
     while (item := q.get()) is not _STOP:
         if failed:
             continue
         try:
-            yield_to_foreground()
             writer.handle(item)
         except Exception as exc:
             failed = True
@@ -167,3 +199,4 @@ def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None
         writer.flush()
     except Exception as exc:
         fail("the final write", exc)
+    drained.set()

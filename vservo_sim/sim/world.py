@@ -17,10 +17,7 @@ module re-exports ``SceneError``, ``scene_path`` and ``SCENES_DIR`` from there.
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Sequence
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
