@@ -27,6 +27,10 @@ ROOT = HERE.parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from vservo_sim.process import configure  # noqa: E402
+
+configure()  # an entry point (make golden): MUJOCO_GL=egl before MuJoCo is imported
+
 from vservo_sim.plants import make_plant  # noqa: E402
 from vservo_sim.runner import RunResult, run  # noqa: E402
 from vservo_sim.scenario import SCENARIO_DIR, load_scenario  # noqa: E402

@@ -10,15 +10,21 @@ Only :meth:`OffscreenCamera.rgb` is meant for feature extraction; :meth:`Offscre
 
 from __future__ import annotations
 
+import os
+
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..intrinsics import Intrinsics  # noqa: E402
 
-__all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV"]
+__all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV", "RendererUnavailable"]
 
 #: Rotation from the vision camera frame to MuJoCo's camera frame (and back: it is its own inverse).
 R_MJ_CV = np.diag([1.0, -1.0, -1.0])
+
+
+class RendererUnavailable(RuntimeError):
+    """MuJoCo's offscreen renderer cannot start (no display and ``MUJOCO_GL`` not set to ``egl``)."""
 
 
 class CameraSizeError(ValueError):
@@ -58,13 +64,20 @@ class OffscreenCamera:
             )
         if np.any(model.cam_sensorsize[cam_id] > 0):
             raise ValueError(
-                f"camera {camera!r} uses sensorsize/principalpixel; only fovy cameras are supported (STACK-NOTES.md)"
+                f"camera {camera!r} uses sensorsize/principalpixel; only fovy cameras are supported (docs/design.md)"
             )
         self._model = model
         self._cam_id = cam_id
         self._width, self._height = int(width), int(height)
         self._intrinsics = Intrinsics.from_fovy(float(model.cam_fovy[cam_id]), self._width, self._height)
-        self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=self._height, width=self._width)
+        try:
+            self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=self._height, width=self._width)
+        except Exception as exc:  # MuJoCo raises from its GL backends with messages about displays
+            gl = os.environ.get("MUJOCO_GL", "unset")
+            raise RendererUnavailable(
+                f"MuJoCo cannot render offscreen with MUJOCO_GL={gl} ({exc}); without a display set MUJOCO_GL=egl "
+                "before mujoco is imported (vservo_sim.process.configure() does)"
+            ) from exc
 
     @property
     def camera_id(self) -> int:
