@@ -548,6 +548,20 @@ def test_robot_links_are_logged_as_frames_and_a_stick_figure(tmp_path):
     np.testing.assert_allclose(strips[0][0], [M[:3, 3] for M in links.values()])
 
 
+def test_the_robot_base_path_follows_its_first_link(tmp_path):
+    """A moving base (the cart's chassis) leaves its path in world/robot/base_path: the first link's origins."""
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    path = tmp_path / "cart.rrd"
+    with Recorder(path, scenario_name="r", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
+        for i in range(3):
+            z = np.zeros(8)
+            rec.log_step(iteration=i, t=0.04 * i, s=z, s_d=z, error=z, error_norm=0.0, T_S=np.zeros(6), wMc=np.eye(4))
+            rec.log_robot({"chassis": pose([0.1 * i, 0.0, 0.0]), "arm": pose([0.1 * i, 0.0, 0.3])})
+    its, strips = columns(path, "/world/robot/base_path", "LineStrips3D:strips")
+    assert its == [0, 1, 2]
+    np.testing.assert_allclose(strips[-1][0], [[0.0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]])
+
+
 # --- the worker thread: same content, copies, failures --------------------------------------------------
 
 

@@ -13,6 +13,7 @@ A recording (one ``.rrd`` file, written offline) holds, on the timelines ``itera
 - ``world/camera``: the camera pose ``wMc`` (with its axes); ``world/camera/image``: its pinhole (frustum,
   RDF = our x right, y down, z forward), the JPEG image and the current / desired / true features drawn in
   pixels; ``world/camera_start``: the initial frustum; ``world/camera_path``: the path of the camera centre;
+- ``world/robot/base_path``: the path of the robot's first link (the cart's chassis: the cart's path);
 - ``world/robot/<link>``: link frames (with their axes), ``world/robot/skeleton`` and ``world/robot/joints``:
   a stick figure through the link origins, when the runner gives them (:meth:`Recorder.log_robot`);
 - ``plots/error/<label>`` (``s_i - s_di``), ``plots/error_norm`` (``||s - s_d||``), ``plots/T_S/<vx..wz>``,

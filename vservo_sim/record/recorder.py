@@ -47,6 +47,7 @@ DESIRED_COLOR = (230, 40, 40)
 TRUE_COLOR = (250, 250, 250, 160)
 TARGET_COLOR = (240, 170, 30)
 PATH_COLOR = (80, 160, 255)
+BASE_PATH_COLOR = (255, 120, 200)
 ROBOT_COLOR = (200, 200, 200)
 TWIST_COLORS = ((230, 60, 60), (60, 200, 60), (60, 100, 240), (240, 160, 40), (170, 80, 220), (40, 200, 200))
 #: (colour, line radius in pixels) of each drawn feature set; points are drawn 2.5 times wider.
@@ -155,6 +156,7 @@ class Recorder:
             rec.log(f"{ent}/points", rr.Points2D.from_fields(colors=color, radii=2.5 * radius), static=True)
         rec.log("world/camera_path", rr.LineStrips3D.from_fields(colors=PATH_COLOR, radii=0.002), static=True)
         rec.log("world/robot/skeleton", rr.LineStrips3D.from_fields(colors=ROBOT_COLOR, radii=0.01), static=True)
+        rec.log("world/robot/base_path", rr.LineStrips3D.from_fields(colors=BASE_PATH_COLOR, radii=0.004), static=True)
         rec.log("world/robot/joints", rr.Points3D.from_fields(radii=0.015), static=True)
         for lab, ent, meas in zip(self.features.labels, self._writer.error_paths, self._writer.measurement_paths):
             rec.log(ent, rr.SeriesLines(names=lab), static=True)

@@ -82,6 +82,7 @@ class _Writer:
         self.measurement_paths = [p.replace("plots/error/", "plots/measurement_error/", 1) for p in self.error_paths]
         self._buffers: dict[object, _Buffer] = {}
         self._path = _CameraPath(MAX_PATH_VERTICES)
+        self._base_path = _CameraPath(MAX_PATH_VERTICES)  # the robot's first link (the cart's chassis)
         self._s_d: np.ndarray | None = None
         self._now: tuple[int, float] = (0, 0.0)
         self._steps = 0
@@ -180,6 +181,8 @@ class _Writer:
         origins = links.poses[:, :3, 3]
         self._row("skeleton", lambda: _send_one("world/robot/skeleton", _strips3d_columns), origins)
         self._row("joints", lambda: _send_one("world/robot/joints", _joints_columns), (links.names, origins))
+        base = self._base_path.add(origins[0])
+        self._row("base_path", lambda: _send_one("world/robot/base_path", _strips3d_columns), base)
 
 
 def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None], drained: threading.Event) -> None:
