@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: setup
-	$(BIN)/vservo-sim run cylinder --out out/cylinder --rrd out/cylinder/cylinder.rrd
+	$(BIN)/vservo-sim run cylinder --out out/cylinder --rrd out/cylinder/cylinder.rrd --report out/cylinder/report
 
 test: setup
 	$(BIN)/ruff check .
