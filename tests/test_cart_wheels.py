@@ -11,18 +11,29 @@ import mujoco
 import numpy as np
 import pytest
 
+from vservo_sim.features import FeatureSet
+from vservo_sim.plants import make_plant
 from vservo_sim.robots.cart import PAPER_ARM_Q, Cart
-from vservo_sim.runner import make_plant, run
+from vservo_sim.runner import run
 from vservo_sim.scenario import ScenarioError, load_scenario
 from vservo_sim.sim.cart import CartPlant, cart_world
 from vservo_sim.sim.cart_wheels import WheelGeometry, wheel_speeds
-from vservo_sim.sim.wall_and_corner import corner_features, wall_features
 
 ROOT = Path(__file__).resolve().parents[1]
 WHEELS_XML = ROOT / "models" / "cart" / "cart_wheels.xml"
 SMALL = {"camera.width": 320, "camera.height": 240}
 #: Somewhere in the room, clear of the walls.
 MID_ROOM = np.r_[-2.0, -1.8, 0.3, PAPER_ARM_Q]
+
+
+def wall_features() -> FeatureSet:
+    """The wall phase's two skirting-board lines (scenarios/wall_and_corner.toml)."""
+    return load_scenario("wall_and_corner").phases[0].features
+
+
+def corner_features() -> FeatureSet:
+    """The corner phase's vertical segment (scenarios/wall_and_corner.toml)."""
+    return load_scenario("wall_and_corner").phases[2].features
 
 
 def _make_cart_module():

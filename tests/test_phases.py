@@ -31,10 +31,10 @@ def phased(tmp_path: Path, edits: dict[str, str] | None = None, name: str = "wc.
     return p
 
 
-@pytest.fixture(scope="module")
-def exact_run():
-    """The shipped sequence on the kinematic base with exact features (no rendering)."""
-    sc = load_scenario("wall_and_corner", EXACT)
+@pytest.fixture(scope="module", params=["wheels", "kinematic"])
+def exact_run(request):
+    """The shipped sequence on each base with exact features (no rendering)."""
+    sc = load_scenario("wall_and_corner", EXACT | {"cart.base": request.param})
     plant = make_plant(sc)
     try:
         yield sc, run(sc, plant=plant)
@@ -48,6 +48,7 @@ def test_the_sequence_runs_every_phase_from_where_the_last_one_ended(exact_run):
     phases = r.summary["phases"]
     assert [p["name"] for p in phases] == ["wall", "half_turn", "corner"]
     assert r.status == "completed" and all(p["status"] == "completed" for p in phases)
+    assert r.summary["plant"]["collision"] is None
     starts = [p["start_iteration"] for p in phases]
     assert starts[0] == 0 and starts[1] == phases[0]["periods"] and starts[2] == starts[1] + phases[1]["periods"]
     assert r.summary["iterations"] == sum(p["periods"] for p in phases) == len(r.iters)
@@ -72,6 +73,22 @@ def test_the_corner_phase_turns_about_the_edge_at_constant_distance(exact_run):
     """Ground truth of the kernel rotation (Eq. 60): the distance to the edge within 1 cm over a 60-degree sweep."""
     m = exact_run[1].summary["phases"][2]["metrics"]
     assert m["corner_distance_range_m"] < 0.01 and m["corner_bearing_sweep_deg"] >= 60.0
+
+
+def test_the_kernel_screws_are_the_translation_along_the_wall_and_the_rotation_about_the_edge(exact_run):
+    """Each phase's screw, expressed in the room: the wall's a pure translation along +x (towards the corner),
+    the corner's a rotation about the vertical edge, counter-clockwise seen from above (into the room)."""
+    sc, r = exact_run
+    wall, corner = r.summary["phases"][0], r.summary["phases"][2]
+    cMo_wall, cMo_corner = r.cMo[wall["start_iteration"]], r.cMo[corner["start_iteration"]]
+    k = np.array(wall["screw"])
+    assert np.linalg.norm(k[3:]) < 1e-9
+    v_room = cMo_wall[:3, :3].T @ k[:3]
+    assert v_room[0] > 0.99 * np.linalg.norm(v_room)
+    k = np.array(corner["screw"])
+    w_room = cMo_corner[:3, :3].T @ k[3:]
+    assert w_room[2] > 0 and np.linalg.norm(w_room[:2]) < 1e-2 * np.linalg.norm(w_room)  # (a tyre's tilt)
+    assert corner["metrics"]["corner_turn_deg"] > 0
 
 
 def test_visual_phases_keep_their_features_at_s_d(exact_run):
