@@ -24,7 +24,7 @@ class Intrinsics:
     @classmethod
     def from_fovy(cls, fovy_deg: float, width: int, height: int) -> Intrinsics:
         """A MuJoCo ``fovy`` camera: ``fx = fy = (H/2)/tan(fovy/2)``, ``cx = (W-1)/2``, ``cy = (H-1)/2``
-        (STACK-NOTES.md; measured against rendered spheres)."""
+        (docs/design.md, "Conventions"; measured against rendered spheres)."""
         if not 0.0 < fovy_deg < 180.0:
             raise ValueError(f"fovy must be in (0, 180) degrees, got {fovy_deg}")
         if width <= 0 or height <= 0:
