@@ -176,6 +176,25 @@ def test_a_run_lost_at_the_start_writes_strict_json_with_the_reason(tmp_path):
     assert "no observation" in s["missing"]["final_error_norm"]
 
 
+def test_a_bug_shows_its_traceback_in_a_subprocess(tmp_path):
+    """As a shell sees it: an unexpected exception exits 1 with Python's traceback (not a one-line user error),
+    after the run so far is written."""
+    code = (
+        "import sys; from vservo_sim import task; step = task.TaskFunction.step; n = [0]\n"
+        "def broken(self, *a, **k):\n"
+        "    n[0] += 1\n"
+        "    if n[0] == 3: raise ZeroDivisionError('a bug')\n"
+        "    return step(self, *a, **k)\n"
+        "task.TaskFunction.step = broken\n"
+        "from vservo_sim.cli import main; sys.exit(main(sys.argv[1:]))\n"
+    )
+    out = tmp_path / "o"
+    r = subprocess.run([sys.executable, "-c", code, "run", "rigid", "--quiet", "--out", str(out)],
+                       capture_output=True, text=True, env=ENV, timeout=120)
+    assert r.returncode == 1 and "Traceback" in r.stderr and "ZeroDivisionError: a bug" in r.stderr
+    assert strict(out / "summary.json")["status"] == "error"
+
+
 def _start(out: Path, args: list[str]) -> subprocess.Popen:
     """``vservo-sim run ARGS --quiet --out OUT --rrd OUT/run.rrd`` with the default signal dispositions, returned
     once its loop runs (the recording's temporary file holds the static scene, then a moment)."""
@@ -276,6 +295,8 @@ def test_an_interrupted_ideal_run_keeps_everything(tmp_path, sig, status):
     assert (out / "run.rrd").is_file() and not list(out.glob("*.part"))
     verify = subprocess.run([str(RERUN), "rrd", "verify", str(out / "run.rrd")], capture_output=True, env=ENV)
     assert verify.returncode == 0, verify.stderr
+    replay = vservo("replay", str(out / "run.rrd"))
+    assert replay.returncode == 0 and "complete: yes" in replay.stdout and "status: interrupted" in replay.stdout
 
 
 def test_an_interrupted_rendered_run_keeps_everything(tmp_path):
