@@ -12,6 +12,7 @@ those two precomputed products.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,6 +23,8 @@ __all__ = [
     "TaskError",
     "Decomposition",
     "decompose",
+    "pinv_and_projector",
+    "svd_reduced",
     "kernel_basis",
     "SecondaryTask",
     "TrajectoryTracking",
@@ -33,6 +36,51 @@ __all__ = [
 
 #: Singular values below ``RANK_RTOL * sigma_max`` count as zero (rank and kernel of L).
 RANK_RTOL = 1e-9
+
+try:  # the gufunc behind np.linalg.svd(full_matrices=False) for real doubles: same LAPACK call, same bits,
+    # without its ~5 us of Python wrapping (a third of a current-mode step for four points)
+    from numpy.linalg import _umath_linalg
+
+    _SVD_REDUCED = _umath_linalg.svd_s
+except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+    _SVD_REDUCED = None
+
+
+def svd_reduced(L: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``U, sv, Vt`` of ``np.linalg.svd(L, full_matrices=False)`` for a float array (k x n, or a stack of them)."""
+    if _SVD_REDUCED is not None and L.dtype == np.float64 and min(L.shape[-2:]) > 0:
+        U, sv, Vt = _SVD_REDUCED(L, signature="d->ddd")
+        # LAPACK gives NaN where it did not converge: then np.linalg.svd raises LinAlgError below
+        if (math.isfinite(sv[0]) if sv.ndim == 1 else np.isfinite(sv).all()):
+            return U, sv, Vt
+    return np.linalg.svd(L, full_matrices=False)
+
+
+def pinv_and_projector(
+    L: np.ndarray, rtol: float = RANK_RTOL, *, projector: bool = True
+) -> tuple[np.ndarray, np.ndarray | None, int]:
+    """``L+``, ``I - L+ L`` (None unless ``projector``) and the rank of ``L``, from one SVD.
+
+    These are the two products of Eqs. 42 and 46 (``W+ C = L+`` and ``I - W+ W = I - L+ L`` whatever W is), so
+    the loop needs neither W nor C; the projector is only formed when a secondary task uses it.
+
+    Raises:
+        TaskError: ``L`` is zero (the features constrain nothing).
+    """
+    U, sv, Vt = svd_reduced(L)
+    s0 = sv[0]
+    if sv[-1] > rtol * s0:  # full rank (the usual case): no count, no slicing
+        rank = sv.size
+        K = (Vt.T / sv) @ U.T
+        P = None if not projector else np.eye(L.shape[1]) - Vt.T @ Vt
+        return K, P, rank
+    rank = int((sv > rtol * max(s0, 1e-300)).sum())
+    if rank == 0:
+        raise TaskError("interaction matrix is zero: the features do not constrain the camera")
+    Vr = Vt[:rank]
+    K = (Vr.T / sv[:rank]) @ U[:, :rank].T
+    P = np.eye(L.shape[1]) - Vr.T @ Vr if projector else None
+    return K, P, rank
 
 
 class TaskError(ValueError):
@@ -56,7 +104,7 @@ def decompose(L: np.ndarray, rtol: float = RANK_RTOL) -> Decomposition:
     L = np.asarray(L, dtype=float)
     if L.ndim != 2 or L.shape[0] == 0:
         raise TaskError(f"interaction matrix must be k x n with k >= 1, got shape {L.shape}")
-    U, sv, Vt = np.linalg.svd(L, full_matrices=False)
+    U, sv, Vt = svd_reduced(L)
     rank = int((sv > rtol * max(sv[0], 1e-300)).sum()) if sv.size else 0
     if rank == 0:
         raise TaskError("interaction matrix is zero: the features do not constrain the camera")
@@ -70,7 +118,7 @@ def decompose(L: np.ndarray, rtol: float = RANK_RTOL) -> Decomposition:
     C = W @ L_pinv
     n = L.shape[1]
     P = np.eye(n) - Vt[:rank].T @ Vt[:rank]
-    return Decomposition(W=W, C=C, W_pinv=W_pinv, K=W_pinv @ C, P=P, rank=rank)
+    return Decomposition(W=W, C=C, W_pinv=W_pinv, K=L_pinv, P=P, rank=rank)
 
 
 def kernel_basis(L: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
@@ -277,8 +325,8 @@ class TaskFunction:
         if L_c is None:
             raise TaskError(f"interaction mode {self.mode!r} needs the current L (features and 3D terms)")
         L = L_c if self.mode == "current" else 0.5 * (self.L_d + L_c)
-        d = decompose(self._reduce(L))
-        return d.K, d.P, L
+        K, P, _ = pinv_and_projector(self._reduce(L), projector=self.secondary is not None)
+        return K, P, L
 
     def step(self, e_s: np.ndarray, L_c: np.ndarray | None = None) -> np.ndarray:
         """The twist ``T_S`` (Eq. 46) for the feature error ``e_s = s - s_d`` (angles wrapped).

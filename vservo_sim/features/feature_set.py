@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from ..geometry import as_matrix
-from .base import Feature
+from .base import DegenerateGeometryError, Feature
+from .point import MIN_DEPTH, Point
 
 __all__ = ["FeatureSet"]
 
@@ -35,6 +36,9 @@ class FeatureSet:
         self.labels: list[str] = []
         for k, f in enumerate(self.features):
             self.labels += [f"{f.kind}{k}.{lab}" for lab in f.labels]
+        # a set made only of points gets its terms and L in one vectorised step (same values as per point)
+        only_points = all(type(f) is Point for f in self.features)
+        self._xyz = np.stack([f.xyz for f in self.features], axis=1) if only_points else None
         self.s_d: np.ndarray | None = None
         if s_d is not None:
             self.set_desired(s_d)
@@ -55,9 +59,14 @@ class FeatureSet:
 
     def terms(self, cMo: np.ndarray) -> list[dict[str, Any]]:
         cMo = as_matrix(cMo)
+        if self._xyz is not None:
+            z = cMo[2, :3] @ self._xyz + cMo[2, 3]
+            return [{"z": zi} for zi in z.tolist()]
         return [f.terms(cMo) for f in self.features]
 
     def interaction_from(self, s: np.ndarray, terms: Sequence[dict[str, Any]]) -> np.ndarray:
+        if self._xyz is not None:
+            return _points_interaction(s, terms)
         return np.vstack([f.interaction_from(s[sl], **t) for f, sl, t in zip(self.features, self.slices, terms)])
 
     def interaction(self, cMo: np.ndarray) -> np.ndarray:
@@ -78,3 +87,24 @@ class FeatureSet:
 
     def __len__(self) -> int:
         return self.size
+
+
+def _points_interaction(s: np.ndarray, terms: Sequence[dict[str, Any]]) -> np.ndarray:
+    """Eq. 5 for n points at once: ``s = (X_1, Y_1, ..., X_n, Y_n)`` and each point's depth ``z`` in ``terms``.
+
+    The same values as stacking :func:`point_interaction` per point, in scalar arithmetic (for 4 points the
+    per-point calls cost more than the algebra).
+
+    Raises:
+        DegenerateGeometryError: a depth is not beyond ``MIN_DEPTH`` (as :func:`point_interaction` does).
+    """
+    v = s.tolist() if isinstance(s, np.ndarray) else [float(x) for x in s]
+    rows: list[tuple[float, ...]] = []
+    for i, t in enumerate(terms):
+        X, Y, z = v[2 * i], v[2 * i + 1], t["z"]
+        if not z > MIN_DEPTH:
+            raise DegenerateGeometryError(f"point depth z={z:g} m: the point is on or behind the image plane")
+        iz = 1.0 / z
+        XY = X * Y
+        rows += ((-iz, 0.0, X * iz, XY, -1.0 - X * X, Y), (0.0, -iz, Y * iz, 1.0 + Y * Y, -XY, -X))
+    return np.array(rows)

@@ -31,6 +31,7 @@ __all__ = ["IdealPlant", "target_motion_law"]
 
 _POSITIONAL = {"X", "Y", "Xc", "Yc", "rho", "rho1", "rho2", "l"}
 _SECOND_MOMENTS = {"mu", "mu20", "mu11", "mu02"}
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def target_motion_law(spec: dict | None) -> Callable[[float], np.ndarray] | None:
@@ -119,11 +120,11 @@ class IdealPlant:
     def cMo(self) -> np.ndarray:
         """The true pose of the object in the camera frame now."""
         M = self._wMc
-        R, t = M[:3, :3], M[:3, 3]
+        Rt = M[:3, :3].T
         cMo = np.empty((4, 4))
-        cMo[:3, :3] = R.T
-        cMo[:3, 3] = -R.T @ t
-        cMo[3] = (0.0, 0.0, 0.0, 1.0)
+        cMo[:3, :3] = Rt
+        cMo[:3, 3] = -Rt @ M[:3, 3]
+        cMo[3] = _LAST_ROW
         return cMo if self.wMo_law is None else cMo @ self._wMo
 
     def _project(self, cMo: np.ndarray) -> np.ndarray:
@@ -131,13 +132,10 @@ class IdealPlant:
             return self.features.project(cMo)
         c = cMo[:3, :3] @ self._points + cMo[:3, 3:4]
         z = c[2]
-        if not (z > MIN_DEPTH).all():
+        if not z.min() > MIN_DEPTH:
             i = int(np.argmin(z))
             raise DegenerateGeometryError(f"point {i} has depth z={z[i]:g} m: it is on or behind the image plane")
-        s = np.empty(self.features.size)
-        s[0::2] = c[0] / z
-        s[1::2] = c[1] / z
-        return s
+        return (c[:2] / z).T.reshape(-1)
 
     def _noise_sigma(self, s_true: np.ndarray) -> np.ndarray | float:
         """Per-component standard deviation of the image noise (normalized units), see the module docstring."""
