@@ -1,0 +1,429 @@
+"""N ideal runs of one scenario at once (issue 10 §2): the loop of ``vservo_sim.runner.run`` vectorised over N.
+
+The runs share the scenario (features, desired pose, dt, stop rule, limits, secondary task, camera) and may
+differ in their initial pose ``start_cMo``, gain ``lam``, interaction-matrix choice (``desired``, ``current``,
+``mean``), noise seed and noise level. Each period, for the runs still going: ``cMo = wMc^-1``; the exact
+projection and, where L is rebuilt, the true 3D terms (:mod:`.batch_features`); lost when a feature has no
+image or leaves the image; the perturbed ``s``; ``e_s = s - s_d`` (angles wrapped); the stop tests; ``L+`` (and
+``I - L+ L``) from one batched SVD; ``T_S = -lambda L+ e_s`` plus the secondary task (Eqs. 42-47); the velocity
+limits; ``wMc <- wMc exp(T_S dt)`` (:mod:`.batch_lie`). A run that ends leaves the arrays: it costs nothing more.
+
+Each run's trace equals the single-run loop's (same statuses, iterations, errors, twists, poses; the floating
+values to rounding, tested to 1e-12). Options the batch cannot reproduce exactly are refused with a
+:class:`BatchError`: a feedforward estimator (``task.feedforward``), latency (``perturbations.latency_frames``)
+and a moving target (``[target_motion]``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..intrinsics import Intrinsics
+from ..scenario import Scenario
+from ..task import RANK_RTOL, TaskFunction, svd_reduced
+from ..visibility import FieldOfView
+from . import batch_lie
+from .batch_features import PerPose, evaluator
+from .ideal import _POSITIONAL, _SECOND_MOMENTS
+
+__all__ = ["BatchError", "BatchResult", "run_batch", "MODES"]
+
+#: Interaction-matrix choices, in the order of their codes in :attr:`BatchResult.interaction`.
+MODES = ("desired", "current", "mean")
+#: Noise draws buffered per run (each run draws k normals per observation from its own seeded generator).
+_NOISE_BLOCK = 64
+
+
+def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``A_m @ x_m`` for each m (a stacked matmul: the same bits as the 2-D products of the single run)."""
+    return (A @ x[:, :, None])[:, :, 0]
+
+
+class BatchError(ValueError):
+    """A scenario option or run parameter that the batched loop cannot reproduce exactly; the message says which."""
+
+
+@dataclass
+class BatchResult:
+    """What N runs produced, one entry per run (in the order of the parameters given)."""
+
+    status: list[str]  #: converged, max_iterations, lost, diverged, error (as ``RunResult.status``)
+    message: list[str]
+    iterations: np.ndarray  #: twists sent (as ``summary["iterations"]``)
+    converged_at: np.ndarray  #: first iteration with ``||e||^2 < error_sq_below``, -1 if none
+    final_error_norm: np.ndarray  #: ``||s - s_d||`` at the last recorded observation (nan if none)
+    final_cMo: np.ndarray  #: (N, 4, 4) the last recorded pose, or the pose where the run was lost
+    cond_min: np.ndarray  #: smallest cond(L) of the L whose pseudo-inverse drove the run (inf: rank lost)
+    cond_max: np.ndarray  #: largest such cond(L)
+    limit_hits: np.ndarray  #: twists scaled or clipped by ``task.limits``
+    lam: np.ndarray
+    interaction: list[str]
+    seed: np.ndarray
+    noise_px: np.ndarray
+    traces: list[dict[str, np.ndarray]] | None  #: per run, when asked: error, error_norm, T_S, cMo, limited
+    run_iterations: int  #: run-iterations computed (the cost), summed over the runs
+    wall_time: float
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+
+def _param(value, n: int, name: str, dtype) -> np.ndarray:
+    a = np.asarray(value, dtype=dtype)
+    if a.ndim == 0:
+        return np.full(n, a.item(), dtype=dtype)
+    if a.shape != (n,):
+        raise BatchError(f"{name}: expected one value or {n}, got shape {a.shape}")
+    return a
+
+
+def _refuse(sc: Scenario) -> None:
+    if sc.feedforward is not None:
+        raise BatchError(f"{sc.name}: task.feedforward (a target-motion estimator) is not supported by the batch")
+    if sc.perturbations["latency_frames"]:
+        raise BatchError(f"{sc.name}: perturbations.latency_frames > 0 is not supported by the batch")
+    if sc.target_motion is not None:
+        raise BatchError(f"{sc.name}: a moving target ([target_motion]) is not supported by the batch")
+
+
+def _camera(sc: Scenario) -> Intrinsics | None:
+    cam = sc.camera or {}
+    if {"width", "height", "fovy_deg"} <= set(cam):
+        return Intrinsics.from_fovy(float(cam["fovy_deg"]), int(cam["width"]), int(cam["height"]))
+    return None
+
+
+def run_batch(
+    sc: Scenario,
+    *,
+    start_cMo: np.ndarray | None = None,
+    lam: float | Sequence[float] | None = None,
+    interaction: str | Sequence[str] | None = None,
+    seed: int | Sequence[int] | None = None,
+    noise_px: float | Sequence[float] | None = None,
+    task: TaskFunction | None = None,
+    max_iterations: int | None = None,
+    trace: bool = False,
+) -> BatchResult:
+    """Run N ideal runs of ``sc`` at once; each parameter is one value for all runs or one per run.
+
+    Args:
+        sc: the scenario (its robot is ignored: the free-flying camera, as ``run --ideal``).
+        start_cMo: (N, 4, 4) initial poses, default the scenario's.
+        lam, interaction, seed, noise_px: per-run gain, L choice, noise seed and noise sigma (pixels).
+        task: the scenario's task function (``runner.make_task(sc)``): its L at s_d, L+ there, projector and
+            bound secondary task are shared by the runs. Required (the batch does not build tasks itself).
+        max_iterations: overrides ``task.stop.max_iterations``.
+        trace: keep each run's per-iteration trace (memory N x iterations x k).
+
+    Raises:
+        BatchError: an option the batch refuses, a bad parameter shape, or no task given.
+    """
+    _refuse(sc)
+    if task is None:
+        raise BatchError("run_batch needs the scenario's task function (vservo_sim.runner.make_task(sc))")
+    lens = [len(np.asarray(x)) for x in (lam, seed, noise_px) if x is not None and np.ndim(x) == 1]
+    if start_cMo is not None and np.ndim(start_cMo) == 3:
+        lens.append(len(start_cMo))
+    if interaction is not None and not isinstance(interaction, str):
+        lens.append(len(interaction))
+    N = max(lens, default=1)
+    starts = np.broadcast_to(sc.start_cMo if start_cMo is None else np.asarray(start_cMo, float), (N, 4, 4)).copy()
+    lam_ = _param(sc.lam if lam is None else lam, N, "lam", float)
+    if not (lam_ > 0).all():
+        raise BatchError("lam: every gain must be positive")
+    modes_in = [sc.interaction] * N if interaction is None else [interaction] * N if isinstance(interaction, str) \
+        else list(interaction)
+    if len(modes_in) != N or any(m not in MODES for m in modes_in):
+        raise BatchError(f"interaction: expected {N} of {', '.join(MODES)}, got {modes_in[:5]}...")
+    mode = np.array([MODES.index(m) for m in modes_in])
+    seed_ = _param(sc.seed if seed is None else seed, N, "seed", np.int64)
+    noise_ = _param(sc.perturbations["noise_px"] if noise_px is None else noise_px, N, "noise_px", float)
+    K_cam = _camera(sc)
+    if (noise_ > 0).any() and K_cam is None:
+        raise BatchError(f"{sc.name}: image noise in pixels needs the camera intrinsics ([camera])")
+    return _Loop(sc, task, starts, lam_, mode, seed_, noise_, K_cam, max_iterations, trace).run()
+
+
+class _Loop:
+    """The state of the runs still going (rows) and the per-run results (indexed by run)."""
+
+    def __init__(self, sc, task, starts, lam, mode, seed, noise, K_cam, max_iterations, trace) -> None:
+        self.sc, self.task, self.trace = sc, task, trace
+        feats = sc.features
+        self.parts = [(evaluator(f), sl) for f, sl in zip(feats.features, feats.slices)]
+        self.kinds = [f.kind for f in feats.features]
+        self.N, self.k = len(starts), feats.size
+        self.n_max = sc.stop.max_iterations if max_iterations is None else int(max_iterations)
+        self.s_d, self.mask = feats.s_d, feats.angle_mask
+        cam = sc.camera or {}
+        self.fov = FieldOfView(K_cam) if K_cam is not None and bool(cam.get("check_fov", True)) else None
+        fs = sc.perturbations["focal_scale"]
+        labels = [lab.split(".")[-1] for lab in feats.labels]
+        pos = np.array([lab in _POSITIONAL for lab in labels])
+        self.mom = np.array([lab in _SECOND_MOMENTS for lab in labels])
+        self.scale = np.where(pos, 1.0 / fs, np.where(self.mom, fs**-2, 1.0))
+        self.focal_scaled = fs != 1.0
+        self.noise_n = np.zeros(self.N) if K_cam is None else noise / K_cam.fx
+        self.starts, self.lam, self.mode, self.seed, self.noise = starts, lam, mode, seed, noise
+        # results
+        N = self.N
+        self.status = ["max_iterations"] * N
+        self.message = [""] * N
+        self.iterations = np.zeros(N, dtype=np.int64)
+        self.converged_at = np.full(N, -1, dtype=np.int64)
+        self.final_en = np.full(N, np.nan)
+        self.final_cMo = starts.copy()
+        self.cond_min = np.full(N, np.inf)
+        self.cond_max = np.zeros(N)
+        self.hits = np.zeros(N, dtype=np.int64)
+        self.cost = 0
+        if trace:
+            n1 = self.n_max + 1
+            self.E, self.EN = np.empty((N, n1, self.k)), np.empty((N, n1))
+            self.TS, self.CM = np.zeros((N, n1, 6)), np.empty((N, n1, 4, 4))
+            self.LIM, self.n = np.zeros((N, n1), dtype=bool), np.zeros(N, dtype=np.int64)
+        # the shared task: L at s_d, its pseudo-inverse and projector (reduced to the allowed motions)
+        self.S = task.S
+        self.K_d, self.P_d = task.desired.K, task.desired.P
+        Ld_red = task.L_d if self.S is None else task.L_d @ self.S
+        sv = np.linalg.svd(Ld_red, compute_uv=False)
+        self.cond_d = sv[0] / sv[-1] if sv[-1] > RANK_RTOL * sv[0] else np.inf
+        self.sec, self.limits = task.secondary, task.limits
+
+    # ---- per-run results -------------------------------------------------------------------------------
+    def _end(self, rows: np.ndarray, status: str, it: int, messages: list[str] | None = None) -> None:
+        for j, r in enumerate(self.idx[rows]):
+            self.status[r] = status
+            if messages is not None:
+                self.message[r] = messages[j]
+            self.iterations[r] = it
+
+    def _drop(self, keep: np.ndarray) -> None:
+        self.idx, self.wMc, self.X = self.idx[keep], self.wMc[keep], self.X[keep]
+        if self.noise_buf is not None:
+            self.noise_buf = self.noise_buf[keep]
+            self.rngs = [g for g, k in zip(self.rngs, keep) if k]
+
+    def _noise(self, it: int, s_true: np.ndarray) -> np.ndarray:
+        """The noise of this observation for each row: ``sigma * N(0, 1)`` from each run's seeded stream."""
+        b = it % _NOISE_BLOCK
+        if b == 0:
+            self.noise_buf = np.stack([g.standard_normal((_NOISE_BLOCK, self.k)) for g in self.rngs])
+        sigma = np.broadcast_to(self.noise_n[self.idx][:, None], s_true.shape).copy()
+        for _, sl in self.parts:  # second moments: the noise of a radius error (IdealPlant._noise_sigma)
+            m = np.flatnonzero(self.mom[sl])
+            if m.size:
+                cols = np.arange(sl.start, sl.stop)[m]
+                R2 = 0.5 * (np.abs(s_true[:, cols[0]]) + np.abs(s_true[:, cols[-1]]))
+                sigma[:, cols] = (2.0 * np.sqrt(R2) * self.noise_n[self.idx])[:, None]
+        return sigma * self.noise_buf[:, b]
+
+    def _lost(self, rows_msgs: dict[int, str], t: float) -> dict[int, str]:
+        return {i: f"t={t:.3f}s: {m}" for i, m in rows_msgs.items()}
+
+    # ---- the loop ----------------------------------------------------------------------------------------
+    def run(self) -> BatchResult:
+        wall0 = time.perf_counter()
+        sc, stop = self.sc, self.sc.stop
+        thr, div, dt = stop.error_sq_below, stop.diverge_above, sc.dt
+        self.idx = np.arange(self.N)
+        self.wMc = batch_lie.inverse(self.starts)  # wMo = I: the world is the object frame
+        self.X = np.zeros((self.N, 6))
+        noisy = (self.noise_n > 0).any()
+        self.rngs = [np.random.default_rng(int(s)) for s in self.seed] if noisy else []
+        self.noise_buf = np.zeros((self.N, _NOISE_BLOCK, self.k)) if noisy else None
+        t_plant = t_task = 0.0
+        for it in range(self.n_max + 1):
+            if self.idx.size == 0:
+                break
+            self.cost += self.idx.size
+            cMo = batch_lie.inverse(self.wMc)
+            R, tr = cMo[:, :3, :3], cMo[:, :3, 3]
+            M = self.idx.size
+            s_true = np.empty((M, self.k))
+            lost: dict[int, str] = {}
+            for ev, sl in self.parts:
+                s_true[:, sl], bad = ev.project(R, tr)
+                for i, m in bad.items():
+                    lost.setdefault(i, m)
+            needL = self.mode[self.idx] != 0
+            terms = []
+            if needL.any():
+                rows = np.flatnonzero(needL)
+                for ev, _ in self.parts:
+                    tm, bad = ev.terms(R[rows], tr[rows])
+                    terms.append(tm)
+                    for j, m in bad.items():
+                        lost.setdefault(int(rows[j]), m)
+            if self.fov is not None:
+                for f_i, (ev, sl) in enumerate(self.parts):
+                    out, why = ev.out_of_view(self.fov, s_true[:, sl])
+                    for i in np.flatnonzero(out):
+                        w = why[i] if isinstance(ev, PerPose) else why
+                        lost.setdefault(int(i), f"feature {f_i} ({self.kinds[f_i]}) left the field of view: {w}")
+            s = s_true * self.scale if self.focal_scaled else s_true
+            if self.noise_buf is not None:
+                s = s + self._noise(it, s_true)
+            e = s - self.s_d
+            if self.mask.any():
+                e[:, self.mask] = np.pi - np.mod(np.pi - e[:, self.mask], 2.0 * np.pi)
+            en = np.sqrt((e[:, None, :] @ e[:, :, None])[:, 0, 0])
+            going = np.ones(M, dtype=bool)
+            if lost:  # lost at this observation: nothing recorded, the pose where it was lost is kept
+                rows = np.fromiter(lost, dtype=np.int64)
+                self._end(rows, "lost", it, list(self._lost(lost, t_plant).values()))
+                self.final_cMo[self.idx[rows]] = cMo[rows]
+                going[rows] = False
+            self._record(going, e, en, cMo)
+            ended = np.zeros(M, dtype=bool)  # recorded, then stopped: counted in the trace (as run())
+            diverged = going & ~(en < div)
+            if diverged.any():
+                rows = np.flatnonzero(diverged)
+                why = [f"||s - s_d|| = {en[j]:.3g} >= {div:g} at iteration {it}" for j in rows]
+                self._end(rows, "diverged", it, why)
+                going &= ~diverged
+                ended |= diverged
+            conv = going & (en * en < thr)
+            first = conv & (self.converged_at[self.idx] < 0)
+            self.converged_at[self.idx[first]] = it
+            if stop.at_convergence and conv.any():
+                self._end(np.flatnonzero(conv), "converged", it)
+                going &= ~conv
+                ended |= conv
+            if it == self.n_max:
+                self._end(np.flatnonzero(going), "max_iterations", it)
+                ended |= going
+                going[:] = False
+            if self.trace:
+                self.n[self.idx[ended]] += 1
+            if not going.any():
+                self._drop(going)
+                break
+            terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
+            e, s, needL = e[going], s[going], needL[going]
+            self._drop(going)
+            T = self._control(e, s, terms, needL, t_task, it)
+            if self.idx.size == 0:
+                break
+            self.X += T * dt
+            self.wMc = self.wMc @ batch_lie.exp6(T * dt)
+            t_plant += dt
+            t_task += dt
+        for r in range(self.N):
+            if self.status[r] == "max_iterations" and self.final_en[r] ** 2 < thr:
+                self.status[r] = "converged"
+        return self._result(time.perf_counter() - wall0)
+
+    def _record(self, going: np.ndarray, e, en, cMo) -> None:
+        rows = np.flatnonzero(going)
+        runs = self.idx[rows]
+        self._prev = (runs, self.final_en[runs], self.final_cMo[runs])  # restored for a run whose step fails
+        self.final_en[runs] = en[rows]
+        self.final_cMo[runs] = cMo[rows]
+        if self.trace:
+            n = self.n[runs]
+            self.E[runs, n], self.EN[runs, n], self.CM[runs, n] = e[rows], en[rows], cMo[rows]
+
+    def _fail(self, rows: np.ndarray, messages: list[str], it: int) -> None:
+        """Rows whose L or its pseudo-inverse failed: status error, this observation not counted (as run())."""
+        self._end(rows, "error", it, messages)
+        runs, en, cM = self._prev
+        where = {int(r): j for j, r in enumerate(runs)}
+        for r in self.idx[rows]:
+            j = where[int(r)]
+            self.final_en[r], self.final_cMo[r] = en[j], cM[j]
+
+    def _control(self, e, s, terms, needL, t_task, it) -> np.ndarray:
+        """``T_S`` for the rows still going (Eqs. 42-47). Rows whose L fails end in ``error`` and are dropped."""
+        M = e.shape[0]
+        n = self.K_d.shape[0]
+        K = np.broadcast_to(self.K_d, (M, n, self.k)).copy()
+        P = np.broadcast_to(self.P_d, (M, n, n)).copy() if self.sec is not None else None
+        cond = np.full(M, self.cond_d)
+        rows = np.flatnonzero(needL)
+        errors: dict[int, str] = {}
+        if rows.size:
+            L = np.empty((rows.size, self.k, 6))
+            for (ev, sl), tm in zip(self.parts, terms):
+                L[:, sl], bad = ev.interaction(s[rows][:, sl], tm)
+                for j, m in bad.items():
+                    errors.setdefault(int(rows[j]), f"DegenerateGeometryError: {m}")
+            mean = self.mode[self.idx[rows]] == 2
+            if mean.any():
+                L[mean] = 0.5 * (self.task.L_d + L[mean])
+            Lr = L if self.S is None else L @ self.S
+            finite = np.isfinite(Lr).all(axis=(1, 2))
+            U, sv, Vt = svd_reduced(np.where(finite[:, None, None], Lr, 1.0))
+            s0 = sv[:, 0]
+            keep = sv > RANK_RTOL * np.maximum(s0, 1e-300)[:, None]
+            rank = keep.sum(axis=1)
+            for j in np.flatnonzero(finite & (rank == 0)):
+                errors.setdefault(int(rows[j]), "TaskError: interaction matrix is zero: the features do not"
+                                  " constrain the camera")
+            Vk = np.where(keep[:, :, None], Vt, 0.0)
+            Vt_T = np.swapaxes(Vk, 1, 2)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                K[rows] = np.where(keep[:, None, :], Vt_T / sv[:, None, :], 0.0) @ np.swapaxes(U, 1, 2)
+            if P is not None:
+                P[rows] = np.eye(n) - Vt_T @ Vk
+            cond[rows] = np.where(rank == sv.shape[1], s0 / sv[:, -1], np.inf)
+        runs = self.idx
+        self.cond_min[runs] = np.minimum(self.cond_min[runs], cond)
+        self.cond_max[runs] = np.maximum(self.cond_max[runs], cond)
+        E = _mv(K, e)
+        dedt = None
+        if self.sec is not None:
+            gs = np.broadcast_to(self.sec.g(t_task, self.X), (M, 6))
+            dg = np.broadcast_to(self.sec.dg_dt(t_task, self.X), (M, 6))
+            if self.S is not None:
+                gs, dg = gs @ self.S, dg @ self.S
+            E = E + _mv(P, gs)
+            dedt = _mv(P, dg)
+        lam = self.lam[runs][:, None]
+        T = -lam * E if dedt is None else -lam * E - dedt
+        if self.S is not None:
+            T = T @ self.S.T
+        limited = np.zeros(M, dtype=bool)
+        if self.limits is not None:
+            r = (np.abs(T) / self.limits.vmax).max(axis=1)
+            limited = r > 1.0
+            if limited.any():
+                if self.limits.mode == "scale":
+                    T[limited] = T[limited] / r[limited, None]
+                else:
+                    T[limited] = np.clip(T[limited], -self.limits.vmax, self.limits.vmax)
+        ok = np.ones(M, dtype=bool)
+        if errors:
+            bad_rows = np.fromiter(errors, dtype=np.int64)
+            self._fail(bad_rows, list(errors.values()), it)
+            ok[bad_rows] = False
+        self.hits[runs[ok & limited]] += 1
+        if self.trace:
+            g = runs[ok]
+            self.TS[g, self.n[g]], self.LIM[g, self.n[g]] = T[ok], limited[ok]
+            self.n[g] += 1
+        if not ok.all():
+            self._drop(ok)
+            T = T[ok]
+        return T
+
+    def _result(self, wall: float) -> BatchResult:
+        traces = None
+        if self.trace:
+            traces = []
+            for r in range(self.N):
+                n = int(self.n[r])
+                traces.append({"error": self.E[r, :n], "error_norm": self.EN[r, :n], "T_S": self.TS[r, :n],
+                               "cMo": self.CM[r, :n], "limited": self.LIM[r, :n]})
+        return BatchResult(
+            status=self.status, message=self.message, iterations=self.iterations, converged_at=self.converged_at,
+            final_error_norm=self.final_en, final_cMo=self.final_cMo, cond_min=self.cond_min,
+            cond_max=self.cond_max, limit_hits=self.hits, lam=self.lam, interaction=[MODES[m] for m in self.mode],
+            seed=self.seed, noise_px=self.noise, traces=traces, run_iterations=int(self.cost), wall_time=wall,
+        )
+

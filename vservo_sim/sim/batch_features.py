@@ -1,0 +1,272 @@
+"""Projections, 3D terms, interaction matrices and field-of-view tests for N camera poses at once.
+
+One evaluator per feature of a :class:`~vservo_sim.features.FeatureSet`, chosen by the feature's class:
+
+- :class:`Point` (Eqs. 4-5), :class:`Line` (Eqs. 7-9) and :class:`Cylinder` (Eqs. 20-22) are vectorised with
+  numpy over the N poses, with the arithmetic of their scalar code (same formulas, same degenerate cases);
+- any other feature (segment, circle, sphere, a selection, ...) is evaluated pose by pose with its own
+  ``project`` / ``terms`` / ``interaction_from``, so that a batch accepts every feature, exactly.
+
+Each evaluator answers for poses given as ``R`` (N x 3 x 3) and ``t`` (N x 3) of ``cMo``:
+``project -> (s, lost)`` with ``lost`` a dict ``{run: message}`` of the poses where the feature has no image
+(as :class:`DegenerateGeometryError` says in the single run); ``terms -> (terms, lost)`` (an array, or a list
+for the per-pose ones); ``interaction(s, terms) -> (L, errors)`` (N x k x 6) from observed features and true
+terms, ``errors`` the poses where the feature's L raised; ``out_of_view(fov, s)`` the poses where the feature left the
+image, with the reason that :class:`FieldOfView` gives.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..features import Cylinder, DegenerateGeometryError, Feature, Line, Point
+from ..features.line import MIN_DISTANCE, MIN_IMAGE_SLOPE
+from ..features.point import MIN_DEPTH
+from ..visibility import FieldOfView
+
+__all__ = ["evaluator", "PointBatch", "LineBatch", "CylinderBatch", "PerPose"]
+
+
+def _lines_from_normals(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(rho, theta)`` of Eq. 8 for N interpretation-plane normals (N x 3), and where they are degenerate."""
+    a, b, c = n[:, 0], n[:, 1], n[:, 2]
+    k = np.hypot(a, b)
+    bad = ~(k > MIN_IMAGE_SLOPE * np.sqrt(k * k + c * c))
+    theta = np.arctan2(b, a)
+    theta[theta == -np.pi] = np.pi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho = -c / k
+    return rho, theta, bad
+
+
+def _line_rows(rho: np.ndarray, theta: np.ndarray, lr: np.ndarray, lt: np.ndarray) -> np.ndarray:
+    """Eq. 9 for N lines: (N x 2 x 6)."""
+    ct, st = np.cos(theta), np.sin(theta)
+    r2 = 1.0 + rho * rho
+    L = np.empty((rho.size, 2, 6))
+    L[:, 0, 0], L[:, 0, 1], L[:, 0, 2] = lr * ct, lr * st, -lr * rho
+    L[:, 0, 3], L[:, 0, 4], L[:, 0, 5] = r2 * st, -r2 * ct, 0.0
+    L[:, 1, 0], L[:, 1, 1], L[:, 1, 2] = lt * ct, lt * st, -lt * rho
+    L[:, 1, 3], L[:, 1, 4], L[:, 1, 5] = -rho * ct, -rho * st, -1.0
+    return L
+
+
+def _lambdas(rho: np.ndarray, theta: np.ndarray, plane: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 9's ``(lambda_rho, lambda_theta)`` for N lines and their second planes (N x 4)."""
+    a2, b2, c2, d2 = plane[:, 0], plane[:, 1], plane[:, 2], plane[:, 3]
+    ct, st = np.cos(theta), np.sin(theta)
+    return (a2 * rho * ct + b2 * rho * st + c2) / d2, (a2 * st - b2 * ct) / d2
+
+
+def _crosses(fov: FieldOfView, rho: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """:meth:`FieldOfView.line_crosses` for N lines."""
+    c, s = np.cos(theta), np.sin(theta)
+    sides = np.stack([X * c + Y * s - rho for X, Y in fov.corners])
+    return (sides.min(axis=0) <= 0.0) & (sides.max(axis=0) >= 0.0)
+
+
+class PointBatch:
+    """A :class:`Point`: ``s = (x/z, y/z)``, term ``z``, Eq. 5."""
+
+    def __init__(self, f: Point) -> None:
+        self.f = f
+
+    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        c = R @ self.f.xyz + t
+        z = c[:, 2]
+        bad = ~(z > MIN_DEPTH)
+        lost = {int(i): f"point {self.f.xyz.tolist()} has depth z={z[i]:g} m: it is on or behind the image plane"
+                for i in np.flatnonzero(bad)}
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return c[:, :2] / z[:, None], lost
+
+    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return R[:, 2] @ self.f.xyz + t[:, 2], {}
+
+    @staticmethod
+    def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        return terms[idx]
+
+    def interaction(self, s: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        X, Y, iz = s[:, 0], s[:, 1], 1.0 / z  # z > MIN_DEPTH: checked by project at the same pose
+        L = np.zeros((z.size, 2, 6))
+        L[:, 0, 0], L[:, 0, 2], L[:, 0, 3], L[:, 0, 4], L[:, 0, 5] = -iz, X * iz, X * Y, -1.0 - X * X, Y
+        L[:, 1, 1], L[:, 1, 2], L[:, 1, 3], L[:, 1, 4], L[:, 1, 5] = -iz, Y * iz, 1.0 + Y * Y, -X * Y, -X
+        return L, {}
+
+    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> tuple[np.ndarray, str]:
+        X, Y = s[:, 0], s[:, 1]
+        inside = (fov.x0 <= X) & (X <= fov.x1) & (fov.y0 <= Y) & (Y <= fov.y1)
+        return ~inside, "the point is outside the image"
+
+
+class LineBatch:
+    """A :class:`Line`: ``(rho, theta)`` of the interpretation plane ``n = P x u``, terms the lambdas of Eq. 9."""
+
+    def __init__(self, f: Line) -> None:
+        self.f = f
+
+    def _normal(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
+        p = R @ self.f.point + t
+        u = R @ self.f.direction
+        n = np.cross(p, u)
+        lost: dict[int, str] = {}
+        for i in np.flatnonzero(~(np.sqrt(np.einsum("ij,ij->i", n, n)) > MIN_DISTANCE)):
+            lost[int(i)] = "the line passes through the optical centre: its image is a point, (rho, theta) is undefined"
+        for i in np.flatnonzero((np.abs(u[:, 2]) < MIN_IMAGE_SLOPE) & (p[:, 2] < 0.0)):
+            lost.setdefault(int(i), f"the line is parallel to the image plane at depth z={p[i, 2]:g} m: it is behind"
+                            " the camera")
+        return n, u, lost
+
+    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        n, _, lost = self._normal(R, t)
+        rho, theta, bad = _lines_from_normals(n)
+        for i in np.flatnonzero(bad):
+            lost.setdefault(int(i), "interpretation plane normal along the optical axis: the line has no finite image")
+        return np.stack([rho, theta], axis=1), lost
+
+    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        n, u, _ = self._normal(R, t)
+        rho, theta, _ = _lines_from_normals(n)
+        plane = np.concatenate([np.cross(u, n), -np.einsum("ij,ij->i", n, n)[:, None]], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lr, lt = _lambdas(rho, theta, plane)
+        return np.stack([lr, lt], axis=1), {}
+
+    @staticmethod
+    def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        return terms[idx]
+
+    def interaction(self, s: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return _line_rows(s[:, 0], s[:, 1], lam[:, 0], lam[:, 1]), {}
+
+    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> tuple[np.ndarray, str]:
+        return ~_crosses(fov, s[:, 0], s[:, 1]), "the line (rho, theta) misses the image"
+
+
+class CylinderBatch:
+    """A :class:`Cylinder`: its limb lines (Eq. 21), term the axis point ``x0`` nearest the optical centre, Eq. 22."""
+
+    def __init__(self, f: Cylinder) -> None:
+        self.f = f
+        self.r = f.radius
+
+    def _axis(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = R @ self.f.point + t
+        u = R @ self.f.direction
+        k = np.einsum("ij,ij->i", p, u)
+        return p - k[:, None] * u, u
+
+    def _A2(self, x0: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        d2 = np.einsum("ij,ij->i", x0, x0)
+        A2 = d2 - self.r * self.r
+        lost: dict[int, str] = {}
+        for i in np.flatnonzero(d2 < MIN_DISTANCE**2):
+            lost[int(i)] = "the cylinder axis passes through the optical centre: it has no limb lines"
+        for i in np.flatnonzero(~(A2 > 0.0)):
+            lost.setdefault(int(i), f"the camera is inside or on the cylinder (axis at {np.sqrt(d2[i]):g} m, radius"
+                            f" {self.r:g} m): no limb lines")
+        return A2, lost
+
+    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        x0, u = self._axis(R, t)
+        A2, lost = self._A2(x0)
+        for i in np.flatnonzero((np.abs(u[:, 2]) < MIN_IMAGE_SLOPE) & (x0[:, 2] < 0.0)):
+            lost.setdefault(int(i), f"the cylinder is parallel to the image plane at depth z={x0[i, 2]:g} m: it is"
+                            " behind the camera")
+        with np.errstate(invalid="ignore"):
+            k = self.r / np.sqrt(A2)
+        abg = np.cross(x0, u)
+        s = np.empty((x0.shape[0], 4))
+        for j, n in ((0, k[:, None] * x0 - abg), (2, k[:, None] * x0 + abg)):
+            s[:, j], s[:, j + 1], bad = _lines_from_normals(n)
+            for i in np.flatnonzero(bad):
+                lost.setdefault(int(i), "a limb's interpretation plane is along the optical axis: no finite image")
+        return s, lost
+
+    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return self._axis(R, t)[0], {}
+
+    @staticmethod
+    def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        return terms[idx]
+
+    def interaction(self, s: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        A2, errors = self._A2(x0)
+        plane = np.concatenate([x0, -A2[:, None]], axis=1)
+        L = np.empty((s.shape[0], 4, 6))
+        for j in (0, 2):
+            lr, lt = _lambdas(s[:, j], s[:, j + 1], plane)
+            L[:, j : j + 2] = _line_rows(s[:, j], s[:, j + 1], lr, lt)
+        return L, errors
+
+    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> tuple[np.ndarray, str]:
+        out1 = ~_crosses(fov, s[:, 0], s[:, 1])
+        out2 = ~_crosses(fov, s[:, 2], s[:, 3])
+        return out1 | out2, "the line (rho1, theta1) or (rho2, theta2) misses the image"
+
+
+class PerPose:
+    """Any other feature, evaluated pose by pose with its own methods (exact, not vectorised)."""
+
+    def __init__(self, f: Feature) -> None:
+        self.f = f
+
+    @staticmethod
+    def _cMo(R: np.ndarray, t: np.ndarray, i: int) -> np.ndarray:
+        M = np.eye(4)
+        M[:3, :3], M[:3, 3] = R[i], t[i]
+        return M
+
+    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        s = np.full((R.shape[0], self.f.size), np.nan)
+        lost: dict[int, str] = {}
+        for i in range(R.shape[0]):
+            try:
+                s[i] = self.f.project(self._cMo(R, t, i))
+            except DegenerateGeometryError as exc:
+                lost[i] = str(exc)
+        return s, lost
+
+    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[list[dict[str, Any]], dict[int, str]]:
+        out: list[dict[str, Any]] = []
+        lost: dict[int, str] = {}
+        for i in range(R.shape[0]):
+            try:
+                out.append(self.f.terms(self._cMo(R, t, i)))
+            except DegenerateGeometryError as exc:
+                out.append({})
+                lost[i] = str(exc)
+        return out, lost
+
+    @staticmethod
+    def select(terms: list, idx: np.ndarray) -> list:
+        return [terms[i] for i in idx]
+
+    def interaction(self, s: np.ndarray, terms: list) -> tuple[np.ndarray, dict[int, str]]:
+        L = np.full((s.shape[0], self.f.size, 6), np.nan)
+        errors: dict[int, str] = {}
+        for i, tm in enumerate(terms):
+            try:
+                L[i] = self.f.interaction_from(s[i], **tm)
+            except DegenerateGeometryError as exc:
+                errors[i] = str(exc)
+        return L, errors
+
+    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> tuple[np.ndarray, list[str | None]]:
+        why = [fov.why_out(tuple(self.f.labels), row) for row in s]
+        return np.array([w is not None for w in why], dtype=bool), why
+
+
+def evaluator(f: Feature) -> PointBatch | LineBatch | CylinderBatch | PerPose:
+    """The batch evaluator for one feature: vectorised for points, lines and cylinders, per pose otherwise."""
+    kind = type(f)
+    if kind is Point:
+        return PointBatch(f)
+    if kind is Line:
+        return LineBatch(f)
+    if kind is Cylinder:
+        return CylinderBatch(f)
+    return PerPose(f)
