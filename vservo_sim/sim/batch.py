@@ -27,7 +27,7 @@ from ..scenario import Scenario
 from ..task import RANK_RTOL, TaskFunction, svd_reduced
 from ..visibility import FieldOfView
 from . import batch_lie
-from .batch_features import PerPose, evaluator
+from .batch_features import evaluators
 from .ideal import _POSITIONAL, _SECOND_MOMENTS
 
 __all__ = ["BatchError", "BatchResult", "run_batch", "MODES"]
@@ -155,8 +155,7 @@ class _Loop:
     def __init__(self, sc, task, starts, lam, mode, seed, noise, K_cam, max_iterations, trace) -> None:
         self.sc, self.task, self.trace = sc, task, trace
         feats = sc.features
-        self.parts = [(evaluator(f), sl) for f, sl in zip(feats.features, feats.slices)]
-        self.kinds = [f.kind for f in feats.features]
+        self.parts = evaluators(feats.features)
         self.N, self.k = len(starts), feats.size
         self.n_max = sc.stop.max_iterations if max_iterations is None else int(max_iterations)
         self.s_d, self.mask = feats.s_d, feats.angle_mask
@@ -204,6 +203,8 @@ class _Loop:
             self.iterations[r] = it
 
     def _drop(self, keep: np.ndarray) -> None:
+        if keep.all():
+            return
         self.idx, self.wMc, self.X = self.idx[keep], self.wMc[keep], self.X[keep]
         if self.noise_buf is not None:
             self.noise_buf = self.noise_buf[keep]
@@ -243,7 +244,7 @@ class _Loop:
                 break
             self.cost += self.idx.size
             cMo = batch_lie.inverse(self.wMc)
-            R, tr = cMo[:, :3, :3], cMo[:, :3, 3]
+            R, tr = np.ascontiguousarray(cMo[:, :3, :3]), np.ascontiguousarray(cMo[:, :3, 3])
             M = self.idx.size
             s_true = np.empty((M, self.k))
             lost: dict[int, str] = {}
@@ -261,11 +262,9 @@ class _Loop:
                     for j, m in bad.items():
                         lost.setdefault(int(rows[j]), m)
             if self.fov is not None:
-                for f_i, (ev, sl) in enumerate(self.parts):
-                    out, why = ev.out_of_view(self.fov, s_true[:, sl])
-                    for i in np.flatnonzero(out):
-                        w = why[i] if isinstance(ev, PerPose) else why
-                        lost.setdefault(int(i), f"feature {f_i} ({self.kinds[f_i]}) left the field of view: {w}")
+                for ev, sl in self.parts:
+                    for i, m in ev.out_of_view(self.fov, s_true[:, sl]).items():
+                        lost.setdefault(i, m)
             s = s_true * self.scale if self.focal_scaled else s_true
             if self.noise_buf is not None:
                 s = s + self._noise(it, s_true)
@@ -342,9 +341,9 @@ class _Loop:
         """``T_S`` for the rows still going (Eqs. 42-47). Rows whose L fails end in ``error`` and are dropped."""
         M = e.shape[0]
         n = self.K_d.shape[0]
-        K = np.broadcast_to(self.K_d, (M, n, self.k)).copy()
-        P = np.broadcast_to(self.P_d, (M, n, n)).copy() if self.sec is not None else None
         cond = np.full(M, self.cond_d)
+        E = e @ self.K_d.T  # desired L: one product for all rows; rows with their own L are redone below
+        K = P = None
         rows = np.flatnonzero(needL)
         errors: dict[int, str] = {}
         if rows.size:
@@ -368,22 +367,24 @@ class _Loop:
             Vk = np.where(keep[:, :, None], Vt, 0.0)
             Vt_T = np.swapaxes(Vk, 1, 2)
             with np.errstate(divide="ignore", invalid="ignore"):
-                K[rows] = np.where(keep[:, None, :], Vt_T / sv[:, None, :], 0.0) @ np.swapaxes(U, 1, 2)
-            if P is not None:
-                P[rows] = np.eye(n) - Vt_T @ Vk
+                K = np.where(keep[:, None, :], Vt_T / sv[:, None, :], 0.0) @ np.swapaxes(U, 1, 2)
+            E[rows] = _mv(K, e[rows])
+            if self.sec is not None:
+                P = np.eye(n) - Vt_T @ Vk
             cond[rows] = np.where(rank == sv.shape[1], s0 / sv[:, -1], np.inf)
         runs = self.idx
         self.cond_min[runs] = np.minimum(self.cond_min[runs], cond)
         self.cond_max[runs] = np.maximum(self.cond_max[runs], cond)
-        E = _mv(K, e)
         dedt = None
         if self.sec is not None:
             gs = np.broadcast_to(self.sec.g(t_task, self.X), (M, 6))
             dg = np.broadcast_to(self.sec.dg_dt(t_task, self.X), (M, 6))
             if self.S is not None:
                 gs, dg = gs @ self.S, dg @ self.S
-            E = E + _mv(P, gs)
-            dedt = _mv(P, dg)
+            Pg, dedt = gs @ self.P_d.T, dg @ self.P_d.T
+            if P is not None:
+                Pg[rows], dedt[rows] = _mv(P, gs[rows]), _mv(P, dg[rows])
+            E = E + Pg
         lam = self.lam[runs][:, None]
         T = -lam * E if dedt is None else -lam * E - dedt
         if self.S is not None:

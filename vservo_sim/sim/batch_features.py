@@ -2,8 +2,9 @@
 
 One evaluator per feature of a :class:`~vservo_sim.features.FeatureSet`, chosen by the feature's class:
 
-- :class:`Point` (Eqs. 4-5), :class:`Line` (Eqs. 7-9) and :class:`Cylinder` (Eqs. 20-22) are vectorised with
-  numpy over the N poses, with the arithmetic of their scalar code (same formulas, same degenerate cases);
+- :class:`Point` (Eqs. 4-5; consecutive points as one group), :class:`Line` (Eqs. 7-9) and :class:`Cylinder`
+  (Eqs. 20-22) are vectorised with numpy over the N poses, with the arithmetic of their scalar code (same
+  formulas, same degenerate cases);
 - any other feature (segment, circle, sphere, a selection, ...) is evaluated pose by pose with its own
   ``project`` / ``terms`` / ``interaction_from``, so that a batch accepts every feature, exactly.
 
@@ -11,8 +12,8 @@ Each evaluator answers for poses given as ``R`` (N x 3 x 3) and ``t`` (N x 3) of
 ``project -> (s, lost)`` with ``lost`` a dict ``{run: message}`` of the poses where the feature has no image
 (as :class:`DegenerateGeometryError` says in the single run); ``terms -> (terms, lost)`` (an array, or a list
 for the per-pose ones); ``interaction(s, terms) -> (L, errors)`` (N x k x 6) from observed features and true
-terms, ``errors`` the poses where the feature's L raised; ``out_of_view(fov, s)`` the poses where the feature left the
-image, with the reason that :class:`FieldOfView` gives.
+terms, ``errors`` the poses where the feature's L raised; ``out_of_view(fov, s) -> {run: message}`` the poses
+where the feature left the image, with the reason that :class:`FieldOfView` gives.
 """
 
 from __future__ import annotations
@@ -26,7 +27,13 @@ from ..features.line import MIN_DISTANCE, MIN_IMAGE_SLOPE
 from ..features.point import MIN_DEPTH
 from ..visibility import FieldOfView
 
-__all__ = ["evaluator", "PointBatch", "LineBatch", "CylinderBatch", "PerPose"]
+__all__ = ["evaluators", "PointsBatch", "LineBatch", "CylinderBatch", "PerPose"]
+
+
+def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R_m @ v`` for N rotations (N x 3 x 3) and one vector or a 3 x n matrix, as one matrix product."""
+    out = R.reshape(-1, 3) @ v
+    return out.reshape(R.shape[0], 3, *v.shape[1:])
 
 
 def _lines_from_normals(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -67,50 +74,57 @@ def _crosses(fov: FieldOfView, rho: np.ndarray, theta: np.ndarray) -> np.ndarray
     return (sides.min(axis=0) <= 0.0) & (sides.max(axis=0) >= 0.0)
 
 
-class PointBatch:
-    """A :class:`Point`: ``s = (x/z, y/z)``, term ``z``, Eq. 5."""
+class PointsBatch:
+    """Consecutive :class:`Point` features (indices ``index``): ``s = (x/z, y/z)`` each, term ``z``, Eq. 5."""
 
-    def __init__(self, f: Point) -> None:
-        self.f = f
+    def __init__(self, points: list[Point], index: list[int]) -> None:
+        self.xyz = np.stack([p.xyz for p in points], axis=1)  # 3 x n
+        self.index = index
 
     def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        c = R @ self.f.xyz + t
+        c = _rotate(R, self.xyz) + t[:, :, None]  # N x 3 x n
         z = c[:, 2]
+        lost: dict[int, str] = {}
         bad = ~(z > MIN_DEPTH)
-        lost = {int(i): f"point {self.f.xyz.tolist()} has depth z={z[i]:g} m: it is on or behind the image plane"
-                for i in np.flatnonzero(bad)}
+        if bad.any():
+            for i in np.flatnonzero(bad.any(axis=1)):
+                j = int(np.argmax(bad[i]))
+                lost[int(i)] = (f"point {self.xyz[:, j].tolist()} has depth z={z[i, j]:g} m: it is on or behind the"
+                                " image plane")
         with np.errstate(divide="ignore", invalid="ignore"):
-            return c[:, :2] / z[:, None], lost
+            return np.swapaxes(c[:, :2] / z[:, None], 1, 2).reshape(R.shape[0], -1), lost
 
     def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        return R[:, 2] @ self.f.xyz + t[:, 2], {}
+        return R[:, 2] @ self.xyz + t[:, 2:3], {}
 
     @staticmethod
     def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
         return terms[idx]
 
     def interaction(self, s: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        X, Y, iz = s[:, 0], s[:, 1], 1.0 / z  # z > MIN_DEPTH: checked by project at the same pose
-        L = np.zeros((z.size, 2, 6))
-        L[:, 0, 0], L[:, 0, 2], L[:, 0, 3], L[:, 0, 4], L[:, 0, 5] = -iz, X * iz, X * Y, -1.0 - X * X, Y
-        L[:, 1, 1], L[:, 1, 2], L[:, 1, 3], L[:, 1, 4], L[:, 1, 5] = -iz, Y * iz, 1.0 + Y * Y, -X * Y, -X
-        return L, {}
+        X, Y, iz = s[:, 0::2], s[:, 1::2], 1.0 / z  # z > MIN_DEPTH: checked by project at the same pose
+        M, n = z.shape
+        L = np.zeros((M, n, 2, 6))
+        L[:, :, 0, 0], L[:, :, 0, 2], L[:, :, 0, 3], L[:, :, 0, 4], L[:, :, 0, 5] = -iz, X * iz, X * Y, -1.0 - X * X, Y
+        L[:, :, 1, 1], L[:, :, 1, 2], L[:, :, 1, 3], L[:, :, 1, 4], L[:, :, 1, 5] = -iz, Y * iz, 1.0 + Y * Y, -X * Y, -X
+        return L.reshape(M, 2 * n, 6), {}
 
-    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> tuple[np.ndarray, str]:
-        X, Y = s[:, 0], s[:, 1]
-        inside = (fov.x0 <= X) & (X <= fov.x1) & (fov.y0 <= Y) & (Y <= fov.y1)
-        return ~inside, "the point is outside the image"
+    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> dict[int, str]:
+        X, Y = s[:, 0::2], s[:, 1::2]
+        out = ~((fov.x0 <= X) & (X <= fov.x1) & (fov.y0 <= Y) & (Y <= fov.y1))
+        return {int(i): f"feature {self.index[int(np.argmax(out[i]))]} (point) left the field of view: the point is"
+                " outside the image" for i in np.flatnonzero(out.any(axis=1))}
 
 
 class LineBatch:
     """A :class:`Line`: ``(rho, theta)`` of the interpretation plane ``n = P x u``, terms the lambdas of Eq. 9."""
 
-    def __init__(self, f: Line) -> None:
-        self.f = f
+    def __init__(self, f: Line, index: int) -> None:
+        self.f, self.index = f, index
 
     def _normal(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
-        p = R @ self.f.point + t
-        u = R @ self.f.direction
+        p = _rotate(R, self.f.point) + t
+        u = _rotate(R, self.f.direction)
         n = np.cross(p, u)
         lost: dict[int, str] = {}
         for i in np.flatnonzero(~(np.sqrt(np.einsum("ij,ij->i", n, n)) > MIN_DISTANCE)):
@@ -142,20 +156,22 @@ class LineBatch:
     def interaction(self, s: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
         return _line_rows(s[:, 0], s[:, 1], lam[:, 0], lam[:, 1]), {}
 
-    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> tuple[np.ndarray, str]:
-        return ~_crosses(fov, s[:, 0], s[:, 1]), "the line (rho, theta) misses the image"
+    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> dict[int, str]:
+        out = ~_crosses(fov, s[:, 0], s[:, 1])
+        why = f"feature {self.index} (line) left the field of view: the line (rho, theta) misses the image"
+        return {int(i): why for i in np.flatnonzero(out)}
 
 
 class CylinderBatch:
     """A :class:`Cylinder`: its limb lines (Eq. 21), term the axis point ``x0`` nearest the optical centre, Eq. 22."""
 
-    def __init__(self, f: Cylinder) -> None:
-        self.f = f
+    def __init__(self, f: Cylinder, index: int) -> None:
+        self.f, self.index = f, index
         self.r = f.radius
 
     def _axis(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p = R @ self.f.point + t
-        u = R @ self.f.direction
+        p = _rotate(R, self.f.point) + t
+        u = _rotate(R, self.f.direction)
         k = np.einsum("ij,ij->i", p, u)
         return p - k[:, None] * u, u
 
@@ -202,17 +218,19 @@ class CylinderBatch:
             L[:, j : j + 2] = _line_rows(s[:, j], s[:, j + 1], lr, lt)
         return L, errors
 
-    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> tuple[np.ndarray, str]:
+    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> dict[int, str]:
         out1 = ~_crosses(fov, s[:, 0], s[:, 1])
         out2 = ~_crosses(fov, s[:, 2], s[:, 3])
-        return out1 | out2, "the line (rho1, theta1) or (rho2, theta2) misses the image"
+        head = f"feature {self.index} (cylinder) left the field of view: the line"
+        return {int(i): f"{head} {'(rho1, theta1)' if out1[i] else '(rho2, theta2)'} misses the image"
+                for i in np.flatnonzero(out1 | out2)}
 
 
 class PerPose:
     """Any other feature, evaluated pose by pose with its own methods (exact, not vectorised)."""
 
-    def __init__(self, f: Feature) -> None:
-        self.f = f
+    def __init__(self, f: Feature, index: int) -> None:
+        self.f, self.index = f, index
 
     @staticmethod
     def _cMo(R: np.ndarray, t: np.ndarray, i: int) -> np.ndarray:
@@ -255,18 +273,27 @@ class PerPose:
                 errors[i] = str(exc)
         return L, errors
 
-    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> tuple[np.ndarray, list[str | None]]:
+    def out_of_view(self, fov: FieldOfView, s: np.ndarray) -> dict[int, str]:
+        head = f"feature {self.index} ({self.f.kind}) left the field of view"
         why = [fov.why_out(tuple(self.f.labels), row) for row in s]
-        return np.array([w is not None for w in why], dtype=bool), why
+        return {i: f"{head}: {w}" for i, w in enumerate(why) if w is not None}
 
 
-def evaluator(f: Feature) -> PointBatch | LineBatch | CylinderBatch | PerPose:
-    """The batch evaluator for one feature: vectorised for points, lines and cylinders, per pose otherwise."""
-    kind = type(f)
-    if kind is Point:
-        return PointBatch(f)
-    if kind is Line:
-        return LineBatch(f)
-    if kind is Cylinder:
-        return CylinderBatch(f)
-    return PerPose(f)
+def evaluators(features: list[Feature]) -> list[tuple[PointsBatch | LineBatch | CylinderBatch | PerPose, slice]]:
+    """The batch evaluators of a stack of features with the slice of ``s`` each covers: consecutive points are
+    grouped (one product for all), lines and cylinders vectorised, any other feature evaluated per pose."""
+    out: list[tuple[Any, slice]] = []
+    i = k = 0
+    while k < len(features):
+        f = features[k]
+        if type(f) is Point:
+            j = k
+            while j < len(features) and type(features[j]) is Point:
+                j += 1
+            out.append((PointsBatch(features[k:j], list(range(k, j))), slice(i, i + 2 * (j - k))))
+            i, k = i + 2 * (j - k), j
+            continue
+        ev = LineBatch(f, k) if type(f) is Line else CylinderBatch(f, k) if type(f) is Cylinder else PerPose(f, k)
+        out.append((ev, slice(i, i + f.size)))
+        i, k = i + f.size, k + 1
+    return out

@@ -25,42 +25,40 @@ def exp6(twists: np.ndarray) -> np.ndarray:
         + \\frac{1 - \\sin\\theta/\\theta}{\\theta^2}(\\omega\\cdot v)\\omega
     """
     xi = np.asarray(twists, dtype=float)
-    v, w = xi[:, :3], xi[:, 3:]
-    t2 = np.einsum("ij,ij->i", w, w)
+    vx, vy, vz, wx, wy, wz = (np.ascontiguousarray(c) for c in xi.T)  # struct of arrays: contiguous (N,) vectors
+    t2 = wx * wx + wy * wy + wz * wz
     t = np.sqrt(t2)
     small = t < TAYLOR_THETA
-    safe_t = np.where(small, 1.0, t)
-    safe_t2 = np.where(small, 1.0, t2)
-    ct, st = np.cos(t), np.sin(t)
-    a_v = np.where(small, 1.0 - t2 / 6.0, st / safe_t)
-    a_wxv = np.where(small, 0.5 - t2 / 24.0, (1.0 - ct) / safe_t2)
-    beta = np.where(small, 1.0 / 6.0 - t2 / 120.0, (1.0 - a_v) / safe_t2)
-    diag = np.where(small, 1.0 - t2 / 2.0, ct)
-    n = xi.shape[0]
-    M = np.zeros((n, 4, 4))
-    wx, wy, wz = w[:, 0], w[:, 1], w[:, 2]
-    R = M[:, :3, :3]
-    R[:] = a_wxv[:, None, None] * (w[:, :, None] * w[:, None, :])
-    R[:, 0, 0] += diag
-    R[:, 1, 1] += diag
-    R[:, 2, 2] += diag
-    R[:, 0, 1] -= a_v * wz
-    R[:, 0, 2] += a_v * wy
-    R[:, 1, 0] += a_v * wz
-    R[:, 1, 2] -= a_v * wx
-    R[:, 2, 0] -= a_v * wy
-    R[:, 2, 1] += a_v * wx
-    wdv = np.einsum("ij,ij->i", w, v)
-    M[:, :3, 3] = a_v[:, None] * v + a_wxv[:, None] * np.cross(w, v) + (beta * wdv)[:, None] * w
-    M[:, 3, 3] = 1.0
-    return M
+    if small.any():
+        safe_t, safe_t2 = np.where(small, 1.0, t), np.where(small, 1.0, t2)
+        ct, st = np.cos(t), np.sin(t)
+        a_v = np.where(small, 1.0 - t2 / 6.0, st / safe_t)
+        a_w = np.where(small, 0.5 - t2 / 24.0, (1.0 - ct) / safe_t2)
+        beta = np.where(small, 1.0 / 6.0 - t2 / 120.0, (1.0 - a_v) / safe_t2)
+        diag = np.where(small, 1.0 - t2 / 2.0, ct)
+    else:
+        ct, st = np.cos(t), np.sin(t)
+        a_v, a_w = st / t, (1.0 - ct) / t2
+        beta, diag = (1.0 - a_v) / t2, ct
+    awx, awy, awz = a_w * wx, a_w * wy, a_w * wz
+    svx, svy, svz = a_v * wx, a_v * wy, a_v * wz
+    k = beta * (wx * vx + wy * vy + wz * vz)
+    out = np.empty((16, xi.shape[0]))
+    out[0], out[1], out[2] = diag + awx * wx, awx * wy - svz, awx * wz + svy
+    out[4], out[5], out[6] = awy * wx + svz, diag + awy * wy, awy * wz - svx
+    out[8], out[9], out[10] = awz * wx - svy, awz * wy + svx, diag + awz * wz
+    out[3] = a_v * vx + (awy * vz - awz * vy) + k * wx
+    out[7] = a_v * vy + (awz * vx - awx * vz) + k * wy
+    out[11] = a_v * vz + (awx * vy - awy * vx) + k * wz
+    out[12:15], out[15] = 0.0, 1.0
+    return out.T.reshape(-1, 4, 4)
 
 
 def inverse(M: np.ndarray) -> np.ndarray:
     """The inverses (N x 4 x 4) of N rigid transforms: ``[R^T, -R^T t]``."""
     Rt = np.swapaxes(M[:, :3, :3], 1, 2)
-    out = np.zeros_like(M)
+    out = np.empty_like(M)
     out[:, :3, :3] = Rt
     out[:, :3, 3] = -np.einsum("nij,nj->ni", Rt, M[:, :3, 3])
-    out[:, 3, 3] = 1.0
+    out[:, 3] = (0.0, 0.0, 0.0, 1.0)
     return out
