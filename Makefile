@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: setup run test test-fast bench lint clean
+.PHONY: setup setup-ray run test test-fast bench lint studies clean
 
 setup: $(STAMP)
 
@@ -14,6 +14,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
+
+# the optional Ray backend of `vservo-sim sweep --backend ray` (and its test, skipped without it)
+setup-ray: setup
+	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
 
 run: setup
 	$(BIN)/vservo-sim run cylinder --out out/cylinder --rrd out/cylinder/cylinder.rrd
@@ -30,7 +34,7 @@ lint: setup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_features.py
-	@for f in benchmarks/bench_ideal.py benchmarks/bench_loop.py; do \
+	@for f in benchmarks/bench_ideal.py benchmarks/bench_batch.py benchmarks/bench_loop.py; do \
 		if [ -f $$f ]; then $(BIN)/python $$f; fi; done
 
 clean:

@@ -1,4 +1,4 @@
-"""The ``vservo-sim`` command: ``run``, ``list``, ``linkage``, ``replay``.
+"""The ``vservo-sim`` command: ``run``, ``list``, ``linkage``, ``replay``, ``sweep``.
 
 Each subcommand's work lives in its own module; this file only parses arguments. Errors in user input
 (a bad scenario file, an unknown name) print one line naming the problem and exit with status 2.
@@ -43,6 +43,10 @@ def _parser() -> argparse.ArgumentParser:
     y = sub.add_parser("replay", help="summarise (or open in the viewer) a recording")
     y.add_argument("rrd", help="a .rrd file written by `run --rrd`")
     y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
+
+    from .sweep.command import add_arguments
+
+    add_arguments(sub.add_parser("sweep", help="convergence-domain sweep: many batched ideal runs of a scenario"))
     return p
 
 
@@ -61,6 +65,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .linkage_report import cmd_linkage
 
             return cmd_linkage(args)
+        if args.command == "sweep":
+            from .sweep.command import cmd_sweep
+
+            return cmd_sweep(args)
         if args.command == "replay":
             from .record import cmd_replay
 

@@ -1,0 +1,64 @@
+"""One chunk of a sweep: its runs through one batched ideal loop, returned as table columns.
+
+A chunk is picklable plain data (the scenario's name or path, its overrides, the runs' parameters), so that a
+process pool or a Ray cluster runs the same function and gets the same rows.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..runner import make_task
+from ..scenario import load_scenario
+from ..sim.batch import run_batch
+from .spec import POSE_PARAMS, SweepError, start_pose
+
+__all__ = ["run_chunk", "COLUMNS"]
+
+#: Result columns, after the parameter columns.
+COLUMNS = (
+    "status", "iterations", "converged_at", "final_error_norm", "cond_min", "cond_max", "limit_hits", "failure",
+)
+
+
+def run_chunk(
+    scenario: str, overrides: dict[str, Any], run_ids: list[int], params: dict[str, list], max_iterations: int | None
+) -> dict[str, list]:
+    """Run the runs ``run_ids`` with their ``params`` (one list per swept parameter) as one batch.
+
+    Returns the columns ``run``, each parameter, then :data:`COLUMNS` (``failure`` is the message of a run that
+    did not converge, empty otherwise).
+    """
+    sc = load_scenario(scenario, overrides)
+    n = len(run_ids)
+    starts = None
+    if any(p in params for p in POSE_PARAMS):
+        if sc.desired_cMo is None:
+            raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
+        starts = np.stack([
+            start_pose(sc.desired_cMo, *(params.get(p, [d] * n)[i] for p, d in zip(POSE_PARAMS, (0.0, 0.0, None, 0.0))))
+            for i in range(n)
+        ])
+    b = run_batch(
+        sc,
+        start_cMo=starts,
+        lam=params.get("lambda"),
+        interaction=params.get("interaction"),
+        seed=params.get("seed"),
+        noise_px=params.get("noise_px"),
+        task=make_task(sc),
+        max_iterations=max_iterations,
+    )
+    out: dict[str, list] = {"run": list(run_ids)}
+    out.update({k: list(v) for k, v in params.items()})
+    out["status"] = list(b.status)
+    out["iterations"] = b.iterations.tolist()
+    out["converged_at"] = b.converged_at.tolist()
+    out["final_error_norm"] = b.final_error_norm.tolist()
+    out["cond_min"] = b.cond_min.tolist()
+    out["cond_max"] = b.cond_max.tolist()
+    out["limit_hits"] = b.limit_hits.tolist()
+    out["failure"] = [m if st != "converged" else "" for st, m in zip(b.status, b.message)]
+    return out
