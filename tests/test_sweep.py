@@ -85,11 +85,15 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resume_finishes_it(tmp_path):
         sweep("rigid", grid=GRID, out=tmp_path / "cut", chunk=2, progress=interrupt)
     kept = sorted((tmp_path / "cut" / "parts").glob("*.parquet"))
     assert 2 <= len(kept) < 5 and not (tmp_path / "cut" / "runs.parquet").exists()
+    kept_times = [p.stat().st_mtime_ns for p in kept]
     with pytest.raises(SweepError, match="resume"):
         sweep("rigid", grid=GRID, out=tmp_path / "cut", chunk=2)
     with pytest.raises(SweepError, match="other settings"):
         sweep("rigid", grid=GRID, out=tmp_path / "cut", chunk=3, resume=True)
-    sweep("rigid", grid=GRID, out=tmp_path / "cut", chunk=2, resume=True)
+    seen: list[int] = []
+    sweep("rigid", grid=GRID, out=tmp_path / "cut", chunk=2, resume=True, progress=lambda d, f, t: seen.append(d))
+    assert seen[0] == 2 * len(kept) and seen[-1] == 10  # only the missing chunks ran
+    assert [p.stat().st_mtime_ns for p in kept] == kept_times  # the kept parts were not rewritten
     full = pq.read_table(tmp_path / "full" / "runs.parquet")
     assert pq.read_table(tmp_path / "cut" / "runs.parquet").equals(full)
 
