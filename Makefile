@@ -37,5 +37,11 @@ bench: setup
 	@for f in benchmarks/bench_ideal.py benchmarks/bench_batch.py benchmarks/bench_loop.py; do \
 		if [ -f $$f ]; then $(BIN)/python $$f; fi; done
 
+# the studies of docs/studies/ (figures and their numbers), regenerated from scenarios/ with batched sweeps
+studies: setup
+	$(BIN)/python studies/singularity.py
+	$(BIN)/python studies/rotation.py
+	$(BIN)/python studies/domains.py
+
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

@@ -59,6 +59,7 @@ class BatchResult:
     final_cMo: np.ndarray  #: (N, 4, 4) the last recorded pose, or the pose where the run was lost
     cond_min: np.ndarray  #: smallest cond(L) of the L whose pseudo-inverse drove the run (inf: rank lost)
     cond_max: np.ndarray  #: largest such cond(L)
+    max_distance: np.ndarray  #: largest distance from the optical centre to the object origin, over the run (m)
     limit_hits: np.ndarray  #: twists scaled or clipped by ``task.limits``
     lam: np.ndarray
     interaction: list[str]
@@ -179,6 +180,7 @@ class _Loop:
         self.final_cMo = starts.copy()
         self.cond_min = np.full(N, np.inf)
         self.cond_max = np.zeros(N)
+        self.max_dist = np.zeros(N)
         self.hits = np.zeros(N, dtype=np.int64)
         self.cost = 0
         if trace:
@@ -321,6 +323,8 @@ class _Loop:
     def _record(self, going: np.ndarray, e, en, cMo) -> None:
         rows = np.flatnonzero(going)
         runs = self.idx[rows]
+        dist = np.sqrt((cMo[rows, :3, 3] ** 2).sum(axis=1))  # |cMo t|: the camera's distance to the object origin
+        self.max_dist[runs] = np.maximum(self.max_dist[runs], dist)
         self._prev = (runs, self.final_en[runs], self.final_cMo[runs])  # restored for a run whose step fails
         self.final_en[runs] = en[rows]
         self.final_cMo[runs] = cMo[rows]
@@ -424,7 +428,8 @@ class _Loop:
         return BatchResult(
             status=self.status, message=self.message, iterations=self.iterations, converged_at=self.converged_at,
             final_error_norm=self.final_en, final_cMo=self.final_cMo, cond_min=self.cond_min,
-            cond_max=self.cond_max, limit_hits=self.hits, lam=self.lam, interaction=[MODES[m] for m in self.mode],
+            cond_max=self.cond_max, max_distance=self.max_dist, limit_hits=self.hits, lam=self.lam,
+            interaction=[MODES[m] for m in self.mode],
             seed=self.seed, noise_px=self.noise, traces=traces, run_iterations=int(self.cost), wall_time=wall,
         )
 

@@ -17,9 +17,12 @@ from .spec import POSE_PARAMS, SweepError, start_pose
 
 __all__ = ["run_chunk", "COLUMNS"]
 
+_POSE_DEFAULTS = (0.0, 0.0, None, 0.0, 0.0, 0.0)  # no turn, the desired distance, no roll, no shift
+
 #: Result columns, after the parameter columns.
 COLUMNS = (
-    "status", "iterations", "converged_at", "final_error_norm", "cond_min", "cond_max", "limit_hits", "failure",
+    "status", "iterations", "converged_at", "final_error_norm", "cond_min", "cond_max", "max_distance", "limit_hits",
+    "failure",
 )
 
 
@@ -38,7 +41,7 @@ def run_chunk(
         if sc.desired_cMo is None:
             raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
         starts = np.stack([
-            start_pose(sc.desired_cMo, *(params.get(p, [d] * n)[i] for p, d in zip(POSE_PARAMS, (0.0, 0.0, None, 0.0))))
+            start_pose(sc.desired_cMo, *(params.get(p, [d] * n)[i] for p, d in zip(POSE_PARAMS, _POSE_DEFAULTS)))
             for i in range(n)
         ])
     b = run_batch(
@@ -59,6 +62,7 @@ def run_chunk(
     out["final_error_norm"] = b.final_error_norm.tolist()
     out["cond_min"] = b.cond_min.tolist()
     out["cond_max"] = b.cond_max.tolist()
+    out["max_distance"] = b.max_distance.tolist()
     out["limit_hits"] = b.limit_hits.tolist()
     out["failure"] = [m if st != "converged" else "" for st, m in zip(b.status, b.message)]
     return out

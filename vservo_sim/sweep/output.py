@@ -113,7 +113,7 @@ def plot_domain(out: Path, table, params: list[str], title: str) -> Path:
         cats = sorted(set(cols["interaction"]))
         x, y, xl, yl = [cats.index(c) for c in cols["interaction"]], cols["iterations"], "interaction", "iterations"
         ax.set_xticks(range(len(cats)), cats)
-    size = max(2.0, min(40.0, 4000.0 / max(len(x), 1)))
+    size = max(3.0, min(60.0, 30000.0 / max(len(x), 1)))  # points^2: a grid's cells about touch
     for st, color in STATUS_COLORS.items():
         idx = [i for i, s in enumerate(cols["status"]) if s == st]
         if idx:

@@ -5,8 +5,8 @@ Parameters (each ``NAME=SPEC``):
 - ``azimuth_deg``, ``elevation_deg``, ``distance``, ``roll_deg``: the start pose. The camera starts on the sphere
   around the object origin that holds the desired pose: the desired camera turned about the object origin by
   ``Ry(azimuth) Rx(elevation)`` (axes of the desired camera), at ``distance`` from the origin (default: the
-  desired one), then rotated by ``roll_deg`` about its own optical axis. With none of them the start is the
-  scenario's own.
+  desired one), then rotated by ``roll_deg`` about its own optical axis and moved by ``tx``, ``ty`` (m) along
+  its own x and y axes. With none of them the start is the scenario's own.
 - ``lambda`` (the gain), ``noise_px``, ``seed`` (the noise seed), ``interaction`` (desired, current, mean).
 
 ``--grid NAME=a:b:n`` takes n values from a to b (``numpy.linspace``), ``--grid NAME=v1,v2,...`` those values;
@@ -25,7 +25,7 @@ from ..geometry import inverse, pose
 
 __all__ = ["SweepError", "SweepSpec", "parse_spec", "POSE_PARAMS", "PARAMS", "start_pose"]
 
-POSE_PARAMS = ("azimuth_deg", "elevation_deg", "distance", "roll_deg")
+POSE_PARAMS = ("azimuth_deg", "elevation_deg", "distance", "roll_deg", "tx", "ty")
 PARAMS = (*POSE_PARAMS, "lambda", "noise_px", "seed", "interaction")
 _CATEGORICAL = {"interaction"}
 _INTEGER = {"seed"}
@@ -117,11 +117,14 @@ def parse_spec(grid: list[str], samples: list[str], count: int = 1000, sample_se
     return SweepSpec(params)
 
 
-def start_pose(cdMo: np.ndarray, azimuth_deg=0.0, elevation_deg=0.0, distance=None, roll_deg=0.0) -> np.ndarray:
+def start_pose(
+    cdMo: np.ndarray, azimuth_deg=0.0, elevation_deg=0.0, distance=None, roll_deg=0.0, tx=0.0, ty=0.0
+) -> np.ndarray:
     """``cMo`` of a start on the sphere of the desired pose (see the module docstring).
 
     The desired camera frame ``cd`` sees the object origin at ``c = cdMo t``; the start camera is ``cd`` turned
-    by ``Q = Ry(az) Rx(el)`` about ``c``, moved along the line to ``c`` to ``distance``, rolled about its z.
+    by ``Q = Ry(az) Rx(el)`` about ``c``, moved along the line to ``c`` to ``distance``, rolled about its z, then
+    shifted by ``(tx, ty)`` along its own x and y.
     """
     c = cdMo[:3, 3]
     d0 = float(np.linalg.norm(c))
@@ -132,5 +135,5 @@ def start_pose(cdMo: np.ndarray, azimuth_deg=0.0, elevation_deg=0.0, distance=No
     scale = (d0 if distance is None else float(distance)) / d0
     cdMc = np.eye(4)
     cdMc[:3, :3] = Q @ pose(thetau=(0.0, 0.0, np.deg2rad(roll_deg)))[:3, :3]
-    cdMc[:3, 3] = c - scale * (Q @ c)
+    cdMc[:3, 3] = c - scale * (Q @ c) + cdMc[:3, :3] @ np.array([tx, ty, 0.0])
     return inverse(cdMc) @ cdMo
