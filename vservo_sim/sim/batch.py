@@ -160,6 +160,7 @@ class _Loop:
         self.N, self.k = len(starts), feats.size
         self.n_max = sc.stop.max_iterations if max_iterations is None else int(max_iterations)
         self.s_d, self.mask = feats.s_d, feats.angle_mask
+        self.has_angles = bool(self.mask.any())
         cam = sc.camera or {}
         self.fov = FieldOfView(K_cam) if K_cam is not None and bool(cam.get("check_fov", True)) else None
         fs = sc.perturbations["focal_scale"]
@@ -198,7 +199,10 @@ class _Loop:
 
     # ---- per-run results -------------------------------------------------------------------------------
     def _end(self, rows: np.ndarray, status: str, it: int, messages: list[str] | None = None) -> None:
-        for j, r in enumerate(self.idx[rows]):
+        runs = self.idx[rows]
+        self.final_en[runs], self.final_cMo[runs], self.max_dist[runs] = self.r_en[rows], self.r_cMo[rows], \
+            self.r_maxd[rows]
+        for j, r in enumerate(runs):
             self.status[r] = status
             if messages is not None:
                 self.message[r] = messages[j]
@@ -208,6 +212,9 @@ class _Loop:
         if keep.all():
             return
         self.idx, self.wMc, self.X = self.idx[keep], self.wMc[keep], self.X[keep]
+        self.r_en, self.r_cMo, self.r_maxd = self.r_en[keep], self.r_cMo[keep], self.r_maxd[keep]
+        self.r_lam = self.r_lam[keep]
+        self._prev = tuple(a[keep] for a in self._prev)
         if self.noise_buf is not None:
             self.noise_buf = self.noise_buf[keep]
             self.rngs = [g for g, k in zip(self.rngs, keep) if k]
@@ -237,6 +244,9 @@ class _Loop:
         self.idx = np.arange(self.N)
         self.wMc = batch_lie.inverse(self.starts)  # wMo = I: the world is the object frame
         self.X = np.zeros((self.N, 6))
+        self.r_en, self.r_cMo, self.r_maxd = np.full(self.N, np.nan), self.starts.copy(), np.zeros(self.N)
+        self._prev = (self.r_en, self.r_cMo, self.r_maxd)
+        self.r_lam = self.lam.copy()
         noisy = (self.noise_n > 0).any()
         self.rngs = [np.random.default_rng(int(s)) for s in self.seed] if noisy else []
         self.noise_buf = np.zeros((self.N, _NOISE_BLOCK, self.k)) if noisy else None
@@ -271,14 +281,14 @@ class _Loop:
             if self.noise_buf is not None:
                 s = s + self._noise(it, s_true)
             e = s - self.s_d
-            if self.mask.any():
+            if self.has_angles:
                 e[:, self.mask] = np.pi - np.mod(np.pi - e[:, self.mask], 2.0 * np.pi)
             en = np.sqrt((e[:, None, :] @ e[:, :, None])[:, 0, 0])
             going = np.ones(M, dtype=bool)
             if lost:  # lost at this observation: nothing recorded, the pose where it was lost is kept
                 rows = np.fromiter(lost, dtype=np.int64)
                 self._end(rows, "lost", it, list(self._lost(lost, t_plant).values()))
-                self.final_cMo[self.idx[rows]] = cMo[rows]
+                self.final_cMo[self.idx[rows]] = cMo[rows]  # where it was lost; the error is the last recorded
                 going[rows] = False
             self._record(going, e, en, cMo)
             ended = np.zeros(M, dtype=bool)  # recorded, then stopped: counted in the trace (as run())
@@ -290,8 +300,9 @@ class _Loop:
                 going &= ~diverged
                 ended |= diverged
             conv = going & (en * en < thr)
-            first = conv & (self.converged_at[self.idx] < 0)
-            self.converged_at[self.idx[first]] = it
+            if conv.any():
+                first = conv & (self.converged_at[self.idx] < 0)
+                self.converged_at[self.idx[first]] = it
             if stop.at_convergence and conv.any():
                 self._end(np.flatnonzero(conv), "converged", it)
                 going &= ~conv
@@ -305,14 +316,16 @@ class _Loop:
             if not going.any():
                 self._drop(going)
                 break
-            terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
-            e, s, needL = e[going], s[going], needL[going]
+            if not going.all():
+                terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
+                e, s, needL = e[going], s[going], needL[going]
             self._drop(going)
             T = self._control(e, s, terms, needL, t_task, it)
             if self.idx.size == 0:
                 break
-            self.X += T * dt
-            self.wMc = self.wMc @ batch_lie.exp6(T * dt)
+            Tdt = T * dt
+            self.X += Tdt
+            self.wMc = self.wMc @ batch_lie.exp6(Tdt)
             t_plant += dt
             t_task += dt
         for r in range(self.N):
@@ -321,25 +334,31 @@ class _Loop:
         return self._result(time.perf_counter() - wall0)
 
     def _record(self, going: np.ndarray, e, en, cMo) -> None:
-        rows = np.flatnonzero(going)
-        runs = self.idx[rows]
-        dist = np.sqrt((cMo[rows, :3, 3] ** 2).sum(axis=1))  # |cMo t|: the camera's distance to the object origin
-        self.max_dist[runs] = np.maximum(self.max_dist[runs], dist)
-        self._prev = (runs, self.final_en[runs], self.final_cMo[runs])  # restored for a run whose step fails
-        self.final_en[runs] = en[rows]
-        self.final_cMo[runs] = cMo[rows]
+        """This observation becomes each going row's last recorded one (row state; the results are written
+        when a run ends). The previous one is kept for a row whose step then fails."""
+        self._prev = (self.r_en, self.r_cMo, self.r_maxd)
+        dist = np.sqrt((cMo[:, :3, 3] ** 2).sum(axis=1))  # |cMo t|: the camera's distance to the object origin
+        if going.all():
+            self.r_en, self.r_cMo, self.r_maxd = en, cMo, np.maximum(self.r_maxd, dist)
+        else:
+            self.r_en = np.where(going, en, self.r_en)
+            self.r_cMo = np.where(going[:, None, None], cMo, self.r_cMo)
+            self.r_maxd = np.where(going, np.maximum(self.r_maxd, dist), self.r_maxd)
         if self.trace:
+            rows = np.flatnonzero(going)
+            runs = self.idx[rows]
             n = self.n[runs]
             self.E[runs, n], self.EN[runs, n], self.CM[runs, n] = e[rows], en[rows], cMo[rows]
 
     def _fail(self, rows: np.ndarray, messages: list[str], it: int) -> None:
         """Rows whose L or its pseudo-inverse failed: status error, this observation not counted (as run())."""
+        restored = []
+        for now, before in zip((self.r_en, self.r_cMo, self.r_maxd), self._prev):  # aligned: _drop keeps both
+            now = now.copy()
+            now[rows] = before[rows]
+            restored.append(now)
+        self.r_en, self.r_cMo, self.r_maxd = restored
         self._end(rows, "error", it, messages)
-        runs, en, cM = self._prev
-        where = {int(r): j for j, r in enumerate(runs)}
-        for r in self.idx[rows]:
-            j = where[int(r)]
-            self.final_en[r], self.final_cMo[r] = en[j], cM[j]
 
     def _control(self, e, s, terms, needL, t_task, it) -> np.ndarray:
         """``T_S`` for the rows still going (Eqs. 42-47). Rows whose L fails end in ``error`` and are dropped."""
@@ -377,8 +396,10 @@ class _Loop:
                 P = np.eye(n) - Vt_T @ Vk
             cond[rows] = np.where(rank == sv.shape[1], s0 / sv[:, -1], np.inf)
         runs = self.idx
-        self.cond_min[runs] = np.minimum(self.cond_min[runs], cond)
-        self.cond_max[runs] = np.maximum(self.cond_max[runs], cond)
+        if rows.size:  # (rows with the desired L get cond(L_d) when the run ends, see _result)
+            own = runs[rows]
+            self.cond_min[own] = np.minimum(self.cond_min[own], cond[rows])
+            self.cond_max[own] = np.maximum(self.cond_max[own], cond[rows])
         dedt = None
         if self.sec is not None:
             gs = np.broadcast_to(self.sec.g(t_task, self.X), (M, 6))
@@ -389,13 +410,13 @@ class _Loop:
             if P is not None:
                 Pg[rows], dedt[rows] = _mv(P, gs[rows]), _mv(P, dg[rows])
             E = E + Pg
-        lam = self.lam[runs][:, None]
+        lam = self.r_lam[:, None]
         T = -lam * E if dedt is None else -lam * E - dedt
         if self.S is not None:
             T = T @ self.S.T
         limited = np.zeros(M, dtype=bool)
         if self.limits is not None:
-            r = (np.abs(T) / self.limits.vmax).max(axis=1)
+            r = np.max(np.abs(T) / self.limits.vmax, axis=1)
             limited = r > 1.0
             if limited.any():
                 if self.limits.mode == "scale":
@@ -407,7 +428,8 @@ class _Loop:
             bad_rows = np.fromiter(errors, dtype=np.int64)
             self._fail(bad_rows, list(errors.values()), it)
             ok[bad_rows] = False
-        self.hits[runs[ok & limited]] += 1
+        if self.limits is not None:
+            self.hits[runs[ok & limited]] += 1
         if self.trace:
             g = runs[ok]
             self.TS[g, self.n[g]], self.LIM[g, self.n[g]] = T[ok], limited[ok]
@@ -418,6 +440,9 @@ class _Loop:
         return T
 
     def _result(self, wall: float) -> BatchResult:
+        stepped = (self.mode == 0) & (self.iterations > 0)  # the desired L drove at least one step
+        self.cond_min[stepped] = np.minimum(self.cond_min[stepped], self.cond_d)
+        self.cond_max[stepped] = np.maximum(self.cond_max[stepped], self.cond_d)
         traces = None
         if self.trace:
             traces = []

@@ -25,7 +25,7 @@ def exp6(twists: np.ndarray) -> np.ndarray:
         + \\frac{1 - \\sin\\theta/\\theta}{\\theta^2}(\\omega\\cdot v)\\omega
     """
     xi = np.asarray(twists, dtype=float)
-    vx, vy, vz, wx, wy, wz = (np.ascontiguousarray(c) for c in xi.T)  # struct of arrays: contiguous (N,) vectors
+    vx, vy, vz, wx, wy, wz = np.ascontiguousarray(xi.T)  # struct of arrays: contiguous (N,) vectors
     t2 = wx * wx + wy * wy + wz * wz
     t = np.sqrt(t2)
     small = t < TAYLOR_THETA
