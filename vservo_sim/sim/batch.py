@@ -2,11 +2,12 @@
 
 The runs share the scenario (features, desired pose, dt, stop rule, limits, secondary task, camera) and may
 differ in their initial pose ``start_cMo``, gain ``lam``, interaction-matrix choice (``desired``, ``current``,
-``mean``), noise seed and noise level. Each period, for the runs still going: ``cMo = wMc^-1``; the exact
+``mean``), noise seed and noise level. Each period, for the runs still going: the pose ``cMo``; the exact
 projection and, where L is rebuilt, the true 3D terms (:mod:`.batch_features`); lost when a feature has no
 image or leaves the image; the perturbed ``s``; ``e_s = s - s_d`` (angles wrapped); the stop tests; ``L+`` (and
 ``I - L+ L``) from one batched SVD; ``T_S = -lambda L+ e_s`` plus the secondary task (Eqs. 42-47); the velocity
-limits; ``wMc <- wMc exp(T_S dt)`` (:mod:`.batch_lie`). A run that ends leaves the arrays: it costs nothing more.
+limits; ``cMo <- exp(-T_S dt) cMo`` (:mod:`.batch_lie`; the single run integrates ``wMc <- wMc exp(T_S dt)``
+and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more.
 
 Each run's trace equals the single-run loop's (same statuses, iterations, errors, twists, poses; the floating
 values to rounding, tested to 1e-12). Options the batch cannot reproduce exactly are refused with a
@@ -200,8 +201,8 @@ class _Loop:
     # ---- per-run results -------------------------------------------------------------------------------
     def _end(self, rows: np.ndarray, status: str, it: int, messages: list[str] | None = None) -> None:
         runs = self.idx[rows]
-        self.final_en[runs], self.final_cMo[runs], self.max_dist[runs] = self.r_en[rows], self.r_cMo[rows], \
-            self.r_maxd[rows]
+        self.final_en[runs], self.max_dist[runs] = self.r_en[rows], self.r_maxd[rows]
+        self.final_cMo[runs] = batch_lie.pose(self.r_R[rows], self.r_t[rows])
         for j, r in enumerate(runs):
             self.status[r] = status
             if messages is not None:
@@ -211,8 +212,8 @@ class _Loop:
     def _drop(self, keep: np.ndarray) -> None:
         if keep.all():
             return
-        self.idx, self.wMc, self.X = self.idx[keep], self.wMc[keep], self.X[keep]
-        self.r_en, self.r_cMo, self.r_maxd = self.r_en[keep], self.r_cMo[keep], self.r_maxd[keep]
+        self.idx, self.R, self.t, self.X = self.idx[keep], self.R[keep], self.t[keep], self.X[keep]
+        self.r_en, self.r_R, self.r_t, self.r_maxd = self.r_en[keep], self.r_R[keep], self.r_t[keep], self.r_maxd[keep]
         self.r_lam = self.r_lam[keep]
         self._prev = tuple(a[keep] for a in self._prev)
         if self.noise_buf is not None:
@@ -242,10 +243,10 @@ class _Loop:
         sc, stop = self.sc, self.sc.stop
         thr, div, dt = stop.error_sq_below, stop.diverge_above, sc.dt
         self.idx = np.arange(self.N)
-        self.wMc = batch_lie.inverse(self.starts)  # wMo = I: the world is the object frame
+        self.R, self.t = np.ascontiguousarray(self.starts[:, :3, :3]), np.ascontiguousarray(self.starts[:, :3, 3])
         self.X = np.zeros((self.N, 6))
-        self.r_en, self.r_cMo, self.r_maxd = np.full(self.N, np.nan), self.starts.copy(), np.zeros(self.N)
-        self._prev = (self.r_en, self.r_cMo, self.r_maxd)
+        self.r_en, self.r_R, self.r_t, self.r_maxd = np.full(self.N, np.nan), self.R, self.t, np.zeros(self.N)
+        self._prev = (self.r_en, self.r_R, self.r_t, self.r_maxd)
         self.r_lam = self.lam.copy()
         noisy = (self.noise_n > 0).any()
         self.rngs = [np.random.default_rng(int(s)) for s in self.seed] if noisy else []
@@ -255,8 +256,7 @@ class _Loop:
             if self.idx.size == 0:
                 break
             self.cost += self.idx.size
-            cMo = batch_lie.inverse(self.wMc)
-            R, tr = np.ascontiguousarray(cMo[:, :3, :3]), np.ascontiguousarray(cMo[:, :3, 3])
+            R, tr = self.R, self.t
             M = self.idx.size
             s_true = np.empty((M, self.k))
             lost: dict[int, str] = {}
@@ -288,9 +288,9 @@ class _Loop:
             if lost:  # lost at this observation: nothing recorded, the pose where it was lost is kept
                 rows = np.fromiter(lost, dtype=np.int64)
                 self._end(rows, "lost", it, list(self._lost(lost, t_plant).values()))
-                self.final_cMo[self.idx[rows]] = cMo[rows]  # where it was lost; the error is the last recorded
+                self.final_cMo[self.idx[rows]] = batch_lie.pose(R[rows], tr[rows])  # where it was lost
                 going[rows] = False
-            self._record(going, e, en, cMo)
+            self._record(going, e, en, R, tr)
             ended = np.zeros(M, dtype=bool)  # recorded, then stopped: counted in the trace (as run())
             diverged = going & ~(en < div)
             if diverged.any():
@@ -325,7 +325,9 @@ class _Loop:
                 break
             Tdt = T * dt
             self.X += Tdt
-            self.wMc = self.wMc @ batch_lie.exp6(Tdt)
+            Re, pe = batch_lie.exp6_rt(-Tdt)  # exp(T dt)^-1 = exp(-T dt)
+            self.t = (Re @ self.t[:, :, None])[:, :, 0] + pe
+            self.R = Re @ self.R
             t_plant += dt
             t_task += dt
         for r in range(self.N):
@@ -333,31 +335,33 @@ class _Loop:
                 self.status[r] = "converged"
         return self._result(time.perf_counter() - wall0)
 
-    def _record(self, going: np.ndarray, e, en, cMo) -> None:
+    def _record(self, going: np.ndarray, e, en, R, t) -> None:
         """This observation becomes each going row's last recorded one (row state; the results are written
         when a run ends). The previous one is kept for a row whose step then fails."""
-        self._prev = (self.r_en, self.r_cMo, self.r_maxd)
-        dist = np.sqrt((cMo[:, :3, 3] ** 2).sum(axis=1))  # |cMo t|: the camera's distance to the object origin
+        self._prev = (self.r_en, self.r_R, self.r_t, self.r_maxd)
+        dist = np.sqrt((t * t).sum(axis=1))  # |cMo t|: the camera's distance to the object origin
         if going.all():
-            self.r_en, self.r_cMo, self.r_maxd = en, cMo, np.maximum(self.r_maxd, dist)
+            self.r_en, self.r_R, self.r_t, self.r_maxd = en, R, t, np.maximum(self.r_maxd, dist)
         else:
             self.r_en = np.where(going, en, self.r_en)
-            self.r_cMo = np.where(going[:, None, None], cMo, self.r_cMo)
+            self.r_R = np.where(going[:, None, None], R, self.r_R)
+            self.r_t = np.where(going[:, None], t, self.r_t)
             self.r_maxd = np.where(going, np.maximum(self.r_maxd, dist), self.r_maxd)
         if self.trace:
             rows = np.flatnonzero(going)
             runs = self.idx[rows]
             n = self.n[runs]
-            self.E[runs, n], self.EN[runs, n], self.CM[runs, n] = e[rows], en[rows], cMo[rows]
+            self.E[runs, n], self.EN[runs, n] = e[rows], en[rows]
+            self.CM[runs, n] = batch_lie.pose(R[rows], t[rows])
 
     def _fail(self, rows: np.ndarray, messages: list[str], it: int) -> None:
         """Rows whose L or its pseudo-inverse failed: status error, this observation not counted (as run())."""
         restored = []
-        for now, before in zip((self.r_en, self.r_cMo, self.r_maxd), self._prev):  # aligned: _drop keeps both
+        for now, before in zip((self.r_en, self.r_R, self.r_t, self.r_maxd), self._prev):  # aligned by _drop
             now = now.copy()
             now[rows] = before[rows]
             restored.append(now)
-        self.r_en, self.r_cMo, self.r_maxd = restored
+        self.r_en, self.r_R, self.r_t, self.r_maxd = restored
         self._end(rows, "error", it, messages)
 
     def _control(self, e, s, terms, needL, t_task, it) -> np.ndarray:

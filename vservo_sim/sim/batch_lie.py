@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["exp6", "inverse", "TAYLOR_THETA"]
+__all__ = ["exp6", "exp6_rt", "inverse", "pose", "TAYLOR_THETA"]
 
 #: Below this rotation angle (rad) the coefficients use their Taylor expansions (cube root of machine epsilon).
 TAYLOR_THETA = float(np.finfo(float).eps ** (1.0 / 3.0))
@@ -52,6 +52,19 @@ def exp6(twists: np.ndarray) -> np.ndarray:
     out[11] = a_v * vz + (awx * vy - awy * vx) + k * wz
     out[12:15], out[15] = 0.0, 1.0
     return out.T.reshape(-1, 4, 4)
+
+
+def exp6_rt(twists: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`exp6` as its rotations (N x 3 x 3) and translations (N x 3), each contiguous."""
+    M = exp6(twists)
+    return np.ascontiguousarray(M[:, :3, :3]), np.ascontiguousarray(M[:, :3, 3])
+
+
+def pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """N homogeneous matrices (N x 4 x 4) from rotations (N x 3 x 3) and translations (N x 3)."""
+    out = np.zeros((R.shape[0], 4, 4))
+    out[:, :3, :3], out[:, :3, 3], out[:, 3, 3] = R, t, 1.0
+    return out
 
 
 def inverse(M: np.ndarray) -> np.ndarray:
