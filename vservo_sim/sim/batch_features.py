@@ -91,8 +91,11 @@ class PointsBatch:
                 j = int(np.argmax(bad[i]))
                 lost[int(i)] = (f"point {self.xyz[:, j].tolist()} has depth z={z[i, j]:g} m: it is on or behind the"
                                 " image plane")
+        s = np.empty((R.shape[0], z.shape[1], 2))  # (X_1, Y_1, X_2, ...) per row
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.swapaxes(c[:, :2] / z[:, None], 1, 2).reshape(R.shape[0], -1), lost
+            np.divide(c[:, 0], z, out=s[:, :, 0])
+            np.divide(c[:, 1], z, out=s[:, :, 1])
+        return s.reshape(R.shape[0], -1), lost
 
     def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
         return R[:, 2] @ self.xyz + t[:, 2:3], {}

@@ -25,6 +25,15 @@ def exp6(twists: np.ndarray) -> np.ndarray:
         + \\frac{1 - \\sin\\theta/\\theta}{\\theta^2}(\\omega\\cdot v)\\omega
     """
     xi = np.asarray(twists, dtype=float)
+    wx, wy, wz, vx, vy, vz, a_v, a_w, beta, diag = _coefficients(xi)
+    R, p = _rt(wx, wy, wz, vx, vy, vz, a_v, a_w, beta, diag)
+    out = np.zeros((xi.shape[0], 4, 4))
+    out[:, :3, :3], out[:, :3, 3], out[:, 3, 3] = R, p, 1.0
+    return out
+
+
+def _coefficients(xi: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The twists' components and the coefficients of the closed form (Taylor expansions near theta = 0)."""
     vx, vy, vz, wx, wy, wz = np.ascontiguousarray(xi.T)  # struct of arrays: contiguous (N,) vectors
     t2 = wx * wx + wy * wy + wz * wz
     t = np.sqrt(t2)
@@ -40,24 +49,30 @@ def exp6(twists: np.ndarray) -> np.ndarray:
         ct, st = np.cos(t), np.sin(t)
         a_v, a_w = st / t, (1.0 - ct) / t2
         beta, diag = (1.0 - a_v) / t2, ct
+    return wx, wy, wz, vx, vy, vz, a_v, a_w, beta, diag
+
+
+def _rt(wx, wy, wz, vx, vy, vz, a_v, a_w, beta, diag) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations and translations of the closed form, each built contiguous in one pass."""
     awx, awy, awz = a_w * wx, a_w * wy, a_w * wz
     svx, svy, svz = a_v * wx, a_v * wy, a_v * wz
     k = beta * (wx * vx + wy * vy + wz * vz)
-    out = np.empty((16, xi.shape[0]))
-    out[0], out[1], out[2] = diag + awx * wx, awx * wy - svz, awx * wz + svy
-    out[4], out[5], out[6] = awy * wx + svz, diag + awy * wy, awy * wz - svx
-    out[8], out[9], out[10] = awz * wx - svy, awz * wy + svx, diag + awz * wz
-    out[3] = a_v * vx + (awy * vz - awz * vy) + k * wx
-    out[7] = a_v * vy + (awz * vx - awx * vz) + k * wy
-    out[11] = a_v * vz + (awx * vy - awy * vx) + k * wz
-    out[12:15], out[15] = 0.0, 1.0
-    return out.T.reshape(-1, 4, 4)
+    R = np.stack([
+        diag + awx * wx, awx * wy - svz, awx * wz + svy,
+        awy * wx + svz, diag + awy * wy, awy * wz - svx,
+        awz * wx - svy, awz * wy + svx, diag + awz * wz,
+    ], axis=1).reshape(-1, 3, 3)
+    p = np.stack([
+        a_v * vx + (awy * vz - awz * vy) + k * wx,
+        a_v * vy + (awz * vx - awx * vz) + k * wy,
+        a_v * vz + (awx * vy - awy * vx) + k * wz,
+    ], axis=1)
+    return R, p
 
 
 def exp6_rt(twists: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`exp6` as its rotations (N x 3 x 3) and translations (N x 3), each contiguous."""
-    M = exp6(twists)
-    return np.ascontiguousarray(M[:, :3, :3]), np.ascontiguousarray(M[:, :3, 3])
+    return _rt(*_coefficients(np.asarray(twists, dtype=float)))
 
 
 def pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
