@@ -112,3 +112,15 @@ def test_cli_runs_a_sweep_and_a_bad_one_exits_with_status_2(tmp_path, capsys):
     assert (tmp_path / "runs.parquet").is_file()
     assert main(["sweep", "rigid", "--grid", "speed=1", "--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert "unknown sweep parameter 'speed'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_rendered_sweep_runs_each_run_on_the_robot_and_reports_its_throughput(tmp_path):
+    """``rendered=True``: one run per task on the scenario's UR5; each row is runner.run's; runs/s reported."""
+    summary = sweep("cylinder", grid=["lambda=0.1,0.3"], max_iterations=8, out=tmp_path, rendered=True, workers=2)
+    table = pq.read_table(tmp_path / "runs.parquet").to_pydict()
+    assert summary["rendered"] and summary["runs_per_s"] > 0
+    for i, lam in enumerate(table["lambda"]):
+        r = run(load_scenario("cylinder", {"task.lambda": lam}), max_iterations=8)
+        assert (table["status"][i], table["iterations"][i]) == (r.status, r.summary["iterations"])
+        assert table["final_error_norm"][i] == pytest.approx(r.summary["final_error_norm"], rel=1e-9)

@@ -1,7 +1,9 @@
 """Where a sweep's chunks run: a local process pool (default) or Ray tasks (the optional ``ray`` extra).
 
-Both call :func:`~vservo_sim.sweep.chunk.run_chunk` on the same chunks and yield ``(chunk_id, columns)`` as
-chunks finish, in whatever order; the table is sorted by run afterwards, so both give the same table.
+Both call the same chunk function (:func:`~vservo_sim.sweep.chunk.run_chunk`, batched, or
+:func:`~vservo_sim.sweep.chunk.run_rendered`, one rendered run at a time) on the same chunks and yield
+``(chunk_id, columns)`` as chunks finish, in whatever order; the table is sorted by run afterwards, so both
+give the same table.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
-from .chunk import run_chunk
+from .chunk import run_chunk as _batched
 from .spec import SweepError
 
 __all__ = ["run_local", "run_ray"]
@@ -18,14 +20,15 @@ __all__ = ["run_local", "run_ray"]
 Chunk = tuple[int, tuple]  # (chunk id, run_chunk arguments)
 
 
-def run_local(chunks: list[Chunk], workers: int) -> Iterator[tuple[int, dict[str, list]]]:
-    """The chunks on a pool of ``workers`` processes (in this process when ``workers == 1``)."""
+def run_local(chunks: list[Chunk], workers: int, fn=_batched) -> Iterator[tuple[int, dict[str, list]]]:
+    """The chunks through ``fn`` (a chunk function of :mod:`.chunk`) on a pool of ``workers`` processes (in this
+    process when ``workers == 1``)."""
     if workers <= 1:
         for cid, args in chunks:
-            yield cid, run_chunk(*args)
+            yield cid, fn(*args)
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        pending = {pool.submit(run_chunk, *args): cid for cid, args in chunks}
+        pending = {pool.submit(fn, *args): cid for cid, args in chunks}
         try:
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -36,8 +39,10 @@ def run_local(chunks: list[Chunk], workers: int) -> Iterator[tuple[int, dict[str
                 fut.cancel()
 
 
-def run_ray(chunks: list[Chunk], workers: int, address: str | None) -> Iterator[tuple[int, dict[str, list]]]:
-    """The chunks as Ray tasks, on the cluster at ``address`` or on a local instance of ``workers`` CPUs."""
+def run_ray(
+    chunks: list[Chunk], workers: int, address: str | None, fn=_batched
+) -> Iterator[tuple[int, dict[str, list]]]:
+    """The chunks through ``fn`` as Ray tasks, on the cluster at ``address`` or a local instance of ``workers`` CPUs."""
     try:
         import ray
     except ImportError as exc:
@@ -47,7 +52,7 @@ def run_ray(chunks: list[Chunk], workers: int, address: str | None) -> Iterator[
         kwargs: dict[str, Any] = {"address": address} if address else {"num_cpus": max(workers, 1)}
         ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
     try:
-        task = ray.remote(run_chunk)
+        task = ray.remote(fn)
         refs = {task.remote(*args): cid for cid, args in chunks}
         while refs:
             done, _ = ray.wait(list(refs), num_returns=1)

@@ -10,12 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from ..runner import make_task
+from ..runner import make_task, run
 from ..scenario import load_scenario
 from ..sim.batch import run_batch
 from .spec import POSE_PARAMS, SweepError, start_pose
 
-__all__ = ["run_chunk", "COLUMNS"]
+__all__ = ["run_chunk", "run_rendered", "COLUMNS"]
 
 _POSE_DEFAULTS = (0.0, 0.0, None, 0.0, 0.0, 0.0)  # no turn, the desired distance, no roll, no shift
 
@@ -66,3 +66,42 @@ def run_chunk(
     out["limit_hits"] = b.limit_hits.tolist()
     out["failure"] = [m if st != "converged" else "" for st, m in zip(b.status, b.message)]
     return out
+
+
+def run_rendered(
+    scenario: str, overrides: dict[str, Any], run_ids: list[int], params: dict[str, list], max_iterations: int | None
+) -> dict[str, list]:
+    """The same rows as :func:`run_chunk`, each run alone on the scenario's own plant (a rendered robot: the UR5,
+    the cart) through ``runner.run``. ``cond_min`` / ``cond_max`` are not measured there (nan)."""
+    cols: dict[str, list] = {"run": list(run_ids), **{k: list(v) for k, v in params.items()}}
+    cols.update({c: [] for c in COLUMNS})
+    for i in range(len(run_ids)):
+        o = dict(overrides)
+        for key, name in (("task.lambda", "lambda"), ("task.interaction", "interaction"), ("seed", "seed"),
+                          ("perturbations.noise_px", "noise_px")):
+            if name in params:
+                o[key] = params[name][i]
+        sc = load_scenario(scenario, o)
+        if any(p in params for p in POSE_PARAMS):
+            if sc.desired_cMo is None:
+                raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
+            sc.start_cMo = start_pose(sc.desired_cMo, *(params.get(p, [d] * len(run_ids))[i]
+                                                         for p, d in zip(POSE_PARAMS, _POSE_DEFAULTS)))
+        try:
+            r = run(sc, max_iterations=max_iterations)
+        except ValueError as exc:  # the plant cannot start there (an IK or model error): that run's row says why
+            for c, v in zip(COLUMNS, ("error", 0, -1, float("nan"), float("nan"), float("nan"), float("nan"), 0)):
+                cols[c].append(v)
+            cols["failure"].append(f"{type(exc).__name__}: {exc}")
+            continue
+        s = r.summary
+        cols["status"].append(s["status"])
+        cols["iterations"].append(s["iterations"])
+        cols["converged_at"].append(-1 if s["converged_at"] is None else s["converged_at"])
+        cols["final_error_norm"].append(s["final_error_norm"])
+        cols["cond_min"].append(float("nan"))
+        cols["cond_max"].append(float("nan"))
+        cols["max_distance"].append(float(np.sqrt((r.cMo[:, :3, 3] ** 2).sum(axis=1)).max(initial=0.0)))
+        cols["limit_hits"].append(0 if s["limits"] is None else s["limits"]["hits"])
+        cols["failure"].append(s["message"] if s["status"] != "converged" else "")
+    return cols

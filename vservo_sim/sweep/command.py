@@ -33,6 +33,7 @@ def add_arguments(p) -> None:
     p.add_argument("--chunk", type=int, default=500, help="runs per batched chunk (default 500)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default out/sweep-SCENARIO)")
     p.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
+    p.add_argument("--rendered", action="store_true", help="each run alone on the scenario's robot (rendered)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -51,9 +52,13 @@ def sweep(
     address: str | None = None,
     chunk: int = 500,
     resume: bool = False,
+    rendered: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Run a sweep into ``out``; returns its summary. ``progress(runs_done, failures, runs_total)`` per chunk.
+
+    ``rendered``: each run alone on the scenario's own plant (one run per chunk and task) instead of batched
+    ideal runs; the summary's ``runs_per_s`` is then the rendered throughput.
 
     Raises:
         SweepError: a bad sweep (or a ``--resume`` whose settings differ from the folder's).
@@ -61,6 +66,7 @@ def sweep(
     from ..scenario import load_scenario
     from . import output
     from .backends import run_local, run_ray
+    from .chunk import run_chunk, run_rendered
     from .spec import SweepError, parse_spec
 
     overrides = dict(overrides or {})
@@ -68,10 +74,12 @@ def sweep(
     spec = parse_spec(list(grid), list(samples), count, sample_seed)
     if chunk < 1:
         raise SweepError(f"--chunk: expected a positive number of runs, got {chunk}")
+    if rendered:
+        chunk = 1
     out = Path(out)
     settings = {"scenario": str(scenario), "overrides": overrides, "grid": list(grid), "samples": list(samples),
                 "count": count, "sample_seed": sample_seed, "max_iterations": max_iterations, "chunk": chunk,
-                "runs": spec.size}
+                "runs": spec.size, "rendered": rendered}
     meta = out / "sweep.json"
     if resume:
         if not meta.is_file():
@@ -103,7 +111,8 @@ def sweep(
         progress(n_done, failures, spec.size)
     t0 = time.perf_counter()
     ran = 0
-    stream = run_local(chunks, workers) if backend == "local" else run_ray(chunks, workers, address)
+    fn = run_rendered if rendered else run_chunk
+    stream = run_local(chunks, workers, fn) if backend == "local" else run_ray(chunks, workers, address, fn)
     for cid, cols in stream:
         output.write_part(out, cid, cols)
         n_done += len(cols["run"])
@@ -114,7 +123,8 @@ def sweep(
     wall = time.perf_counter() - t0
     table = output.read_table(out)
     output.write_table(out, table)
-    info = {"scenario": sc.name, "backend": backend, "workers": workers, "grid": list(grid), "samples": list(samples),
+    info = {"scenario": sc.name, "backend": backend, "workers": workers, "rendered": rendered,
+            "grid": list(grid), "samples": list(samples),
             "wall_time_s": wall, "runs_per_s": ran / wall if wall > 0 else None}
     summary = output.write_summary(out, table, info)
     output.plot_domain(out, table, names, f"{sc.name}: convergence domain ({spec.size} runs)")
@@ -146,7 +156,8 @@ def cmd_sweep(args) -> int:
     out = args.out or f"out/sweep-{Path(args.scenario).stem}"
     kwargs = dict(grid=args.grid, samples=args.samples, count=args.count, sample_seed=args.sample_seed,
                   overrides=_overrides(args.set), max_iterations=args.max_iter, out=out, backend=args.backend,
-                  workers=args.workers, address=args.address, chunk=args.chunk, resume=args.resume)
+                  workers=args.workers, address=args.address, chunk=args.chunk, resume=args.resume,
+                  rendered=args.rendered)
     try:
         if args.quiet:
             summary = sweep(args.scenario, **kwargs)
