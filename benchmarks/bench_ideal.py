@@ -19,8 +19,10 @@ import subprocess
 import time
 from pathlib import Path
 
-from vservo_sim.runner import make_plant, make_task, run
+from vservo_sim.plants import make_plant
+from vservo_sim.runner import run
 from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario_task import make_task
 
 SCENARIOS = {"four_points": "rigid", "cylinder": "cylinder", "sphere": "sphere"}
 MODES = ("desired", "current")

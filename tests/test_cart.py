@@ -14,9 +14,9 @@ import pytest
 from vservo_sim.canonical import EQ58_L, NO_OMEGA_Z
 from vservo_sim.geometry import inverse
 from vservo_sim.linkage import analyse
+from vservo_sim.plants import make_plant
 from vservo_sim.robots.cart import CART_MJCF, PAPER_ARM_Q, Cart, nonholonomic_map
-from vservo_sim.runner import make_plant
-from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario import ScenarioError, load_scenario
 from vservo_sim.sim.cart import CartConfigError, CartWorld
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,9 +54,13 @@ def _unicycle(q: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
     return np.r_[x + chord * np.cos(mid), y + chord * np.sin(mid), phi + w * t, q[3:] + u[2:] * t]
 
 
-def test_committed_model_is_what_the_generator_writes():
-    """models/cart/cart.xml is the output of models/make_cart.py (regenerate rather than edit)."""
-    assert CART_MJCF.read_text() == _make_cart_module().cart_mjcf()
+def test_committed_models_are_what_the_generator_writes():
+    """models/cart/cart*.xml and the rooms are the output of models/make_cart.py (regenerate rather than edit)."""
+    gen = _make_cart_module()
+    assert CART_MJCF.read_text() == gen.cart_mjcf()
+    assert (ROOT / "models" / "cart" / "cart_wheels.xml").read_text() == gen.cart_mjcf(base="wheels")
+    for base, name in (("kinematic", "cart_room"), ("wheels", "cart_room_wheels")):
+        assert (ROOT / "models" / "scenes" / f"{name}.xml").read_text() == gen.room_mjcf(base)
 
 
 def test_pinocchio_camera_jacobian_equals_mujoco_jacsite_in_the_site_frame(cart):
@@ -177,7 +181,7 @@ def test_mujoco_base_follows_the_unicycle_to_a_millimetre():
     """Constant (v, omega) for 2 s puts the simulated base on the unicycle's arc within 1 mm and 2 mrad."""
     world = CartWorld(width=64, height=48)
     try:
-        q0 = np.r_[0.5, -0.3, 0.2, PAPER_ARM_Q]
+        q0 = np.r_[-1.8, -1.6, 0.2, PAPER_ARM_Q]  # in the room, clear of its walls (they stop the cart)
         world.reset(q0)
         u = np.array([0.3, 0.4, -0.4, 0.1, -0.1])
         for _ in range(50):
@@ -190,6 +194,7 @@ def test_mujoco_base_follows_the_unicycle_to_a_millimetre():
         assert np.hypot(q[0] - x, q[1] - y) < 1e-3
         assert abs(q[2] - phi) < 2e-3
         np.testing.assert_allclose(q[3:], q0[3:] + u[2:] * T, atol=2e-3)
+        assert world.collision is None
     finally:
         world.close()
 
@@ -214,7 +219,7 @@ def test_wall_lines_with_omega_z_fixed_realise_a_prismatic_linkage_along_the_wal
 def test_wall_kernel_is_the_same_within_the_range_of_jc(cart):
     """Restricting the motions to range(J_c) at q0 instead of wz = 0 gives the same kernel screw."""
     sc, L, _ = _task("wall_following")
-    q0 = np.array(sc.raw["cart"]["q0"])
+    q0 = np.array(sc.cart.q0)
     k_wz = analyse(L, allowed=NO_OMEGA_Z).kernel[:, 0]
     k_jc = analyse(L, allowed=cart.allowed_twists(q0)).kernel[:, 0]
     assert abs(k_wz @ k_jc) > 1 - 1e-9
@@ -230,7 +235,7 @@ def test_corner_segment_with_omega_z_fixed_realises_a_rotation_about_the_corner_
     edge = cdMo[:3, 3]  # the object origin is on the corner edge
     off = edge - lk.axis_point
     assert np.linalg.norm(off - (off @ up_in_camera) * up_in_camera) < 1e-9
-    q0 = np.array(sc.raw["cart"]["q0"])
+    q0 = np.array(sc.cart.q0)
     k_jc = analyse(L, allowed=cart.allowed_twists(q0)).kernel[:, 0]
     assert abs(lk.kernel[:, 0] @ k_jc) > 1 - 1e-9
 
@@ -269,11 +274,10 @@ def test_eq58_rows_are_eq9_theta_and_rho_rows_of_two_lines():
 # -- the plant's configuration ----------------------------------------------------------------------------
 
 
-def test_an_unknown_cart_key_is_a_config_error_naming_it():
-    """[cart] keys are checked: a typo is an error that lists the known keys."""
-    sc = load_scenario("wall_following", {"cart.q_0": [0, 0, 0, 0, 0, 0]})
-    with pytest.raises(CartConfigError, match="q_0"):
-        make_plant(sc)
+def test_an_unknown_cart_key_is_refused_naming_the_closest_key():
+    """[cart] keys are declared in the schema: a typo is refused on load, with the key it resembles."""
+    with pytest.raises(ScenarioError, match=r"cart\.q_0: unknown key \(did you mean cart\.q0\?\)"):
+        load_scenario("wall_following", {"cart.q_0": [0, 0, 0, 0, 0, 0]})
 
 
 def test_a_start_pose_that_q0_does_not_give_is_an_error_with_the_right_pose():

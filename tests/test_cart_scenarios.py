@@ -1,5 +1,8 @@
 """Specs of the §5.3 scenarios run on the cart: wall following along the kernel of the skirting-board lines
-and the rotation about the corner edge, with exact features (ground truth) and on rendered images."""
+and the rotation about the corner edge, with exact features (ground truth) and on rendered images.
+
+The paper-precision specs run on the kinematic base (``cart.base = "kinematic"``, the ideal nonholonomic
+reference); the scenarios' default, the cart on its wheels, is specified by the ``wheels`` tests at the end."""
 
 from __future__ import annotations
 
@@ -11,15 +14,17 @@ import pytest
 
 from vservo_sim import cli
 from vservo_sim.geometry import inverse, thetau
+from vservo_sim.plants import make_plant
 from vservo_sim.robots.cart import Cart
-from vservo_sim.runner import make_plant, run
+from vservo_sim.runner import run
 from vservo_sim.scenario import load_scenario
 
 SMALL = {"camera.width": 320, "camera.height": 240}
+KINEMATIC = {"cart.base": "kinematic"}
 
 
 def _run(name: str, features: str, iterations: int | None = None, **overrides):
-    sc = load_scenario(name, {"cart.features": features, **SMALL, **overrides})
+    sc = load_scenario(name, {"cart.features": features, **SMALL, **KINEMATIC, **overrides})
     plant = make_plant(sc)
     try:
         wMc0 = plant.wMc
@@ -56,7 +61,7 @@ def test_wall_following_translates_the_camera_along_the_wall(wall_exact):
     """The camera moves 0.4 m (0.1 m/s for 4 s) along the wall (+x), not towards it, without turning."""
     sc, _, result, wMc0, wMc, _ = wall_exact
     d = wMc[:3, 3] - wMc0[:3, 3]
-    expected = sc.secondary["speed"] * result.summary["sim_time"]
+    expected = sc.secondary.speed * result.summary["sim_time"]
     assert d[0] == pytest.approx(expected, rel=0.01)
     assert abs(d[1]) < 1e-3 and abs(d[2]) < 1e-3  # distance to the wall (y) and height kept
     assert _rotation_deg(wMc0, wMc) < 0.05
@@ -80,7 +85,7 @@ def test_corner_rotation_keeps_the_camera_distance_to_the_edge(corner_exact):
     assert abs(r1 - r0) < 1e-3
     assert abs(wMc[2, 3] - wMc0[2, 3]) < 1e-3
     angle = np.arctan2(wMc[1, 3], wMc[0, 3]) - np.arctan2(wMc0[1, 3], wMc0[0, 3])
-    speed, T = sc.secondary["speed"], result.summary["sim_time"]
+    speed, T = sc.secondary.speed, result.summary["sim_time"]
     omega = speed / np.sqrt(1.0 + r0**2)  # the unit kernel screw (|v| = r |omega|)
     assert abs(angle) == pytest.approx(omega * T, rel=0.02)
     assert _rotation_deg(wMc0, wMc) == pytest.approx(np.rad2deg(abs(angle)), abs=0.1)
@@ -94,7 +99,7 @@ def test_rendered_wall_following_tracks_both_lines_and_slides_along_the_wall():
     err = result.summary["extraction_error"]["line"]
     assert err["rho_px"]["max"] < 0.1 and err["theta_deg"]["max"] < 0.05
     d = wMc[:3, 3] - wMc0[:3, 3]
-    assert d[0] == pytest.approx(sc.secondary["speed"] * result.summary["sim_time"], rel=0.02)
+    assert d[0] == pytest.approx(sc.secondary.speed * result.summary["sim_time"], rel=0.02)
     assert abs(d[1]) < 2e-3 and abs(d[2]) < 2e-3
     assert np.abs(s_true - sc.s_d).max() < 3e-3
 
@@ -110,7 +115,7 @@ def test_rendered_corner_keeps_the_segment_and_the_distance_to_the_edge():
 
 def test_the_cart_realises_the_free_cameras_run():
     """The cart (exact features) ends where the ideal free-flying camera of the same scenario ends (2 mm)."""
-    sc = load_scenario("corner", {"cart.features": "exact", **SMALL})
+    sc = load_scenario("corner", {"cart.features": "exact", **SMALL, **KINEMATIC})
     cart, ideal = run(sc), run(sc, plant=make_plant(sc, ideal=True))
     np.testing.assert_allclose(cart.cMo[-1][:3, 3], ideal.cMo[-1][:3, 3], atol=2e-3)
 
@@ -132,7 +137,7 @@ def test_vservo_sim_linkage_wall_following_reports_the_prismatic_linkage(capsys)
 def test_from_a_perturbed_start_the_cart_brings_the_lines_back_to_s_d_while_sliding():
     """From a start a few cm and degrees off, the lines reach s_d (error / 10 in 6 s) while the camera slides."""
     sc0 = load_scenario("wall_following")
-    q0 = np.array(sc0.raw["cart"]["q0"]) + np.array([0.03, -0.04, 0.05, -0.05, 0.06, -0.05])
+    q0 = np.array(sc0.cart.q0) + np.array([0.03, -0.04, 0.05, -0.05, 0.06, -0.05])
     cMo = inverse(Cart().camera_pose(q0))
     start = {"t": cMo[:3, 3].tolist(), "thetau_deg": np.rad2deg(thetau(cMo)).tolist()}
     sc, plant, result, wMc0, wMc, _ = _run(
@@ -140,3 +145,25 @@ def test_from_a_perturbed_start_the_cart_brings_the_lines_back_to_s_d_while_slid
     )
     assert result.error_norm[-1] < 0.1 * result.error_norm[0]
     assert wMc[0, 3] - wMc0[0, 3] > 0.5
+
+
+# -- the default base: the cart on its wheels ---------------------------------------------------------------
+
+
+def test_wall_following_on_wheels_slides_along_the_wall_with_the_lines_kept():
+    """base = "wheels" (the default): the lines stay within 2e-2 of s_d (the start transient: the wheels' motors
+    cannot follow a step in speed), the camera slides 0.38 m or more along the wall, within 5 mm of it."""
+    sc, plant, result, wMc0, wMc, _ = _run("wall_following", "exact", **{"cart.base": "wheels"})
+    assert result.status in ("converged", "max_iterations"), result.summary["message"]
+    assert result.error_norm.max() < 2e-2
+    d = wMc[:3, 3] - wMc0[:3, 3]
+    assert d[0] > 0.38 and abs(d[1]) < 5e-3 and abs(d[2]) < 5e-3
+    assert result.summary["plant"]["wheel_slip_m_s"]["periods_over_stop"] == 0
+
+
+def test_corner_on_wheels_circles_the_edge():
+    """base = "wheels": about the corner edge the camera keeps its distance within 5 mm."""
+    sc, plant, result, wMc0, wMc, _ = _run("corner", "exact", **{"cart.base": "wheels"})
+    assert result.status in ("converged", "max_iterations"), result.summary["message"]
+    assert abs(np.hypot(*wMc[:2, 3]) - np.hypot(*wMc0[:2, 3])) < 5e-3
+    assert _rotation_deg(wMc0, wMc) > 15.0

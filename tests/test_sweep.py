@@ -10,8 +10,10 @@ import pytest
 
 from vservo_sim.cli import main
 from vservo_sim.geometry import pose
-from vservo_sim.runner import make_plant, make_task, run
+from vservo_sim.plants import make_plant
+from vservo_sim.runner import run
 from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario_task import make_task
 from vservo_sim.sweep import SweepError, parse_spec
 from vservo_sim.sweep.command import sweep
 from vservo_sim.sweep.spec import start_pose

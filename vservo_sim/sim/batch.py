@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..intrinsics import Intrinsics
 from ..scenario import Scenario
 from ..task import RANK_RTOL, TaskFunction, svd_reduced
@@ -44,7 +45,7 @@ def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return (A @ x[:, :, None])[:, :, 0]
 
 
-class BatchError(ValueError):
+class BatchError(InputError):
     """A scenario option or run parameter that the batched loop cannot reproduce exactly; the message says which."""
 
 
@@ -84,18 +85,20 @@ def _param(value, n: int, name: str, dtype) -> np.ndarray:
 
 
 def _refuse(sc: Scenario) -> None:
+    if sc.phases is not None:
+        raise BatchError(f"{sc.name}: a scenario with [[phases]] is not supported by the batch (one task per run)")
     if sc.feedforward is not None:
         raise BatchError(f"{sc.name}: task.feedforward (a target-motion estimator) is not supported by the batch")
-    if sc.perturbations["latency_frames"]:
+    if sc.perturbations.latency_frames:
         raise BatchError(f"{sc.name}: perturbations.latency_frames > 0 is not supported by the batch")
     if sc.target_motion is not None:
         raise BatchError(f"{sc.name}: a moving target ([target_motion]) is not supported by the batch")
 
 
 def _camera(sc: Scenario) -> Intrinsics | None:
-    cam = sc.camera or {}
-    if {"width", "height", "fovy_deg"} <= set(cam):
-        return Intrinsics.from_fovy(float(cam["fovy_deg"]), int(cam["width"]), int(cam["height"]))
+    cam = sc.camera
+    if cam is not None and cam.complete:
+        return Intrinsics.from_fovy(float(cam.fovy_deg), int(cam.width), int(cam.height))
     return None
 
 
@@ -144,7 +147,7 @@ def run_batch(
         raise BatchError(f"interaction: expected {N} of {', '.join(MODES)}, got {modes_in[:5]}...")
     mode = np.array([MODES.index(m) for m in modes_in])
     seed_ = _param(sc.seed if seed is None else seed, N, "seed", np.int64)
-    noise_ = _param(sc.perturbations["noise_px"] if noise_px is None else noise_px, N, "noise_px", float)
+    noise_ = _param(sc.perturbations.noise_px if noise_px is None else noise_px, N, "noise_px", float)
     K_cam = _camera(sc)
     if (noise_ > 0).any() and K_cam is None:
         raise BatchError(f"{sc.name}: image noise in pixels needs the camera intrinsics ([camera])")
@@ -162,9 +165,8 @@ class _Loop:
         self.n_max = sc.stop.max_iterations if max_iterations is None else int(max_iterations)
         self.s_d, self.mask = feats.s_d, feats.angle_mask
         self.has_angles = bool(self.mask.any())
-        cam = sc.camera or {}
-        self.fov = FieldOfView(K_cam) if K_cam is not None and bool(cam.get("check_fov", True)) else None
-        fs = sc.perturbations["focal_scale"]
+        self.fov = FieldOfView(K_cam) if K_cam is not None and sc.camera.check_fov else None
+        fs = sc.perturbations.focal_scale
         labels = [lab.split(".")[-1] for lab in feats.labels]
         pos = np.array([lab in _POSITIONAL for lab in labels])
         self.mom = np.array([lab in _SECOND_MOMENTS for lab in labels])

@@ -27,22 +27,23 @@ from ..intrinsics import Intrinsics
 from ..visibility import FieldOfView
 from .plant import Observation, StepInfo
 
-__all__ = ["IdealPlant", "target_motion_law"]
+__all__ = ["IdealPlant", "ideal_plant", "target_motion_law"]
 
 _POSITIONAL = {"X", "Y", "Xc", "Yc", "rho", "rho1", "rho2", "l"}
 _SECOND_MOMENTS = {"mu", "mu20", "mu11", "mu02"}
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
-def target_motion_law(spec: dict | None) -> Callable[[float], np.ndarray] | None:
-    """``wMo(t)`` for a scenario's ``[target_motion]``: ``constant`` ``exp(V t)`` or ``sinusoid``
-    ``exp(A sin(2 pi f t))`` (V, A: 6-vector twists of the object in the world frame); None when static."""
+def target_motion_law(spec) -> Callable[[float], np.ndarray] | None:
+    """``wMo(t)`` for a scenario's ``[target_motion]`` (``vservo_sim.schema.TargetMotion``): ``constant``
+    ``exp(V t)`` or ``sinusoid`` ``exp(A sin(2 pi f t))`` (V, A: 6-vector twists of the object in the world
+    frame); None when static."""
     if spec is None:
         return None
-    if spec["law"] == "constant":
-        V = np.asarray(spec["velocity"], dtype=float)
+    if spec.law == "constant":
+        V = np.asarray(spec.velocity, dtype=float)
         return lambda t: np.array(pin.exp6(V * t).homogeneous)
-    A, f = np.asarray(spec["amplitude"], dtype=float), float(spec["frequency"])
+    A, f = np.asarray(spec.amplitude, dtype=float), float(spec.frequency)
     return lambda t: np.array(pin.exp6(A * np.sin(2.0 * np.pi * f * t)).homogeneous)
 
 
@@ -83,23 +84,35 @@ class IdealPlant:
             raise ValueError("image noise in pixels needs the camera intrinsics")
         if not dt > 0 or latency_frames < 0 or not focal_scale > 0:
             raise ValueError(f"bad plant settings: dt={dt}, latency_frames={latency_frames}, focal_scale={focal_scale}")
-        self.features, self.dt = features, float(dt)
+        self.dt = float(dt)
         self.start_cMo = np.array(start_cMo, dtype=float)
         self.wMo_law, self.intrinsics = wMo_law, intrinsics
         self.noise_px, self.focal_scale, self.latency_frames = float(noise_px), float(focal_scale), int(latency_frames)
         self.seed, self.supply_terms = int(seed), supply_terms
         self._fov = FieldOfView(intrinsics) if check_fov and intrinsics is not None else None
         self.noise_n = 0.0 if intrinsics is None else self.noise_px / intrinsics.fx
+        self._perturbed = self.noise_px > 0 or focal_scale != 1.0
+        self._bind(features)
+        self.reset()
+
+    def set_features(self, features: FeatureSet, *, supply_terms: bool | None = None) -> None:
+        """Observe other features from now on (a new phase); the camera, the noise generator and time go on."""
+        if supply_terms is not None:
+            self.supply_terms = bool(supply_terms)
+        self._bind(features)
+        self._buffer.clear()
+
+    def _bind(self, features: FeatureSet) -> None:
+        self.features = features
+        focal_scale = self.focal_scale
         labels = [lab.split(".")[-1] for lab in features.labels]
         self._pos = np.array([lab in _POSITIONAL for lab in labels])
         self._mom = np.array([lab in _SECOND_MOMENTS for lab in labels])
         self._scale = np.where(self._pos, 1.0 / focal_scale, np.where(self._mom, focal_scale**-2, 1.0))
-        self._perturbed = self.noise_px > 0 or focal_scale != 1.0
         # fast path: a set made only of points is projected in one vectorised step
         self._points = None
         if all(type(f) is Point for f in features.features):
             self._points = np.stack([f.xyz for f in features.features], axis=1)
-        self.reset()
 
     def reset(self) -> None:
         self.t = 0.0
@@ -116,6 +129,24 @@ class IdealPlant:
     @property
     def wMo(self) -> np.ndarray:
         return self._wMo
+
+    robot = "ideal"
+
+    @property
+    def cMo_true(self) -> np.ndarray:
+        """The true pose of the object in the camera frame now (the Plant protocol's ground truth)."""
+        return self.cMo()
+
+    def link_poses(self) -> dict[str, np.ndarray]:
+        """No robot links: the free-flying camera is only the camera."""
+        return {}
+
+    def summary(self) -> dict:
+        """What the plant adds to the run summary's ``plant`` entry (nothing beyond the runner's)."""
+        return {}
+
+    def close(self) -> None:
+        """Nothing to release."""
 
     def cMo(self) -> np.ndarray:
         """The true pose of the object in the camera frame now."""
@@ -182,3 +213,26 @@ class IdealPlant:
         if self.wMo_law is not None:
             self._wMo = self.wMo_law(self.t)
         return StepInfo(T_S_applied=T_S, wMc=self._wMc)
+
+
+def ideal_plant(sc) -> IdealPlant:
+    """The free-flying camera for a scenario, with its target motion and perturbations (``robot = "ideal"``,
+    or any scenario run with ``--ideal``)."""
+    cam = sc.camera
+    K = None
+    if cam is not None and cam.complete:
+        K = Intrinsics.from_fovy(float(cam.fovy_deg), int(cam.width), int(cam.height))
+    pt = sc.perturbations
+    return IdealPlant(
+        sc.plant_features,
+        sc.start_cMo,
+        sc.dt,
+        wMo_law=target_motion_law(sc.target_motion),
+        intrinsics=K,
+        noise_px=pt.noise_px,
+        focal_scale=pt.focal_scale,
+        latency_frames=pt.latency_frames,
+        seed=sc.seed,
+        supply_terms=sc.interaction != "desired",
+        check_fov=True if cam is None else cam.check_fov,
+    )

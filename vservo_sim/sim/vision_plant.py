@@ -1,6 +1,6 @@
 """A plant whose features come from the rendered image through the vision tracker: the UR5's and the cart's.
 
-Each control period (DESIGN.md, "the loop") :meth:`VisionPlant.observe` takes the simulator's poses
+Each control period (docs/design.md, "one control period") :meth:`VisionPlant.observe` takes the simulator's poses
 (``cMo_true`` and the exact ``s_true`` of the same instant: ground truth, labelled, for the extraction error
 and the recording), renders the eye-in-hand camera and measures ``s`` in the RGB image only: on the first
 frame the tracker is initialised from the start pose's exact projection (as a user clicking the features on
@@ -75,6 +75,11 @@ class VisionPlant:
         return self.world.wMo
 
     @property
+    def cMo_true(self) -> np.ndarray:
+        """The simulator's pose of the object in the camera frame (ground truth: metrics and recording only)."""
+        return self.world.cMo_true
+
+    @property
     def intrinsics(self):
         """The camera's :class:`vservo_sim.intrinsics.Intrinsics` (for the recorder)."""
         return self.world.camera.intrinsics
@@ -86,10 +91,23 @@ class VisionPlant:
     def _reset_tracking(self) -> None:
         """A fresh tracker (rendered mode), empty timings and extraction records, frame 0."""
         self.tracker = self._make_tracker(self.features, self.world.camera.intrinsics) if self.rendered else None
+        self._tracker_fresh = True
         self.timings: dict[str, list[float]] = {k: [] for k in TIMED_STAGES}
         self._s_meas: list[np.ndarray] = []
         self._s_true: list[np.ndarray] = []
         self._frame = 0
+
+    def set_features(self, features, *, supply_terms: bool | None = None) -> None:
+        """Track other features from now on (a new phase): a fresh tracker, initialised on the next image as on
+        the first one (from the exact projection, as a user clicking the new features), and empty extraction
+        records (so :meth:`extraction_summary` is per feature set). The robot, the frame count and the timings
+        go on."""
+        self.features = features
+        if supply_terms is not None:
+            self.supply_terms = bool(supply_terms)
+        self.tracker = self._make_tracker(features, self.world.camera.intrinsics) if self.rendered else None
+        self._tracker_fresh = True
+        self._s_meas, self._s_true = [], []
 
     def observe(self) -> Observation:
         """The features now: measured in the rendered image (or exact), with the ground truth beside them."""
@@ -105,9 +123,10 @@ class VisionPlant:
             t0 = time.perf_counter()
             image = self.world.render()
             t1 = time.perf_counter()
-            if frame == 0:
+            if self._tracker_fresh:
                 # as a user clicking the features on the first image: the start pose's exact projection is the
                 # guess the tracker refines (within its init band) on the image
+                self._tracker_fresh = False
                 res = self.tracker.init(image, self.features.project(cMo))
             else:
                 res = self.tracker.update(image)
@@ -132,7 +151,6 @@ class VisionPlant:
             terms_source="ground_truth" if terms is not None else "none",
             s_true=s_true,
             image=image,
-            extras={"frame": frame},
         )
 
     def _drive(self, robot, T_S: np.ndarray, inputs: str):

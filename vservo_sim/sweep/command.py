@@ -132,13 +132,13 @@ def sweep(
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
-    from ..errors import UserError
+    from ..errors import InputError
 
     out: dict[str, Any] = {}
     for item in items:
         key, sep, val = item.partition("=")
         if not sep:
-            raise UserError(f"--set: expected KEY=JSON, got {item!r}")
+            raise InputError(f"--set: expected KEY=JSON, got {item!r}")
         try:
             out[key.strip()] = json.loads(val)
         except json.JSONDecodeError:
@@ -148,11 +148,6 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 
 def cmd_sweep(args) -> int:
     """The CLI handler: a rich progress display (runs done, failures, rate), then the summary line."""
-    from ..errors import UserError
-    from ..scenario import ScenarioError
-    from ..sim.batch import BatchError
-    from .spec import SweepError
-
     out = args.out or f"out/sweep-{Path(args.scenario).stem}"
     kwargs = dict(grid=args.grid, samples=args.samples, count=args.count, sample_seed=args.sample_seed,
                   overrides=_overrides(args.set), max_iterations=args.max_iter, out=out, backend=args.backend,
@@ -181,8 +176,6 @@ def cmd_sweep(args) -> int:
     except KeyboardInterrupt:
         print(f"vservo-sim sweep: interrupted; the finished chunks are kept in {out}: --resume finishes the sweep")
         return 130
-    except (SweepError, ScenarioError, BatchError) as exc:
-        raise UserError(str(exc)) from exc
     if not args.quiet:
         counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
         print(f"{summary['runs']} runs ({counts}) in {summary['wall_time_s']:.1f} s -> {out}")

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import InputError
 from ..geometry import inverse, pose
 
 __all__ = ["SweepError", "SweepSpec", "parse_spec", "POSE_PARAMS", "PARAMS", "start_pose"]
@@ -31,7 +32,7 @@ _CATEGORICAL = {"interaction"}
 _INTEGER = {"seed"}
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """A sweep cannot be made as asked (an unknown parameter, a bad range, ...); the message says which."""
 
 
