@@ -8,6 +8,7 @@ give the same table.
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
@@ -27,7 +28,10 @@ def run_local(chunks: list[Chunk], workers: int, fn=_batched) -> Iterator[tuple[
         for cid, args in chunks:
             yield cid, fn(*args)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    # workers start from a fresh server process, not forked from this one: a process that already holds a
+    # renderer (EGL) or other threads can deadlock its forked children
+    ctx = multiprocessing.get_context("forkserver")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         pending = {pool.submit(fn, *args): cid for cid, args in chunks}
         try:
             while pending:
