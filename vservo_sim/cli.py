@@ -1,4 +1,4 @@
-"""The ``vservo-sim`` command: ``run``, ``list``, ``schema``, ``linkage``, ``replay``.
+"""The ``vservo-sim`` command: ``run``, ``list``, ``schema``, ``linkage``, ``replay``, ``sweep``.
 
 Each subcommand's work lives in its own module; this file parses arguments and maps the library's errors to
 exit statuses: :class:`vservo_sim.errors.InputError` (bad input: a scenario file, a name, a path) prints one
@@ -51,6 +51,10 @@ def _parser() -> argparse.ArgumentParser:
     y.add_argument("rrd", help="a .rrd file written by `run --rrd`")
     y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
     y.add_argument("--report", metavar="DIR", help="write summary.json and figure.png (the paper's Fig. 6) here")
+
+    from .sweep.command import add_arguments
+
+    add_arguments(sub.add_parser("sweep", help="convergence-domain sweep: many batched ideal runs of a scenario"))
     return p
 
 
@@ -80,6 +84,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .linkage_report import cmd_linkage
 
             return cmd_linkage(args)
+        if args.command == "sweep":
+            from .sweep.command import cmd_sweep
+
+            return cmd_sweep(args)
         if args.command == "replay":
             from .record import cmd_replay
 

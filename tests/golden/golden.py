@@ -3,7 +3,8 @@
 Each case is a shipped scenario run in one mode: ``ideal`` (the free-flying camera, exact features; the whole
 run up to ``IDEAL_MAX`` periods) or ``rendered`` (its robot on rendered images; a short run of
 ``RENDERED_PERIODS`` periods, at the scenario's own image size). A reference (``tests/golden/<case>.json``)
-holds the summary's metrics and a decimated trace: ``s - s_d``, ``||s - s_d||``, ``T_S`` and the true pose.
+holds the summary's metrics and a decimated trace: ``s - s_d``, ``||s - s_d||``, ``T_S`` and the true pose
+(translation and rotation matrix).
 
 ``python tests/golden/golden.py`` (``make golden``) re-runs every case, prints what changed against the stored
 reference, scenario by scenario (the largest difference of each quantity, and where), and rewrites the
@@ -122,7 +123,9 @@ def record(result: RunResult) -> dict[str, Any]:
     n = len(result.iters)
     nan_free = lambda a: [None if not math.isfinite(x) else x for x in np.asarray(a, dtype=float).ravel()]  # noqa: E731
     rows = sorted({0, n - 1, *np.linspace(0, n - 1, ROWS).round().astype(int).tolist()}) if n else []
-    pose = result.cMo_tu()
+    # the pose as t and the rotation matrix: theta-u is ambiguous at pi (camera_retreat starts there, and the
+    # last bit decides between +pi and -pi about the axis), a matrix is not
+    pose = np.concatenate([result.cMo[:, :3, 3], result.cMo[:, :3, :3].reshape(-1, 9)], axis=1) if n else []
     s = result.summary
     return {
         "summary": {k: s.get(k) for k in (*EXACT_KEYS, *NUMBER_KEYS)}
@@ -136,6 +139,13 @@ def record(result: RunResult) -> dict[str, Any]:
             "pose": [pose[i].tolist() for i in rows],
         },
     }
+
+
+def _rotation(thetau_deg) -> list[float]:
+    """The rotation matrix of a theta-u vector (degrees): unambiguous where theta-u flips sign at pi."""
+    import pinocchio as pin
+
+    return pin.exp3(np.deg2rad(np.asarray(thetau_deg, dtype=float))).reshape(-1).tolist()
 
 
 def _flat(x: Any) -> np.ndarray:
@@ -156,7 +166,7 @@ def differences(ref: dict[str, Any], new: dict[str, Any], tol: Tolerance) -> lis
         out.append(f"summary.limit_hits: {rs.get('limit_hits')} -> {ns.get('limit_hits')}")
     numbers = {f"summary.{k}": (rs.get(k), ns.get(k)) for k in NUMBER_KEYS}
     numbers["summary.final_cMo.t"] = (rs["final_cMo"]["t"], ns["final_cMo"]["t"])
-    numbers["summary.final_cMo.thetau_deg"] = (rs["final_cMo"]["thetau_deg"], ns["final_cMo"]["thetau_deg"])
+    numbers["summary.final_cMo.R"] = tuple(_rotation(x["final_cMo"]["thetau_deg"]) for x in (rs, ns))
     if ref["trace"].get("phase") != new["trace"].get("phase"):
         out.append("trace.phase: the phases' rows moved")
     if ref["trace"]["iter"] != new["trace"]["iter"]:

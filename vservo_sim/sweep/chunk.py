@@ -1,0 +1,108 @@
+"""One chunk of a sweep: its runs through one batched ideal loop, returned as table columns.
+
+A chunk is picklable plain data (the scenario's name or path, its overrides, the runs' parameters), so that a
+process pool or a Ray cluster runs the same function and gets the same rows.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..runner import run
+from ..scenario import load_scenario
+from ..scenario_task import make_task
+from ..sim.batch import run_batch
+from .spec import POSE_PARAMS, SweepError, start_pose
+
+__all__ = ["run_chunk", "run_rendered", "COLUMNS"]
+
+_POSE_DEFAULTS = (0.0, 0.0, None, 0.0, 0.0, 0.0)  # no turn, the desired distance, no roll, no shift
+
+#: Result columns, after the parameter columns.
+COLUMNS = (
+    "status", "iterations", "converged_at", "final_error_norm", "cond_min", "cond_max", "max_distance", "limit_hits",
+    "failure",
+)
+
+
+def run_chunk(
+    scenario: str, overrides: dict[str, Any], run_ids: list[int], params: dict[str, list], max_iterations: int | None
+) -> dict[str, list]:
+    """Run the runs ``run_ids`` with their ``params`` (one list per swept parameter) as one batch.
+
+    Returns the columns ``run``, each parameter, then :data:`COLUMNS` (``failure`` is the message of a run that
+    did not converge, empty otherwise).
+    """
+    sc = load_scenario(scenario, overrides)
+    n = len(run_ids)
+    starts = None
+    if any(p in params for p in POSE_PARAMS):
+        if sc.desired_cMo is None:
+            raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
+        starts = np.stack([
+            start_pose(sc.desired_cMo, *(params.get(p, [d] * n)[i] for p, d in zip(POSE_PARAMS, _POSE_DEFAULTS)))
+            for i in range(n)
+        ])
+    b = run_batch(
+        sc,
+        start_cMo=starts,
+        lam=params.get("lambda"),
+        interaction=params.get("interaction"),
+        seed=params.get("seed"),
+        noise_px=params.get("noise_px"),
+        task=make_task(sc),
+        max_iterations=max_iterations,
+    )
+    out: dict[str, list] = {"run": list(run_ids)}
+    out.update({k: list(v) for k, v in params.items()})
+    out["status"] = list(b.status)
+    out["iterations"] = b.iterations.tolist()
+    out["converged_at"] = b.converged_at.tolist()
+    out["final_error_norm"] = b.final_error_norm.tolist()
+    out["cond_min"] = b.cond_min.tolist()
+    out["cond_max"] = b.cond_max.tolist()
+    out["max_distance"] = b.max_distance.tolist()
+    out["limit_hits"] = b.limit_hits.tolist()
+    out["failure"] = [m if st != "converged" else "" for st, m in zip(b.status, b.message)]
+    return out
+
+
+def run_rendered(
+    scenario: str, overrides: dict[str, Any], run_ids: list[int], params: dict[str, list], max_iterations: int | None
+) -> dict[str, list]:
+    """The same rows as :func:`run_chunk`, each run alone on the scenario's own plant (a rendered robot: the UR5,
+    the cart) through ``runner.run``. ``cond_min`` / ``cond_max`` are not measured there (nan)."""
+    cols: dict[str, list] = {"run": list(run_ids), **{k: list(v) for k, v in params.items()}}
+    cols.update({c: [] for c in COLUMNS})
+    for i in range(len(run_ids)):
+        o = dict(overrides)
+        for key, name in (("task.lambda", "lambda"), ("task.interaction", "interaction"), ("seed", "seed"),
+                          ("perturbations.noise_px", "noise_px")):
+            if name in params:
+                o[key] = params[name][i]
+        sc = load_scenario(scenario, o)
+        if any(p in params for p in POSE_PARAMS):
+            if sc.desired_cMo is None:
+                raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
+            sc.start_cMo = start_pose(sc.desired_cMo, *(params.get(p, [d] * len(run_ids))[i]
+                                                         for p, d in zip(POSE_PARAMS, _POSE_DEFAULTS)))
+        try:
+            r = run(sc, max_iterations=max_iterations)
+        except ValueError as exc:  # the plant cannot start there (an IK or model error): that run's row says why
+            for c, v in zip(COLUMNS, ("error", 0, -1, float("nan"), float("nan"), float("nan"), float("nan"), 0)):
+                cols[c].append(v)
+            cols["failure"].append(f"{type(exc).__name__}: {exc}")
+            continue
+        s = r.summary
+        cols["status"].append(s["status"])
+        cols["iterations"].append(s["iterations"])
+        cols["converged_at"].append(-1 if s["converged_at"] is None else s["converged_at"])
+        cols["final_error_norm"].append(s["final_error_norm"])
+        cols["cond_min"].append(float("nan"))
+        cols["cond_max"].append(float("nan"))
+        cols["max_distance"].append(float(np.sqrt((r.cMo[:, :3, 3] ** 2).sum(axis=1)).max(initial=0.0)))
+        cols["limit_hits"].append(0 if s["limits"] is None else s["limits"]["hits"])
+        cols["failure"].append(s["message"] if s["status"] != "converged" else "")
+    return cols
