@@ -24,19 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from . import run_result as results
 from .features import DegenerateGeometryError, FeatureSet, wrap_angle
 from .geometry import inverse
 from .interrupt import RunInterrupted
-from .run_result import (
-    _RUN_ERRORS,
-    PLANT_STOPS,
-    RunResult,
-    _pose_dict,
-    _step_scalars,
-    _true_pose,
-    plant_summary,
-    summary_head,
-)
 from .scenario import JointsPhaseSpec, Scenario, ScenarioError, VisualPhaseSpec
 from .scenario_task import phase_secondary
 from .sim.cart_metrics import MetricsError, corner_metrics, wall_metrics
@@ -129,7 +120,7 @@ def run_phases(
     max_iterations: int | None = None,
     recorder=None,
     progress: Callable[[int, float], None] | None = None,
-) -> RunResult:
+) -> results.RunResult:
     """Run every phase of ``sc`` in order on ``plant``; a phase that ends badly ends the run there.
 
     ``max_iterations`` caps the periods of the whole sequence (status ``max_iterations`` when it cuts it)."""
@@ -168,7 +159,7 @@ def run_phases(
         status, message = "interrupted", f"{exc.signal_name} after {rows.n} periods"
         if current is not None:
             current.update(status="interrupted", message=message)
-    except _RUN_ERRORS as exc:
+    except results.RUN_ERRORS as exc:
         status, message = "error", f"{type(exc).__name__}: {exc}"
         if current is not None:
             current.update(status="error", message=message)
@@ -183,11 +174,11 @@ def run_phases(
         e.setdefault("periods", 0)
     visual_rows = np.flatnonzero(np.isfinite(rows.EN[:n]))
     final_en = float(rows.EN[visual_rows[-1]]) if visual_rows.size else None
-    end = _true_pose(plant)
-    summary: dict[str, Any] = summary_head(sc, plant, status, message, n) | {
+    end = results.true_pose(plant)
+    summary: dict[str, Any] = results.summary_head(sc, plant, status, message, n) | {
         "converged_at": None,
         "final_error_norm": final_en,
-        "final_cMo": _pose_dict(end if end is not None else rows.CM[n - 1] if n else sc.start_cMo),
+        "final_cMo": results.pose_dict(end if end is not None else rows.CM[n - 1] if n else sc.start_cMo),
         "wall_time": wall,
         "seconds_per_iteration": wall / max(n, 1),
         "interaction": None,
@@ -202,8 +193,8 @@ def run_phases(
     }
     if final_en is None:
         summary["missing"] = {"final_error_norm": f"no visual period was run ({status}: {message})"}
-    plant_summary(plant, summary["plant"])
-    result = RunResult(
+    results.plant_summary(plant, summary["plant"])
+    result = results.RunResult(
         summary, union.labels, np.arange(n), np.arange(n) * dt, rows.E[:n], rows.EN[:n], rows.TS[:n], rows.CM[:n],
         rows.LIM[:n], phase=rows.PH[:n], phase_names=[ph.name for ph in sc.phases],
     )
@@ -301,7 +292,7 @@ def _stopped(recorder, links, info, entry: dict) -> bool:
         recorder.log_robot(links)
     if info.status == "ok":
         return False
-    status = info.status if info.status in PLANT_STOPS else "error"
+    status = info.status if info.status in results.PLANT_STOPS else "error"
     entry.update(status=status, message=f"plant: {info.status}: {info.message}")
     return True
 
@@ -316,7 +307,7 @@ def _log(recorder, iteration, dt, size, sl, s, s_d, e_s, en, T, wMc, info, image
 
     recorder.log_step(
         iteration=iteration, t=iteration * dt, s=pad(s), s_d=pad(s_d), error=pad(e_s), error_norm=en, T_S=T,
-        wMc=wMc, image=image, s_true=None if s_true is None else pad(s_true), scalars=_step_scalars(info),
+        wMc=wMc, image=image, s_true=None if s_true is None else pad(s_true), scalars=results.step_scalars(info),
     )
 
 

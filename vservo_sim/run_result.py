@@ -17,7 +17,7 @@ from .task import TaskError
 __all__ = ["RunResult", "STATUSES", "PLANT_STOPS"]
 
 #: Errors of the control law that end a run with status ``error`` (anything else is a bug and propagates).
-_RUN_ERRORS = (TaskError, DegenerateGeometryError, FilterError, np.linalg.LinAlgError, FloatingPointError)
+RUN_ERRORS = (TaskError, DegenerateGeometryError, FilterError, np.linalg.LinAlgError, FloatingPointError)
 
 #: Plant stops that are run statuses of their own (anything else a plant reports is ``error``).
 PLANT_STOPS = ("joint_limit", "singular", "collision", "slip")
@@ -54,14 +54,14 @@ class RunResult:
         return out
 
 
-def _pose_dict(cMo: np.ndarray) -> dict[str, list[float]]:
+def pose_dict(cMo: np.ndarray) -> dict[str, list[float]]:
     return {
         "t": [float(x) for x in cMo[:3, 3]],
         "thetau_deg": [float(x) for x in np.rad2deg(pin.log3(cMo[:3, :3]))],
     }
 
 
-def _step_scalars(info) -> dict[str, float] | None:
+def step_scalars(info) -> dict[str, float] | None:
     """What a robot plant reports per step, for the recording: joint velocities and cond(J)."""
     out: dict[str, float] = {}
     if info.qdot is not None:
@@ -72,7 +72,7 @@ def _step_scalars(info) -> dict[str, float] | None:
     return out or None
 
 
-def _true_pose(plant: Plant) -> np.ndarray | None:
+def true_pose(plant: Plant) -> np.ndarray | None:
     try:
         return np.array(plant.cMo_true, dtype=float)
     except Exception:  # noqa: BLE001 (the pose is a nicety; the run's status and trace are what matter)

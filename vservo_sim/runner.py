@@ -25,15 +25,15 @@ from .interrupt import RunInterrupted
 from .phases import run_phases
 from .plants import make_plant
 from .run_result import (
-    _RUN_ERRORS,
     PLANT_STOPS,
+    RUN_ERRORS,
     STATUSES,
     RunResult,
-    _pose_dict,
-    _step_scalars,
-    _true_pose,
     plant_summary,
+    pose_dict,
+    step_scalars,
     summary_head,
+    true_pose,
 )
 from .scenario import Scenario
 from .scenario_task import make_task
@@ -142,7 +142,7 @@ def run(
                 recorder.log_step(
                     iteration=it, t=it * plant.dt, s=obs.s, s_d=s_d, error=e_s, error_norm=en, T_S=T,
                     wMc=wMc_obs, image=obs.image, s_true=None if obs.s_true is obs.s else obs.s_true,
-                    scalars=_step_scalars(info),
+                    scalars=step_scalars(info),
                 )
                 if links:
                     recorder.log_robot(links)
@@ -152,15 +152,15 @@ def run(
                 break
             if progress is not None and it % 25 == 0:
                 progress(it, en)
-    except _RUN_ERRORS as exc:
+    except RUN_ERRORS as exc:
         status, message = "error", f"{type(exc).__name__}: {exc}"
         log.error("run %s stopped: %s", sc.name, message)
     except RunInterrupted as exc:
         status, message = "interrupted", f"{exc.signal_name} after {sent} periods"
-        n, end_cMo = sent, _true_pose(plant)
+        n, end_cMo = sent, true_pose(plant)
     except Exception as exc:  # a bug: the result so far travels with the traceback
         status, message, bug = "error", f"internal error: {type(exc).__name__}: {exc}", exc
-        n, end_cMo = sent, _true_pose(plant)
+        n, end_cMo = sent, true_pose(plant)
     wall = time.perf_counter() - wall0
     if status == "max_iterations" and n and tr.EN[n - 1] ** 2 < thr:
         status = "converged"
@@ -171,7 +171,7 @@ def run(
     summary: dict[str, Any] = summary_head(sc, plant, status, message, sent) | {
         "converged_at": converged_at,
         "final_error_norm": float(tr.EN[n - 1]) if n else None,
-        "final_cMo": _pose_dict(final_cMo),
+        "final_cMo": pose_dict(final_cMo),
         "wall_time": wall,
         "seconds_per_iteration": wall / max(n, 1),
         "interaction": task.mode,

@@ -329,16 +329,12 @@ class Task(Section):
 
 
 class ConstantMotion(Section):
-    """The object frame moves at a constant twist."""
-
-    law: Literal["constant"]
+    law: Literal["constant"] = Field(description="the object frame moves at a constant twist")
     velocity: Vec6 = Field(description="the object frame's twist in the world: wMo(t) = exp(velocity t)")
 
 
 class SinusoidMotion(Section):
-    """The object frame oscillates about its start."""
-
-    law: Literal["sinusoid"]
+    law: Literal["sinusoid"] = Field(description="the object frame oscillates about its start")
     amplitude: Vec6 = Field(description="wMo(t) = exp(amplitude sin(2 pi f t))")
     frequency: _number("a frequency in (0, 1000] Hz", 0.0, 1e3, lo_open=True) = Field(description="f (Hz)")
 

@@ -6,7 +6,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..errors import UserError
+from ..outputs import check_out_dir
 from ..record.metadata import strict_json
 from ..record.replay import summarize
 from .data import RunData
@@ -28,14 +28,7 @@ def _atomic(path: Path, write) -> None:
 
 
 def _out_dir(out_dir: str | os.PathLike) -> Path:
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--report: {out} exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--report: cannot create {out} ({exc.strerror})") from exc
-    return out
+    return check_out_dir(out_dir, "--report")
 
 
 def write_run_report(data: RunData, out_dir: str | os.PathLike, summary: dict | None = None) -> Path:

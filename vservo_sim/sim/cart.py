@@ -41,9 +41,10 @@ from ..errors import InputError  # noqa: E402
 from ..geometry import as_se3, inverse  # noqa: E402
 from ..robots._dls import limit_reached, scale_to_limits  # noqa: E402
 from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map  # noqa: E402
-from .contacts import Collision, CollisionWatch  # noqa: E402
+from .cart_scene import CartScene  # noqa: E402
+from .contacts import CollisionWatch  # noqa: E402
 from .plant import StepInfo  # noqa: E402
-from .scene import EyeInHandScene, SceneError, image_settings  # noqa: E402
+from .scene import SceneError, image_settings  # noqa: E402
 from .vision_plant import VisionPlant  # noqa: E402
 
 __all__ = [
@@ -52,8 +53,6 @@ __all__ = [
 
 #: Camera defaults when the scenario has no [camera] section.
 DEFAULT_CAMERA = {"width": 640, "height": 480, "fovy_deg": 60.0}
-#: The bodies whose poses :meth:`CartWorld.link_poses` reports, base first.
-LINKS = ("chassis", "turret", "upper_arm", "forearm")
 #: The bases a cart can have: on its wheels (default) or kinematic (an ideal nonholonomic base, the reference).
 BASES = ("wheels", "kinematic")
 #: Default ``[cart] slip_stop`` (m/s): a wheel slipping faster than this in a period stops the run.
@@ -64,7 +63,7 @@ class CartConfigError(InputError):
     """The scenario's [cart] / [camera] / [start] cannot drive the cart (unknown key, bad q0, start mismatch)."""
 
 
-class CartWorld(EyeInHandScene):
+class CartWorld(CartScene):
     """A MuJoCo scene holding the cart (``models/cart/cart.xml``) and a body ``target`` (the object frame): an
     :class:`vservo_sim.sim.scene.EyeInHandScene`, whose arguments it takes (default scene ``cart_room``).
 
@@ -90,12 +89,7 @@ class CartWorld(EyeInHandScene):
         if min(pos + vel) < 0:
             raise SceneError(f"scene {self.scene.name} lacks the actuators <joint>_pos / <joint>_vel of {JOINTS}")
         self._bind(joints, pos, vel)
-        self._watch = CollisionWatch(self.model, ["cart_root"])
-        self.collision: Collision | None = None
-        self.period: dict[str, float] = {}
-
-    def _link_bodies(self) -> list[int]:
-        return [self.model.body(name).id for name in LINKS]
+        self._watching(CollisionWatch(self.model, ["cart_root"]))
 
     @property
     def q_arm(self) -> np.ndarray:
@@ -109,11 +103,7 @@ class CartWorld(EyeInHandScene):
         return np.array([c * qd[0] + s_ * qd[1], -s_ * qd[0] + c * qd[1], qd[2]])
 
     def _watch_step(self) -> bool:
-        hit = self._watch.first(self.data)
-        if hit is not None:
-            self.collision = hit
-            return True
-        return False
+        return self._collided()
 
     def reset(self, q0: np.ndarray) -> None:
         """Put the cart at rest at ``q0`` (time 0)."""

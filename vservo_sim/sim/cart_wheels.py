@@ -27,8 +27,9 @@ import mujoco
 import numpy as np
 
 from ..robots.cart import CART_MJCF, Cart
-from .contacts import Collision, CollisionWatch
-from .scene import EyeInHandScene, SceneError
+from .cart_scene import CartScene
+from .contacts import CollisionWatch
+from .scene import SceneError
 
 __all__ = ["WheelGeometry", "WheeledCartWorld", "ARM_JOINTS", "WHEELS", "SETTLE_S", "wheel_speeds"]
 
@@ -37,7 +38,6 @@ ARM_JOINTS = ("q1", "q2", "q3")
 #: The driven wheels (bodies, hinges, ``<wheel>_vel`` actuators, ``<wheel>_tyre`` contact geoms).
 WHEELS = ("wheel_left", "wheel_right")
 #: The bodies :meth:`WheeledCartWorld.link_poses` reports, base first.
-LINKS = ("chassis", "turret", "upper_arm", "forearm")
 #: How long :meth:`WheeledCartWorld.reset` lets the cart settle on its supports (s of physics, then time 0).
 SETTLE_S = 0.3
 
@@ -81,7 +81,7 @@ def _yaw(quat: np.ndarray) -> float:
     return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
-class WheeledCartWorld(EyeInHandScene):
+class WheeledCartWorld(CartScene):
     """A MuJoCo scene holding the wheeled cart and a body ``target`` (the object frame).
 
     Same interface as :class:`vservo_sim.sim.cart.CartWorld`: ``reset(q0)``, ``step(u, duration)``, ``q`` (the
@@ -121,16 +121,12 @@ class WheeledCartWorld(EyeInHandScene):
         if min(joints + pos + vel) < 0:
             raise SceneError(f"scene {self.scene.name} lacks the arm joints / actuators of {ARM_JOINTS}")
         self._bind(joints, pos, vel)
-        self._watch = CollisionWatch(
-            m, ["chassis"], [(f"{w}_tyre", "floor") for w in WHEELS] + [("caster", "floor")]
+        self._watching(
+            CollisionWatch(m, ["chassis"], [(f"{w}_tyre", "floor") for w in WHEELS] + [("caster", "floor")])
         )
         self._arm_lower = self.cart.q_lower[3:]
         self._arm_upper = self.cart.q_upper[3:]
-        self.collision: Collision | None = None
-        self.period: dict[str, float] = {}
 
-    def _link_bodies(self) -> list[int]:
-        return [self.model.body(name).id for name in LINKS]
 
     # -- state -------------------------------------------------------------------------------------------
 
@@ -199,9 +195,7 @@ class WheeledCartWorld(EyeInHandScene):
 
     def _watch_step(self) -> bool:
         """After each physics step: stop on a collision; keep the period's worst slip and lateral speed."""
-        hit = self._watch.first(self.data)
-        if hit is not None:
-            self.collision = hit
+        if self._collided():
             return True
         slip = float(np.max(np.abs(self.wheel_slip())))
         lateral = abs(float(self.base_twist()[1]))

@@ -155,12 +155,7 @@ def fit_segment(
 
 
 def track_segment(
-    grey: GreyImage,
-    s_pred: np.ndarray,
-    K: Intrinsics,
-    *,
-    search: MovingEdges = SEGMENT_MOVING_EDGES,
-    max_gap: float = 4.0,
+    grey: GreyImage, s_pred: np.ndarray, K: Intrinsics, *, search: MovingEdges = SEGMENT_MOVING_EDGES, max_gap=4.0
 ) -> tuple[SegmentFit | None, str]:
     """Measure the segment near ``s_pred`` by moving edges (:func:`.lines.track_line` on a window along
     the predicted segment); ``max_gap`` is at least 1.5 ``search.step``. Returns ``(fit, "")`` or
