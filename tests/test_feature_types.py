@@ -162,6 +162,9 @@ class _Dot(Feature):
     def interaction_from(self, s, *, z):
         return point_interaction(float(s[0]), float(s[1]), z)
 
+    def shift_principal_point(self, s, dX, dY):
+        return np.array([s[0] - dX, s[1] - dY])
+
     def image_shapes(self, s):
         return [ImagePoint(float(s[0]), float(s[1]))]
 

@@ -146,6 +146,9 @@ class _Torus(Feature):
     def interaction_from(self, s, **terms):
         return np.zeros((2, 6))
 
+    def shift_principal_point(self, s, dX, dY):
+        return np.array(s, dtype=float)
+
     def image_shapes(self, s):
         return []
 

@@ -362,13 +362,25 @@ class CameraSection(Section):
 
 
 class Perturbations(Section):
+    """What the controller gets wrong, on every plant (docs/robustness.md); seeded by the scenario's seed."""
+
     noise_px: _number("a noise in [0, 100] pixels", 0.0, 100.0) = Field(
-        default=0.0, description="Gaussian image noise, sigma (pixels)"
+        default=0.0,
+        description="Gaussian noise, sigma (pixels), on the features (rendered plants: added to the measured "
+        "features, a noisier extractor, not noisier pixels)",
     )
     focal_scale: _number("a scale in [0.1, 10]", 0.1, 10.0) = Field(
         default=1.0, description="the controller believes the focal length is focal_scale * f"
     )
+    principal_point_px: _vector(2, "numbers (pixels)") = Field(
+        default=[0.0, 0.0], description="[du, dv]: the controller believes the principal point is (cx + du, cy + dv)"
+    )
     latency_frames: _integer(0, 1000) = Field(default=0, description="features observed k periods late")
+
+    @property
+    def intrinsics_error(self) -> bool:
+        """The controller's intrinsics differ from the camera's."""
+        return self.focal_scale != 1.0 or any(x != 0.0 for x in self.principal_point_px)
 
 
 class ArmSection(Section):
@@ -529,7 +541,9 @@ class ScenarioFile(Section):
     task: Task = Field(description="the task function and its control law (§4)")
     target_motion: TargetMotion | None = Field(default=None, description="the object frame moves (ideal camera)")
     camera: CameraSection | None = Field(default=None, description="the image")
-    perturbations: Perturbations = Field(default_factory=Perturbations, description="ideal camera, seeded")
+    perturbations: Perturbations = Field(
+        default_factory=Perturbations, description="noise, intrinsics errors, latency (every plant, seeded)"
+    )
     arm: ArmSection | None = Field(default=None, description='read by robot = "ur5"')
     cart: CartSection | None = Field(default=None, description='read by robot = "cart"')
     phases: Annotated[list[Phase], Field(min_length=1, max_length=100)] | None = Field(
@@ -565,7 +579,7 @@ class ScenarioFile(Section):
                     {"name": name, "robot": _show(robot), "mine": _show(self.robot)},
                 )
         p = self.perturbations
-        if (p.noise_px > 0 or p.focal_scale != 1.0) and not (self.camera is not None and self.camera.complete):
+        if (p.noise_px > 0 or p.intrinsics_error) and not (self.camera is not None and self.camera.complete):
             raise PydanticCustomError(
                 "vs_camera", "perturbations: image noise and intrinsics errors need a [camera] with width, height, "
                 "fovy_deg"

@@ -11,8 +11,9 @@ A primitive is defined in the object frame. For a pose ``cMo`` it has
 
 What the layers outside ``features/`` need of a type is said here, by the class: its size and angle components
 (``labels``, ``angles``), how its components scale with the focal length and take pixel noise (``dims``,
-:meth:`Feature.noise_sigma`), what it looks like in the image (:meth:`Feature.image_shapes`, which the drawing
-and the field-of-view check read), and which feature the image measures for it (:meth:`Feature.measured`: a
+:meth:`Feature.noise_sigma`), what a principal point believed elsewhere does to them
+(:meth:`Feature.shift_principal_point`), what it looks like in the image (:meth:`Feature.image_shapes`, which
+the drawing and the field-of-view check read), and which feature the image measures for it (:meth:`Feature.measured`: a
 selection of components or a reduced sphere is measured as its full feature, then reduced). The vision side
 finds a type's extractor by its class (:data:`vservo_sim.vision.extractors.EXTRACTORS`).
 
@@ -104,6 +105,15 @@ class Feature(ABC):
     def describe(self) -> str:
         """One line for reports."""
         return f"{self.kind}"
+
+    @abstractmethod
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """The values ``s`` as measured from an image origin moved to ``(dX, dY)`` (normalized): what a
+        controller that believes the principal point is at ``(cx + dX fx, cy + dY fy)`` reads.
+
+        Every position ``(X, Y)`` becomes ``(X - dX, Y - dY)``; what depends on differences of positions
+        (lengths, angles, central moments) does not change. Shifting by ``(-dX, -dY)`` undoes it.
+        """
 
     @abstractmethod
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
-from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction
+from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction, shift_centre
 from .shapes import ImageShape, Solid, SolidCircle, conic_of_moments, xyz
 
 __all__ = ["Circle"]
@@ -110,6 +110,10 @@ class Circle(Feature):
     def interaction_from(self, s: np.ndarray, *, a: float, b: float, c: float) -> np.ndarray:
         """Eq. 15 from the measured moments ``s`` and the circle's plane ``(a, b, c)``."""
         return ellipse_interaction(s, a, b, c)
+
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """The ellipse's centre shifts; its central moments do not (:func:`.ellipse.shift_centre`)."""
+        return shift_centre(s, dX, dY)
 
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         return conic_of_moments(s)

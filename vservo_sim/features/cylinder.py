@@ -24,7 +24,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature, unit_vector
-from .line import MIN_DISTANCE, MIN_IMAGE_SLOPE, line_from_normal, line_interaction, line_lambdas
+from .line import MIN_DISTANCE, MIN_IMAGE_SLOPE, line_from_normal, line_interaction, line_lambdas, shift_line
 from .shapes import ImageLine, ImageShape, Solid, SolidCylinder, xyz
 
 __all__ = ["Cylinder", "cylinder_interaction"]
@@ -123,6 +123,11 @@ class Cylinder(Feature):
 
     def solids(self) -> list[Solid]:
         return [SolidCylinder(xyz(self.point), xyz(self.direction), self.radius)]
+
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """Each limb line's ``rho`` moves as a line's does (:func:`shift_line`); the ``theta`` stay."""
+        s = [float(v) for v in s]
+        return np.array([*shift_line(s[0], s[1], dX, dY), *shift_line(s[2], s[3], dX, dY)])
 
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         """The two limb lines."""

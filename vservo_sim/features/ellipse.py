@@ -13,12 +13,21 @@ import numpy as np
 
 from .base import DegenerateGeometryError
 
-__all__ = ["ELLIPSE_DIMS", "ELLIPSE_LABELS", "conic_moments", "ellipse_interaction"]
+__all__ = ["ELLIPSE_DIMS", "ELLIPSE_LABELS", "conic_moments", "ellipse_interaction", "shift_centre"]
 
 #: Names of the components of an ellipse's ``s``.
 ELLIPSE_LABELS: tuple[str, ...] = ("Xc", "Yc", "mu20", "mu11", "mu02")
 #: Their powers of the normalized length (:attr:`vservo_sim.features.Feature.dims`): a centre, then second moments.
 ELLIPSE_DIMS: tuple[int, ...] = (1, 1, 2, 2, 2)
+
+
+def shift_centre(s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+    """An ellipse's values (full ``(Xc, Yc, mu20, mu11, mu02)`` or a sphere's reduced ``(Xc, Yc, mu)``) in
+    coordinates moved by ``(dX, dY)``: the centre shifts, the central moments of Eq. 14 do not."""
+    out = np.array(s, dtype=float)
+    out[0] -= dX
+    out[1] -= dY
+    return out
 
 
 def conic_moments(K0: float, K1: float, K2: float, K3: float, K4: float, K5: float) -> np.ndarray:

@@ -28,7 +28,7 @@ from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature, unit_vector
 from .shapes import ImageLine, ImageShape, Solid, SolidLine, xyz
 
-__all__ = ["Line", "line_from_normal", "line_interaction", "line_lambdas"]
+__all__ = ["Line", "line_from_normal", "line_interaction", "line_lambdas", "shift_line"]
 
 #: Smallest distance (m) between the line and the optical centre that is accepted.
 MIN_DISTANCE = 1e-9
@@ -53,6 +53,12 @@ def line_from_normal(a1: float, b1: float, c1: float) -> tuple[float, float]:
     if theta == -math.pi:
         theta = math.pi
     return -c1 / k, theta
+
+
+def shift_line(rho: float, theta: float, dX: float, dY: float) -> tuple[float, float]:
+    """The line ``X cos(theta) + Y sin(theta) = rho`` (Eq. 8) in coordinates ``X' = X - dX``, ``Y' = Y - dY``:
+    ``X' cos(theta) + Y' sin(theta) = rho - (dX cos(theta) + dY sin(theta))``; ``theta`` does not change."""
+    return rho - (dX * math.cos(theta) + dY * math.sin(theta)), theta
 
 
 def line_lambdas(s: Sequence[float], plane: Sequence[float]) -> tuple[float, float]:
@@ -154,6 +160,10 @@ class Line(Feature):
     def interaction_from(self, s: np.ndarray, *, lambda_rho: float, lambda_theta: float) -> np.ndarray:
         """Eq. 9 from the measured ``(rho, theta)`` and the lambdas of :func:`line_lambdas`."""
         return line_interaction(s, lambda_rho, lambda_theta)
+
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """``rho - (dX cos(theta) + dY sin(theta))``, ``theta`` (:func:`shift_line`)."""
+        return np.array(shift_line(float(s[0]), float(s[1]), dX, dY))
 
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         return [ImageLine(float(s[0]), float(s[1]))]

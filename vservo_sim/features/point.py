@@ -63,6 +63,10 @@ class Point(Feature):
         """Eq. 5 from the measured ``(X, Y)`` and a depth ``z`` (m)."""
         return point_interaction(float(s[0]), float(s[1]), z)
 
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """``(X - dX, Y - dY)``: the point is a position."""
+        return np.array([float(s[0]) - dX, float(s[1]) - dY])
+
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         return [ImagePoint(float(s[0]), float(s[1]))]
 

@@ -143,6 +143,12 @@ class Segment(Feature):
         """Eq. 6 (corrected) from the measured ``(Xc, Yc, l, alpha)`` and the end-point depths ``z1, z2`` (m)."""
         return segment_interaction(s, z1, z2)
 
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """The centre shifts, ``(Xc - dX, Yc - dY)``; the length ``l`` and direction ``alpha`` of the end points'
+        difference do not."""
+        Xc, Yc, l, alpha = (float(v) for v in s)
+        return np.array([Xc - dX, Yc - dY, l, alpha])
+
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         """The segment from end point 1, ``c - (l/2)(cos alpha, sin alpha)``, to end point 2, and its centre."""
         Xc, Yc, l, alpha = (float(v) for v in s)

@@ -44,6 +44,23 @@ class SelectedFeature(Feature):
         full[self.index] = s
         return self.base.interaction_from(full, **base_terms)[self.index]
 
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """The kept components as the base shifts them, where they alone determine it (a centre, a length, an
+        angle); plants shift the measured base instead (:meth:`measured`), which always can.
+
+        Raises:
+            DegenerateGeometryError: a kept component's shift needs a component not kept (a line's ``rho``
+                without its ``theta``).
+        """
+        full = np.full(self.base.size, np.nan)
+        full[self.index] = s
+        out = self.base.shift_principal_point(full, dX, dY)[self.index]
+        if np.isnan(out).any():
+            raise DegenerateGeometryError(
+                f"{self.describe()}: the shift of a principal point on these components needs the others"
+            )
+        return out
+
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         """The base's shapes that the kept components determine (the others are unknown, NaN)."""
         full = np.full(self.base.size, np.nan)

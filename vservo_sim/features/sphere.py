@@ -10,7 +10,7 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature
-from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction
+from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction, shift_centre
 from .shapes import ImageConic, ImagePoint, ImageShape, Solid, SolidSphere, conic_of_moments, xyz
 
 __all__ = ["Sphere", "sphere_moments"]
@@ -118,6 +118,11 @@ class Sphere(Feature):
             return ellipse_interaction(s, a, b, c)
         L = ellipse_interaction(sphere_moments(float(s[0]), float(s[1]), float(s[2])), a, b, c)
         return np.vstack([L[:2], 0.5 * (L[2] + L[4])])
+
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """The centre ``(Xc, Yc)`` shifts; the moments (full, or the reduced ``mu``) do not
+        (:func:`.ellipse.shift_centre`)."""
+        return shift_centre(s, dX, dY)
 
     def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
         """The image ellipse and its centre; for the reduced features the circle ``mu I`` about the centre."""

@@ -54,6 +54,8 @@ class ArmPlant(VisionPlant):
         start_cMo: where the camera starts (IK), unless ``q0`` is given.
         q0: initial joint configuration.
         supply_terms: also return the 3D terms of the current pose (ground truth, labelled).
+        perturbations: the scenario's ``[perturbations]`` (:class:`vservo_sim.sim.vision_plant.VisionPlant`).
+        seed: seeds the feature noise.
     """
 
     robot = "ur5"
@@ -69,12 +71,23 @@ class ArmPlant(VisionPlant):
         start_cMo: np.ndarray | None = None,
         q0: np.ndarray | None = None,
         supply_terms: bool = False,
+        perturbations=None,
+        seed: int = 0,
     ) -> None:
         if not dt > 0:
             raise ArmConfigError(f"the control period must be positive, got {dt}")
         if start_cMo is None and q0 is None:
             raise ArmConfigError("give the arm's start: q0 or start_cMo")
-        self._setup(world, features, dt, tracker_factory, rendered=True, supply_terms=supply_terms)
+        self._setup(
+            world,
+            features,
+            dt,
+            tracker_factory,
+            rendered=True,
+            supply_terms=supply_terms,
+            perturbations=perturbations,
+            seed=seed,
+        )
         self._start_cMo = None if start_cMo is None else np.asarray(start_cMo, dtype=float)
         self._q0 = None if q0 is None else np.asarray(q0, dtype=float)
         self.reset()
@@ -156,6 +169,8 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             start_cMo=sc.start_cMo,
             q0=q0,
             supply_terms=sc.interaction != "desired",
+            perturbations=sc.perturbations,
+            seed=sc.seed,
         )
     except IKError as exc:
         world.close()

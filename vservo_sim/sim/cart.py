@@ -160,6 +160,8 @@ class CartPlant(VisionPlant):
         supply_terms: also return the 3D terms of the current pose (ground truth, labelled).
         slip_stop: a period in which a wheel slips faster than this (m/s) ends the run with status ``slip``
             (wheeled base; ``inf`` never stops).
+        perturbations: the scenario's ``[perturbations]`` (:class:`vservo_sim.sim.vision_plant.VisionPlant`).
+        seed: seeds the feature noise.
 
     The controller reads only the arm's encoders (``q``): ``J_c = J_local S`` does not depend on the base's
     pose, so it is evaluated at ``(0, 0, 0, q1, q2, q3)``. The base's pose, its twist, the slip and the
@@ -181,12 +183,23 @@ class CartPlant(VisionPlant):
         tracker_factory: Callable[..., Any] | None = None,
         supply_terms: bool = False,
         slip_stop: float = SLIP_STOP,
+        perturbations=None,
+        seed: int = 0,
     ) -> None:
         if not dt > 0:
             raise CartConfigError(f"the control period must be positive, got {dt}")
         if not slip_stop > 0:
             raise CartConfigError(f"slip_stop must be positive (inf never stops), got {slip_stop}")
-        self._setup(world, features, dt, tracker_factory, rendered=rendered, supply_terms=supply_terms)
+        self._setup(
+            world,
+            features,
+            dt,
+            tracker_factory,
+            rendered=rendered,
+            supply_terms=supply_terms,
+            perturbations=perturbations,
+            seed=seed,
+        )
         self.q0 = np.asarray(q0, dtype=float).reshape(6)
         self.slip_stop = float(slip_stop)
         self.reset()
@@ -441,6 +454,8 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
             tracker_factory=tracker_factory,
             supply_terms=sc.interaction != "desired",
             slip_stop=slip_stop,
+            perturbations=sc.perturbations,
+            seed=sc.seed,
         )
     except CartConfigError as exc:
         world.close()

@@ -6,10 +6,13 @@ target may move with a known law (``wMo(t)``). Optional perturbations, all seede
 - image noise: Gaussian, ``sigma`` pixels, i.e. ``sigma / f`` in normalized units, acting on each feature
   as its class says (:meth:`vservo_sim.features.Feature.noise_sigma`: to first order ``sigma / f`` on
   positions, radians on angles, ``2 R sigma / f`` on a second moment ``mu ~ R^2``);
-- an intrinsics error: the controller believes the focal length is ``focal_scale * f``. Normalized image
-  coordinates then shrink by ``1/focal_scale`` (about the principal point): a component of power ``dim`` of
-  the normalized length (:attr:`vservo_sim.features.Feature.dims`: 1 for positions, 2 for second moments,
-  0 for angles) scales by ``focal_scale^-dim`` (exact for ``fx = fy``);
+- an intrinsics error: the controller believes the focal length is ``focal_scale * f`` and the principal
+  point at ``(cx + du, cy + dv)`` (:class:`vservo_sim.calibration.CameraBelief`). Normalized image
+  coordinates then become ``(X - du/fx, Y - dv/fy) / focal_scale``: each feature first moves as its class
+  says (:meth:`vservo_sim.features.Feature.shift_principal_point`, applied to the feature the image measures
+  for it, so that a selection's components shift with their base), then a component of power ``dim`` of the
+  normalized length (:attr:`vservo_sim.features.Feature.dims`: 1 for positions, 2 for second moments, 0 for
+  angles) scales by ``focal_scale^-dim`` (exact for ``fx = fy``);
 - latency: the features observed are those of ``latency_frames`` periods earlier.
 """
 
@@ -21,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from ..calibration import CameraBelief
 from ..features import DegenerateGeometryError, FeatureSet, Point
 from ..features.point import MIN_DEPTH
 from ..geometry import inverse
@@ -55,6 +59,8 @@ class IdealPlant:
         intrinsics: the true camera (needed for noise, optional otherwise).
         noise_px: standard deviation of the image noise, pixels.
         focal_scale: the controller's focal length over the true one (1 = exact intrinsics).
+        principal_point_px: ``(du, dv)``, where the controller believes the principal point is, relative to
+            the true one (pixels).
         latency_frames: frames of delay between the projection and its observation.
         seed: seeds the noise.
         supply_terms: also return the ground-truth 3D terms (for a ``current`` or ``mean`` L).
@@ -72,13 +78,15 @@ class IdealPlant:
         intrinsics: Intrinsics | None = None,
         noise_px: float = 0.0,
         focal_scale: float = 1.0,
+        principal_point_px: tuple[float, float] = (0.0, 0.0),
         latency_frames: int = 0,
         seed: int = 0,
         supply_terms: bool = False,
         check_fov: bool = False,
     ) -> None:
-        if noise_px > 0 and intrinsics is None:
-            raise ValueError("image noise in pixels needs the camera intrinsics")
+        self.belief = CameraBelief(float(focal_scale), (float(principal_point_px[0]), float(principal_point_px[1])))
+        if (noise_px > 0 or self.belief.shifted) and intrinsics is None:
+            raise ValueError("image noise and a principal-point error in pixels need the camera intrinsics")
         if not dt > 0 or latency_frames < 0 or not focal_scale > 0:
             raise ValueError(f"bad plant settings: dt={dt}, latency_frames={latency_frames}, focal_scale={focal_scale}")
         self.dt = float(dt)
@@ -88,7 +96,7 @@ class IdealPlant:
         self.seed, self.supply_terms = int(seed), supply_terms
         self._fov = FieldOfView(intrinsics) if check_fov and intrinsics is not None else None
         self.noise_n = 0.0 if intrinsics is None else self.noise_px / intrinsics.fx
-        self._perturbed = self.noise_px > 0 or focal_scale != 1.0
+        self._perturbed = self.noise_px > 0 or focal_scale != 1.0 or self.belief.shifted
         self._bind(features)
         self.reset()
 
@@ -101,6 +109,7 @@ class IdealPlant:
 
     def _bind(self, features: FeatureSet) -> None:
         self.features = features
+        self._measured = [f.measured() for f in features.features]
         dims = np.concatenate([np.array(f.dims, dtype=float) for f in features.features])
         self._mom = dims == 2
         self._scale = self.focal_scale**-dims
@@ -175,6 +184,16 @@ class IdealPlant:
             [f.noise_sigma(s_true[sl], self.noise_n) for f, sl in zip(self.features.features, self.features.slices)]
         )
 
+    def _shifted(self, cMo: np.ndarray, s_true: np.ndarray) -> np.ndarray:
+        """The features read from the believed principal point (before the focal scale): each measured
+        feature's :meth:`~vservo_sim.features.Feature.shift_principal_point`, reduced to the feature."""
+        dX, dY = self.belief.shift(self.intrinsics)
+        parts = []
+        for f, m, sl in zip(self.features.features, self._measured, self.features.slices):
+            s_m = s_true[sl] if m is f else m.project(cMo)
+            parts.append(f.from_measured(m.shift_principal_point(s_m, dX, dY)))
+        return np.concatenate(parts)
+
     def observe(self) -> Observation:
         cMo = self.cMo()
         try:
@@ -188,7 +207,7 @@ class IdealPlant:
                 return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {why}")
         s = s_true
         if self._perturbed:
-            s = s_true * self._scale
+            s = (self._shifted(cMo, s_true) if self.belief.shifted else s_true) * self._scale
             if self.noise_n > 0:
                 s = s + self._noise_sigma(s_true) * self.rng.standard_normal(s.size)
         if self.latency_frames:
@@ -226,6 +245,7 @@ def ideal_plant(sc) -> IdealPlant:
         intrinsics=K,
         noise_px=pt.noise_px,
         focal_scale=pt.focal_scale,
+        principal_point_px=tuple(pt.principal_point_px),
         latency_frames=pt.latency_frames,
         seed=sc.seed,
         supply_terms=sc.interaction != "desired",

@@ -8,6 +8,19 @@ the first image), then it follows the features. A plant built with ``rendered=Fa
 projection instead (the ground-truth mode). :meth:`VisionPlant._drive` maps ``T_S`` to the robot's inputs
 (``robot.velocity``) and holds them for one period of physics, both timed.
 
+The scenario's ``[perturbations]`` act here as on the ideal camera (docs/robustness.md), seeded by its seed:
+
+- an intrinsics error (:class:`vservo_sim.calibration.CameraBelief`): the tracker converts pixels with the
+  intrinsics the controller believes, as the software of a miscalibrated camera does, so the measured ``s``
+  carries the error through the image itself (an independent check of each feature class's
+  ``shift_principal_point`` and ``dims``, which the ideal camera applies); it starts on the true pixels (a
+  user clicking the features). The exact-feature mode reads the exact projection through the same belief;
+- feature noise of ``noise_px`` pixels (``sigma / fx`` normalized, per component as each class's
+  :meth:`~vservo_sim.features.Feature.noise_sigma` says) added to the measured features: a noisier extractor,
+  not noisier pixel intensities;
+- latency: the features (and their 3D terms) observed are those of ``latency_frames`` periods earlier; a lost
+  feature is reported at once.
+
 Subclasses (:class:`vservo_sim.sim.arm_plant.ArmPlant`, :class:`vservo_sim.sim.cart.CartPlant`) own the start,
 ``apply`` and ``summary``.
 """
@@ -16,12 +29,15 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from ..calibration import CameraBelief
 from ..features.base import DegenerateGeometryError
+from ..schema import Perturbations
 from .plant import Observation
 from .scene import EyeInHandScene
 
@@ -54,10 +70,16 @@ class VisionPlant:
         *,
         rendered: bool,
         supply_terms: bool,
+        perturbations: Perturbations | None = None,
+        seed: int = 0,
     ) -> None:
-        """Keep the world and the features; default tracker: :class:`vservo_sim.vision.FeatureTracker`."""
+        """Keep the world, the features and the perturbations (none by default); default tracker:
+        :class:`vservo_sim.vision.FeatureTracker`."""
         self.world, self.features, self.dt = world, features, float(dt)
         self.rendered, self.supply_terms = bool(rendered), bool(supply_terms)
+        p = Perturbations() if perturbations is None else perturbations
+        self.belief = CameraBelief.of(p)
+        self.noise_px, self.latency_frames, self.seed = float(p.noise_px), int(p.latency_frames), int(seed)
         if tracker_factory is None and self.rendered:
             from ..vision import FeatureTracker
 
@@ -88,9 +110,17 @@ class VisionPlant:
         """World poses of the robot's links and camera now (for the recording's 3D view)."""
         return self.world.link_poses()
 
+    @property
+    def believed_intrinsics(self):
+        """The intrinsics the controller converts pixels with (the camera's, unless ``[perturbations]`` says)."""
+        return self.belief.believed(self.world.camera.intrinsics)
+
     def _reset_tracking(self) -> None:
-        """A fresh tracker (rendered mode), empty timings and extraction records, frame 0."""
-        self.tracker = self._make_tracker(self.features, self.world.camera.intrinsics) if self.rendered else None
+        """A fresh tracker (rendered mode), noise generator and latency buffer, empty timings and extraction
+        records, frame 0."""
+        self.tracker = self._make_tracker(self.features, self.believed_intrinsics) if self.rendered else None
+        self._rng = np.random.default_rng(self.seed)
+        self._buffer: deque = deque(maxlen=self.latency_frames + 1)
         self._tracker_fresh = True
         self.timings: dict[str, list[float]] = {k: [] for k in TIMED_STAGES}
         self._s_meas: list[np.ndarray] = []
@@ -105,9 +135,10 @@ class VisionPlant:
         self.features = features
         if supply_terms is not None:
             self.supply_terms = bool(supply_terms)
-        self.tracker = self._make_tracker(features, self.world.camera.intrinsics) if self.rendered else None
+        self.tracker = self._make_tracker(features, self.believed_intrinsics) if self.rendered else None
         self._tracker_fresh = True
         self._s_meas, self._s_true = [], []
+        self._buffer.clear()
 
     def observe(self) -> Observation:
         """The features now: measured in the rendered image (or exact), with the ground truth beside them."""
@@ -127,7 +158,7 @@ class VisionPlant:
                 # as a user clicking the features on the first image: the start pose's exact projection is the
                 # guess the tracker refines (within its init band) on the image
                 self._tracker_fresh = False
-                res = self.tracker.init(image, cMo=cMo)
+                res = self.tracker.init(image, cMo=cMo, seen=None if self.belief.exact else self._perceive)
             else:
                 res = self.tracker.update(image)
             self.timings["render"].append(t1 - t0)
@@ -135,16 +166,24 @@ class VisionPlant:
             s, msg = (res.s if res.ok else None), res.message
         else:
             s, msg = s_true, "" if s_true is not None else f"frame {frame}: the exact projection degenerates"
+            if s is not None and not self.belief.exact:
+                s = self._perceived(cMo)
         if s is None:
             msg = msg or f"frame {frame}: feature lost"
             logging.getLogger(type(self).__module__).warning(self._lost_log, msg)
             return Observation(None, cMo, status="lost", message=msg, s_true=s_true, image=image)
         s = np.asarray(s, dtype=float)
         if self.rendered and s_true is not None:
-            # the extraction error is that of what the image measured (a selection's full base)
+            # the extraction error is that of what the image measured (a selection's full base), against the
+            # exact projection read through the same intrinsics (a calibration error is not the extractor's)
             self._s_meas.append(res.s_measured)
-            self._s_true.append(np.concatenate([m.project(cMo) for m in self.tracker.measured]))
+            self._s_true.append(np.concatenate([self._perceive(m, m.project(cMo)) for m in self.tracker.measured]))
         terms = self.features.terms(cMo) if self.supply_terms else None
+        if self.noise_px > 0:
+            s = s + self._noise_sigma(s) * self._rng.standard_normal(s.size)
+        if self.latency_frames:
+            self._buffer.append((s, terms))
+            s, terms = self._buffer[0]
         return Observation(
             s,
             cMo,
@@ -152,6 +191,24 @@ class VisionPlant:
             terms_source="ground_truth" if terms is not None else "none",
             s_true=s_true,
             image=image,
+        )
+
+    def _perceive(self, feature, s: np.ndarray) -> np.ndarray:
+        """True values ``s`` of ``feature`` as the controller's intrinsics read them."""
+        return self.belief.perceive(feature, s, self.world.camera.intrinsics)
+
+    def _perceived(self, cMo: np.ndarray) -> np.ndarray:
+        """The exact features as the controller's intrinsics read them (each from the feature the image measures
+        for it, :meth:`~vservo_sim.calibration.CameraBelief.perceive_measured`)."""
+        K = self.world.camera.intrinsics
+        feats = self.features.features
+        return np.concatenate([self.belief.perceive_measured(f, f.measured().project(cMo), K) for f in feats])
+
+    def _noise_sigma(self, s: np.ndarray) -> np.ndarray:
+        """Per-component standard deviation of ``noise_px`` pixels (``sigma / fx`` normalized) on ``s``."""
+        sigma = self.noise_px / self.world.camera.intrinsics.fx
+        return np.concatenate(
+            [f.noise_sigma(s[sl], sigma) for f, sl in zip(self.features.features, self.features.slices)]
         )
 
     def _drive(self, robot, T_S: np.ndarray, inputs: str):
@@ -184,7 +241,7 @@ class VisionPlant:
         from ..vision import extraction_error
 
         return extraction_error(
-            self.tracker.measured, np.array(self._s_meas), np.array(self._s_true), self.world.camera.intrinsics
+            self.tracker.measured, np.array(self._s_meas), np.array(self._s_true), self.believed_intrinsics
         )
 
     def _mean_seconds(self) -> dict[str, float]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -185,12 +186,20 @@ class FeatureTracker:
         return self._frame
 
     def init(
-        self, image: np.ndarray, s_guess: np.ndarray | None = None, *, cMo: np.ndarray | None = None
+        self,
+        image: np.ndarray,
+        s_guess: np.ndarray | None = None,
+        *,
+        cMo: np.ndarray | None = None,
+        seen: Callable[[Feature, np.ndarray], np.ndarray] | None = None,
     ) -> TrackResult:
         """Start tracking (frame 0) from a guess: the stacked features ``s_guess`` (e.g. the desired features
         near convergence), or a rough pose ``cMo`` whose projection of the measured features is the guess (what
         a selection of components needs: its components alone do not give its base). Lines are first snapped
         to the nearest LSD segment; every feature is searched for within ``init_band_px`` of its guess.
+        ``seen(feature, s)`` maps the pose's projection of a measured feature into the tracker's coordinates
+        when its intrinsics are not the camera's (:meth:`vservo_sim.calibration.CameraBelief.perceive`): the
+        guess then sits on the true pixels, where a user would click.
 
         Raises:
             ValueError: neither or both of ``s_guess`` and ``cMo``; a guess of the wrong size; a selection's
@@ -204,6 +213,8 @@ class FeatureTracker:
         if cMo is not None:
             M = as_matrix(cMo)
             preds = [_or_none(m.project, M) for m in self.measured]
+            if seen is not None:
+                preds = [None if p is None else seen(m, p) for m, p in zip(self.measured, preds)]
         else:
             s_guess = self._check(s_guess)
             preds = [f.to_measured(s_guess[sl]) for f, sl in zip(self.features, self.slices)]
