@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: setup run test test-fast bench lint clean golden docs
+.PHONY: setup run test test-fast bench lint clean golden docs robustness
 
 setup: $(STAMP)
 
@@ -27,6 +27,9 @@ test-fast: setup
 
 golden: setup  ## re-run every shipped scenario, print what changed, rewrite tests/golden/*.json
 	$(BIN)/python tests/golden/golden.py
+
+robustness: setup  ## run the robustness matrix (a few minutes) and rewrite docs/robustness.md
+	nice -n 10 $(BIN)/python -m vservo_sim.robustness docs/robustness.md
 
 docs: setup  ## regenerate the key reference of docs/scenarios.md from the schema
 	$(BIN)/vservo-sim schema --update-docs docs/scenarios.md

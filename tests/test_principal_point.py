@@ -4,8 +4,8 @@ to its values (``shift_principal_point``, ``dims``) against re-reading its image
 
 import numpy as np
 import pytest
-from helpers import random_pose
 
+from helpers import random_pose
 from vservo_sim.calibration import CameraBelief
 from vservo_sim.features import (
     Circle,
