@@ -87,9 +87,16 @@ def test_one_frame_of_latency_repeats_the_first_observation_and_is_stable_below_
     assert norms[-1] > 100 * norms[0]
 
 
-def _rendered(keys: dict, periods: int = 6):
+RENDERED = {
+    "points": ("rigid", {"robot": "ur5", "arm.scene": "ur5_points"}),
+    "cylinder": ("cylinder", {}),
+}
+
+
+def _rendered(task: str, keys: dict, periods: int = 3):
     cam = {"camera.width": 320, "camera.height": 240, "camera.fovy_deg": 45.0}
-    sc = load_scenario("rigid", {"robot": "ur5", "arm.scene": "ur5_points", **cam, **keys})
+    name, edits = RENDERED[task]
+    sc = load_scenario(name, {**edits, **cam, **keys})
     plant = make_plant(sc)
     try:
         return sc, run(sc, plant=plant, max_iterations=periods)
@@ -97,24 +104,27 @@ def _rendered(keys: dict, periods: int = 6):
         plant.close()
 
 
-def test_the_rendered_plant_reads_the_image_with_the_believed_intrinsics_adds_noise_and_delays():
+@pytest.mark.parametrize("task", RENDERED)
+def test_the_rendered_plant_reads_the_image_with_the_believed_intrinsics_adds_noise_and_delays(task):
     """On the UR5's first image (the same in both runs): the tracker with the believed intrinsics reads each
-    feature class's perceive() of what it reads with the true ones, plus the seeded noise; the next period
-    reads the same features again (one frame of latency), which the unperturbed run does not."""
+    feature class's perceive() of what it reads with the true ones (dots, and the cylinder's limb lines), plus
+    the seeded noise; the next period reads the same features again (one frame of latency), which the
+    unperturbed run does not."""
     keys = {
         "perturbations.noise_px": 0.5,
         "perturbations.focal_scale": 1.1,
         "perturbations.principal_point_px": [4.0, 3.0],
         "perturbations.latency_frames": 1,
     }
-    sc0, nominal = _rendered({})
-    sc, perturbed = _rendered(keys)
+    sc0, nominal = _rendered(task, {})
+    sc, perturbed = _rendered(task, keys)
     K = _intrinsics(sc)
     fs = sc.features
     s0 = nominal.error[0] + fs.s_d
     belief = CameraBelief.of(sc.perturbations)
     read = np.concatenate([belief.perceive(f, s0[sl], K) for f, sl in zip(fs.features, fs.slices)])
-    noise = 0.5 / K.fx * np.random.default_rng(sc.seed).standard_normal(fs.size)
+    sigma = np.concatenate([f.noise_sigma(read[sl], 0.5 / K.fx) for f, sl in zip(fs.features, fs.slices)])
+    noise = sigma * np.random.default_rng(sc.seed).standard_normal(fs.size)
     np.testing.assert_allclose(perturbed.error[0] + fs.s_d, read + noise, atol=1e-9)
     np.testing.assert_array_equal(perturbed.error[1], perturbed.error[0])
     assert np.abs(nominal.error[1] - nominal.error[0]).max() > 1e-5

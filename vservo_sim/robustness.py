@@ -329,6 +329,11 @@ def _fmt(x: float) -> str:
     return "—" if x is None or not math.isfinite(x) else f"{x:.2e}"
 
 
+def _cell(text: str) -> str:
+    """Text for a Markdown table cell (its pipes escaped)."""
+    return text.replace("|", "\\|")
+
+
 def table(outcomes: list[Outcome]) -> str:
     """The Markdown table of docs/robustness.md."""
     rows = [
@@ -342,7 +347,8 @@ def table(outcomes: list[Outcome]) -> str:
         rows.append(
             f"| {TASKS[o.case.task].label} | {o.case.mode} | {o.case.perturbation} | {o.status} | {o.periods} | "
             f"{'never' if o.converged_at is None else o.converged_at} | {_fmt(o.final_error)} | {_fmt(o.floor)} | "
-            f"{_fmt(o.true_floor)} | {o.pose_error} | {prediction(o)} | {'yes' if ok else '**no**: ' + why} |"
+            f"{_fmt(o.true_floor)} | {o.pose_error} | {_cell(prediction(o))} | "
+            f"{'yes' if ok else '**no**: ' + _cell(why)} |"
         )
     return "\n".join(rows) + "\n"
 
