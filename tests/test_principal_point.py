@@ -21,6 +21,7 @@ from vservo_sim.features import (
 from vservo_sim.features.shapes import ImageConic, ImageLine, ImagePoint, ImageSegment
 from vservo_sim.intrinsics import Intrinsics
 from vservo_sim.sim.ideal import IdealPlant
+from vservo_sim.sim.vision_plant import VisionPlant
 
 K = Intrinsics.from_fovy(45.0, 640, 480)
 FEATURES = {
@@ -124,3 +125,36 @@ def test_the_ideal_camera_reads_a_selection_through_its_measured_base():
 def test_a_principal_point_error_in_pixels_needs_the_intrinsics():
     with pytest.raises(ValueError, match="need the camera intrinsics"):
         IdealPlant(FeatureSet([Point([0.0, 0.0, 0.0])]), np.eye(4), 0.04, principal_point_px=(1.0, 0.0))
+
+
+class _StubWorld:
+    """What a VisionPlant in exact-feature mode reads of its world: the camera's intrinsics and the true pose."""
+
+    def __init__(self, cMo):
+        self.camera = type("Camera", (), {"intrinsics": K})()
+        self.cMo_true = cMo
+
+
+class _ExactPlant(VisionPlant):
+    def __init__(self, features, cMo, p):
+        self._setup(_StubWorld(cMo), features, 0.04, None, rendered=False, supply_terms=False, perturbations=p, seed=3)
+        self._reset_tracking()
+
+
+def test_the_exact_feature_mode_of_a_robot_reads_the_projection_through_the_belief_with_noise_and_latency():
+    """A robot's exact-feature mode (the cart's ``features = "exact"``): the features as the believed intrinsics
+    read them (a selection through its base), the seeded feature noise, and the first observation repeated."""
+    from vservo_sim.schema import Perturbations
+
+    line = FEATURES["line"]
+    fs = FeatureSet([SelectedFeature(line, ["rho"]), Point([0.0, 0.0, 0.0])])
+    cMo = random_pose(np.random.default_rng(2), depth=(1.0, 1.5), lateral=0.1)
+    p = Perturbations(noise_px=0.5, focal_scale=1.1, principal_point_px=[5.0, -3.0], latency_frames=1)
+    plant = _ExactPlant(fs, cMo, p)
+    belief = CameraBelief.of(p)
+    dot = fs.features[1]
+    read = np.r_[belief.perceive(line, line.project(cMo), K)[0], belief.perceive(dot, dot.project(cMo), K)]
+    noise = 0.5 / K.fx * np.random.default_rng(3).standard_normal(3)
+    s0 = plant.observe().s
+    np.testing.assert_allclose(s0, read + noise, atol=1e-15)
+    np.testing.assert_array_equal(plant.observe().s, s0)  # one frame late: the first observation again
