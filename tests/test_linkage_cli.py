@@ -57,11 +57,18 @@ def test_json_report_has_the_linkage_and_its_kernel(capsys):
 
 
 def test_examples_lists_every_canonical_example(capsys):
-    """`--examples` lists each example with the linkage it realises."""
-    rc, out, _ = run(capsys, "--examples", "ignored")
+    """`--examples` alone (no dummy argument) lists each example with the linkage it realises."""
+    rc, out, _ = run(capsys, "--examples")
     assert rc == 0
     for name in canonical.names():
         assert name in out
+
+
+def test_linkage_without_a_name_or_examples_is_a_usage_error(capsys):
+    """`vservo-sim linkage` alone says what it needs and exits 2."""
+    with pytest.raises(SystemExit) as exc:
+        main(["linkage"])
+    assert exc.value.code == 2 and "give a scenario or an example name, or --examples" in capsys.readouterr().err
 
 
 def test_a_scenario_file_is_analysed_at_its_desired_pose_with_its_fixed_motions(capsys, point_scenario):
