@@ -129,7 +129,7 @@ def run_batch(
     """
     _refuse(sc)
     if task is None:
-        raise BatchError("run_batch needs the scenario's task function (vservo_sim.runner.make_task(sc))")
+        raise BatchError("run_batch needs the scenario's task function (vservo_sim.scenario_task.make_task(sc))")
     lens = [len(np.asarray(x)) for x in (lam, seed, noise_px) if x is not None and np.ndim(x) == 1]
     if start_cMo is not None and np.ndim(start_cMo) == 3:
         lens.append(len(start_cMo))
@@ -283,7 +283,7 @@ class _Loop:
             e = s - self.s_d
             if self.has_angles:
                 e[:, self.mask] = np.pi - np.mod(np.pi - e[:, self.mask], 2.0 * np.pi)
-            en = np.sqrt((e[:, None, :] @ e[:, :, None])[:, 0, 0])
+            en = np.sqrt(np.einsum("ij,ij->i", e, e))
             going = np.ones(M, dtype=bool)
             if lost:  # lost at this observation: nothing recorded, the pose where it was lost is kept
                 rows = np.fromiter(lost, dtype=np.int64)
