@@ -126,6 +126,9 @@ def test_the_rendered_sequence_on_wheels_tracks_every_feature(tmp_path):
     assert r.status == "completed", r.summary["message"]
     m = r.summary["phases"]
     assert m[0]["metrics"]["travel_m"] >= 0.4 and m[2]["metrics"]["corner_bearing_sweep_deg"] >= 60.0
+    for ph in (m[0], m[2]):  # desired = "start": s_d is the phase's first image, so its first error is zero
+        row = r.error[ph["start_iteration"]]
+        np.testing.assert_array_equal(row[np.isfinite(row)], 0.0)
 
 
 # -- phase lists that cannot run: exit 2, naming the key ------------------------------------------------------

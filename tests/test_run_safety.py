@@ -166,6 +166,33 @@ def test_a_failed_run_replaces_both_files(tmp_path):
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
+def test_summary_json_is_strict_and_says_why_a_number_is_missing(tmp_path):
+    """A non-finite number in a summary is written null, and summary.missing names it and why."""
+    from vservo_sim.outputs import write_json
+
+    p = write_json({"a": 1.0, "plant": {"cond_max": float("nan"), "ratios": [1.0, float("inf")]}}, tmp_path / "s.json")
+    s = strict(p)
+    assert s["plant"]["cond_max"] is None and s["plant"]["ratios"] == [1.0, None] and s["a"] == 1.0
+    assert set(s["missing"]) == {"plant.cond_max", "plant.ratios[1]"} and "nan" in s["missing"]["plant.cond_max"]
+
+
+def test_a_failing_write_never_leaves_the_previous_summary_beside_the_new_trace(tmp_path, monkeypatch):
+    """When the summary cannot be written after the trace was, the folder holds no summary of an older run."""
+    from vservo_sim import outputs
+
+    out = tmp_path / "o"
+    assert cli.main(["run", "rigid", "--quiet", "--out", str(out)]) == 0
+
+    def full_disk(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(outputs, "write_json", full_disk)
+    with pytest.raises(OSError):
+        cli.main(["run", "prismatic", "--quiet", "--out", str(out)])
+    assert not (out / "summary.json").exists()
+    assert "e_5" in (out / "trace.csv").read_text().splitlines()[0]  # the new run's trace (six features)
+
+
 def test_a_run_lost_at_the_start_writes_strict_json_with_the_reason(tmp_path):
     """No observation at all: final_error_norm is null, and summary.missing says why."""
     p = edited(tmp_path, "rigid", "t = [0.05, -0.04, 1.3]", "t = [0.05, -0.04, -1.3]")
