@@ -126,3 +126,13 @@ def test_a_rendered_sweep_runs_each_run_on_the_robot_and_reports_its_throughput(
         r = run(load_scenario("cylinder", {"task.lambda": lam}), max_iterations=8)
         assert (table["status"][i], table["iterations"][i]) == (r.status, r.summary["iterations"])
         assert table["final_error_norm"][i] == pytest.approx(r.summary["final_error_norm"], rel=1e-9)
+
+
+def test_an_unwritable_out_folder_is_one_line_and_exit_2(capsys):
+    """`sweep --out` that cannot be created is a user error (exit 2, one line naming --out), not a traceback."""
+    from vservo_sim import cli
+
+    argv = ["sweep", "rigid", "--samples", "roll_deg=-10:10", "--count", "4", "--out", "/proc/vs-sweep", "--quiet"]
+    rc = cli.main(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.startswith("vservo-sim: --out:") and len(err.splitlines()) == 1

@@ -764,6 +764,8 @@ def update_docs(path) -> bool:
 
     path = Path(path)
     text = path.read_text()
+    if DOCS_BEGIN not in text or DOCS_END not in text:
+        raise ValueError(f"no {DOCS_BEGIN} ... {DOCS_END} markers to write the key table between")
     a, b = text.index(DOCS_BEGIN) + len(DOCS_BEGIN), text.index(DOCS_END)
     new = text[:a] + "\n" + markdown_keys() + text[b:]
     if new != text:

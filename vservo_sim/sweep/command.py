@@ -63,6 +63,7 @@ def sweep(
     Raises:
         SweepError: a bad sweep (or a ``--resume`` whose settings differ from the folder's).
     """
+    from ..outputs import check_out_dir
     from ..scenario import load_scenario
     from . import output
     from .backends import run_local, run_ray
@@ -92,7 +93,7 @@ def sweep(
     else:
         if (out / "parts").exists() and any((out / "parts").iterdir()):
             raise SweepError(f"{out} already holds a sweep: use --resume to finish it, or another --out")
-        out.mkdir(parents=True, exist_ok=True)
+        check_out_dir(out, "--out")
         meta.write_text(json.dumps(settings, indent=2) + "\n")
         done = set()
     names = list(spec.params)
