@@ -14,6 +14,8 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import types
+import typing
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal, Union
 
@@ -133,10 +135,7 @@ class Section(BaseModel):
 
 # -- targets -------------------------------------------------------------------------------------------------
 
-Selection = Annotated[
-    Union[Literal["reduced", "length"], list[str]],  # noqa: UP007 (pydantic's union of a literal and a list)
-    Field(description='a preset ("reduced": sphere (Xc, Yc, mu); "length": segment l) or component names'),
-]
+Selection = Union[Literal["reduced", "length"], list[str]]  # noqa: UP007 (pydantic's union of a literal and a list)
 
 
 class _Target(Section):
@@ -595,8 +594,6 @@ def _loc_text(loc: Sequence[str | int]) -> str:
 
 def _model_at(loc: Sequence[str | int], data: Any) -> type[BaseModel] | None:
     """The model class that validates the table at ``loc`` (following list items and tagged unions)."""
-    import typing
-
     annotation: Any = ScenarioFile
     node = data
     for part in loc:
@@ -620,8 +617,6 @@ def _model_at(loc: Sequence[str | int], data: Any) -> type[BaseModel] | None:
 
 def _resolve(annotation: Any, node: Any) -> Any:
     """The BaseModel inside an annotation (list items, optional, a tagged union picked by the node's tag)."""
-    import typing
-
     args = typing.get_args(annotation)
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return annotation
@@ -721,8 +716,6 @@ def key_paths(model: type[BaseModel] = ScenarioFile, prefix: str = "") -> list[t
     Under a tagged union (targets, secondary tasks, target motion) the tag comes first, listing its values,
     and each key says which members have it: ``targets[].radius`` "its radius (m) (type: circle, sphere,
     cylinder)"."""
-    import typing
-
     out: list[tuple[str, str]] = []
     for name, field in model.model_fields.items():
         key = f"{prefix}{field.alias or name}"
@@ -774,19 +767,15 @@ def update_docs(path) -> bool:
 
 
 def _strip_annotated(annotation: Any) -> Any:
-    import typing
-
     while typing.get_origin(annotation) is Annotated:
         annotation = typing.get_args(annotation)[0]
     args = [a for a in typing.get_args(annotation) if a is not type(None)]
-    if typing.get_origin(annotation) in (Union, getattr(__import__("types"), "UnionType", Union)) and len(args) == 1:
+    if typing.get_origin(annotation) in (Union, types.UnionType) and len(args) == 1:
         return _strip_annotated(args[0])
     return annotation
 
 
 def _members(annotation: Any) -> list[type[BaseModel]]:
-    import typing
-
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return [annotation]
     out: list[type[BaseModel]] = []
