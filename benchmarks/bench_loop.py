@@ -7,7 +7,7 @@ machine hits both alike); medians over ``--rounds`` are shown, with recorded / u
 render-only, all from the same invocation.
 
 Run: ``.venv/bin/python benchmarks/bench_loop.py [--scenario cylinder] [--iterations 150] [--rounds 3]``
-``[--image-every K] [--no-record] [--json]``
+``[--view-every K] [--no-record] [--json]``
 
 Targets (issue 4, 2-core machine, 640x480): total per iteration <= 1.25 x render-only; >= 2x real time
 with a 30 Hz camera (<= 16.7 ms per iteration); peak RSS <= 600 MB.
@@ -55,11 +55,13 @@ class _TimedRecorder:
         self.times[-1] += time.perf_counter() - t0
 
 
-def _make_recorder(sc, plant, rrd: Path, image_every: int | None = None):
-    """The runner's Rerun recorder (as ``vservo-sim run --rrd`` builds it), with ``image_every`` if given."""
+def _make_recorder(sc, plant, rrd: Path, view_every: int | None = None, worker: str | None = None):
+    """The runner's Rerun recorder (as ``vservo-sim run --rrd`` builds it), with ``view_every`` and
+    ``worker`` if given."""
     from vservo_sim.record import Recorder
 
-    kw = {} if image_every is None else {"image_every": image_every}
+    kw = {} if view_every is None else {"view_every": view_every}
+    kw |= {} if worker is None else {"worker": worker}
     return Recorder(
         rrd, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
         wMo=plant.wMo, **kw,
@@ -95,13 +97,15 @@ def _render_only(plant, states: list[np.ndarray]) -> float:
     return total / max(len(states), 1)
 
 
-def measure(sc, iterations: int, record: bool, image_every: int | None) -> dict:
-    """One rendered run on a fresh plant (recorded or not), then the render-only time of its own states."""
+def measure(sc, iterations: int, record: bool, view_every: int | None, worker: str | None = None) -> dict:
+    """One rendered run on a fresh plant (recorded or not), then the render-only time of its own states. The
+    recorder is built before the clock starts (a recording process starts then)."""
     plant = arm_plant(sc)
     states = _record_states(plant)
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            inner = _make_recorder(sc, plant, Path(tmp) / "bench.rrd", image_every) if record else None
+            rrd = Path(tmp) / "bench.rrd"
+            inner = _make_recorder(sc, plant, rrd, view_every, worker) if record else None
             rec = _TimedRecorder(inner)
             t0 = time.perf_counter()
             res = runner.run(sc, plant=plant, max_iterations=iterations, recorder=rec)
@@ -127,19 +131,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--rounds", type=int, default=3, help="alternated rounds of each mode (medians shown)")
-    ap.add_argument("--image-every", type=int, default=None, help="the recorder's image_every (its default if unset)")
+    ap.add_argument("--view-every", type=int, default=None, help="the recorder's view_every (its default if unset)")
     ap.add_argument("--no-record", action="store_true", help="only the unrecorded loop")
+    ap.add_argument(
+        "--workers", nargs="+", default=["process"], choices=["process", "thread", "inline"],
+        help="the recorder's worker(s) to time, each as a recorded mode (default: process, the runner's)",
+    )  # fmt: skip
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args(argv)
 
     sc = load_scenario(
         args.scenario, overrides={"robot": "ur5", "camera.width": args.width, "camera.height": args.height}
     )
-    modes = ("unrecorded",) if args.no_record else ("recorded", "unrecorded")
+    recorded = {"recorded" if w == "process" else f"recorded-{w}": w for w in args.workers}
+    modes = ("unrecorded",) if args.no_record else (*recorded, "unrecorded")
     runs: dict[str, list[dict]] = {m: [] for m in modes}
     for _ in range(args.rounds):  # alternated: a neighbour's load on a shared machine hits both modes alike
         for m in modes:
-            runs[m].append(measure(sc, args.iterations, m == "recorded", args.image_every))
+            runs[m].append(measure(sc, args.iterations, m in recorded, args.view_every, recorded.get(m)))
     med = {m: {k: float(np.median([r[k] for r in rs])) for k in ("total", "render_only")} for m, rs in runs.items()}
     for m, rs in runs.items():
         med[m]["parts"] = {k: float(np.median([r["parts"][k] for r in rs])) for k in rs[0]["parts"]}
@@ -153,19 +162,19 @@ def main(argv: list[str] | None = None) -> int:
         "iterations": first["n"],
         "image": [args.width, args.height],
         "rounds": args.rounds,
-        "image_every": args.image_every,
+        "view_every": args.view_every,
         "ms_per_iteration": {m: {"total": v["total"], **v["parts"]} for m, v in med.items()},
         "render_only_ms": render_only,
         "total_over_render_only": {m: v["total"] / render_only for m, v in med.items()},
         # per round (the two runs of a round are neighbours in time), then the median over rounds
-        "recorded_over_unrecorded": float(
-            np.median([r["total"] / u["total"] for r, u in zip(runs["recorded"], runs["unrecorded"])])
-        )
-        if "recorded" in runs
-        else None,
-        "recorded_over_its_render_only": float(np.median([r["total"] / r["render_only"] for r in runs["recorded"]]))
-        if "recorded" in runs
-        else None,
+        "recorded_over_unrecorded": {
+            m: float(np.median([r["total"] / u["total"] for r, u in zip(runs[m], runs["unrecorded"])]))
+            for m in recorded
+            if "unrecorded" in runs
+        },
+        "recorded_over_its_render_only": {
+            m: float(np.median([r["total"] / r["render_only"] for r in runs[m]])) for m in recorded if m in runs
+        },
         "real_time_factor_30hz": {m: period_ms / v["total"] for m, v in med.items()},
         "peak_rss_mb": rss_mb,
         "extraction_error": first["extraction_error"],
@@ -185,9 +194,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  render-only (same scene and camera): {render_only:.2f} ms")
     for m, v in out["total_over_render_only"].items():
         print(f"  {m} total / render-only: {v:.2f} (target <= 1.25)")
-    if out["recorded_over_unrecorded"] is not None:
-        print(f"  recorded / unrecorded total, per round: {out['recorded_over_unrecorded']:.2f} (median of rounds)")
-        print(f"  recorded total / its own render-only, per run: {out['recorded_over_its_render_only']:.2f}")
+    for m, v in out["recorded_over_unrecorded"].items():
+        print(f"  {m} / unrecorded total, per round: {v:.2f} (median of rounds)")
+    for m, v in out["recorded_over_its_render_only"].items():
+        print(f"  {m} total / its own render-only, per run: {v:.2f}")
     for m, v in out["real_time_factor_30hz"].items():
         print(f"  {m} real-time factor at {CAMERA_HZ:g} Hz: {v:.2f} (target >= 2)")
     print(f"  peak RSS: {rss_mb:.0f} MB (target <= 600)")

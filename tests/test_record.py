@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import threading
+import time
 
 import cv2
 import numpy as np
@@ -21,7 +22,6 @@ from vservo_sim.features.segment import Segment
 from vservo_sim.geometry import inverse, pose
 from vservo_sim.intrinsics import Intrinsics
 from vservo_sim.record import DEFAULT_INTRINSICS, TWIST_LABELS, Recorder, RecordingError, cmd_replay, summarize
-from vservo_sim.record import recorder as record_recorder
 from vservo_sim.record import writer as record_writer
 
 K = Intrinsics.from_fovy(60.0, 640, 480)
@@ -63,7 +63,7 @@ def record_run(
     """Record STEPS steps (with the robot's links when robot, qdot and cond(J) when scalars); return what was
     logged at each step."""
     logged = []
-    kw.setdefault("image_every", 1)
+    kw.setdefault("view_every", 1)
     with Recorder(
         path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo, **kw
     ) as rec:
@@ -177,26 +177,51 @@ def test_image_rows_equal_the_steps_that_had_an_image(square_run):
 
 
 @pytest.mark.parametrize("every", [2, 3, 5])
-def test_one_image_in_image_every_is_logged_and_the_last_one_always(tmp_path, every):
-    """With image_every = k, the images of the 1st, (k+1)-th, ... steps that bring one are logged, and the
-    run's last image at close, each at its own iteration and equal to its frame; the series stay per step."""
+def test_the_view_is_logged_at_one_step_in_view_every_and_at_the_last_step(tmp_path, every):
+    """With view_every = k the view (image, features drawn, paths, robot links) is logged at steps 0, k, 2k...
+    and at the last step, each at its own iteration with its own content; the series and the camera pose at
+    every step."""
     fs = FeatureSet(SQUARE)
     fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
     path = tmp_path / "every.rrd"
-    record_run(path, fs, SQUARE, images=True, image_every=every)
-    with_image = list(range(0, STEPS, 2))  # record_run gives an image on even steps
-    expected = sorted(set(with_image[::every]) | {with_image[-1]})
+    logged = record_run(path, fs, SQUARE, images=True, s_true=True, robot=True, view_every=every)
+    views = sorted(set(range(0, STEPS, every)) | {STEPS - 1})
     its, blobs = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
-    assert its == expected
+    assert its == [i for i in views if logged[i]["image"] is not None]  # record_run gives images on even steps
     for i, blob in zip(its, blobs):
         assert np.abs(decode(blob).astype(float) - frame(i)).mean() < 3.0
-    assert columns(path, "/plots/error_norm", "Scalars:scalars")[0] == list(range(STEPS))
+    for name in ("current", "true"):
+        its, points = columns(path, f"/world/camera/image/features/{name}/points", "Points2D:positions")
+        assert its == views
+        key = "s" if name == "current" else "s_true"
+        for i, p in zip(its, points):
+            np.testing.assert_allclose(p, K.to_pixels(logged[i][key].reshape(-1, 2)), atol=1e-3)
+    its, strips = columns(path, "/world/camera_path", "LineStrips3D:strips")
+    assert its == views
+    for i, strip in zip(its, strips):  # the path drawn at a view runs through every step before it
+        np.testing.assert_allclose(np.asarray(strip[0]).reshape(-1, 3)[-1], logged[i]["wMc"][:3, 3], atol=1e-6)
+        assert len(strip[0]) == i + 1
+    for ent in ("/world/robot/skeleton", "/world/robot/base_path"):
+        assert columns(path, ent, "LineStrips3D:strips")[0] == views
+    for ent in ("/plots/error_norm", "/world/camera", "/plots/measurement_error/" + fs.labels[0]):
+        assert sorted(set(iterations_of(path, ent))) == list(range(STEPS)), ent
 
 
-def test_image_every_below_one_is_refused(tmp_path):
+def iterations_of(path, entity: str) -> list[int]:
+    """The iterations at which ``entity`` has rows, any component."""
+    out = []
+    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
+        if ch.entity_path == entity and not ch.is_static:
+            out += ch.to_record_batch().column("iteration").to_pylist()
+    return out
+
+
+def test_view_every_below_one_and_an_unknown_worker_are_refused(tmp_path):
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
-    with pytest.raises(RecordingError, match="image_every must be a positive integer"):
-        Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo, image_every=0)
+    with pytest.raises(RecordingError, match="view_every must be a positive integer"):
+        Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo, view_every=0)
+    with pytest.raises(RecordingError, match="worker must be one of process, thread, inline, got 'gpu'"):
+        Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo, worker="gpu")
 
 
 def test_images_are_jpeg_that_decode_to_the_logged_rgb_frame(square_run):
@@ -234,7 +259,7 @@ def test_a_long_camera_path_is_drawn_with_a_bounded_number_of_vertices(tmp_path,
     monkeypatch.setattr(record_writer, "MAX_PATH_VERTICES", bound)
     fs = FeatureSet(SQUARE)
     fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
-    logged = record_run(tmp_path / "long.rrd", fs, SQUARE, images=False)
+    logged = record_run(tmp_path / "long.rrd", fs, SQUARE, images=False, worker="inline")  # the patch applies here
     centres = np.array([st["wMc"][:3, 3] for st in logged])
     its, strips = columns(tmp_path / "long.rrd", "/world/camera_path", "LineStrips3D:strips")
     assert its == list(range(STEPS))
@@ -552,7 +577,7 @@ def test_the_robot_base_path_follows_its_first_link(tmp_path):
     """A moving base (the cart's chassis) leaves its path in world/robot/base_path: the first link's origins."""
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     path = tmp_path / "cart.rrd"
-    with Recorder(path, scenario_name="r", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
+    with Recorder(path, scenario_name="r", features=fs, targets=[], intrinsics=K, wMo=wMo, view_every=1) as rec:
         for i in range(3):
             z = np.zeros(8)
             rec.log_step(iteration=i, t=0.04 * i, s=z, s_d=z, error=z, error_norm=0.0, T_S=np.zeros(6), wMc=np.eye(4))
@@ -584,15 +609,17 @@ def content(path) -> dict[tuple[str, str], list]:
     return {k: sorted(v, key=lambda r: r[0]) if v and isinstance(v[0], tuple) else v for k, v in out.items()}
 
 
-def test_background_recording_holds_exactly_the_rows_of_the_inline_one(tmp_path, monkeypatch):
-    """The worker thread (writing in several flushes) records the same rows, values and times as inline logging."""
-    monkeypatch.setattr(record_writer, "FLUSH_EVERY", 5)
+@pytest.mark.parametrize("worker", ["thread", "process"])
+def test_a_worker_records_exactly_the_rows_of_the_inline_writer(tmp_path, monkeypatch, worker):
+    """The worker thread (writing in several flushes) and the recording process record the same rows, values
+    and times as inline logging, view steps and the last step's view included."""
+    monkeypatch.setattr(record_writer, "FLUSH_EVERY", 5)  # in this process: the thread's and the inline writer's
     fs = FeatureSet(SQUARE)
     fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
-    paths = {bg: tmp_path / f"{bg}.rrd" for bg in (True, False)}
-    for bg, path in paths.items():
-        record_run(path, fs, SQUARE, images=True, s_true=True, robot=True, background=bg)
-    background, inline = content(paths[True]), content(paths[False])
+    paths = {w: tmp_path / f"{w}.rrd" for w in (worker, "inline")}
+    for w, path in paths.items():
+        record_run(path, fs, SQUARE, images=True, s_true=True, robot=True, worker=w, view_every=5)
+    background, inline = content(paths[worker]), content(paths["inline"])
     assert background.keys() == inline.keys()
     for key in inline:
         assert background[key] == inline[key], key
@@ -605,28 +632,35 @@ def test_times_are_the_logged_seconds_rounded_to_nanoseconds(square_run):
     assert [key for key, _ in rows] == [(st["iteration"], round(st["t"] * 1e9)) for st in logged]
 
 
-def test_the_caller_may_overwrite_its_arrays_once_log_step_returns(tmp_path, monkeypatch):
+@pytest.mark.parametrize("worker", ["thread", "process"])
+def test_the_caller_may_overwrite_its_arrays_once_log_step_returns(tmp_path, monkeypatch, worker):
     """log_step copies s, the error and the image: overwriting them before the worker runs changes nothing."""
     gate, handle = threading.Event(), record_writer._Writer.handle
-    monkeypatch.setattr(record_writer._Writer, "handle", lambda self, item: gate.wait(10.0) and handle(self, item))
+    if worker == "thread":  # the thread handles the step only once the caller has overwritten its arrays
+        monkeypatch.setattr(record_writer._Writer, "handle", lambda self, item: gate.wait(10.0) and handle(self, item))
     fs = FeatureSet(SQUARE)
     fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
     s, img = fs.project(camera_at(0)), frame(0)
     e = fs.error(s)
     kept_s, kept_e, kept_img = s.copy(), e.copy(), img.copy()
     path = tmp_path / "copy.rrd"
-    with Recorder(path, scenario_name="c", features=fs, targets=SQUARE, intrinsics=K, wMo=wMo) as rec:
-        rec.log_step(
-            iteration=0, t=0.0, s=s, s_d=fs.s_d, error=e, error_norm=1.0, T_S=np.zeros(6), wMc=np.eye(4), image=img
-        )
+    with Recorder(path, scenario_name="c", features=fs, targets=SQUARE, intrinsics=K, wMo=wMo, worker=worker) as rec:
+        for i in range(2):  # the first (a view step) is sent, the second is held for the last step's view
+            rec.log_step(iteration=i, t=0.1 * i, s=s, s_d=fs.s_d, error=e, error_norm=1.0, T_S=np.zeros(6),
+                         wMc=np.eye(4), image=img)  # fmt: skip
+            s[:], e[:], img[:] = 9.0, 9.0, 0
+            gate.set()
+            s[:], e[:], img[:] = kept_s, kept_e, kept_img
         s[:], e[:], img[:] = 9.0, 9.0, 0
-        gate.set()  # the worker handles the step only now
     _, vals = columns(path, f"/plots/error/{fs.labels[0]}", "Scalars:scalars")
-    assert vals == [[kept_e[0]]]
+    assert vals == [[kept_e[0]], [kept_e[0]]]
     _, points = columns(path, "/world/camera/image/features/current/points", "Points2D:positions")
-    np.testing.assert_allclose(points[0], K.to_pixels(kept_s.reshape(-1, 2)), atol=1e-3)
+    for p in points:
+        np.testing.assert_allclose(p, K.to_pixels(kept_s.reshape(-1, 2)), atol=1e-3)
     _, blobs = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
-    assert np.abs(decode(blobs[0]).astype(float) - kept_img).mean() < 3.0
+    assert len(blobs) == 2
+    for blob in blobs:
+        assert np.abs(decode(blob).astype(float) - kept_img).mean() < 3.0
 
 
 def _failing_recorder(tmp_path, monkeypatch, **kw) -> Recorder:
@@ -637,6 +671,7 @@ def _failing_recorder(tmp_path, monkeypatch, **kw) -> Recorder:
 
     monkeypatch.setattr(record_writer._Writer, "_jpeg", explode)
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    kw.setdefault("worker", "thread")  # the patch applies in this process
     rec = Recorder(tmp_path / "f.rrd", scenario_name="f", features=fs, targets=[], intrinsics=K, wMo=wMo, **kw)
     rec.log_step(**quiet_step(0), image=frame(0))
     return rec
@@ -649,11 +684,12 @@ def quiet_step(i: int) -> dict:
 
 
 def test_a_worker_failure_is_raised_by_a_later_log_step_naming_the_iteration(tmp_path, monkeypatch):
-    """An exception on the worker comes back as RecordingError from log_step (within a queue's length of steps)."""
+    """An exception on the worker comes back as RecordingError from a later log_step."""
     rec = _failing_recorder(tmp_path, monkeypatch)
     with pytest.raises(RecordingError, match="iteration 0: RuntimeError: encoder exploded"):
-        for i in range(1, record_recorder.QUEUE_STEPS + 3):
+        for i in range(1, 10_000):  # a batch per view step: the worker fails at the first, a later call says so
             rec.log_step(**quiet_step(i))
+            time.sleep(0.001)
     rec.close()  # already reported: close finishes the file without raising again
 
 
@@ -665,9 +701,9 @@ def test_a_worker_failure_not_yet_reported_is_raised_by_close(tmp_path, monkeypa
 
 
 def test_an_inline_failure_is_raised_by_the_call_itself(tmp_path, monkeypatch):
-    """With background=False the failing log_step itself raises RecordingError."""
+    """With worker="inline" the failing log_step itself raises RecordingError."""
     with pytest.raises(RecordingError, match="iteration 0: RuntimeError: encoder exploded"):
-        _failing_recorder(tmp_path, monkeypatch, background=False)
+        _failing_recorder(tmp_path, monkeypatch, worker="inline")
 
 
 def test_a_fixed_s_d_is_drawn_once_and_a_changed_one_again(tmp_path):
@@ -803,7 +839,8 @@ def test_what_was_logged_before_a_worker_failure_is_still_in_the_file(tmp_path, 
     monkeypatch.setattr(record_writer._Writer, "_jpeg", explode_at_3)
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     path = tmp_path / "partial.rrd"
-    rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo, image_every=1)
+    rec = Recorder(path, scenario_name="p", features=fs, targets=[], intrinsics=K, wMo=wMo, view_every=1,
+                   worker="thread")  # fmt: skip
     errors = []
     for i in range(5):  # the failure surfaces at a later log_step or, if the worker is slower, at close
         try:

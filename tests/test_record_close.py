@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from vservo_sim.features import FeatureSet, Point
 from vservo_sim.geometry import pose
 from vservo_sim.intrinsics import Intrinsics
 from vservo_sim.record import Recorder, RecordingError
-from vservo_sim.record import recorder as record_recorder
+from vservo_sim.record import sinks as record_sinks
 from vservo_sim.record import writer as record_writer
 from vservo_sim.record.metadata import FORMAT
 
@@ -147,47 +148,58 @@ def test_a_summary_without_a_json_form_is_an_error_and_the_file_is_still_finishe
     assert has_footer(path) and iterations(path) == [0]
 
 
+@pytest.mark.parametrize("worker", ["thread", "process"])
 @pytest.mark.parametrize("queued", [True, False], ids=["after-the-put", "before-the-put"])
-def test_close_after_an_interruption_inside_log_step_keeps_every_whole_step(tmp_path, queued):
-    """A KeyboardInterrupt raised in the middle of log_step (as a signal handler raises it), then
-    close(summary): the file is finished, holds the steps before (and the step itself when it was queued),
-    and its summary says interrupted."""
+def test_close_after_an_interruption_inside_log_step_keeps_every_whole_step(tmp_path, queued, worker):
+    """A KeyboardInterrupt raised in the middle of log_step's hand-over to the worker (as a signal handler
+    raises it), then close(summary): the file is finished, its summary says interrupted, and it holds every
+    step once, the interrupted one included (its batch was built: close hands it over again, and a batch the
+    worker already had is not written twice)."""
     path = tmp_path / "int.rrd"
-    rec = recorder(path)
-    for i in range(5):
+    rec = recorder(path, worker=worker)
+    for i in range(8):
         rec.log_step(**step(i))
-    put = rec._queue.put
+    put = rec._sink._queue.put
 
     def interrupted(item, **kw):
         if queued:
             put(item, **kw)
         raise KeyboardInterrupt
 
-    rec._queue.put = interrupted
+    rec._sink._queue.put = interrupted
     with pytest.raises(KeyboardInterrupt):
-        rec.log_step(**step(5))
-    rec._queue.put = put
-    rec.close({"status": "interrupted", "iterations": 5})
+        rec.log_step(**step(8))  # a view step (view_every = 4): the batch of steps 5-8 is handed over
+    rec._sink._queue.put = put
+    rec.close({"status": "interrupted", "iterations": 8})
     assert has_footer(path)
     assert static_json(path, "summary")["status"] == "interrupted"
-    assert iterations(path) == list(range(6 if queued else 5))
+    assert rows(path, "/plots/error_norm") == list(range(9))
+
+
+def rows(path: Path, entity: str) -> list[int]:
+    """The iteration of each row of ``entity``, repeats kept, sorted."""
+    out: list[int] = []
+    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
+        if ch.entity_path == entity and not ch.is_static:
+            out += ch.to_record_batch().column("iteration").to_pylist()
+    return sorted(out)
 
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
 def test_a_dead_worker_blocks_neither_log_step_nor_close(tmp_path, monkeypatch):
     """When the worker thread dies (not through an Exception), a caller on a full queue gets a RecordingError
     instead of waiting for ever, and close finishes the file with the summary."""
-    monkeypatch.setattr(record_recorder, "QUEUE_STEPS", 2)
+    monkeypatch.setattr(record_sinks, "QUEUE_STEPS", 2)
 
     def die(self, item):
         raise SystemExit  # ends the thread without the worker's own error handling
 
     monkeypatch.setattr(record_writer._Writer, "handle", die)
     path = tmp_path / "dead.rrd"
-    rec = recorder(path)
+    rec = recorder(path, worker="thread")
 
-    def log_ten() -> None:
-        for i in range(10):
+    def log_ten() -> None:  # a batch per view step (4 steps): the queue of 2 is full by the 4th batch
+        for i in range(40):
             rec.log_step(**step(i))
 
     with pytest.raises(RecordingError, match="worker .* has stopped"):
@@ -199,11 +211,11 @@ def test_a_dead_worker_blocks_neither_log_step_nor_close(tmp_path, monkeypatch):
 
 def test_a_hung_worker_delays_close_by_at_most_close_timeout(tmp_path, monkeypatch):
     """A worker stuck in a step: close gives up after CLOSE_TIMEOUT, says so, and still finishes the file."""
-    monkeypatch.setattr(record_recorder, "CLOSE_TIMEOUT", 0.3)
+    monkeypatch.setattr(record_sinks, "CLOSE_TIMEOUT", 0.3)
     release = threading.Event()
     monkeypatch.setattr(record_writer._Writer, "handle", lambda self, item: release.wait(30))
     path = tmp_path / "hung.rrd"
-    rec = recorder(path)
+    rec = recorder(path, worker="thread")
     rec.log_step(**step(0))
     try:
         with pytest.raises(RecordingError, match="did not finish within 0.3 s"):
@@ -228,14 +240,14 @@ DRIVER = textwrap.dedent(
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    rec = recorder({path!r})
+    rec = recorder({path!r}, worker={worker!r})
     i = 0
     try:
         while True:
             rec.log_step(**step(i))
             i += 1
             if i == 20:
-                print("ready", flush=True)
+                print("ready", getattr(rec._sink, "pid", 0), flush=True)
     except Stop as exc:
         rec.close({{"status": "interrupted", "signal": exc.args[0], "iterations": i}})
         sys.exit(128 + exc.args[0])
@@ -243,31 +255,90 @@ DRIVER = textwrap.dedent(
 )
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
-def test_a_signal_mid_run_leaves_a_finished_recording_that_rerun_verifies(tmp_path, sig):
-    """A process that logs steps until a signal, whose handler raises, then closes with an interrupted summary:
-    `rerun rrd verify` accepts the file, and the summary holds the signal and the step count."""
-    path = tmp_path / "sig.rrd"
-    code = DRIVER.format(tests=str(Path(__file__).parent), path=str(path))
-    env = dict(os.environ, CI="true")
+def start_driver(path: Path, worker: str, **popen) -> tuple[subprocess.Popen, int]:
+    """The DRIVER logging steps to ``path`` until a signal; returns it and its recording process's pid (0 with
+    a thread), once 20 steps are logged."""
+    code = DRIVER.format(tests=str(Path(__file__).parent), path=str(path), worker=worker)
 
     def default_signals() -> None:  # a shell's background job may have SIGINT ignored
         signal.signal(signal.SIGINT, signal.SIG_DFL)
 
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=env, text=True,
-                            preexec_fn=default_signals)  # fmt: skip
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=dict(os.environ, CI="true"),
+                            text=True, preexec_fn=default_signals, **popen)  # fmt: skip
+    word, pid = proc.stdout.readline().split()
+    assert word == "ready"
+    return proc, int(pid)
+
+
+def rerun_verifies(path: Path) -> None:
+    rerun = Path(sys.executable).with_name("rerun")
+    env = dict(os.environ, CI="true")
+    verify = subprocess.run([str(rerun), "rrd", "verify", str(path)], env=env, capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+@pytest.mark.parametrize(
+    "worker, group", [("thread", False), ("process", False), ("process", True)], ids=["thread", "process", "group"]
+)
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_mid_run_leaves_a_finished_recording_that_rerun_verifies(tmp_path, sig, worker, group):
+    """A process that logs steps until a signal, whose handler raises, then closes with an interrupted summary:
+    `rerun rrd verify` accepts the file, and the summary holds the signal and the step count. With ``group``
+    the signal goes to the whole process group, as a terminal's Ctrl-C does: the recording process too."""
+    path = tmp_path / "sig.rrd"
+    proc, _ = start_driver(path, worker, start_new_session=group)
     try:
-        assert proc.stdout.readline().strip() == "ready"
-        proc.send_signal(sig)
+        if group:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
         assert proc.wait(60) == 128 + sig
     finally:
         proc.kill()
     summary = static_json(path, "summary")
     assert summary["status"] == "interrupted" and summary["signal"] == sig
     assert iterations(path)[-1] in (summary["iterations"] - 1, summary["iterations"])
-    rerun = Path(sys.executable).with_name("rerun")
-    verify = subprocess.run([str(rerun), "rrd", "verify", str(path)], env=env, capture_output=True, text=True)
-    assert verify.returncode == 0, verify.stdout + verify.stderr
+    rerun_verifies(path)
+
+
+def test_a_caller_killed_outright_still_leaves_a_finished_file_without_a_summary(tmp_path):
+    """SIGKILL of the caller (no handler runs): the recording process reads the end of its pipe and finishes
+    the file with the steps it got (the first ones, in order); it holds no summary, so replay calls it
+    incomplete."""
+    path = tmp_path / "killed.rrd"
+    proc, child = start_driver(path, "process")
+    proc.kill()
+    proc.wait(30)
+    deadline = time.monotonic() + 60.0
+    while not has_footer(path) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert has_footer(path)
+    assert static_json(path, "summary") is None
+    its = iterations(path)  # the steps that reached the pipe: at most the last batches (view steps) are lost
+    assert its == list(range(len(its))) and its
+    rerun_verifies(path)
+
+
+def test_a_killed_recording_process_is_an_error_that_names_it_and_close_does_not_wait(tmp_path):
+    """The recording process killed mid-run: the next log_* calls raise RecordingError saying how it ended,
+    and close returns at once, saying that the file ends where the process stopped."""
+    path = tmp_path / "dead-child.rrd"
+    rec = recorder(path)
+    for i in range(5):
+        rec.log_step(**step(i))
+    os.kill(rec._sink.pid, signal.SIGKILL)
+    rec._sink._proc.wait(10)
+
+    def log_more() -> None:
+        for i in range(5, 500):
+            rec.log_step(**step(i))
+
+    with pytest.raises(RecordingError, match=r"has stopped \(it was killed by signal 9\)"):
+        within(20.0, log_more)
+    t0 = time.monotonic()
+    with pytest.raises(RecordingError, match="stopped .*killed by signal 9.* before writing every step"):
+        rec.close({"status": "error"})
+    assert time.monotonic() - t0 < 5.0
 
 
 def test_two_recorders_in_one_process_are_independent(tmp_path):

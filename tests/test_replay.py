@@ -8,10 +8,11 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
-from test_record_close import iterations, recorder, step
+from test_record_close import has_footer, iterations, recorder, step
 
 from vservo_sim.record import metadata
 
@@ -24,8 +25,8 @@ def replay(path: Path) -> subprocess.CompletedProcess:
     return subprocess.run([VSERVO, "replay", str(path)], env=ENV, capture_output=True, text=True, timeout=120)
 
 
-def record(path: Path, summary: dict | None, steps: int = STEPS) -> None:
-    rec = recorder(path)
+def record(path: Path, summary: dict | None, steps: int = STEPS, **kw) -> None:
+    rec = recorder(path, **kw)
     for i in range(steps):
         rec.log_step(**step(i))
     rec.close(summary)
@@ -89,7 +90,7 @@ KILLED = textwrap.dedent(
     import sys
     sys.path.insert(0, {tests!r})
     from test_record_close import recorder, step
-    rec = recorder({path!r})
+    rec = recorder({path!r}, worker={worker!r})
     i = 0
     while True:
         rec.log_step(**step(i))
@@ -100,20 +101,26 @@ KILLED = textwrap.dedent(
 )
 
 
-def test_the_recording_of_a_killed_process_has_no_footer_and_is_incomplete(tmp_path):
-    """SIGKILL mid-run (no close, no footer): replay exits 1 and says the writer did not finish the file."""
+@pytest.mark.parametrize("worker", ["thread", "process"])
+def test_the_recording_of_a_killed_process_is_incomplete(tmp_path, worker):
+    """SIGKILL mid-run (no close): replay exits 1 and says why in one line. With a writer thread the file has no
+    footer; the recording process outlives its caller and finishes the file, which then lacks the summary."""
     path = tmp_path / "killed.rrd"
-    code = KILLED.format(tests=str(Path(__file__).parent), path=str(path), steps=STEPS)
+    code = KILLED.format(tests=str(Path(__file__).parent), path=str(path), steps=STEPS, worker=worker)
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=ENV, text=True)
     try:
         assert proc.stdout.readline().strip() == "ready"
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(30)
+    if worker == "process":  # the recording process finishes the file once it reads the end of its pipe
+        deadline = time.monotonic() + 60.0
+        while not has_footer(path) and time.monotonic() < deadline:
+            time.sleep(0.1)
     r = replay(path)
     assert r.returncode == 1, r.stdout + r.stderr
     (line,) = stderr_lines(r)
-    assert "no footer" in line and "it holds" in line
+    assert ("no footer" if worker == "thread" else "no run summary") in line and "it holds" in line
 
 
 def test_a_file_that_is_not_a_recording_is_one_line_and_exit_2(tmp_path):
@@ -138,7 +145,7 @@ def test_a_recording_of_a_newer_vservo_sim_format_is_refused_with_exit_2(tmp_pat
     """A recording whose writer document has a newer format: exit 2, the message names both versions."""
     monkeypatch.setattr(metadata, "FORMAT", metadata.FORMAT + 1)
     path = tmp_path / "future.rrd"
-    record(path, {"status": "converged"}, steps=3)
+    record(path, {"status": "converged"}, steps=3, worker="inline")  # the patched FORMAT is this process's
     r = replay(path)
     assert r.returncode == 2
     (line,) = stderr_lines(r)

@@ -23,29 +23,41 @@ A recording (one ``.rrd`` file, written offline) holds, on the timelines ``itera
 Figure 6 of the paper shows top the 3D scene, middle the image, bottom the three plots: the blueprint sent
 with the recording does the same, with the joint velocities and ``cond(J)`` in tabs beside ``T_S``.
 
-Cost on the control loop: :meth:`Recorder.log_step` only checks and copies its inputs (the image buffer
-included) into a bounded queue. A worker thread draws the features, encodes the JPEG (``cv2.imencode``
-releases the GIL) and buffers every series; the buffers go to the file as columns (``send_columns``) every
-:data:`FLUSH_EVERY` steps and at :meth:`Recorder.close`, which drains the queue and finishes the file. The
-queue is processed in order, so the content does not depend on thread timing; a full queue blocks the
-caller rather than dropping a frame. A failure in the worker is raised as :class:`RecordingError` by the
-next ``log_*`` call or by ``close``. ``close`` is safe after an exception raised in the caller's thread in
-the middle of a ``log_*`` call, safe twice, and bounded in time when the worker died or hangs.
+Cost on the control loop: :meth:`Recorder.log_step` only checks and copies its inputs into a batch; the
+batch goes to the writer at each view step (``Recorder(view_every=k)``, default :data:`VIEW_EVERY` = 4).
+The writer runs in the recording's own process by default (``worker="process"``, :mod:`.child`: the batch
+is pickled in the caller, the image out of band, and a sender thread writes it to a pipe), at a lower
+priority, so that it takes the cores the renderer and the loop's single-threaded parts leave idle and never
+holds the caller's interpreter lock; ``worker="thread"`` runs it on a thread of the caller's process,
+``"inline"`` inside the calls. The writer draws the features, encodes the JPEG and buffers every series; the
+buffers go to the file as columns (``send_columns``) every :data:`FLUSH_EVERY` steps and at
+:meth:`Recorder.close`, which hands over what is left and finishes the file. Batches are numbered and handled
+in order, so the content does not depend on timing (``tests/test_record.py`` compares every worker with the
+inline writer); a full queue blocks the caller rather than dropping a step. A failure of the writer is raised
+as :class:`RecordingError` by a later ``log_*`` call or by ``close``. ``close`` is safe after an exception
+raised in the caller's thread in the middle of a ``log_*`` call (the batch is handed over again, and written
+once), safe twice, and bounded in time when the worker died or hangs. A recording process ignores SIGINT and
+SIGTERM (a terminal's Ctrl-C reaches the process group: the caller closes), and finishes the file when its
+caller dies without closing (without a summary: replay calls it incomplete).
 
 Each step's cost is constant: the series are buffered and written in blocks, and the camera path drawn
-at a step has at most ``writer.MAX_PATH_VERTICES + 1`` vertices however long the run. Only one camera image
-in ``Recorder(image_every=k)`` (default :data:`~.recorder.IMAGE_EVERY` = 4) is JPEG-encoded, plus the
-run's last: encoding is most of the worker's CPU time, and on a machine without a GPU it competes with the
-renderer (llvmpipe renders on every core). With k = 4 the rendered UR5 loop recorded costs what it costs
-unrecorded (``benchmarks/bench_loop.py``, 5 alternated rounds, recorded / unrecorded per round: 0.98, against
-1.43 with k = 1), with no coordination between the camera and the recorder and no process-wide state: every
-recorder owns its queue, worker and stream, and two can record at once.
+at a step has at most ``writer.MAX_PATH_VERTICES + 1`` vertices however long the run. The series and the
+camera pose are logged at every step; the view (the camera image, the features drawn on it, the camera and
+robot paths, the robot's links) at one step in ``view_every`` and at the last step: the view is most of the
+writer's work, JPEG encoding first, and on a machine without a GPU that work competes with the renderer
+(llvmpipe renders on every core). ``benchmarks/bench_loop.py --workers process thread`` times the rendered
+UR5 loop recorded by each worker beside the same loop unrecorded, in alternated rounds. There is no
+coordination between the camera and the recorder and no process-wide state: every recorder owns its sink,
+worker and stream, and two can record at once.
 
 The public API is re-exported here; tuning constants are read where they are used (``writer.FLUSH_EVERY``,
-``recorder.QUEUE_STEPS``), so that is where a test patches them.
+``sinks.QUEUE_STEPS``, ``sinks.CLOSE_TIMEOUT``), so that is where a test patches them (for the thread and
+inline writers: a recording process has its own copy of the modules).
 
-Modules: :mod:`.recorder` (the caller side, the queue and the static scene), :mod:`.items` (what is queued),
-:mod:`.writer` (the worker: drawings, JPEG, buffered series), :mod:`.columns` (buffers as Rerun columns),
+Modules: :mod:`.recorder` (the caller side and its batches), :mod:`.sinks` (inline and thread writers),
+:mod:`.child` (the recording process), :mod:`.scene` (opening a file: the static scene and blueprint),
+:mod:`.items` (what is handed over), :mod:`.writer` (drawings, JPEG, buffered series), :mod:`.columns`
+(buffers as Rerun columns),
 :mod:`.entities` (shared entity paths), :mod:`.metadata` (the ``writer`` and ``summary`` documents),
 :mod:`.layout` (the blueprint), :mod:`.replay` (reading back and ``vservo-sim replay``), :mod:`.errors`.
 """
@@ -56,7 +68,7 @@ from .entities import IMAGE, TWIST_LABELS
 from .errors import RecordingError
 from .layout import blueprint
 from .metadata import FORMAT, SUMMARY, WRITER, strict_json
-from .recorder import CLOSE_TIMEOUT, DEFAULT_INTRINSICS, IMAGE_EVERY, QUEUE_STEPS, Recorder
+from .recorder import DEFAULT_INTRINSICS, VIEW_EVERY, WORKERS, Recorder
 from .replay import (
     EntitySummary,
     RecordingSummary,
@@ -66,6 +78,7 @@ from .replay import (
     read_scalars,
     summarize,
 )
+from .sinks import CLOSE_TIMEOUT, QUEUE_STEPS
 from .writer import FLUSH_EVERY
 
 __all__ = [
@@ -81,7 +94,8 @@ __all__ = [
     "blueprint",
     "DEFAULT_INTRINSICS",
     "CLOSE_TIMEOUT",
-    "IMAGE_EVERY",
+    "VIEW_EVERY",
+    "WORKERS",
     "FORMAT",
     "SUMMARY",
     "WRITER",

@@ -22,15 +22,16 @@ class _Step:
     image: np.ndarray | None
     scalars: tuple[tuple[str, float], ...]
     s_true: np.ndarray | None
+    view: bool  #: a view step (``view_every``): the image and the drawings are logged with it
 
 
 @dataclass(frozen=True)
-class _Image:
-    """A camera image held back by ``image_every`` and logged at close: the run's last image."""
+class _View:
+    """The view of the run's last step when it was not a view step, logged at close: its image, its
+    features drawn, the camera path to it, and the robot's links at it."""
 
-    iteration: int
-    t: float
-    image: np.ndarray
+    step: _Step
+    links: _Links | None
 
 
 @dataclass(frozen=True)
@@ -55,13 +56,32 @@ class _Series:
     items: tuple[tuple[str, float], ...]
 
 
+@dataclass(frozen=True)
+class _Batch:
+    """Items handed to a worker at once, numbered in order: a batch handed over twice (after an interruption
+    in the middle of a hand-over) is written once."""
+
+    seq: int
+    items: list
+
+
+@dataclass(frozen=True)
+class _Close:
+    """The last frame to the recording process: write everything, log ``summary_text`` (strict JSON, or
+    None), finish the file."""
+
+    summary_text: str | None
+
+
 _STOP = object()
 
 
 def _describe(item: object) -> str:
     """Where a failure happened, for the error message: ``iteration <i>``, the robot links, or the scalars."""
-    if isinstance(item, _Step | _Image):
+    if isinstance(item, _Step):
         return f"iteration {item.iteration}"
+    if isinstance(item, _View):
+        return f"iteration {item.step.iteration}"
     if isinstance(item, _Phase):
         return f"the phase {item.name!r}"
     return "the robot links" if isinstance(item, _Links) else "the extra scalars"

@@ -1,12 +1,11 @@
 """The worker side: steps become drawings, JPEG images and buffered series, written as columns.
 
-:class:`_Writer` runs on the worker thread (:func:`_work`) or inline. Every :data:`FLUSH_EVERY` steps and at
-the end it writes its buffers with ``send_columns``.
+:class:`_Writer` runs in the recording process or on a worker thread (both through :func:`_work`), or
+inline. Every :data:`FLUSH_EVERY` steps and at the end it writes its buffers with ``send_columns``.
 """
 
 from __future__ import annotations
 
-import queue
 import threading
 import time
 from collections.abc import Callable
@@ -32,7 +31,7 @@ from .columns import (
 )
 from .entities import AXIS_LENGTH, IMAGE, PHASE, TWIST_LABELS, _entity_part
 from .errors import RecordingError
-from .items import _STOP, _describe, _Image, _Links, _Phase, _Series, _Step
+from .items import _STOP, _describe, _Links, _Phase, _Series, _Step, _View
 
 #: Most vertices kept in the drawn camera path besides the latest centre (see :class:`_CameraPath`).
 MAX_PATH_VERTICES = 256
@@ -44,8 +43,8 @@ class _CameraPath:
     """The camera centres drawn as ``world/camera_path``, in constant time and memory per step.
 
     Every ``stride``-th centre is kept (the first one included); when more than ``max_vertices`` are kept,
-    every other one is dropped and the stride doubles. The strip logged at a step is the kept centres, then
-    the latest one when it is not kept: it starts at the start, ends at the camera, and has at most
+    every other one is dropped and the stride doubles. The strip drawn (:meth:`strip`) is the kept centres,
+    then the latest one when it is not kept: it starts at the start, ends at the camera, and has at most
     ``max_vertices + 1`` vertices, however long the run.
     """
 
@@ -56,10 +55,11 @@ class _CameraPath:
         self._stride = 1
         self._count = 0
 
-    def add(self, centre: np.ndarray) -> np.ndarray:
-        """Add the centre of the next step; return the strip to draw (a new ``(m, 3)`` array)."""
+    def add(self, centre: np.ndarray) -> None:
+        """Add the centre of the next step."""
         i = self._count
         self._count += 1
+        self._latest = np.array(centre, dtype=float).reshape(3)
         if i % self._stride == 0:
             self._xyz[self._n], self._step[self._n] = centre, i
             self._n += 1
@@ -68,13 +68,16 @@ class _CameraPath:
                 self._xyz[: self._n] = self._xyz[::2].copy()
                 self._step[: self._n] = self._step[::2].copy()
                 self._stride *= 2
-        if self._step[self._n - 1] == i:
+
+    def strip(self) -> np.ndarray:
+        """The strip to draw now, from the first centre to the latest (a new ``(m, 3)`` array)."""
+        if self._step[self._n - 1] == self._count - 1:
             return self._xyz[: self._n].copy()
-        return np.vstack([self._xyz[: self._n], np.reshape(centre, (1, 3))])
+        return np.vstack([self._xyz[: self._n], self._latest[None, :]])
 
 
 class _Writer:
-    """Turns steps into drawings, JPEG images and buffered series, and writes them (on the worker thread)."""
+    """Turns steps into drawings, JPEG images and buffered series, and writes them (in the worker)."""
 
     def __init__(self, rec: rr.RecordingStream, features: FeatureSet, K: Intrinsics, jpeg_quality: int) -> None:
         self.rec, self.features, self.K, self.jpeg_quality = rec, features, K, jpeg_quality
@@ -86,13 +89,16 @@ class _Writer:
         self._s_d: np.ndarray | None = None
         self._now: tuple[int, float] = (0, 0.0)
         self._steps = 0
+        self._in_view = False  # the latest step is a view step: its robot links are drawn
 
-    def handle(self, item: _Step | _Image | _Links | _Phase | _Series) -> None:
+    def handle(self, item: _Step | _View | _Links | _Phase | _Series) -> None:
         if isinstance(item, _Step):
             self._step(item)
-        elif isinstance(item, _Image):
-            self._now = (item.iteration, item.t)
-            self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(item.image))
+        elif isinstance(item, _View):
+            self._now = (item.step.iteration, item.step.t)
+            self._view(item.step)
+            if item.links is not None:
+                self._robot_view(item.links)
         elif isinstance(item, _Links):
             self._robot(item)
         elif isinstance(item, _Phase):
@@ -138,30 +144,38 @@ class _Writer:
         return buf.tobytes()
 
     def _step(self, st: _Step) -> None:
+        """Every step: the camera pose and the series; a view step (``st.view``) adds :meth:`_view`."""
         self._now = (st.iteration, st.t)
         M = st.wMc
         self._row("camera", lambda: _send_transforms(["world/camera"]), M)
         if self._steps == 0:
             self.rec.log("world/camera_start", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
-        path = self._path.add(M[:3, 3])
-        self._row("path", lambda: _send_one("world/camera_path", _strips3d_columns), path)
-        if st.image is not None:
-            self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(st.image))
-        self._drawing("current", st.s)
-        if self._s_d is None or not np.array_equal(st.s_d, self._s_d):  # a fixed s_d is drawn once
-            self._drawing("desired", st.s_d)
-            self._s_d = st.s_d
+        self._path.add(M[:3, 3])
+        self._in_view = st.view
+        if st.view:
+            self._view(st)
         self._row("error", lambda: _send_scalars(self.error_paths), st.error)
         self._row("error_norm", lambda: _send_scalars(["plots/error_norm"]), st.error_norm)
         self._row("T_S", lambda: _send_scalars([f"plots/T_S/{lab}" for lab in TWIST_LABELS]), st.T_S)
         if st.s_true is not None:
-            self._drawing("true", st.s_true)
             meas = self.features.error(st.s, st.s_true)
             self._row("measurement_error", lambda: _send_scalars(self.measurement_paths), meas)
         self._scalars(st.scalars)
         self._steps += 1
         if self._steps % FLUSH_EVERY == 0:
             self.flush(yield_gil=True)
+
+    def _view(self, st: _Step) -> None:
+        """What the 3D and image views draw at a step: the camera path, the image, the features."""
+        self._row("path", lambda: _send_one("world/camera_path", _strips3d_columns), self._path.strip())
+        if st.image is not None:
+            self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(st.image))
+        self._drawing("current", st.s)
+        if self._s_d is None or not np.array_equal(st.s_d, self._s_d):  # a fixed s_d is drawn once
+            self._drawing("desired", st.s_d)
+            self._s_d = st.s_d
+        if st.s_true is not None:
+            self._drawing("true", st.s_true)
 
     def _scalars(self, items: tuple[tuple[str, float], ...]) -> None:
         if not items:
@@ -171,6 +185,12 @@ class _Writer:
         self._row(("extra", names), lambda: _send_scalars(paths), [v for _, v in items])
 
     def _robot(self, links: _Links) -> None:
+        """Every step: the first link's path; at a view step, the links, the stick figure and the path drawn."""
+        self._base_path.add(links.poses[0, :3, 3])
+        if self._in_view:
+            self._robot_view(links)
+
+    def _robot_view(self, links: _Links) -> None:
         key = ("links", links.names)
         if key not in self._buffers:
             entities = [f"world/robot/{_entity_part(n)}" for n in links.names]
@@ -181,23 +201,29 @@ class _Writer:
         origins = links.poses[:, :3, 3]
         self._row("skeleton", lambda: _send_one("world/robot/skeleton", _strips3d_columns), origins)
         self._row("joints", lambda: _send_one("world/robot/joints", _joints_columns), (links.names, origins))
-        base = self._base_path.add(origins[0])
+        base = self._base_path.strip()
         self._row("base_path", lambda: _send_one("world/robot/base_path", _strips3d_columns), base)
 
 
-def _work(q: queue.Queue, writer: _Writer, fail: Callable[[str, Exception], None], drained: threading.Event) -> None:
-    """The worker thread: handle items in order until _STOP, then write what is buffered and set ``drained``.
-    After a failure, later items are drained unhandled (the caller never blocks on a full queue) and the rest
-    is still written."""
-    failed = False
-    while (item := q.get()) is not _STOP:
-        if failed:
+def _work(
+    next_item: Callable[[], object], writer: _Writer, fail: Callable[[str, Exception], None], drained: threading.Event
+) -> None:
+    """The worker's loop (a thread's, or the recording process's): handle the batches of items in order until
+    ``next_item`` returns _STOP, then write what is buffered and set ``drained``. After a failure, later items
+    are drained unhandled (the caller never blocks on a full queue) and the rest is still written."""
+    failed, last = False, -1
+    while (batch := next_item()) is not _STOP:
+        if batch.seq <= last:  # handed over again after an interruption
             continue
-        try:
-            writer.handle(item)
-        except Exception as exc:
-            failed = True
-            fail(_describe(item), exc)
+        last = batch.seq
+        for item in batch.items:
+            if failed:
+                break
+            try:
+                writer.handle(item)
+            except Exception as exc:
+                failed = True
+                fail(_describe(item), exc)
     try:  # after a failure too: the file keeps what was logged before it
         writer.flush()
     except Exception as exc:
