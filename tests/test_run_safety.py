@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vservo_sim import cli, commands
@@ -176,21 +177,56 @@ def test_summary_json_is_strict_and_says_why_a_number_is_missing(tmp_path):
     assert set(s["missing"]) == {"plant.cond_max", "plant.ratios[1]"} and "nan" in s["missing"]["plant.cond_max"]
 
 
-def test_a_failing_write_never_leaves_the_previous_summary_beside_the_new_trace(tmp_path, monkeypatch):
-    """When the summary cannot be written after the trace was, the folder holds no summary of an older run."""
+def test_a_full_disk_is_one_line_exit_2_and_never_leaves_the_previous_summary_beside_the_new_trace(
+    tmp_path, monkeypatch, capsys
+):
+    """When the summary cannot be written after the trace was (a full disk): exit 2, one line naming the file
+    and the reason, and the folder holds no summary of an older run."""
     from vservo_sim import outputs
 
     out = tmp_path / "o"
     assert cli.main(["run", "rigid", "--quiet", "--out", str(out)]) == 0
+    write = outputs._write_then_rename
 
-    def full_disk(*a, **k):
-        raise OSError(28, "No space left on device")
+    def full_disk(path, fill):
+        if path.name == "summary.json":
+            raise OSError(28, "No space left on device")
+        return write(path, fill)
 
-    monkeypatch.setattr(outputs, "write_json", full_disk)
-    with pytest.raises(OSError):
-        cli.main(["run", "prismatic", "--quiet", "--out", str(out)])
+    monkeypatch.setattr(outputs, "_write_then_rename", full_disk)
+    capsys.readouterr()
+    assert cli.main(["run", "prismatic", "--quiet", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"vservo-sim: cannot write {out / 'summary.json'}: No space left on device"
+    ]
     assert not (out / "summary.json").exists()
     assert "e_5" in (out / "trace.csv").read_text().splitlines()[0]  # the new run's trace (six features)
+
+
+def test_a_recorder_that_fails_mid_run_ends_the_run_with_status_error_naming_it(tmp_path):
+    """The recording process killed during a run: the run stops with status error, its message says the
+    recording failed and how, and the run's result up to there is whole."""
+    import signal
+
+    from vservo_sim.plants import make_plant
+    from vservo_sim.record import Recorder
+    from vservo_sim.runner import run
+    from vservo_sim.scenario import load_scenario
+
+    sc = load_scenario("rigid", {"task.stop.at_convergence": False, "task.stop.max_iterations": 3000})
+    plant = make_plant(sc, ideal=True)
+    rec = Recorder(tmp_path / "r.rrd", scenario_name=sc.name, features=sc.features, targets=sc.targets,
+                   intrinsics=plant.intrinsics, wMo=plant.wMo)  # fmt: skip
+
+    def kill_at_100(i: int, en: float) -> None:
+        if i == 100:
+            os.kill(rec._sink.pid, signal.SIGKILL)
+            rec._sink._proc.wait(10)
+
+    result = run(sc, plant=plant, recorder=rec, progress=kill_at_100)
+    assert result.status == "error"
+    assert "RecordingError" in result.summary["message"] and "killed by signal 9" in result.summary["message"]
+    assert 100 < len(result.iters) < 3000 and np.all(np.isfinite(result.error_norm))
 
 
 def test_a_run_lost_at_the_start_writes_strict_json_with_the_reason(tmp_path):
@@ -336,3 +372,36 @@ def test_an_interrupted_rendered_run_keeps_everything(tmp_path):
     assert len((out / "trace.csv").read_text().strip().splitlines()) == s["iterations"] + 1
     verify = subprocess.run([str(RERUN), "rrd", "verify", str(out / "run.rrd")], capture_output=True, env=ENV)
     assert verify.returncode == 0, verify.stderr
+
+
+def test_a_recording_that_fails_at_close_is_one_line_exit_2_and_the_other_outputs_are_written(
+    tmp_path, monkeypatch, capsys
+):
+    """The recording process gone when the run closes its recording: exit 2, one line naming --rrd and how
+    the recording ended; the summary and trace are written, and the recording is kept where it stopped."""
+    import signal
+
+    from vservo_sim import commands
+
+    make = commands._recorder
+
+    def recorder(sc, plant, path):
+        rec = make(sc, plant, path)
+        close = rec.close
+
+        def killed_then_closed(summary=None) -> None:
+            os.kill(rec._sink.pid, signal.SIGKILL)
+            rec._sink._proc.wait(10)
+            close(summary)
+
+        rec.close = killed_then_closed
+        return rec
+
+    monkeypatch.setattr(commands, "_recorder", recorder)
+    out, rrd = tmp_path / "o", tmp_path / "run.rrd"
+    capsys.readouterr()
+    assert cli.main(["run", "rigid", "--quiet", "--max-iter", "20", "--out", str(out), "--rrd", str(rrd)]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"vservo-sim: --rrd: {rrd}: recording failed at close: ") and "signal 9" in line
+    assert strict(out / "summary.json")["status"] == "max_iterations" and (out / "trace.csv").exists()
+    assert rrd.exists() and not list(tmp_path.glob(".run.*.rrd.part"))

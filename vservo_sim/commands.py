@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
+from .errors import InputError, OutputWriteError, RecordingError
 from .interrupt import RunInterrupted, interruptible
 from .outputs import OutputLock, check_file_path, check_out_dir, remove_stale, write_outputs
 from .phases import check_phases
@@ -97,8 +97,15 @@ class _Outputs:
         draw the report from the finished recording."""
         try:
             if recorder is not None:
-                recorder.close(None if result is None else result.summary)
-                os.replace(self.rrd_tmp, self.rrd)
+                try:
+                    recorder.close(None if result is None else result.summary)
+                except RecordingError as exc:  # the file is finished up to the failure: keep it, and say so
+                    os.replace(self.rrd_tmp, self.rrd)
+                    raise OutputWriteError(f"--rrd: {self.rrd}: {exc}") from exc
+                try:
+                    os.replace(self.rrd_tmp, self.rrd)
+                except OSError as exc:
+                    raise OutputWriteError(f"--rrd: cannot write {self.rrd}: {exc.strerror or exc}") from exc
             elif self.rrd_tmp is not None:
                 self.rrd_tmp.unlink(missing_ok=True)
         finally:

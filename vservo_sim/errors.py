@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["VservoError", "InputError", "OutputPathError", "UserError"]
+__all__ = ["VservoError", "InputError", "OutputPathError", "OutputWriteError", "RecordingError", "UserError"]
 
 
 class VservoError(Exception):
@@ -16,6 +16,18 @@ class InputError(VservoError, ValueError):
 
 class OutputPathError(InputError):
     """An output path (``--out``, ``--rrd``, ``--report``) cannot be written; found before the run starts."""
+
+
+class OutputWriteError(OutputPathError):
+    """An output could not be written once the run had ended (a full disk, a folder removed meanwhile): the
+    message names the file and the reason; the outputs written before it are whole, and none is left half
+    written."""
+
+
+class RecordingError(VservoError, ValueError):
+    """Input that cannot be recorded (wrong sizes, an image of the wrong shape, a closed recorder), or a
+    failure of the recording worker (:mod:`vservo_sim.record`). A run whose recorder fails ends with status
+    ``error`` and says so."""
 
 
 #: The former name of :class:`InputError`.

@@ -23,7 +23,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .errors import OutputPathError
+from .errors import OutputPathError, OutputWriteError
 from .geometry import DOF_NAMES
 from .runner import RunResult
 
@@ -156,6 +156,15 @@ def _umask() -> int:
 
 
 def _atomic_write(path: Path, write) -> None:
+    """``write(fh)`` into a temporary file beside ``path``, then renamed onto it: ``path`` is either its old
+    self or whole. An OSError (a full disk) is an :class:`OutputWriteError` naming ``path``."""
+    try:
+        _write_then_rename(path, write)
+    except OSError as exc:
+        raise OutputWriteError(f"cannot write {path}: {exc.strerror or exc}") from exc
+
+
+def _write_then_rename(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would make the outputs private

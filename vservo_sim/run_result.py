@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .errors import RecordingError
 from .features import DegenerateGeometryError
 from .filters import FilterError
 from .sim.plant import Plant
@@ -16,8 +17,11 @@ from .task import TaskError
 
 __all__ = ["RunResult", "STATUSES", "PLANT_STOPS"]
 
-#: Errors of the control law that end a run with status ``error`` (anything else is a bug and propagates).
-RUN_ERRORS = (TaskError, DegenerateGeometryError, FilterError, np.linalg.LinAlgError, FloatingPointError)
+#: Errors that end a run with status ``error`` (anything else is a bug and propagates): the control law's, and
+#: a recorder's failure (the run cannot give what was asked of it).
+RUN_ERRORS = (
+    TaskError, DegenerateGeometryError, FilterError, np.linalg.LinAlgError, FloatingPointError, RecordingError,
+)  # fmt: skip
 
 #: Plant stops that are run statuses of their own (anything else a plant reports is ``error``).
 PLANT_STOPS = ("joint_limit", "singular", "collision", "slip")

@@ -12,8 +12,8 @@ handler that raises in the caller (the run's interruption) cannot cut a frame.
 The pipe carries frames: ``<meta length, buffer count, buffer lengths...>`` (little-endian u64), a pickle
 (protocol 5) and its out-of-band buffers. The first frame is the :class:`~.scene.Opening`; the child answers
 ``ready`` once the file is open with its static scene (or says why it cannot), then handles the batches in
-order until :class:`~.items._Close`. A failure of its writer is reported at once (``failed``) and the rest is drained, as
-by the thread worker. The child ignores SIGINT and SIGTERM (a terminal's Ctrl-C reaches the whole process
+order until :class:`~.items._Close`. A failure of its writer is reported at once (``failed``) and the rest
+is drained, as by the thread worker. The child ignores SIGINT and SIGTERM (a terminal's Ctrl-C reaches the whole process
 group): the caller's ``close`` finishes the file. If the caller dies, the pipe ends and the child finishes the
 file with what it got, without a summary (replay calls it incomplete).
 
