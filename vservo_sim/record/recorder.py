@@ -33,6 +33,8 @@ VIEW_EVERY = 4
 #: Where the writer runs (``Recorder(worker=...)``).
 WORKERS = ("process", "thread", "inline")
 Worker = Literal["process", "thread", "inline"]
+#: The default worker: the recording's own process where pipes can be handed to a child (POSIX), else a thread.
+DEFAULT_WORKER: Worker = "process" if os.name == "posix" else "thread"
 
 
 class Recorder:
@@ -51,9 +53,9 @@ class Recorder:
             first included), and at the last step at :meth:`close`; 1 logs it at every step. The series
             (errors, ``T_S``, extras) and the camera pose are logged at every step.
         worker: where the drawing, encoding and writing happen, with the same content: ``"process"`` (the
-            default) in the recording's own process at a lower priority (:mod:`.child`: the control loop
-            only serialises its steps), ``"thread"`` on a worker thread of this process, ``"inline"`` inside
-            the ``log_*`` calls.
+            default on POSIX systems) in the recording's own process at a lower priority (:mod:`.child`: the
+            control loop only pickles its batches), ``"thread"`` on a worker thread of this process,
+            ``"inline"`` inside the ``log_*`` calls.
     """
 
     def __init__(
@@ -68,7 +70,7 @@ class Recorder:
         jpeg_quality: int = 85,
         image_plane_distance: float = 0.1,
         view_every: int = VIEW_EVERY,
-        worker: Worker = "process",
+        worker: Worker = DEFAULT_WORKER,
     ) -> None:
         if not 1 <= int(jpeg_quality) <= 100:
             raise RecordingError(f"jpeg_quality must be in [1, 100], got {jpeg_quality}")
