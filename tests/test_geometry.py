@@ -17,6 +17,7 @@ from vservo_sim.geometry import (
     screw_at,
     skew,
     thetau,
+    wrap_angle,
 )
 
 
@@ -108,3 +109,13 @@ def test_a_pose_of_the_wrong_shape_is_rejected_with_its_shape():
     """A 3x3 'pose' raises ValueError naming the shape."""
     with pytest.raises(ValueError, match=r"\(3, 3\)"):
         as_matrix(np.eye(3))
+
+
+def test_wrap_angle_of_a_scalar_is_the_array_path_bit_for_bit():
+    """The scalar fast path (Python's float %) gives the very bits of the array path (np.mod), edges included."""
+    rng = np.random.default_rng(1)
+    edges = [np.pi, -np.pi, 0.0, -0.0, 3 * np.pi, -3 * np.pi, 2 * np.pi, 1e-300, -1e-300, np.nextafter(np.pi, 4.0)]
+    xs = np.concatenate([rng.uniform(-50.0, 50.0, 20000), edges])
+    scalars = np.array([wrap_angle(float(x)) for x in xs] + [wrap_angle(x) for x in xs])
+    assert np.array_equal(np.tile(wrap_angle(xs), 2).view(np.int64), scalars.view(np.int64))
+    assert all(-np.pi <= w <= np.pi for w in scalars)  # -pi where rounding makes the modulo 2 pi exactly

@@ -12,6 +12,8 @@ SE(3) exp/log come from Pinocchio (``exp6``/``log6``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -39,6 +41,8 @@ DOF_NAMES: tuple[str, ...] = ("vx", "vy", "vz", "wx", "wy", "wz")
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Wrap angles to (-pi, pi]."""
+    if type(a) is float or type(a) is np.float64:  # a scalar: Python's float % is np.mod's floor modulo, bit for bit
+        return math.pi - (math.pi - float(a)) % (2.0 * math.pi)
     w = np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
     return float(w) if np.ndim(w) == 0 else w
 

@@ -58,7 +58,9 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     if image.ndim == 3:
         if image.shape[2] != 3:
             raise ValueError(f"expected an RGB image (H, W, 3), got shape {image.shape}")
-        image = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
+        if image.strides[1:] != (3 * image.itemsize, image.itemsize):  # cv2 takes rows at any stride, not pixels
+            image = np.ascontiguousarray(image)
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
     elif image.ndim != 2:
         raise ValueError(f"expected an RGB (H, W, 3) or grey (H, W) image, got shape {image.shape}")
     return image.astype(np.float32, copy=False)
