@@ -109,7 +109,7 @@ def measure(sc, iterations: int, record: bool, view_every: int | None, worker: s
             rec = _TimedRecorder(inner)
             t0 = time.perf_counter()
             res = runner.run(sc, plant=plant, max_iterations=iterations, recorder=rec)
-            if inner is not None:  # the background writer's backlog counts: drain it inside the timing
+            if inner is not None:  # the worker's backlog counts: drain it inside the timing
                 inner.close()
             wall = time.perf_counter() - t0
         n = max(res.summary["iterations"], 1)

@@ -3,7 +3,8 @@
 Default: one ideal cylinder run (``vservo-sim run cylinder --ideal --rrd``: the free camera, exact features,
 no image) of ``--iterations`` (30,000) iterations with the recorder, and the same run without it. Printed:
 the cost per step over iterations 1..W and over N-W+1..N (W = ``--window``, 1,000), as wall time and as the
-process's CPU time (which counts the recorder's worker thread and Rerun's own threads), and their ratio
+process's CPU time (a worker thread's and Rerun's threads included; the recording process's CPU, the default
+worker's, is printed apart), and their ratio
 (last / first: 1.0 means the recorder's cost per step does not grow with the run; target <= 1.2), beside the
 ideal step's cost without recording over the same windows. Then the close time and the file size. Each
 run is repeated ``--repeat`` times (3), alternating with and without recording; the run with the median
@@ -17,9 +18,10 @@ issue measured about 600 s for 30,000.
 per step (caller side: ``log_step`` + ``log_robot``), the drain at ``close``, the total and the file size
 per 100 frames, in three cases per image setting:
 
-- ``inline``: ``Recorder(..., background=False)``: drawing, JPEG and writing inside ``log_step``;
-- ``background``: the default: ``log_step`` copies into a queue and a worker thread does the rest;
-- ``loop``: ``background`` inside a loop whose other work is a MuJoCo render, timed against the same loop
+- ``inline``: ``Recorder(..., worker="inline")``: drawing, JPEG and writing inside ``log_step``;
+- ``thread``: ``worker="thread"``: ``log_step`` copies into a batch, a worker thread does the rest;
+- ``process``: the default (``worker="process"``): the batch goes to the recording's own process;
+- ``loop``: each of them inside a loop whose other work is a MuJoCo render, timed against the same loop
   without recording.
 
 The synthetic image changes every frame (a moving disc and line on a shaded background, plus mild sensor
@@ -99,8 +101,8 @@ class Render:
 
 
 def run(steps: int, out: Path, mode: str, image_at: Callable[[int], np.ndarray | None]) -> dict:
-    """Log ``steps`` steps (``mode``: none, inline or background), each after ``image_at(i)`` (a render or a
-    prepared frame, or None). Times in ms per step, but ``close`` in ms."""
+    """Log ``steps`` steps (``mode``: none, or the recorder's worker: inline, thread, process), each after
+    ``image_at(i)`` (a render or a prepared frame, or None). Times in ms per step, but ``close`` in ms."""
     pts = [Point(p) for p in ([-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0])]
     fs = FeatureSet(pts)
     fs.set_desired_pose(pose([0, 0, 0.5]))
@@ -109,7 +111,7 @@ def run(steps: int, out: Path, mode: str, image_at: Callable[[int], np.ndarray |
     if mode != "none":
         rec = Recorder(
             path, scenario_name="bench", features=fs, targets=pts, intrinsics=K, wMo=np.eye(4),
-            background=mode == "background",
+            worker=mode,
         )  # fmt: skip
     caller = np.zeros(steps)
     t0 = time.perf_counter()
@@ -149,6 +151,7 @@ def long_run(iterations: int, window: int, rrd: Path | None) -> dict:
     sc = load_scenario("cylinder", {"task.stop.at_convergence": False})
     plant, task = runner.make_plant(sc, ideal=True), runner.make_task(sc)
     rec = None
+    child0 = _children_cpu()
     if rrd is not None:
         rec = Recorder(
             rrd, scenario_name=sc.name, features=sc.features, targets=sc.targets,
@@ -167,6 +170,8 @@ def long_run(iterations: int, window: int, rrd: Path | None) -> dict:
     if rec is not None:
         rec.close()
     close = time.perf_counter() - c0
+    child = (_children_cpu() - child0) / (iterations + 1)  # the recording process, reaped by close
+    child = (_children_cpu() - child0) / (iterations + 1)  # the recording process, reaped by close
 
     def per_step(a: int, b: int) -> tuple[float, float]:
         (w0, c0), (w1, c1) = stamps[a], stamps[b]
@@ -177,7 +182,16 @@ def long_run(iterations: int, window: int, rrd: Path | None) -> dict:
         "last": per_step(iterations - window, iterations),
         "close": close,
         "MB": rrd.stat().st_size / 1e6 if rrd is not None else float("nan"),
+        "child_cpu": child,
     }
+
+
+def _children_cpu() -> float:
+    """CPU seconds of this process's reaped children (a recording process once closed)."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def _median_ratio(runs: list[dict]) -> dict:
@@ -210,6 +224,7 @@ def print_long_run(iterations: int, window: int, repeat: int, d: Path) -> None:
         f"CPU {(c0 - q0) * 1e6:.1f} -> {(c1 - q1) * 1e6:.1f} us; close {recorded['close'] * 1e3:.0f} ms; "
         f"file {recorded['MB']:.1f} MB"
     )
+    print(f"the recording process's own CPU (outside the run's process): {recorded['child_cpu'] * 1e6:.1f} us per step")
 
 
 def _median(results: list[dict]) -> dict:
@@ -228,12 +243,12 @@ def print_synthetic(steps: int, rounds: int, d: Path) -> None:
     print(f"{steps} steps, 4 points, 6 qdot + cond(J) + {len(LINKS)} link poses per step, 640x480")
     print(f"{'case':40s} {'caller':>7s} {'p95':>7s} {'close':>7s} {'total':>7s} {'MB/100':>7s}")
     for label, at in (("no image", lambda i: None), ("JPEG q85", lambda i: frames[i])):
-        for mode in ("inline", "background"):
+        for mode in ("inline", "thread", "process"):
             print(_row(f"recording only, {label}, {mode}", run(steps, d, mode, at)))
     render = Render()
     try:
         for label, keep in (("no image", False), ("JPEG q85", True)):
-            results: dict[str, list[dict]] = {m: [] for m in ("none", "inline", "background")}
+            results: dict[str, list[dict]] = {m: [] for m in ("none", "inline", "thread", "process")}
             for _ in range(rounds):  # alternated: a neighbour's load hits every mode alike
                 for mode, rs in results.items():
                     rs.append(run(steps, d, mode, render.source(keep)))
