@@ -7,7 +7,8 @@ projection and, where L is rebuilt, the true 3D terms (:mod:`.batch_features`); 
 image or leaves the image; the perturbed ``s``; ``e_s = s - s_d`` (angles wrapped); the stop tests; ``L+`` (and
 ``I - L+ L``) from one batched SVD; ``T_S = -lambda L+ e_s`` plus the secondary task (Eqs. 42-47); the velocity
 limits; ``cMo <- exp(-T_S dt) cMo`` (:mod:`.batch_lie`; the single run integrates ``wMc <- wMc exp(T_S dt)``
-and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more.
+and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more. The poses
+are kept as their top rows ``[R | t]`` (N x 3 x 4): one product projects grouped points, one composes.
 
 Each run's trace equals the single-run loop's (same statuses, iterations, errors, twists, poses; the floating
 values to rounding, tested to 1e-12). Options the batch cannot reproduce exactly are refused with a
@@ -193,6 +194,7 @@ class _Loop:
         # the shared task: L at s_d, its pseudo-inverse and projector (reduced to the allowed motions)
         self.S = task.S
         self.K_d, self.P_d = task.desired.K, task.desired.P
+        self.K_dT = np.ascontiguousarray(self.K_d.T)
         Ld_red = task.L_d if self.S is None else task.L_d @ self.S
         sv = np.linalg.svd(Ld_red, compute_uv=False)
         self.cond_d = sv[0] / sv[-1] if sv[-1] > RANK_RTOL * sv[0] else np.inf
@@ -201,8 +203,8 @@ class _Loop:
     # ---- per-run results -------------------------------------------------------------------------------
     def _end(self, rows: np.ndarray, status: str, it: int, messages: list[str] | None = None) -> None:
         runs = self.idx[rows]
-        self.final_en[runs], self.max_dist[runs] = self.r_en[rows], self.r_maxd[rows]
-        self.final_cMo[runs] = batch_lie.pose(self.r_R[rows], self.r_t[rows])
+        self.final_en[runs], self.max_dist[runs] = self.r_en[rows], np.sqrt(self.r_maxd2[rows])
+        self.final_cMo[runs] = batch_lie.pose(self.r_P[rows])
         for j, r in enumerate(runs):
             self.status[r] = status
             if messages is not None:
@@ -212,9 +214,9 @@ class _Loop:
     def _drop(self, keep: np.ndarray) -> None:
         if keep.all():
             return
-        self.idx, self.R, self.t, self.X = self.idx[keep], self.R[keep], self.t[keep], self.X[keep]
-        self.r_en, self.r_R, self.r_t, self.r_maxd = self.r_en[keep], self.r_R[keep], self.r_t[keep], self.r_maxd[keep]
-        self.r_lam = self.r_lam[keep]
+        self.idx, self.P, self.X = self.idx[keep], self.P[keep], self.X[keep]
+        self.r_en, self.r_P, self.r_maxd2 = self.r_en[keep], self.r_P[keep], self.r_maxd2[keep]
+        self.r_neglam = self.r_neglam[keep]
         self._prev = tuple(a[keep] for a in self._prev)
         if self.noise_buf is not None:
             self.noise_buf = self.noise_buf[keep]
@@ -243,33 +245,38 @@ class _Loop:
         sc, stop = self.sc, self.sc.stop
         thr, div, dt = stop.error_sq_below, stop.diverge_above, sc.dt
         self.idx = np.arange(self.N)
-        self.R, self.t = np.ascontiguousarray(self.starts[:, :3, :3]), np.ascontiguousarray(self.starts[:, :3, 3])
+        self.P = np.ascontiguousarray(self.starts[:, :3])  # [R | t] of cMo
         self.X = np.zeros((self.N, 6))
-        self.r_en, self.r_R, self.r_t, self.r_maxd = np.full(self.N, np.nan), self.R, self.t, np.zeros(self.N)
-        self._prev = (self.r_en, self.r_R, self.r_t, self.r_maxd)
-        self.r_lam = self.lam.copy()
+        self.r_en, self.r_P, self.r_maxd2 = np.full(self.N, np.nan), self.P, np.zeros(self.N)
+        self._prev = (self.r_en, self.r_P, self.r_maxd2)
+        self.r_neglam = -self.lam
         noisy = (self.noise_n > 0).any()
         self.rngs = [np.random.default_rng(int(s)) for s in self.seed] if noisy else []
         self.noise_buf = np.zeros((self.N, _NOISE_BLOCK, self.k)) if noisy else None
+        own_L = bool((self.mode != 0).any())  # some runs rebuild L (current, mean): else none ever does
+        one_part = len(self.parts) == 1
         t_plant = t_task = 0.0
         for it in range(self.n_max + 1):
             if self.idx.size == 0:
                 break
             self.cost += self.idx.size
-            R, tr = self.R, self.t
+            P = self.P
             M = self.idx.size
-            s_true = np.empty((M, self.k))
             lost: dict[int, str] = {}
-            for ev, sl in self.parts:
-                s_true[:, sl], bad = ev.project(R, tr)
-                for i, m in bad.items():
-                    lost.setdefault(i, m)
-            needL = self.mode[self.idx] != 0
+            if one_part:
+                s_true, lost = self.parts[0][0].project(P)
+            else:
+                s_true = np.empty((M, self.k))
+                for ev, sl in self.parts:
+                    s_true[:, sl], bad = ev.project(P)
+                    for i, m in bad.items():
+                        lost.setdefault(i, m)
+            needL = self.mode[self.idx] != 0 if own_L else None
             terms = []
-            if needL.any():
+            if needL is not None and needL.any():
                 rows = np.flatnonzero(needL)
                 for ev, _ in self.parts:
-                    tm, bad = ev.terms(R[rows], tr[rows])
+                    tm, bad = ev.terms(P[rows])
                     terms.append(tm)
                     for j, m in bad.items():
                         lost.setdefault(int(rows[j]), m)
@@ -288,25 +295,28 @@ class _Loop:
             if lost:  # lost at this observation: nothing recorded, the pose where it was lost is kept
                 rows = np.fromiter(lost, dtype=np.int64)
                 self._end(rows, "lost", it, list(self._lost(lost, t_plant).values()))
-                self.final_cMo[self.idx[rows]] = batch_lie.pose(R[rows], tr[rows])  # where it was lost
+                self.final_cMo[self.idx[rows]] = batch_lie.pose(P[rows])  # where it was lost
                 going[rows] = False
-            self._record(going, e, en, R, tr)
+            self._record(going, not lost, e, en, P)
             ended = np.zeros(M, dtype=bool)  # recorded, then stopped: counted in the trace (as run())
-            diverged = going & ~(en < div)
-            if diverged.any():
-                rows = np.flatnonzero(diverged)
-                why = [f"||s - s_d|| = {en[j]:.3g} >= {div:g} at iteration {it}" for j in rows]
-                self._end(rows, "diverged", it, why)
-                going &= ~diverged
-                ended |= diverged
-            conv = going & (en * en < thr)
-            if conv.any():
-                first = conv & (self.converged_at[self.idx] < 0)
-                self.converged_at[self.idx[first]] = it
-            if stop.at_convergence and conv.any():
-                self._end(np.flatnonzero(conv), "converged", it)
-                going &= ~conv
-                ended |= conv
+            if not en.max() < div:  # one reduction when none diverges (a NaN goes on to the test)
+                diverged = going & ~(en < div)
+                if diverged.any():
+                    rows = np.flatnonzero(diverged)
+                    why = [f"||s - s_d|| = {en[j]:.3g} >= {div:g} at iteration {it}" for j in rows]
+                    self._end(rows, "diverged", it, why)
+                    going &= ~diverged
+                    ended |= diverged
+            en_min = np.fmin.reduce(en)  # the smallest error of a row (NaN ignored); en >= 0, so its square is
+            if en_min * en_min < thr:  # the smallest ||e||^2: one reduction when none has converged
+                conv = going & (en * en < thr)
+                if conv.any():
+                    first = conv & (self.converged_at[self.idx] < 0)
+                    self.converged_at[self.idx[first]] = it
+                if stop.at_convergence and conv.any():
+                    self._end(np.flatnonzero(conv), "converged", it)
+                    going &= ~conv
+                    ended |= conv
             if it == self.n_max:
                 self._end(np.flatnonzero(going), "max_iterations", it)
                 ended |= going
@@ -317,17 +327,18 @@ class _Loop:
                 self._drop(going)
                 break
             if not going.all():
-                terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
-                e, s, needL = e[going], s[going], needL[going]
+                if needL is not None:
+                    terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
+                    needL = needL[going]
+                e, s = e[going], s[going]
             self._drop(going)
             T = self._control(e, s, terms, needL, t_task, it)
             if self.idx.size == 0:
                 break
-            Tdt = T * dt
-            self.X += Tdt
-            Re, pe = batch_lie.exp6_rt(-Tdt)  # exp(T dt)^-1 = exp(-T dt)
-            self.t = (Re @ self.t[:, :, None])[:, :, 0] + pe
-            self.R = Re @ self.R
+            mTdt = T * -dt  # -T dt: exp(T dt)^-1 = exp(-T dt)
+            if self.sec is not None:
+                self.X -= mTdt  # X + T dt, the integral the secondary task reads
+            self.P = batch_lie.compose(batch_lie.exp34(mTdt), self.P)
             t_plant += dt
             t_task += dt
         for r in range(self.N):
@@ -335,45 +346,45 @@ class _Loop:
                 self.status[r] = "converged"
         return self._result(time.perf_counter() - wall0)
 
-    def _record(self, going: np.ndarray, e, en, R, t) -> None:
+    def _record(self, going: np.ndarray, all_going: bool, e, en, P) -> None:
         """This observation becomes each going row's last recorded one (row state; the results are written
         when a run ends). The previous one is kept for a row whose step then fails."""
-        self._prev = (self.r_en, self.r_R, self.r_t, self.r_maxd)
-        dist = np.sqrt((t * t).sum(axis=1))  # |cMo t|: the camera's distance to the object origin
-        if going.all():
-            self.r_en, self.r_R, self.r_t, self.r_maxd = en, R, t, np.maximum(self.r_maxd, dist)
+        self._prev = (self.r_en, self.r_P, self.r_maxd2)
+        t = P[:, :, 3]
+        d2 = np.einsum("ij,ij->i", t, t)  # |cMo t|^2: the squared distance to the object origin (sqrt at the end)
+        if all_going:
+            self.r_en, self.r_P, self.r_maxd2 = en, P, np.maximum(self.r_maxd2, d2)
         else:
             self.r_en = np.where(going, en, self.r_en)
-            self.r_R = np.where(going[:, None, None], R, self.r_R)
-            self.r_t = np.where(going[:, None], t, self.r_t)
-            self.r_maxd = np.where(going, np.maximum(self.r_maxd, dist), self.r_maxd)
+            self.r_P = np.where(going[:, None, None], P, self.r_P)
+            self.r_maxd2 = np.where(going, np.maximum(self.r_maxd2, d2), self.r_maxd2)
         if self.trace:
             rows = np.flatnonzero(going)
             runs = self.idx[rows]
             n = self.n[runs]
             self.E[runs, n], self.EN[runs, n] = e[rows], en[rows]
-            self.CM[runs, n] = batch_lie.pose(R[rows], t[rows])
+            self.CM[runs, n] = batch_lie.pose(P[rows])
 
     def _fail(self, rows: np.ndarray, messages: list[str], it: int) -> None:
         """Rows whose L or its pseudo-inverse failed: status error, this observation not counted (as run())."""
         restored = []
-        for now, before in zip((self.r_en, self.r_R, self.r_t, self.r_maxd), self._prev):  # aligned by _drop
+        for now, before in zip((self.r_en, self.r_P, self.r_maxd2), self._prev):  # aligned by _drop
             now = now.copy()
             now[rows] = before[rows]
             restored.append(now)
-        self.r_en, self.r_R, self.r_t, self.r_maxd = restored
+        self.r_en, self.r_P, self.r_maxd2 = restored
         self._end(rows, "error", it, messages)
 
     def _control(self, e, s, terms, needL, t_task, it) -> np.ndarray:
         """``T_S`` for the rows still going (Eqs. 42-47). Rows whose L fails end in ``error`` and are dropped."""
         M = e.shape[0]
         n = self.K_d.shape[0]
-        cond = np.full(M, self.cond_d)
-        E = e @ self.K_d.T  # desired L: one product for all rows; rows with their own L are redone below
-        K = P = None
-        rows = np.flatnonzero(needL)
+        E = e @ self.K_dT  # desired L: one product for all rows; rows with their own L are redone below
+        P = None
+        rows = np.flatnonzero(needL) if needL is not None else np.zeros(0, dtype=np.int64)
         errors: dict[int, str] = {}
         if rows.size:
+            cond = np.full(M, self.cond_d)
             L = np.empty((rows.size, self.k, 6))
             for (ev, sl), tm in zip(self.parts, terms):
                 L[:, sl], bad = ev.interaction(s[rows][:, sl], tm)
@@ -414,11 +425,11 @@ class _Loop:
             if P is not None:
                 Pg[rows], dedt[rows] = _mv(P, gs[rows]), _mv(P, dg[rows])
             E = E + Pg
-        lam = self.r_lam[:, None]
-        T = -lam * E if dedt is None else -lam * E - dedt
+        neglam = self.r_neglam[:, None]
+        T = neglam * E if dedt is None else neglam * E - dedt
         if self.S is not None:
             T = T @ self.S.T
-        limited = np.zeros(M, dtype=bool)
+        limited = None
         if self.limits is not None:
             r = np.max(np.abs(T) / self.limits.vmax, axis=1)
             limited = r > 1.0
@@ -427,21 +438,29 @@ class _Loop:
                     T[limited] = T[limited] / r[limited, None]
                 else:
                     T[limited] = np.clip(T[limited], -self.limits.vmax, self.limits.vmax)
+        if not errors:  # the usual case: every row steps
+            if limited is not None:
+                self.hits[runs[limited]] += 1
+            if self.trace:
+                self.TS[runs, self.n[runs]] = T
+                if limited is not None:
+                    self.LIM[runs, self.n[runs]] = limited
+                self.n[runs] += 1
+            return T
         ok = np.ones(M, dtype=bool)
-        if errors:
-            bad_rows = np.fromiter(errors, dtype=np.int64)
-            self._fail(bad_rows, list(errors.values()), it)
-            ok[bad_rows] = False
-        if self.limits is not None:
+        bad_rows = np.fromiter(errors, dtype=np.int64)
+        self._fail(bad_rows, list(errors.values()), it)
+        ok[bad_rows] = False
+        if limited is not None:
             self.hits[runs[ok & limited]] += 1
         if self.trace:
             g = runs[ok]
-            self.TS[g, self.n[g]], self.LIM[g, self.n[g]] = T[ok], limited[ok]
+            self.TS[g, self.n[g]] = T[ok]
+            if limited is not None:
+                self.LIM[g, self.n[g]] = limited[ok]
             self.n[g] += 1
-        if not ok.all():
-            self._drop(ok)
-            T = T[ok]
-        return T
+        self._drop(ok)
+        return T[ok]
 
     def _result(self, wall: float) -> BatchResult:
         stepped = (self.mode == 0) & (self.iterations > 0)  # the desired L drove at least one step

@@ -8,7 +8,7 @@ One evaluator per feature of a :class:`~vservo_sim.features.FeatureSet`, chosen 
 - any other feature (segment, circle, sphere, a selection, ...) is evaluated pose by pose with its own
   ``project`` / ``terms`` / ``interaction_from``, so that a batch accepts every feature, exactly.
 
-Each evaluator answers for poses given as ``R`` (N x 3 x 3) and ``t`` (N x 3) of ``cMo``:
+Each evaluator answers for poses given as the top rows ``P = [R | t]`` (N x 3 x 4, contiguous) of ``cMo``:
 ``project -> (s, lost)`` with ``lost`` a dict ``{run: message}`` of the poses where the feature has no image
 (as :class:`DegenerateGeometryError` says in the single run); ``terms -> (terms, lost)`` (an array, or a list
 for the per-pose ones); ``interaction(s, terms) -> (L, errors)`` (N x k x 6) from observed features and true
@@ -30,10 +30,16 @@ from ..visibility import FieldOfView
 __all__ = ["evaluators", "PointsBatch", "LineBatch", "CylinderBatch", "PerPose"]
 
 
-def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``R_m @ v`` for N rotations (N x 3 x 3) and one vector or a 3 x n matrix, as one matrix product."""
-    out = R.reshape(-1, 3) @ v
-    return out.reshape(R.shape[0], 3, *v.shape[1:])
+def _apply(P: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """``[R_m | t_m] @ h`` for N poses (N x 3 x 4) and homogeneous columns ``h`` (4 x n; last row 1 for points,
+    0 for directions), as one matrix product: N x 3 x n."""
+    return (P.reshape(-1, 4) @ h).reshape(P.shape[0], 3, h.shape[1])
+
+
+def _point_and_direction(P: np.ndarray, point: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A point ``R p + t`` and a direction ``R u`` in the camera frame for N poses (N x 3 each)."""
+    pu = _apply(P, np.array([[*point, 1.0], [*direction, 0.0]]).T)
+    return pu[:, :, 0], pu[:, :, 1]
 
 
 def _lines_from_normals(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -79,26 +85,31 @@ class PointsBatch:
 
     def __init__(self, points: list[Point], index: list[int]) -> None:
         self.xyz = np.stack([p.xyz for p in points], axis=1)  # 3 x n
+        self.h = np.vstack([self.xyz, np.ones(len(points))])  # homogeneous, 4 x n
         self.index = index
 
-    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        c = _rotate(R, self.xyz) + t[:, :, None]  # N x 3 x n
+    def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        c = _apply(P, self.h)  # N x 3 x n
         z = c[:, 2]
         lost: dict[int, str] = {}
-        bad = ~(z > MIN_DEPTH)
-        if bad.any():
+        if not z.min(initial=np.inf) > MIN_DEPTH:  # one reduction when every point is in front (NaN fails too)
+            bad = ~(z > MIN_DEPTH)
             for i in np.flatnonzero(bad.any(axis=1)):
                 j = int(np.argmax(bad[i]))
                 lost[int(i)] = (f"point {self.xyz[:, j].tolist()} has depth z={z[i, j]:g} m: it is on or behind the"
                                 " image plane")
-        s = np.empty((R.shape[0], z.shape[1], 2))  # (X_1, Y_1, X_2, ...) per row
-        with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.empty((P.shape[0], z.shape[1], 2))  # (X_1, Y_1, X_2, ...) per row
+        if lost:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                np.divide(c[:, 0], z, out=s[:, :, 0])
+                np.divide(c[:, 1], z, out=s[:, :, 1])
+        else:  # every depth beyond MIN_DEPTH: no division can fail
             np.divide(c[:, 0], z, out=s[:, :, 0])
             np.divide(c[:, 1], z, out=s[:, :, 1])
-        return s.reshape(R.shape[0], -1), lost
+        return s.reshape(P.shape[0], -1), lost
 
-    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        return R[:, 2] @ self.xyz + t[:, 2:3], {}
+    def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return P[:, 2] @ self.h, {}
 
     @staticmethod
     def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -125,9 +136,8 @@ class LineBatch:
     def __init__(self, f: Line, index: int) -> None:
         self.f, self.index = f, index
 
-    def _normal(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
-        p = _rotate(R, self.f.point) + t
-        u = _rotate(R, self.f.direction)
+    def _normal(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
+        p, u = _point_and_direction(P, self.f.point, self.f.direction)
         n = np.cross(p, u)
         lost: dict[int, str] = {}
         for i in np.flatnonzero(~(np.sqrt(np.einsum("ij,ij->i", n, n)) > MIN_DISTANCE)):
@@ -137,15 +147,15 @@ class LineBatch:
                             " the camera")
         return n, u, lost
 
-    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        n, _, lost = self._normal(R, t)
+    def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        n, _, lost = self._normal(P)
         rho, theta, bad = _lines_from_normals(n)
         for i in np.flatnonzero(bad):
             lost.setdefault(int(i), "interpretation plane normal along the optical axis: the line has no finite image")
         return np.stack([rho, theta], axis=1), lost
 
-    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        n, u, _ = self._normal(R, t)
+    def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        n, u, _ = self._normal(P)
         rho, theta, _ = _lines_from_normals(n)
         plane = np.concatenate([np.cross(u, n), -np.einsum("ij,ij->i", n, n)[:, None]], axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -172,9 +182,8 @@ class CylinderBatch:
         self.f, self.index = f, index
         self.r = f.radius
 
-    def _axis(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p = _rotate(R, self.f.point) + t
-        u = _rotate(R, self.f.direction)
+    def _axis(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p, u = _point_and_direction(P, self.f.point, self.f.direction)
         k = np.einsum("ij,ij->i", p, u)
         return p - k[:, None] * u, u
 
@@ -189,8 +198,8 @@ class CylinderBatch:
                             f" {self.r:g} m): no limb lines")
         return A2, lost
 
-    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        x0, u = self._axis(R, t)
+    def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        x0, u = self._axis(P)
         A2, lost = self._A2(x0)
         for i in np.flatnonzero((np.abs(u[:, 2]) < MIN_IMAGE_SLOPE) & (x0[:, 2] < 0.0)):
             lost.setdefault(int(i), f"the cylinder is parallel to the image plane at depth z={x0[i, 2]:g} m: it is"
@@ -205,8 +214,8 @@ class CylinderBatch:
                 lost.setdefault(int(i), "a limb's interpretation plane is along the optical axis: no finite image")
         return s, lost
 
-    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        return self._axis(R, t)[0], {}
+    def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return self._axis(P)[0], {}
 
     @staticmethod
     def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -236,27 +245,27 @@ class PerPose:
         self.f, self.index = f, index
 
     @staticmethod
-    def _cMo(R: np.ndarray, t: np.ndarray, i: int) -> np.ndarray:
+    def _cMo(P: np.ndarray, i: int) -> np.ndarray:
         M = np.eye(4)
-        M[:3, :3], M[:3, 3] = R[i], t[i]
+        M[:3] = P[i]
         return M
 
-    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        s = np.full((R.shape[0], self.f.size), np.nan)
+    def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        s = np.full((P.shape[0], self.f.size), np.nan)
         lost: dict[int, str] = {}
-        for i in range(R.shape[0]):
+        for i in range(P.shape[0]):
             try:
-                s[i] = self.f.project(self._cMo(R, t, i))
+                s[i] = self.f.project(self._cMo(P, i))
             except DegenerateGeometryError as exc:
                 lost[i] = str(exc)
         return s, lost
 
-    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[list[dict[str, Any]], dict[int, str]]:
+    def terms(self, P: np.ndarray) -> tuple[list[dict[str, Any]], dict[int, str]]:
         out: list[dict[str, Any]] = []
         lost: dict[int, str] = {}
-        for i in range(R.shape[0]):
+        for i in range(P.shape[0]):
             try:
-                out.append(self.f.terms(self._cMo(R, t, i)))
+                out.append(self.f.terms(self._cMo(P, i)))
             except DegenerateGeometryError as exc:
                 out.append({})
                 lost[i] = str(exc)
