@@ -117,6 +117,7 @@ class IdealPlant:
         self._scale = self.focal_scale**-dims
         # fast path: a set made only of points is projected in one vectorised step
         self._points = None
+        self._z = np.empty(0)
         if all(type(f) is Point for f in features.features):
             self._points = np.stack([f.xyz for f in features.features], axis=1)
 
@@ -172,6 +173,7 @@ class IdealPlant:
         if not z.min() > MIN_DEPTH:
             i = int(np.argmin(z))
             raise DegenerateGeometryError(f"point {i} has depth z={z[i]:g} m: it is on or behind the image plane")
+        self._z = z  # the depths: the points' 3D terms at this pose (see observe)
         return (c[:2] / z).T.reshape(-1)
 
     def _noise_sigma(self, s_true: np.ndarray) -> np.ndarray | float:
@@ -197,7 +199,9 @@ class IdealPlant:
         cMo = self.cMo()
         try:
             s_true = self._project(cMo)
-            terms = self.features.terms(cMo) if self.supply_terms else None
+            terms = None
+            if self.supply_terms:  # points only: the depths of the projection just made, else each feature's
+                terms = self.features.terms(cMo) if self._points is None else [{"z": z} for z in self._z.tolist()]
         except DegenerateGeometryError as exc:
             return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {exc}")
         if self._fov is not None:
