@@ -7,8 +7,9 @@ projection and, where L is rebuilt, the true 3D terms (:mod:`.batch_features`); 
 image or leaves the image; the perturbed ``s``; ``e_s = s - s_d`` (angles wrapped); the stop tests; ``L+`` (and
 ``I - L+ L``) from one batched SVD; ``T_S = -lambda L+ e_s`` plus the secondary task (Eqs. 42-47); the velocity
 limits; ``cMo <- exp(-T_S dt) cMo`` (:mod:`.batch_lie`; the single run integrates ``wMc <- wMc exp(T_S dt)``
-and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more. The poses
-are kept as their top rows ``[R | t]`` (N x 3 x 4): one product projects grouped points, one composes.
+and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more. The state
+is kept by rows, runs along the last axis (poses 3 x 4 x N, features and errors k x N, twists 6 x N): each
+entry is one contiguous vector over the runs, one matrix product projects grouped points for all runs.
 
 Each run's trace equals the single-run loop's (same statuses, iterations, errors, twists, poses; the floating
 values to rounding, tested to 1e-12). Options the batch cannot reproduce exactly are refused with a
@@ -194,7 +195,6 @@ class _Loop:
         # the shared task: L at s_d, its pseudo-inverse and projector (reduced to the allowed motions)
         self.S = task.S
         self.K_d, self.P_d = task.desired.K, task.desired.P
-        self.K_dT = np.ascontiguousarray(self.K_d.T)
         Ld_red = task.L_d if self.S is None else task.L_d @ self.S
         sv = np.linalg.svd(Ld_red, compute_uv=False)
         self.cond_d = sv[0] / sv[-1] if sv[-1] > RANK_RTOL * sv[0] else np.inf
@@ -204,7 +204,7 @@ class _Loop:
     def _end(self, rows: np.ndarray, status: str, it: int, messages: list[str] | None = None) -> None:
         runs = self.idx[rows]
         self.final_en[runs], self.max_dist[runs] = self.r_en[rows], np.sqrt(self.r_maxd2[rows])
-        self.final_cMo[runs] = batch_lie.pose(self.r_P[rows])
+        self.final_cMo[runs] = batch_lie.pose(self.r_P[..., rows])
         for j, r in enumerate(runs):
             self.status[r] = status
             if messages is not None:
@@ -214,16 +214,18 @@ class _Loop:
     def _drop(self, keep: np.ndarray) -> None:
         if keep.all():
             return
-        self.idx, self.P, self.X = self.idx[keep], self.P[keep], self.X[keep]
-        self.r_en, self.r_P, self.r_maxd2 = self.r_en[keep], self.r_P[keep], self.r_maxd2[keep]
+        self.idx, self.P, self.X = self.idx[keep], self.P[..., keep], self.X[keep]
+        self.r_en, self.r_P, self.r_maxd2 = self.r_en[keep], self.r_P[..., keep], self.r_maxd2[keep]
         self.r_neglam = self.r_neglam[keep]
-        self._prev = tuple(a[keep] for a in self._prev)
+        self._prev = tuple(a[..., keep] for a in self._prev)
         if self.noise_buf is not None:
             self.noise_buf = self.noise_buf[keep]
             self.rngs = [g for g, k in zip(self.rngs, keep) if k]
 
     def _noise(self, it: int, s_true: np.ndarray) -> np.ndarray:
-        """The noise of this observation for each row: ``sigma * N(0, 1)`` from each run's seeded stream."""
+        """The noise of this observation for each row (k x N, as ``s_true``): ``sigma * N(0, 1)`` from each
+        run's seeded stream."""
+        s_true = s_true.T
         b = it % _NOISE_BLOCK
         if b == 0:
             self.noise_buf = np.stack([g.standard_normal((_NOISE_BLOCK, self.k)) for g in self.rngs])
@@ -234,7 +236,7 @@ class _Loop:
                 cols = np.arange(sl.start, sl.stop)[m]
                 R2 = 0.5 * (np.abs(s_true[:, cols[0]]) + np.abs(s_true[:, cols[-1]]))
                 sigma[:, cols] = (2.0 * np.sqrt(R2) * self.noise_n[self.idx])[:, None]
-        return sigma * self.noise_buf[:, b]
+        return (sigma * self.noise_buf[:, b]).T
 
     def _lost(self, rows_msgs: dict[int, str], t: float) -> dict[int, str]:
         return {i: f"t={t:.3f}s: {m}" for i, m in rows_msgs.items()}
@@ -245,7 +247,7 @@ class _Loop:
         sc, stop = self.sc, self.sc.stop
         thr, div, dt = stop.error_sq_below, stop.diverge_above, sc.dt
         self.idx = np.arange(self.N)
-        self.P = np.ascontiguousarray(self.starts[:, :3])  # [R | t] of cMo
+        self.P = batch_lie.rows(self.starts)  # cMo by rows, 3 x 4 x N
         self.X = np.zeros((self.N, 6))
         self.r_en, self.r_P, self.r_maxd2 = np.full(self.N, np.nan), self.P, np.zeros(self.N)
         self._prev = (self.r_en, self.r_P, self.r_maxd2)
@@ -266,9 +268,9 @@ class _Loop:
             if one_part:
                 s_true, lost = self.parts[0][0].project(P)
             else:
-                s_true = np.empty((M, self.k))
+                s_true = np.empty((self.k, M))
                 for ev, sl in self.parts:
-                    s_true[:, sl], bad = ev.project(P)
+                    s_true[sl], bad = ev.project(P)
                     for i, m in bad.items():
                         lost.setdefault(i, m)
             needL = self.mode[self.idx] != 0 if own_L else None
@@ -276,26 +278,26 @@ class _Loop:
             if needL is not None and needL.any():
                 rows = np.flatnonzero(needL)
                 for ev, _ in self.parts:
-                    tm, bad = ev.terms(P[rows])
+                    tm, bad = ev.terms(P[..., rows])
                     terms.append(tm)
                     for j, m in bad.items():
                         lost.setdefault(int(rows[j]), m)
             if self.fov is not None:
                 for ev, sl in self.parts:
-                    for i, m in ev.out_of_view(self.fov, s_true[:, sl]).items():
+                    for i, m in ev.out_of_view(self.fov, s_true[sl].T).items():
                         lost.setdefault(i, m)
-            s = s_true * self.scale if self.focal_scaled else s_true
+            s = s_true * self.scale[:, None] if self.focal_scaled else s_true
             if self.noise_buf is not None:
                 s = s + self._noise(it, s_true)
-            e = s - self.s_d
+            e = s - self.s_d[:, None]
             if self.has_angles:
-                e[:, self.mask] = np.pi - np.mod(np.pi - e[:, self.mask], 2.0 * np.pi)
-            en = np.sqrt(np.einsum("ij,ij->i", e, e))
+                e[self.mask] = np.pi - np.mod(np.pi - e[self.mask], 2.0 * np.pi)
+            en = np.sqrt(np.einsum("ij,ij->j", e, e))
             going = np.ones(M, dtype=bool)
             if lost:  # lost at this observation: nothing recorded, the pose where it was lost is kept
                 rows = np.fromiter(lost, dtype=np.int64)
                 self._end(rows, "lost", it, list(self._lost(lost, t_plant).values()))
-                self.final_cMo[self.idx[rows]] = batch_lie.pose(P[rows])  # where it was lost
+                self.final_cMo[self.idx[rows]] = batch_lie.pose(P[..., rows])  # where it was lost
                 going[rows] = False
             self._record(going, not lost, e, en, P)
             ended = np.zeros(M, dtype=bool)  # recorded, then stopped: counted in the trace (as run())
@@ -330,15 +332,15 @@ class _Loop:
                 if needL is not None:
                     terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
                     needL = needL[going]
-                e, s = e[going], s[going]
+                e, s = e[:, going], s[:, going]
             self._drop(going)
             T = self._control(e, s, terms, needL, t_task, it)
             if self.idx.size == 0:
                 break
-            mTdt = T * -dt  # -T dt: exp(T dt)^-1 = exp(-T dt)
+            mTdt = T * -dt  # -T dt (6 x M): exp(T dt)^-1 = exp(-T dt)
             if self.sec is not None:
-                self.X -= mTdt  # X + T dt, the integral the secondary task reads
-            self.P = batch_lie.compose(batch_lie.exp34(mTdt), self.P)
+                self.X -= mTdt.T  # X + T dt, the integral the secondary task reads
+            self.P = batch_lie.compose(batch_lie.exp_rows(mTdt), self.P)
             t_plant += dt
             t_task += dt
         for r in range(self.N):
@@ -350,44 +352,46 @@ class _Loop:
         """This observation becomes each going row's last recorded one (row state; the results are written
         when a run ends). The previous one is kept for a row whose step then fails."""
         self._prev = (self.r_en, self.r_P, self.r_maxd2)
-        t = P[:, :, 3]
-        d2 = np.einsum("ij,ij->i", t, t)  # |cMo t|^2: the squared distance to the object origin (sqrt at the end)
+        t = P[:, 3]
+        d2 = np.einsum("ij,ij->j", t, t)  # |cMo t|^2: the squared distance to the object origin (sqrt at the end)
         if all_going:
             self.r_en, self.r_P, self.r_maxd2 = en, P, np.maximum(self.r_maxd2, d2)
         else:
             self.r_en = np.where(going, en, self.r_en)
-            self.r_P = np.where(going[:, None, None], P, self.r_P)
+            self.r_P = np.where(going, P, self.r_P)
             self.r_maxd2 = np.where(going, np.maximum(self.r_maxd2, d2), self.r_maxd2)
         if self.trace:
             rows = np.flatnonzero(going)
             runs = self.idx[rows]
             n = self.n[runs]
-            self.E[runs, n], self.EN[runs, n] = e[rows], en[rows]
-            self.CM[runs, n] = batch_lie.pose(P[rows])
+            self.E[runs, n], self.EN[runs, n] = e[:, rows].T, en[rows]
+            self.CM[runs, n] = batch_lie.pose(P[..., rows])
 
     def _fail(self, rows: np.ndarray, messages: list[str], it: int) -> None:
         """Rows whose L or its pseudo-inverse failed: status error, this observation not counted (as run())."""
         restored = []
         for now, before in zip((self.r_en, self.r_P, self.r_maxd2), self._prev):  # aligned by _drop
             now = now.copy()
-            now[rows] = before[rows]
+            now[..., rows] = before[..., rows]
             restored.append(now)
         self.r_en, self.r_P, self.r_maxd2 = restored
         self._end(rows, "error", it, messages)
 
     def _control(self, e, s, terms, needL, t_task, it) -> np.ndarray:
-        """``T_S`` for the rows still going (Eqs. 42-47). Rows whose L fails end in ``error`` and are dropped."""
-        M = e.shape[0]
+        """``T_S`` (6 x M) for the rows still going (Eqs. 42-47), from their errors and features (k x M). Rows
+        whose L fails end in ``error`` and are dropped."""
+        M = e.shape[1]
         n = self.K_d.shape[0]
-        E = e @ self.K_dT  # desired L: one product for all rows; rows with their own L are redone below
+        E = self.K_d @ e  # desired L: one product for all rows; rows with their own L are redone below
         P = None
         rows = np.flatnonzero(needL) if needL is not None else np.zeros(0, dtype=np.int64)
         errors: dict[int, str] = {}
         if rows.size:
             cond = np.full(M, self.cond_d)
             L = np.empty((rows.size, self.k, 6))
+            s_rows = s[:, rows].T
             for (ev, sl), tm in zip(self.parts, terms):
-                L[:, sl], bad = ev.interaction(s[rows][:, sl], tm)
+                L[:, sl], bad = ev.interaction(s_rows[:, sl], tm)
                 for j, m in bad.items():
                     errors.setdefault(int(rows[j]), f"DegenerateGeometryError: {m}")
             mean = self.mode[self.idx[rows]] == 2
@@ -406,7 +410,7 @@ class _Loop:
             Vt_T = np.swapaxes(Vk, 1, 2)
             with np.errstate(divide="ignore", invalid="ignore"):
                 K = np.where(keep[:, None, :], Vt_T / sv[:, None, :], 0.0) @ np.swapaxes(U, 1, 2)
-            E[rows] = _mv(K, e[rows])
+            E[:, rows] = _mv(K, e[:, rows].T).T
             if self.sec is not None:
                 P = np.eye(n) - Vt_T @ Vk
             cond[rows] = np.where(rank == sv.shape[1], s0 / sv[:, -1], np.inf)
@@ -424,25 +428,26 @@ class _Loop:
             Pg, dedt = gs @ self.P_d.T, dg @ self.P_d.T
             if P is not None:
                 Pg[rows], dedt[rows] = _mv(P, gs[rows]), _mv(P, dg[rows])
-            E = E + Pg
-        neglam = self.r_neglam[:, None]
+            E, dedt = E + Pg.T, dedt.T
+        neglam = self.r_neglam
         T = neglam * E if dedt is None else neglam * E - dedt
         if self.S is not None:
-            T = T @ self.S.T
+            T = self.S @ T
         limited = None
         if self.limits is not None:
-            r = np.max(np.abs(T) / self.limits.vmax, axis=1)
+            vmax = self.limits.vmax[:, None]
+            r = np.max(np.abs(T) / vmax, axis=0)
             limited = r > 1.0
             if limited.any():
                 if self.limits.mode == "scale":
-                    T[limited] = T[limited] / r[limited, None]
+                    T[:, limited] = T[:, limited] / r[limited]
                 else:
-                    T[limited] = np.clip(T[limited], -self.limits.vmax, self.limits.vmax)
+                    T[:, limited] = np.clip(T[:, limited], -vmax, vmax)
         if not errors:  # the usual case: every row steps
             if limited is not None:
                 self.hits[runs[limited]] += 1
             if self.trace:
-                self.TS[runs, self.n[runs]] = T
+                self.TS[runs, self.n[runs]] = T.T
                 if limited is not None:
                     self.LIM[runs, self.n[runs]] = limited
                 self.n[runs] += 1
@@ -455,12 +460,12 @@ class _Loop:
             self.hits[runs[ok & limited]] += 1
         if self.trace:
             g = runs[ok]
-            self.TS[g, self.n[g]] = T[ok]
+            self.TS[g, self.n[g]] = T[:, ok].T
             if limited is not None:
                 self.LIM[g, self.n[g]] = limited[ok]
             self.n[g] += 1
         self._drop(ok)
-        return T[ok]
+        return T[:, ok]
 
     def _result(self, wall: float) -> BatchResult:
         stepped = (self.mode == 0) & (self.iterations > 0)  # the desired L drove at least one step

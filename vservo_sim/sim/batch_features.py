@@ -8,11 +8,13 @@ One evaluator per feature of a :class:`~vservo_sim.features.FeatureSet`, chosen 
 - any other feature (segment, circle, sphere, a selection, ...) is evaluated pose by pose with its own
   ``project`` / ``terms`` / ``interaction_from``, so that a batch accepts every feature, exactly.
 
-Each evaluator answers for poses given as the top rows ``P = [R | t]`` (N x 3 x 4, contiguous) of ``cMo``:
-``project -> (s, lost)`` with ``lost`` a dict ``{run: message}`` of the poses where the feature has no image
+Each evaluator answers for N poses ``cMo`` given as their rows ``P`` (3 x 4 x N, see :mod:`.batch_lie`):
+``project -> (s, lost)``, ``s`` by rows (size x N), with ``lost`` a dict ``{run: message}`` of the poses where
+the feature has no image
 (as :class:`DegenerateGeometryError` says in the single run); ``terms -> (terms, lost)`` (an array, or a list
-for the per-pose ones); ``interaction(s, terms) -> (L, errors)`` (N x k x 6) from observed features and true
-terms, ``errors`` the poses where the feature's L raised; ``out_of_view(fov, s) -> {run: message}`` the poses
+for the per-pose ones); ``interaction(s, terms) -> (L, errors)`` (N x k x 6) from observed features (N x k)
+and true terms, ``errors`` the poses where the feature's L raised; ``out_of_view(fov, s) -> {run: message}``
+(``s`` N x k) the poses
 where the feature left the image, with the reason that :class:`FieldOfView` gives.
 """
 
@@ -30,16 +32,26 @@ from ..visibility import FieldOfView
 __all__ = ["evaluators", "PointsBatch", "LineBatch", "CylinderBatch", "PerPose"]
 
 
-def _apply(P: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """``[R_m | t_m] @ h`` for N poses (N x 3 x 4) and homogeneous columns ``h`` (4 x n; last row 1 for points,
-    0 for directions), as one matrix product: N x 3 x n."""
-    return (P.reshape(-1, 4) @ h).reshape(P.shape[0], 3, h.shape[1])
+def _block(h: np.ndarray) -> np.ndarray:
+    """The matrix ``H`` (3n x 12) such that ``H @ P.reshape(12, N)`` is ``[R_m | t_m] @ h`` for N poses given as
+    rows (3 x 4 x N), by rows: entry ``(i n + p, m)`` is coordinate i of column p (``h`` 4 x n, homogeneous: last
+    row 1 for points, 0 for directions). One matrix product for all poses."""
+    n = h.shape[1]
+    H = np.zeros((3 * n, 12))
+    for i in range(3):
+        H[i * n : (i + 1) * n, 4 * i : 4 * i + 4] = h.T
+    return H
 
 
-def _point_and_direction(P: np.ndarray, point: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A point ``R p + t`` and a direction ``R u`` in the camera frame for N poses (N x 3 each)."""
-    pu = _apply(P, np.array([[*point, 1.0], [*direction, 0.0]]).T)
-    return pu[:, :, 0], pu[:, :, 1]
+def _point_and_direction(H: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A point ``R p + t`` and a direction ``R u`` in the camera frame for N poses (N x 3 each), with ``H`` the
+    :func:`_block` of ``[[p, 1], [u, 0]]``."""
+    pu = (H @ P.reshape(12, -1)).reshape(3, 2, -1)
+    return pu[:, 0].T, pu[:, 1].T
+
+
+def _pu_block(point: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    return _block(np.array([[*point, 1.0], [*direction, 0.0]]).T)
 
 
 def _lines_from_normals(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -85,31 +97,31 @@ class PointsBatch:
 
     def __init__(self, points: list[Point], index: list[int]) -> None:
         self.xyz = np.stack([p.xyz for p in points], axis=1)  # 3 x n
-        self.h = np.vstack([self.xyz, np.ones(len(points))])  # homogeneous, 4 x n
+        h = np.vstack([self.xyz, np.ones(len(points))])  # homogeneous, 4 x n
+        self.H, self.hz = _block(h), np.ascontiguousarray(h.T)
         self.index = index
 
     def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        c = _apply(P, self.h)  # N x 3 x n
-        z = c[:, 2]
+        n = self.xyz.shape[1]
+        c = (self.H @ P.reshape(12, -1)).reshape(3, n, -1)  # the points in the camera frame, by rows
+        z = c[2]
         lost: dict[int, str] = {}
         if not z.min(initial=np.inf) > MIN_DEPTH:  # one reduction when every point is in front (NaN fails too)
             bad = ~(z > MIN_DEPTH)
-            for i in np.flatnonzero(bad.any(axis=1)):
-                j = int(np.argmax(bad[i]))
-                lost[int(i)] = (f"point {self.xyz[:, j].tolist()} has depth z={z[i, j]:g} m: it is on or behind the"
+            for i in np.flatnonzero(bad.any(axis=0)):
+                j = int(np.argmax(bad[:, i]))
+                lost[int(i)] = (f"point {self.xyz[:, j].tolist()} has depth z={z[j, i]:g} m: it is on or behind the"
                                 " image plane")
-        s = np.empty((P.shape[0], z.shape[1], 2))  # (X_1, Y_1, X_2, ...) per row
+        s = np.empty((n, 2, z.shape[1]))  # rows X_1, Y_1, X_2, ...
         if lost:
             with np.errstate(divide="ignore", invalid="ignore"):
-                np.divide(c[:, 0], z, out=s[:, :, 0])
-                np.divide(c[:, 1], z, out=s[:, :, 1])
+                np.divide(c[:2], z, out=s.transpose(1, 0, 2))
         else:  # every depth beyond MIN_DEPTH: no division can fail
-            np.divide(c[:, 0], z, out=s[:, :, 0])
-            np.divide(c[:, 1], z, out=s[:, :, 1])
-        return s.reshape(P.shape[0], -1), lost
+            np.divide(c[:2], z, out=s.transpose(1, 0, 2))
+        return s.reshape(2 * n, -1), lost
 
     def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        return P[:, 2] @ self.h, {}
+        return (self.hz @ P[2]).T, {}  # the depths, N x n
 
     @staticmethod
     def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -135,9 +147,10 @@ class LineBatch:
 
     def __init__(self, f: Line, index: int) -> None:
         self.f, self.index = f, index
+        self.H = _pu_block(f.point, f.direction)
 
     def _normal(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
-        p, u = _point_and_direction(P, self.f.point, self.f.direction)
+        p, u = _point_and_direction(self.H, P)
         n = np.cross(p, u)
         lost: dict[int, str] = {}
         for i in np.flatnonzero(~(np.sqrt(np.einsum("ij,ij->i", n, n)) > MIN_DISTANCE)):
@@ -152,7 +165,7 @@ class LineBatch:
         rho, theta, bad = _lines_from_normals(n)
         for i in np.flatnonzero(bad):
             lost.setdefault(int(i), "interpretation plane normal along the optical axis: the line has no finite image")
-        return np.stack([rho, theta], axis=1), lost
+        return np.stack([rho, theta]), lost
 
     def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
         n, u, _ = self._normal(P)
@@ -181,9 +194,10 @@ class CylinderBatch:
     def __init__(self, f: Cylinder, index: int) -> None:
         self.f, self.index = f, index
         self.r = f.radius
+        self.H = _pu_block(f.point, f.direction)
 
     def _axis(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p, u = _point_and_direction(P, self.f.point, self.f.direction)
+        p, u = _point_and_direction(self.H, P)
         k = np.einsum("ij,ij->i", p, u)
         return p - k[:, None] * u, u
 
@@ -207,9 +221,9 @@ class CylinderBatch:
         with np.errstate(invalid="ignore"):
             k = self.r / np.sqrt(A2)
         abg = np.cross(x0, u)
-        s = np.empty((x0.shape[0], 4))
+        s = np.empty((4, x0.shape[0]))
         for j, n in ((0, k[:, None] * x0 - abg), (2, k[:, None] * x0 + abg)):
-            s[:, j], s[:, j + 1], bad = _lines_from_normals(n)
+            s[j], s[j + 1], bad = _lines_from_normals(n)
             for i in np.flatnonzero(bad):
                 lost.setdefault(int(i), "a limb's interpretation plane is along the optical axis: no finite image")
         return s, lost
@@ -247,23 +261,23 @@ class PerPose:
     @staticmethod
     def _cMo(P: np.ndarray, i: int) -> np.ndarray:
         M = np.eye(4)
-        M[:3] = P[i]
+        M[:3] = P[:, :, i]
         return M
 
     def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        s = np.full((P.shape[0], self.f.size), np.nan)
+        s = np.full((P.shape[2], self.f.size), np.nan)
         lost: dict[int, str] = {}
-        for i in range(P.shape[0]):
+        for i in range(P.shape[2]):
             try:
                 s[i] = self.f.project(self._cMo(P, i))
             except DegenerateGeometryError as exc:
                 lost[i] = str(exc)
-        return s, lost
+        return s.T, lost
 
     def terms(self, P: np.ndarray) -> tuple[list[dict[str, Any]], dict[int, str]]:
         out: list[dict[str, Any]] = []
         lost: dict[int, str] = {}
-        for i in range(P.shape[0]):
+        for i in range(P.shape[2]):
             try:
                 out.append(self.f.terms(self._cMo(P, i)))
             except DegenerateGeometryError as exc:

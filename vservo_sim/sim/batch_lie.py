@@ -4,15 +4,17 @@
 its second-order Taylor expansions below ``theta = TAYLOR_THETA``), so that a batched run integrates
 ``wMc <- wMc exp(T_S dt)`` as :class:`~vservo_sim.sim.ideal.IdealPlant` does with ``pinocchio.exp6``.
 
-Poses are kept as their top three rows ``[R | t]`` (N x 3 x 4, contiguous): one matrix product applies them to
-homogeneous points, and one stacked product composes them (:func:`compose`).
+The batch keeps N poses as the rows of their top three lines, ``P[i, j, m] = cMo_m[i, j]`` (3 x 4 x N, struct
+of arrays): every entry is one contiguous vector over the runs, so that the exponential and the composition are
+a few whole-vector operations, and one matrix product applies N poses to fixed points (:func:`rows`,
+:func:`pose` convert from and to N x 4 x 4 matrices).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["exp6", "exp34", "compose", "inverse", "pose", "TAYLOR_THETA"]
+__all__ = ["exp6", "exp_rows", "compose", "rows", "pose", "inverse", "TAYLOR_THETA"]
 
 #: Below this rotation angle (rad) the coefficients use their Taylor expansions (cube root of machine epsilon).
 TAYLOR_THETA = float(np.finfo(float).eps ** (1.0 / 3.0))
@@ -27,21 +29,20 @@ def exp6(twists: np.ndarray) -> np.ndarray:
         \\quad p = \\frac{\\sin\\theta}{\\theta} v + \\frac{1-\\cos\\theta}{\\theta^2}\\omega\\times v
         + \\frac{1 - \\sin\\theta/\\theta}{\\theta^2}(\\omega\\cdot v)\\omega
     """
-    return pose(exp34(twists))
+    return pose(exp_rows(np.asarray(twists, dtype=float).T))
 
 
 def _coefficients(xi: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The twists' linear and angular parts, as rows ``(x, y, z, x, y)`` (5 x N each, struct of arrays, so that
+    """The linear and angular parts of N twists given as rows (6 x N), each as rows ``(x, y, z, x, y)`` (so that
     rows 1:4 and 2:5 are the cyclic shifts a cross product needs), and the coefficients of the closed form
     (Taylor expansions near theta = 0)."""
-    X = np.empty((10, xi.shape[0]))
-    Xt = xi.T
-    X[0:3], X[3:5], X[5:8], X[8:10] = Xt[0:3], Xt[0:2], Xt[3:6], Xt[3:5]
+    X = np.empty((10, xi.shape[1]))
+    X[0:3], X[3:5], X[5:8], X[8:10] = xi[0:3], xi[0:2], xi[3:6], xi[3:5]
     v, w = X[:5], X[5:]
     wx, wy, wz = w[0], w[1], w[2]
     t2 = wx * wx + wy * wy + wz * wz
     t = np.sqrt(t2)
-    if t.min() < TAYLOR_THETA:  # some small rotations (a NaN goes on to the closed form)
+    if t.min(initial=np.inf) < TAYLOR_THETA:  # some small rotations (a NaN goes on to the closed form)
         small = t < TAYLOR_THETA
         safe_t, safe_t2 = np.where(small, 1.0, t), np.where(small, 1.0, t2)
         ct, st = np.cos(t), np.sin(t)
@@ -56,13 +57,13 @@ def _coefficients(xi: np.ndarray) -> tuple[np.ndarray, ...]:
     return v, w, a_v, a_w, beta, diag
 
 
-def exp34(twists: np.ndarray) -> np.ndarray:
-    """The top rows ``[R | p]`` (N x 3 x 4) of :func:`exp6`, built as 12 contiguous rows then transposed once.
+def exp_rows(xi: np.ndarray) -> np.ndarray:
+    """The top rows ``[R | p]`` of :func:`exp6` (3 x 4 x N) for N twists given as rows (6 x N).
 
     ``R = diag I + a_w w w^T + a_v [w]x`` and ``p = a_v v + a_w w x v + beta (w . v) w``, with the
     coefficients of :func:`_coefficients` (the products and sums in Pinocchio's order).
     """
-    v5, w5, a_v, a_w, beta, diag = _coefficients(np.asarray(twists, dtype=float))
+    v5, w5, a_v, a_w, beta, diag = _coefficients(xi)
     v, w = v5[:3], w5[:3]
     N = v.shape[1]
     B = np.empty((3, 4, N))  # B[i, j] is entry (i, j) of [R | p] for the N twists
@@ -82,20 +83,33 @@ def exp34(twists: np.ndarray) -> np.ndarray:
     p -= aw[2:5] * v5[1:4]
     p += a_v * v  # (a_v v + a_w w x v, in either order of the sum)
     p += beta * (w[0] * v[0] + w[1] * v[1] + w[2] * v[2]) * w
-    return np.ascontiguousarray(Bf.T).reshape(N, 3, 4)
+    return B
 
 
 def compose(E: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """``E_m P_m`` for N pairs of rigid transforms given as top rows (N x 3 x 4 each): ``[R_E R_P | R_E t_P + t_E]``."""
-    out = E[:, :, :3] @ P
-    out[:, :, 3] += E[:, :, 3]
+    """``E_m P_m`` for N pairs of rigid transforms given as rows (3 x 4 x N each): ``[R_E R_P | R_E t_P + t_E]``."""
+    out = np.empty_like(P)
+    tmp = np.empty(P.shape[1:])
+    for i in range(3):
+        o = out[i]
+        np.multiply(E[i, 0], P[0], out=o)
+        np.multiply(E[i, 1], P[1], out=tmp)
+        o += tmp
+        np.multiply(E[i, 2], P[2], out=tmp)
+        o += tmp
+    out[:, 3] += E[:, 3]
     return out
 
 
+def rows(M: np.ndarray) -> np.ndarray:
+    """The rows (3 x 4 x N, contiguous) of N homogeneous matrices (N x 4 x 4)."""
+    return np.ascontiguousarray(np.asarray(M, dtype=float)[:, :3].transpose(1, 2, 0))
+
+
 def pose(P: np.ndarray) -> np.ndarray:
-    """N homogeneous matrices (N x 4 x 4) from their top rows ``[R | t]`` (N x 3 x 4)."""
-    out = np.zeros((P.shape[0], 4, 4))
-    out[:, :3], out[:, 3, 3] = P, 1.0
+    """N homogeneous matrices (N x 4 x 4) from their rows (3 x 4 x N)."""
+    out = np.zeros((P.shape[2], 4, 4))
+    out[:, :3], out[:, 3, 3] = P.transpose(2, 0, 1), 1.0
     return out
 
 
