@@ -99,12 +99,12 @@ def _points_interaction(s: np.ndarray, terms: Sequence[dict[str, Any]]) -> np.nd
         DegenerateGeometryError: a depth is not beyond ``MIN_DEPTH`` (as :func:`point_interaction` does).
     """
     v = s.tolist() if isinstance(s, np.ndarray) else [float(x) for x in s]
-    rows: list[tuple[float, ...]] = []
+    flat: list[float] = []  # the two rows of each point, one flat list (one conversion, no nested shapes)
     for i, t in enumerate(terms):
         X, Y, z = v[2 * i], v[2 * i + 1], t["z"]
         if not z > MIN_DEPTH:
             raise DegenerateGeometryError(f"point depth z={z:g} m: the point is on or behind the image plane")
         iz = 1.0 / z
         XY = X * Y
-        rows += ((-iz, 0.0, X * iz, XY, -1.0 - X * X, Y), (0.0, -iz, Y * iz, 1.0 + Y * Y, -XY, -X))
-    return np.array(rows)
+        flat += (-iz, 0.0, X * iz, XY, -1.0 - X * X, Y, 0.0, -iz, Y * iz, 1.0 + Y * Y, -XY, -X)
+    return np.array(flat).reshape(-1, 6)
