@@ -47,6 +47,8 @@ def assert_batch_equals_single_runs(name, overrides, starts, modes, lams, seeds=
             np.testing.assert_allclose(tr[key], want, rtol=0, atol=1e-12 * scale, err_msg=f"run {i} {key}")
         np.testing.assert_array_equal(tr["limited"], r.limited)
         assert b.final_error_norm[i] == pytest.approx(r.summary["final_error_norm"], abs=1e-12, nan_ok=True)
+        farthest = np.sqrt((r.cMo[:, :3, 3] ** 2).sum(axis=1)).max(initial=0.0)  # as a rendered sweep row
+        assert b.max_distance[i] == pytest.approx(farthest, rel=1e-12), f"run {i}: max_distance"
     return b
 
 
