@@ -90,6 +90,38 @@ def test_noise_seeds_limits_loss_and_divergence_match_the_single_runs():
     assert "diverged" in b.status
 
 
+def test_a_batch_cut_into_blocks_gives_each_run_the_same_result():
+    """Beyond BLOCK_RUNS runs the batch loops over blocks of runs, one after the other: every run's result and
+    trace are those of the same batch looped at once, in the order of the runs, to rounding (here 7 runs in blocks
+    of 2-3, with noise, a run lost and the three L choices)."""
+    import vservo_sim.sim.batch as batch
+
+    o = {**CAMERA, "task.stop.max_iterations": 150}
+    starts = [([0.05, -0.04, 1.3], [8, -6, 25]), ([0.3, 0.2, 1.0], [0, 0, 10]), ([0.0, 0.0, 1.0], [0, 0, 175])]
+    starts += near_starts("rigid", o, k=4)
+    sc = load_scenario("rigid", o)
+    S = np.stack([pose(t, tu, degrees=True) for t, tu in starts])
+    modes = ["desired", "current", "desired", "mean", "current", "desired", "mean"]
+    kw = dict(start_cMo=S, lam=[1.0, 0.5, 1.0, 0.8, 1.2, 0.6, 1.0], interaction=modes, seed=list(range(7)),
+              noise_px=[0.5, 0.0, 1.0, 0.0, 0.3, 0.0, 0.2], task=make_task(sc), trace=True)
+    whole = run_batch(sc, **kw)
+    batch_runs = batch.BLOCK_RUNS
+    try:
+        batch.BLOCK_RUNS = 3
+        cut = run_batch(sc, **kw)
+    finally:
+        batch.BLOCK_RUNS = batch_runs
+    assert "lost" in whole.status
+    assert (cut.status, cut.message, cut.interaction) == (whole.status, whole.message, whole.interaction)
+    assert cut.run_iterations == whole.run_iterations
+    for name in ("iterations", "converged_at", "final_error_norm", "final_cMo", "cond_min", "cond_max", "max_distance",
+                 "limit_hits", "lam", "seed", "noise_px"):
+        np.testing.assert_allclose(getattr(cut, name), getattr(whole, name), rtol=1e-12, atol=1e-12, err_msg=name)
+    for i, (a, b) in enumerate(zip(cut.traces, whole.traces, strict=True)):
+        for key in b:
+            np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-12, err_msg=f"run {i} {key}")
+
+
 def test_finished_runs_stop_costing():
     """The work done is one observation per iteration of each run while it goes: sum(iterations + 1)."""
     sc = load_scenario("rigid", {"task.stop.max_iterations": 400})

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -39,6 +39,10 @@ __all__ = ["BatchError", "BatchResult", "run_batch", "MODES"]
 MODES = ("desired", "current", "mean")
 #: Noise draws buffered per run (each run draws k normals per observation from its own seeded generator).
 _NOISE_BLOCK = 64
+#: Most runs looped together: more are cut into blocks of at most this many, run one after the other, so that
+#: the temporaries stay a few MB (about 1 kB per run) whatever N. Measured on 2 cores: the cost of a
+#: run-iteration is flat from 4,096 to 16,384 runs per block, and 4x higher with 50,000 runs in one block.
+BLOCK_RUNS = 8192
 
 
 def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -152,7 +156,32 @@ def run_batch(
     K_cam = _camera(sc)
     if (noise_ > 0).any() and K_cam is None:
         raise BatchError(f"{sc.name}: image noise in pixels needs the camera intrinsics ([camera])")
-    return _Loop(sc, task, starts, lam_, mode, seed_, noise_, K_cam, max_iterations, trace).run()
+    if N <= BLOCK_RUNS:
+        return _Loop(sc, task, starts, lam_, mode, seed_, noise_, K_cam, max_iterations, trace).run()
+    wall0 = time.perf_counter()
+    n_blocks = -(-N // BLOCK_RUNS)
+    edges = np.linspace(0, N, n_blocks + 1).round().astype(int)  # blocks of equal size, to one run
+    parts = [_Loop(sc, task, starts[a:b], lam_[a:b], mode[a:b], seed_[a:b], noise_[a:b], K_cam, max_iterations,
+                   trace).run() for a, b in zip(edges[:-1], edges[1:])]
+    return _joined(parts, time.perf_counter() - wall0)
+
+
+def _joined(parts: list[BatchResult], wall: float) -> BatchResult:
+    """The results of consecutive blocks of runs as one result, in the order of the runs."""
+    joined = {}
+    for f in fields(BatchResult):
+        values = [getattr(p, f.name) for p in parts]
+        if f.name == "traces":
+            joined[f.name] = None if values[0] is None else [t for v in values for t in v]
+        elif f.name == "run_iterations":
+            joined[f.name] = sum(values)
+        elif f.name == "wall_time":
+            joined[f.name] = wall
+        elif isinstance(values[0], list):
+            joined[f.name] = [x for v in values for x in v]
+        else:
+            joined[f.name] = np.concatenate(values)
+    return BatchResult(**joined)
 
 
 class _Loop:

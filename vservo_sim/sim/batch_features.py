@@ -32,26 +32,22 @@ from ..visibility import FieldOfView
 __all__ = ["evaluators", "PointsBatch", "LineBatch", "CylinderBatch", "PerPose"]
 
 
-def _block(h: np.ndarray) -> np.ndarray:
-    """The matrix ``H`` (3n x 12) such that ``H @ P.reshape(12, N)`` is ``[R_m | t_m] @ h`` for N poses given as
-    rows (3 x 4 x N), by rows: entry ``(i n + p, m)`` is coordinate i of column p (``h`` 4 x n, homogeneous: last
-    row 1 for points, 0 for directions). One matrix product for all poses."""
-    n = h.shape[1]
-    H = np.zeros((3 * n, 12))
-    for i in range(3):
-        H[i * n : (i + 1) * n, 4 * i : 4 * i + 4] = h.T
-    return H
+def _apply(hT: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``[R_m | t_m] @ h`` for N poses given as rows (3 x 4 x N) and homogeneous columns ``h`` given as the rows
+    of ``hT`` (n x 4; last entry 1 for a point, 0 for a direction): entry ``(i, p, m)`` (3 x n x N) is coordinate
+    i of column p at pose m. Three products ``hT @ P[i]``, one per coordinate, over all poses at once."""
+    return hT @ P
 
 
-def _point_and_direction(H: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A point ``R p + t`` and a direction ``R u`` in the camera frame for N poses (N x 3 each), with ``H`` the
-    :func:`_block` of ``[[p, 1], [u, 0]]``."""
-    pu = (H @ P.reshape(12, -1)).reshape(3, 2, -1)
+def _point_and_direction(hT: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A point ``R p + t`` and a direction ``R u`` in the camera frame for N poses (N x 3 each), with ``hT``
+    ``[[p, 1], [u, 0]]``."""
+    pu = _apply(hT, P)
     return pu[:, 0].T, pu[:, 1].T
 
 
-def _pu_block(point: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    return _block(np.array([[*point, 1.0], [*direction, 0.0]]).T)
+def _pu_rows(point: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    return np.array([[*point, 1.0], [*direction, 0.0]])
 
 
 def _lines_from_normals(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -98,12 +94,12 @@ class PointsBatch:
     def __init__(self, points: list[Point], index: list[int]) -> None:
         self.xyz = np.stack([p.xyz for p in points], axis=1)  # 3 x n
         h = np.vstack([self.xyz, np.ones(len(points))])  # homogeneous, 4 x n
-        self.H, self.hz = _block(h), np.ascontiguousarray(h.T)
+        self.hT = np.ascontiguousarray(h.T)
         self.index = index
 
     def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
         n = self.xyz.shape[1]
-        c = (self.H @ P.reshape(12, -1)).reshape(3, n, -1)  # the points in the camera frame, by rows
+        c = _apply(self.hT, P)  # the points in the camera frame, by rows (3 x n x N)
         z = c[2]
         lost: dict[int, str] = {}
         if not z.min(initial=np.inf) > MIN_DEPTH:  # one reduction when every point is in front (NaN fails too)
@@ -121,7 +117,7 @@ class PointsBatch:
         return s.reshape(2 * n, -1), lost
 
     def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        return (self.hz @ P[2]).T, {}  # the depths, N x n
+        return (self.hT @ P[2]).T, {}  # the depths, N x n
 
     @staticmethod
     def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -147,10 +143,10 @@ class LineBatch:
 
     def __init__(self, f: Line, index: int) -> None:
         self.f, self.index = f, index
-        self.H = _pu_block(f.point, f.direction)
+        self.hT = _pu_rows(f.point, f.direction)
 
     def _normal(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
-        p, u = _point_and_direction(self.H, P)
+        p, u = _point_and_direction(self.hT, P)
         n = np.cross(p, u)
         lost: dict[int, str] = {}
         for i in np.flatnonzero(~(np.sqrt(np.einsum("ij,ij->i", n, n)) > MIN_DISTANCE)):
@@ -194,10 +190,10 @@ class CylinderBatch:
     def __init__(self, f: Cylinder, index: int) -> None:
         self.f, self.index = f, index
         self.r = f.radius
-        self.H = _pu_block(f.point, f.direction)
+        self.hT = _pu_rows(f.point, f.direction)
 
     def _axis(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p, u = _point_and_direction(self.H, P)
+        p, u = _point_and_direction(self.hT, P)
         k = np.einsum("ij,ij->i", p, u)
         return p - k[:, None] * u, u
 
