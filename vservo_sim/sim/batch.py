@@ -9,7 +9,8 @@ image or leaves the image; the perturbed ``s``; ``e_s = s - s_d`` (angles wrappe
 limits; ``cMo <- exp(-T_S dt) cMo`` (:mod:`.batch_lie`; the single run integrates ``wMc <- wMc exp(T_S dt)``
 and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more. The state
 is kept by rows, runs along the last axis (poses 3 x 4 x N, features and errors k x N, twists 6 x N): each
-entry is one contiguous vector over the runs, one matrix product projects grouped points for all runs.
+entry is one contiguous vector over the runs, and one stacked product (n x 4 by 4 x N, one per coordinate)
+projects n grouped points for all runs. More than ``BLOCK_RUNS`` runs are looped in blocks, one after another.
 
 Each run's trace equals the single-run loop's (same statuses, iterations, errors, twists, poses; the floating
 values to rounding, tested to 1e-12). Options the batch cannot reproduce exactly are refused with a

@@ -6,7 +6,7 @@ its second-order Taylor expansions below ``theta = TAYLOR_THETA``), so that a ba
 
 The batch keeps N poses as the rows of their top three lines, ``P[i, j, m] = cMo_m[i, j]`` (3 x 4 x N, struct
 of arrays): every entry is one contiguous vector over the runs, so that the exponential and the composition are
-a few whole-vector operations, and one matrix product applies N poses to fixed points (:func:`rows`,
+a few whole-vector operations, and one stacked product applies N poses to fixed points (:func:`rows`,
 :func:`pose` convert from and to N x 4 x 4 matrices).
 """
 
