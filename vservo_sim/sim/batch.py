@@ -7,7 +7,10 @@ projection and, where L is rebuilt, the true 3D terms (:mod:`.batch_features`); 
 image or leaves the image; the perturbed ``s``; ``e_s = s - s_d`` (angles wrapped); the stop tests; ``L+`` (and
 ``I - L+ L``) from one batched SVD; ``T_S = -lambda L+ e_s`` plus the secondary task (Eqs. 42-47); the velocity
 limits; ``cMo <- exp(-T_S dt) cMo`` (:mod:`.batch_lie`; the single run integrates ``wMc <- wMc exp(T_S dt)``
-and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more.
+and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more. The state
+is kept by rows, runs along the last axis (poses 3 x 4 x N, features and errors k x N, twists 6 x N): each
+entry is one contiguous vector over the runs, and one stacked product (n x 4 by 4 x N, one per coordinate)
+projects n grouped points for all runs. More than ``BLOCK_RUNS`` runs are looped in blocks, one after another.
 
 Each run's trace equals the single-run loop's (same statuses, iterations, errors, twists, poses; the floating
 values to rounding, tested to 1e-12). Options the batch cannot reproduce exactly are refused with a
@@ -19,7 +22,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -37,6 +40,10 @@ __all__ = ["BatchError", "BatchResult", "run_batch", "MODES"]
 MODES = ("desired", "current", "mean")
 #: Noise draws buffered per run (each run draws k normals per observation from its own seeded generator).
 _NOISE_BLOCK = 64
+#: Most runs looped together: more are cut into blocks of at most this many, run one after the other, so that
+#: the temporaries stay a few MB (about 1 kB per run) whatever N. Measured on 2 cores: the cost of a
+#: run-iteration is flat from 4,096 to 16,384 runs per block, and 4x higher with 50,000 runs in one block.
+BLOCK_RUNS = 8192
 
 
 def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -150,7 +157,32 @@ def run_batch(
     K_cam = _camera(sc)
     if (noise_ > 0).any() and K_cam is None:
         raise BatchError(f"{sc.name}: image noise in pixels needs the camera intrinsics ([camera])")
-    return _Loop(sc, task, starts, lam_, mode, seed_, noise_, K_cam, max_iterations, trace).run()
+    if N <= BLOCK_RUNS:
+        return _Loop(sc, task, starts, lam_, mode, seed_, noise_, K_cam, max_iterations, trace).run()
+    wall0 = time.perf_counter()
+    n_blocks = -(-N // BLOCK_RUNS)
+    edges = np.linspace(0, N, n_blocks + 1).round().astype(int)  # blocks of equal size, to one run
+    parts = [_Loop(sc, task, starts[a:b], lam_[a:b], mode[a:b], seed_[a:b], noise_[a:b], K_cam, max_iterations,
+                   trace).run() for a, b in zip(edges[:-1], edges[1:])]
+    return _joined(parts, time.perf_counter() - wall0)
+
+
+def _joined(parts: list[BatchResult], wall: float) -> BatchResult:
+    """The results of consecutive blocks of runs as one result, in the order of the runs."""
+    joined = {}
+    for f in fields(BatchResult):
+        values = [getattr(p, f.name) for p in parts]
+        if f.name == "traces":
+            joined[f.name] = None if values[0] is None else [t for v in values for t in v]
+        elif f.name == "run_iterations":
+            joined[f.name] = sum(values)
+        elif f.name == "wall_time":
+            joined[f.name] = wall
+        elif isinstance(values[0], list):
+            joined[f.name] = [x for v in values for x in v]
+        else:
+            joined[f.name] = np.concatenate(values)
+    return BatchResult(**joined)
 
 
 class _Loop:
@@ -201,8 +233,8 @@ class _Loop:
     # ---- per-run results -------------------------------------------------------------------------------
     def _end(self, rows: np.ndarray, status: str, it: int, messages: list[str] | None = None) -> None:
         runs = self.idx[rows]
-        self.final_en[runs], self.max_dist[runs] = self.r_en[rows], self.r_maxd[rows]
-        self.final_cMo[runs] = batch_lie.pose(self.r_R[rows], self.r_t[rows])
+        self.final_en[runs], self.max_dist[runs] = self.r_en[rows], np.sqrt(self.r_maxd2[rows])
+        self.final_cMo[runs] = batch_lie.pose(self.r_P[..., rows])
         for j, r in enumerate(runs):
             self.status[r] = status
             if messages is not None:
@@ -212,16 +244,18 @@ class _Loop:
     def _drop(self, keep: np.ndarray) -> None:
         if keep.all():
             return
-        self.idx, self.R, self.t, self.X = self.idx[keep], self.R[keep], self.t[keep], self.X[keep]
-        self.r_en, self.r_R, self.r_t, self.r_maxd = self.r_en[keep], self.r_R[keep], self.r_t[keep], self.r_maxd[keep]
-        self.r_lam = self.r_lam[keep]
-        self._prev = tuple(a[keep] for a in self._prev)
+        self.idx, self.P, self.X = self.idx[keep], self.P[..., keep], self.X[keep]
+        self.r_en, self.r_P, self.r_maxd2 = self.r_en[keep], self.r_P[..., keep], self.r_maxd2[keep]
+        self.r_neglam = self.r_neglam[keep]
+        self._prev = tuple(a[..., keep] for a in self._prev)
         if self.noise_buf is not None:
             self.noise_buf = self.noise_buf[keep]
             self.rngs = [g for g, k in zip(self.rngs, keep) if k]
 
     def _noise(self, it: int, s_true: np.ndarray) -> np.ndarray:
-        """The noise of this observation for each row: ``sigma * N(0, 1)`` from each run's seeded stream."""
+        """The noise of this observation for each row (k x N, as ``s_true``): ``sigma * N(0, 1)`` from each
+        run's seeded stream."""
+        s_true = s_true.T
         b = it % _NOISE_BLOCK
         if b == 0:
             self.noise_buf = np.stack([g.standard_normal((_NOISE_BLOCK, self.k)) for g in self.rngs])
@@ -232,7 +266,7 @@ class _Loop:
                 cols = np.arange(sl.start, sl.stop)[m]
                 R2 = 0.5 * (np.abs(s_true[:, cols[0]]) + np.abs(s_true[:, cols[-1]]))
                 sigma[:, cols] = (2.0 * np.sqrt(R2) * self.noise_n[self.idx])[:, None]
-        return sigma * self.noise_buf[:, b]
+        return (sigma * self.noise_buf[:, b]).T
 
     def _lost(self, rows_msgs: dict[int, str], t: float) -> dict[int, str]:
         return {i: f"t={t:.3f}s: {m}" for i, m in rows_msgs.items()}
@@ -243,70 +277,78 @@ class _Loop:
         sc, stop = self.sc, self.sc.stop
         thr, div, dt = stop.error_sq_below, stop.diverge_above, sc.dt
         self.idx = np.arange(self.N)
-        self.R, self.t = np.ascontiguousarray(self.starts[:, :3, :3]), np.ascontiguousarray(self.starts[:, :3, 3])
+        self.P = batch_lie.rows(self.starts)  # cMo by rows, 3 x 4 x N
         self.X = np.zeros((self.N, 6))
-        self.r_en, self.r_R, self.r_t, self.r_maxd = np.full(self.N, np.nan), self.R, self.t, np.zeros(self.N)
-        self._prev = (self.r_en, self.r_R, self.r_t, self.r_maxd)
-        self.r_lam = self.lam.copy()
+        self.r_en, self.r_P, self.r_maxd2 = np.full(self.N, np.nan), self.P, np.zeros(self.N)
+        self._prev = (self.r_en, self.r_P, self.r_maxd2)
+        self.r_neglam = -self.lam
         noisy = (self.noise_n > 0).any()
         self.rngs = [np.random.default_rng(int(s)) for s in self.seed] if noisy else []
         self.noise_buf = np.zeros((self.N, _NOISE_BLOCK, self.k)) if noisy else None
+        own_L = bool((self.mode != 0).any())  # some runs rebuild L (current, mean): else none ever does
+        one_part = len(self.parts) == 1
         t_plant = t_task = 0.0
         for it in range(self.n_max + 1):
             if self.idx.size == 0:
                 break
             self.cost += self.idx.size
-            R, tr = self.R, self.t
+            P = self.P
             M = self.idx.size
-            s_true = np.empty((M, self.k))
             lost: dict[int, str] = {}
-            for ev, sl in self.parts:
-                s_true[:, sl], bad = ev.project(R, tr)
-                for i, m in bad.items():
-                    lost.setdefault(i, m)
-            needL = self.mode[self.idx] != 0
+            if one_part:
+                s_true, lost = self.parts[0][0].project(P)
+            else:
+                s_true = np.empty((self.k, M))
+                for ev, sl in self.parts:
+                    s_true[sl], bad = ev.project(P)
+                    for i, m in bad.items():
+                        lost.setdefault(i, m)
+            needL = self.mode[self.idx] != 0 if own_L else None
             terms = []
-            if needL.any():
+            if needL is not None and needL.any():
                 rows = np.flatnonzero(needL)
                 for ev, _ in self.parts:
-                    tm, bad = ev.terms(R[rows], tr[rows])
+                    tm, bad = ev.terms(P[..., rows])
                     terms.append(tm)
                     for j, m in bad.items():
                         lost.setdefault(int(rows[j]), m)
             if self.fov is not None:
                 for ev, sl in self.parts:
-                    for i, m in ev.out_of_view(self.fov, s_true[:, sl]).items():
+                    for i, m in ev.out_of_view(self.fov, s_true[sl].T).items():
                         lost.setdefault(i, m)
-            s = s_true * self.scale if self.focal_scaled else s_true
+            s = s_true * self.scale[:, None] if self.focal_scaled else s_true
             if self.noise_buf is not None:
                 s = s + self._noise(it, s_true)
-            e = s - self.s_d
+            e = s - self.s_d[:, None]
             if self.has_angles:
-                e[:, self.mask] = np.pi - np.mod(np.pi - e[:, self.mask], 2.0 * np.pi)
-            en = np.sqrt(np.einsum("ij,ij->i", e, e))
+                e[self.mask] = np.pi - np.mod(np.pi - e[self.mask], 2.0 * np.pi)
+            en = np.sqrt(np.einsum("ij,ij->j", e, e))
             going = np.ones(M, dtype=bool)
             if lost:  # lost at this observation: nothing recorded, the pose where it was lost is kept
                 rows = np.fromiter(lost, dtype=np.int64)
                 self._end(rows, "lost", it, list(self._lost(lost, t_plant).values()))
-                self.final_cMo[self.idx[rows]] = batch_lie.pose(R[rows], tr[rows])  # where it was lost
+                self.final_cMo[self.idx[rows]] = batch_lie.pose(P[..., rows])  # where it was lost
                 going[rows] = False
-            self._record(going, e, en, R, tr)
+            self._record(going, not lost, e, en, P)
             ended = np.zeros(M, dtype=bool)  # recorded, then stopped: counted in the trace (as run())
-            diverged = going & ~(en < div)
-            if diverged.any():
-                rows = np.flatnonzero(diverged)
-                why = [f"||s - s_d|| = {en[j]:.3g} >= {div:g} at iteration {it}" for j in rows]
-                self._end(rows, "diverged", it, why)
-                going &= ~diverged
-                ended |= diverged
-            conv = going & (en * en < thr)
-            if conv.any():
-                first = conv & (self.converged_at[self.idx] < 0)
-                self.converged_at[self.idx[first]] = it
-            if stop.at_convergence and conv.any():
-                self._end(np.flatnonzero(conv), "converged", it)
-                going &= ~conv
-                ended |= conv
+            if not en.max() < div:  # one reduction when none diverges (a NaN goes on to the test)
+                diverged = going & ~(en < div)
+                if diverged.any():
+                    rows = np.flatnonzero(diverged)
+                    why = [f"||s - s_d|| = {en[j]:.3g} >= {div:g} at iteration {it}" for j in rows]
+                    self._end(rows, "diverged", it, why)
+                    going &= ~diverged
+                    ended |= diverged
+            en_min = np.fmin.reduce(en)  # the smallest error of a row (NaN ignored); en >= 0, so its square is
+            if en_min * en_min < thr:  # the smallest ||e||^2: one reduction when none has converged
+                conv = going & (en * en < thr)
+                if conv.any():
+                    first = conv & (self.converged_at[self.idx] < 0)
+                    self.converged_at[self.idx[first]] = it
+                if stop.at_convergence and conv.any():
+                    self._end(np.flatnonzero(conv), "converged", it)
+                    going &= ~conv
+                    ended |= conv
             if it == self.n_max:
                 self._end(np.flatnonzero(going), "max_iterations", it)
                 ended |= going
@@ -317,17 +359,18 @@ class _Loop:
                 self._drop(going)
                 break
             if not going.all():
-                terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
-                e, s, needL = e[going], s[going], needL[going]
+                if needL is not None:
+                    terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
+                    needL = needL[going]
+                e, s = e[:, going], s[:, going]
             self._drop(going)
             T = self._control(e, s, terms, needL, t_task, it)
             if self.idx.size == 0:
                 break
-            Tdt = T * dt
-            self.X += Tdt
-            Re, pe = batch_lie.exp6_rt(-Tdt)  # exp(T dt)^-1 = exp(-T dt)
-            self.t = (Re @ self.t[:, :, None])[:, :, 0] + pe
-            self.R = Re @ self.R
+            mTdt = T * -dt  # -T dt (6 x M): exp(T dt)^-1 = exp(-T dt)
+            if self.sec is not None:
+                self.X -= mTdt.T  # X + T dt, the integral the secondary task reads
+            self.P = batch_lie.compose(batch_lie.exp_rows(mTdt), self.P)
             t_plant += dt
             t_task += dt
         for r in range(self.N):
@@ -335,48 +378,50 @@ class _Loop:
                 self.status[r] = "converged"
         return self._result(time.perf_counter() - wall0)
 
-    def _record(self, going: np.ndarray, e, en, R, t) -> None:
+    def _record(self, going: np.ndarray, all_going: bool, e, en, P) -> None:
         """This observation becomes each going row's last recorded one (row state; the results are written
         when a run ends). The previous one is kept for a row whose step then fails."""
-        self._prev = (self.r_en, self.r_R, self.r_t, self.r_maxd)
-        dist = np.sqrt((t * t).sum(axis=1))  # |cMo t|: the camera's distance to the object origin
-        if going.all():
-            self.r_en, self.r_R, self.r_t, self.r_maxd = en, R, t, np.maximum(self.r_maxd, dist)
+        self._prev = (self.r_en, self.r_P, self.r_maxd2)
+        t = P[:, 3]
+        d2 = np.einsum("ij,ij->j", t, t)  # |cMo t|^2: the squared distance to the object origin (sqrt at the end)
+        if all_going:
+            self.r_en, self.r_P, self.r_maxd2 = en, P, np.maximum(self.r_maxd2, d2)
         else:
             self.r_en = np.where(going, en, self.r_en)
-            self.r_R = np.where(going[:, None, None], R, self.r_R)
-            self.r_t = np.where(going[:, None], t, self.r_t)
-            self.r_maxd = np.where(going, np.maximum(self.r_maxd, dist), self.r_maxd)
+            self.r_P = np.where(going, P, self.r_P)
+            self.r_maxd2 = np.where(going, np.maximum(self.r_maxd2, d2), self.r_maxd2)
         if self.trace:
             rows = np.flatnonzero(going)
             runs = self.idx[rows]
             n = self.n[runs]
-            self.E[runs, n], self.EN[runs, n] = e[rows], en[rows]
-            self.CM[runs, n] = batch_lie.pose(R[rows], t[rows])
+            self.E[runs, n], self.EN[runs, n] = e[:, rows].T, en[rows]
+            self.CM[runs, n] = batch_lie.pose(P[..., rows])
 
     def _fail(self, rows: np.ndarray, messages: list[str], it: int) -> None:
         """Rows whose L or its pseudo-inverse failed: status error, this observation not counted (as run())."""
         restored = []
-        for now, before in zip((self.r_en, self.r_R, self.r_t, self.r_maxd), self._prev):  # aligned by _drop
+        for now, before in zip((self.r_en, self.r_P, self.r_maxd2), self._prev):  # aligned by _drop
             now = now.copy()
-            now[rows] = before[rows]
+            now[..., rows] = before[..., rows]
             restored.append(now)
-        self.r_en, self.r_R, self.r_t, self.r_maxd = restored
+        self.r_en, self.r_P, self.r_maxd2 = restored
         self._end(rows, "error", it, messages)
 
     def _control(self, e, s, terms, needL, t_task, it) -> np.ndarray:
-        """``T_S`` for the rows still going (Eqs. 42-47). Rows whose L fails end in ``error`` and are dropped."""
-        M = e.shape[0]
+        """``T_S`` (6 x M) for the rows still going (Eqs. 42-47), from their errors and features (k x M). Rows
+        whose L fails end in ``error`` and are dropped."""
+        M = e.shape[1]
         n = self.K_d.shape[0]
-        cond = np.full(M, self.cond_d)
-        E = e @ self.K_d.T  # desired L: one product for all rows; rows with their own L are redone below
-        K = P = None
-        rows = np.flatnonzero(needL)
+        E = self.K_d @ e  # desired L: one product for all rows; rows with their own L are redone below
+        P = None
+        rows = np.flatnonzero(needL) if needL is not None else np.zeros(0, dtype=np.int64)
         errors: dict[int, str] = {}
         if rows.size:
+            cond = np.full(M, self.cond_d)
             L = np.empty((rows.size, self.k, 6))
+            s_rows = s[:, rows].T
             for (ev, sl), tm in zip(self.parts, terms):
-                L[:, sl], bad = ev.interaction(s[rows][:, sl], tm)
+                L[:, sl], bad = ev.interaction(s_rows[:, sl], tm)
                 for j, m in bad.items():
                     errors.setdefault(int(rows[j]), f"DegenerateGeometryError: {m}")
             mean = self.mode[self.idx[rows]] == 2
@@ -395,7 +440,7 @@ class _Loop:
             Vt_T = np.swapaxes(Vk, 1, 2)
             with np.errstate(divide="ignore", invalid="ignore"):
                 K = np.where(keep[:, None, :], Vt_T / sv[:, None, :], 0.0) @ np.swapaxes(U, 1, 2)
-            E[rows] = _mv(K, e[rows])
+            E[:, rows] = _mv(K, e[:, rows].T).T
             if self.sec is not None:
                 P = np.eye(n) - Vt_T @ Vk
             cond[rows] = np.where(rank == sv.shape[1], s0 / sv[:, -1], np.inf)
@@ -413,35 +458,44 @@ class _Loop:
             Pg, dedt = gs @ self.P_d.T, dg @ self.P_d.T
             if P is not None:
                 Pg[rows], dedt[rows] = _mv(P, gs[rows]), _mv(P, dg[rows])
-            E = E + Pg
-        lam = self.r_lam[:, None]
-        T = -lam * E if dedt is None else -lam * E - dedt
+            E, dedt = E + Pg.T, dedt.T
+        neglam = self.r_neglam
+        T = neglam * E if dedt is None else neglam * E - dedt
         if self.S is not None:
-            T = T @ self.S.T
-        limited = np.zeros(M, dtype=bool)
+            T = self.S @ T
+        limited = None
         if self.limits is not None:
-            r = np.max(np.abs(T) / self.limits.vmax, axis=1)
+            vmax = self.limits.vmax[:, None]
+            r = np.max(np.abs(T) / vmax, axis=0)
             limited = r > 1.0
             if limited.any():
                 if self.limits.mode == "scale":
-                    T[limited] = T[limited] / r[limited, None]
+                    T[:, limited] = T[:, limited] / r[limited]
                 else:
-                    T[limited] = np.clip(T[limited], -self.limits.vmax, self.limits.vmax)
+                    T[:, limited] = np.clip(T[:, limited], -vmax, vmax)
+        if not errors:  # the usual case: every row steps
+            if limited is not None:
+                self.hits[runs[limited]] += 1
+            if self.trace:
+                self.TS[runs, self.n[runs]] = T.T
+                if limited is not None:
+                    self.LIM[runs, self.n[runs]] = limited
+                self.n[runs] += 1
+            return T
         ok = np.ones(M, dtype=bool)
-        if errors:
-            bad_rows = np.fromiter(errors, dtype=np.int64)
-            self._fail(bad_rows, list(errors.values()), it)
-            ok[bad_rows] = False
-        if self.limits is not None:
+        bad_rows = np.fromiter(errors, dtype=np.int64)
+        self._fail(bad_rows, list(errors.values()), it)
+        ok[bad_rows] = False
+        if limited is not None:
             self.hits[runs[ok & limited]] += 1
         if self.trace:
             g = runs[ok]
-            self.TS[g, self.n[g]], self.LIM[g, self.n[g]] = T[ok], limited[ok]
+            self.TS[g, self.n[g]] = T[:, ok].T
+            if limited is not None:
+                self.LIM[g, self.n[g]] = limited[ok]
             self.n[g] += 1
-        if not ok.all():
-            self._drop(ok)
-            T = T[ok]
-        return T
+        self._drop(ok)
+        return T[:, ok]
 
     def _result(self, wall: float) -> BatchResult:
         stepped = (self.mode == 0) & (self.iterations > 0)  # the desired L drove at least one step

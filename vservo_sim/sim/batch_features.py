@@ -8,11 +8,13 @@ One evaluator per feature of a :class:`~vservo_sim.features.FeatureSet`, chosen 
 - any other feature (segment, circle, sphere, a selection, ...) is evaluated pose by pose with its own
   ``project`` / ``terms`` / ``interaction_from``, so that a batch accepts every feature, exactly.
 
-Each evaluator answers for poses given as ``R`` (N x 3 x 3) and ``t`` (N x 3) of ``cMo``:
-``project -> (s, lost)`` with ``lost`` a dict ``{run: message}`` of the poses where the feature has no image
+Each evaluator answers for N poses ``cMo`` given as their rows ``P`` (3 x 4 x N, see :mod:`.batch_lie`):
+``project -> (s, lost)``, ``s`` by rows (size x N), with ``lost`` a dict ``{run: message}`` of the poses where
+the feature has no image
 (as :class:`DegenerateGeometryError` says in the single run); ``terms -> (terms, lost)`` (an array, or a list
-for the per-pose ones); ``interaction(s, terms) -> (L, errors)`` (N x k x 6) from observed features and true
-terms, ``errors`` the poses where the feature's L raised; ``out_of_view(fov, s) -> {run: message}`` the poses
+for the per-pose ones); ``interaction(s, terms) -> (L, errors)`` (N x k x 6) from observed features (N x k)
+and true terms, ``errors`` the poses where the feature's L raised; ``out_of_view(fov, s) -> {run: message}``
+(``s`` N x k) the poses
 where the feature left the image, with the reason that :class:`FieldOfView` gives.
 """
 
@@ -30,10 +32,22 @@ from ..visibility import FieldOfView
 __all__ = ["evaluators", "PointsBatch", "LineBatch", "CylinderBatch", "PerPose"]
 
 
-def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``R_m @ v`` for N rotations (N x 3 x 3) and one vector or a 3 x n matrix, as one matrix product."""
-    out = R.reshape(-1, 3) @ v
-    return out.reshape(R.shape[0], 3, *v.shape[1:])
+def _apply(hT: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``[R_m | t_m] @ h`` for N poses given as rows (3 x 4 x N) and homogeneous columns ``h`` given as the rows
+    of ``hT`` (n x 4; last entry 1 for a point, 0 for a direction): entry ``(i, p, m)`` (3 x n x N) is coordinate
+    i of column p at pose m. Three products ``hT @ P[i]``, one per coordinate, over all poses at once."""
+    return hT @ P
+
+
+def _point_and_direction(hT: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A point ``R p + t`` and a direction ``R u`` in the camera frame for N poses (N x 3 each), with ``hT``
+    ``[[p, 1], [u, 0]]``."""
+    pu = _apply(hT, P)
+    return pu[:, 0].T, pu[:, 1].T
+
+
+def _pu_rows(point: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    return np.array([[*point, 1.0], [*direction, 0.0]])
 
 
 def _lines_from_normals(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -79,26 +93,31 @@ class PointsBatch:
 
     def __init__(self, points: list[Point], index: list[int]) -> None:
         self.xyz = np.stack([p.xyz for p in points], axis=1)  # 3 x n
+        h = np.vstack([self.xyz, np.ones(len(points))])  # homogeneous, 4 x n
+        self.hT = np.ascontiguousarray(h.T)
         self.index = index
 
-    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        c = _rotate(R, self.xyz) + t[:, :, None]  # N x 3 x n
-        z = c[:, 2]
+    def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        n = self.xyz.shape[1]
+        c = _apply(self.hT, P)  # the points in the camera frame, by rows (3 x n x N)
+        z = c[2]
         lost: dict[int, str] = {}
-        bad = ~(z > MIN_DEPTH)
-        if bad.any():
-            for i in np.flatnonzero(bad.any(axis=1)):
-                j = int(np.argmax(bad[i]))
-                lost[int(i)] = (f"point {self.xyz[:, j].tolist()} has depth z={z[i, j]:g} m: it is on or behind the"
+        if not z.min(initial=np.inf) > MIN_DEPTH:  # one reduction when every point is in front (NaN fails too)
+            bad = ~(z > MIN_DEPTH)
+            for i in np.flatnonzero(bad.any(axis=0)):
+                j = int(np.argmax(bad[:, i]))
+                lost[int(i)] = (f"point {self.xyz[:, j].tolist()} has depth z={z[j, i]:g} m: it is on or behind the"
                                 " image plane")
-        s = np.empty((R.shape[0], z.shape[1], 2))  # (X_1, Y_1, X_2, ...) per row
-        with np.errstate(divide="ignore", invalid="ignore"):
-            np.divide(c[:, 0], z, out=s[:, :, 0])
-            np.divide(c[:, 1], z, out=s[:, :, 1])
-        return s.reshape(R.shape[0], -1), lost
+        s = np.empty((n, 2, z.shape[1]))  # rows X_1, Y_1, X_2, ...
+        if lost:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                np.divide(c[:2], z, out=s.transpose(1, 0, 2))
+        else:  # every depth beyond MIN_DEPTH: no division can fail
+            np.divide(c[:2], z, out=s.transpose(1, 0, 2))
+        return s.reshape(2 * n, -1), lost
 
-    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        return R[:, 2] @ self.xyz + t[:, 2:3], {}
+    def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return (self.hT @ P[2]).T, {}  # the depths, N x n
 
     @staticmethod
     def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -124,10 +143,10 @@ class LineBatch:
 
     def __init__(self, f: Line, index: int) -> None:
         self.f, self.index = f, index
+        self.hT = _pu_rows(f.point, f.direction)
 
-    def _normal(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
-        p = _rotate(R, self.f.point) + t
-        u = _rotate(R, self.f.direction)
+    def _normal(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
+        p, u = _point_and_direction(self.hT, P)
         n = np.cross(p, u)
         lost: dict[int, str] = {}
         for i in np.flatnonzero(~(np.sqrt(np.einsum("ij,ij->i", n, n)) > MIN_DISTANCE)):
@@ -137,15 +156,15 @@ class LineBatch:
                             " the camera")
         return n, u, lost
 
-    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        n, _, lost = self._normal(R, t)
+    def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        n, _, lost = self._normal(P)
         rho, theta, bad = _lines_from_normals(n)
         for i in np.flatnonzero(bad):
             lost.setdefault(int(i), "interpretation plane normal along the optical axis: the line has no finite image")
-        return np.stack([rho, theta], axis=1), lost
+        return np.stack([rho, theta]), lost
 
-    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        n, u, _ = self._normal(R, t)
+    def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        n, u, _ = self._normal(P)
         rho, theta, _ = _lines_from_normals(n)
         plane = np.concatenate([np.cross(u, n), -np.einsum("ij,ij->i", n, n)[:, None]], axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -171,10 +190,10 @@ class CylinderBatch:
     def __init__(self, f: Cylinder, index: int) -> None:
         self.f, self.index = f, index
         self.r = f.radius
+        self.hT = _pu_rows(f.point, f.direction)
 
-    def _axis(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p = _rotate(R, self.f.point) + t
-        u = _rotate(R, self.f.direction)
+    def _axis(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p, u = _point_and_direction(self.hT, P)
         k = np.einsum("ij,ij->i", p, u)
         return p - k[:, None] * u, u
 
@@ -189,8 +208,8 @@ class CylinderBatch:
                             f" {self.r:g} m): no limb lines")
         return A2, lost
 
-    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        x0, u = self._axis(R, t)
+    def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        x0, u = self._axis(P)
         A2, lost = self._A2(x0)
         for i in np.flatnonzero((np.abs(u[:, 2]) < MIN_IMAGE_SLOPE) & (x0[:, 2] < 0.0)):
             lost.setdefault(int(i), f"the cylinder is parallel to the image plane at depth z={x0[i, 2]:g} m: it is"
@@ -198,15 +217,15 @@ class CylinderBatch:
         with np.errstate(invalid="ignore"):
             k = self.r / np.sqrt(A2)
         abg = np.cross(x0, u)
-        s = np.empty((x0.shape[0], 4))
+        s = np.empty((4, x0.shape[0]))
         for j, n in ((0, k[:, None] * x0 - abg), (2, k[:, None] * x0 + abg)):
-            s[:, j], s[:, j + 1], bad = _lines_from_normals(n)
+            s[j], s[j + 1], bad = _lines_from_normals(n)
             for i in np.flatnonzero(bad):
                 lost.setdefault(int(i), "a limb's interpretation plane is along the optical axis: no finite image")
         return s, lost
 
-    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        return self._axis(R, t)[0], {}
+    def terms(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return self._axis(P)[0], {}
 
     @staticmethod
     def select(terms: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -236,27 +255,27 @@ class PerPose:
         self.f, self.index = f, index
 
     @staticmethod
-    def _cMo(R: np.ndarray, t: np.ndarray, i: int) -> np.ndarray:
+    def _cMo(P: np.ndarray, i: int) -> np.ndarray:
         M = np.eye(4)
-        M[:3, :3], M[:3, 3] = R[i], t[i]
+        M[:3] = P[:, :, i]
         return M
 
-    def project(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
-        s = np.full((R.shape[0], self.f.size), np.nan)
+    def project(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        s = np.full((P.shape[2], self.f.size), np.nan)
         lost: dict[int, str] = {}
-        for i in range(R.shape[0]):
+        for i in range(P.shape[2]):
             try:
-                s[i] = self.f.project(self._cMo(R, t, i))
+                s[i] = self.f.project(self._cMo(P, i))
             except DegenerateGeometryError as exc:
                 lost[i] = str(exc)
-        return s, lost
+        return s.T, lost
 
-    def terms(self, R: np.ndarray, t: np.ndarray) -> tuple[list[dict[str, Any]], dict[int, str]]:
+    def terms(self, P: np.ndarray) -> tuple[list[dict[str, Any]], dict[int, str]]:
         out: list[dict[str, Any]] = []
         lost: dict[int, str] = {}
-        for i in range(R.shape[0]):
+        for i in range(P.shape[2]):
             try:
-                out.append(self.f.terms(self._cMo(R, t, i)))
+                out.append(self.f.terms(self._cMo(P, i)))
             except DegenerateGeometryError as exc:
                 out.append({})
                 lost[i] = str(exc)
