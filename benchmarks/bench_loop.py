@@ -17,15 +17,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from vservo_sim.process import configure  # noqa: E402
+
+configure()  # as the vservo-sim command does: MUJOCO_GL=egl, OpenCV on one thread
 
 import numpy as np  # noqa: E402
 
