@@ -45,8 +45,11 @@ from .sinks import POLL, Fail
 log = logging.getLogger(__package__)
 
 #: Niceness of the recording process (0 = the caller's priority; 19 = the lowest): the renderer's threads
-#: go first, and the child takes the cores they leave idle. Not so low that a busy machine starves it.
-WORKER_NICE = 10
+#: go first, and the child takes the cores they leave idle (``benchmarks/bench_loop.py``, 5 alternated rounds,
+#: recorded / unrecorded per round: 0.97 at 19, 1.12 at 10, on a 2-core machine with llvmpipe). On a machine
+#: saturated by other processes the child gets little CPU: the caller then waits on a full queue, at most
+#: :data:`~.sinks.QUEUE_STEPS` batches ahead, and the run goes at the recording's pace.
+WORKER_NICE = 19
 #: Longest the caller waits for the child to start and open the file (s): the interpreter and Rerun import.
 OPEN_TIMEOUT = 120.0
 #: Size asked for the data pipe (bytes; Linux caps it at /proc/sys/fs/pipe-max-size, 1 MiB by default):
