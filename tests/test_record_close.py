@@ -189,7 +189,7 @@ def rows(path: Path, entity: str) -> list[int]:
 def test_a_dead_worker_blocks_neither_log_step_nor_close(tmp_path, monkeypatch):
     """When the worker thread dies (not through an Exception), a caller on a full queue gets a RecordingError
     instead of waiting for ever, and close finishes the file with the summary."""
-    monkeypatch.setattr(record_sinks, "QUEUE_STEPS", 2)
+    monkeypatch.setattr(record_sinks, "QUEUE_BATCHES", 2)
 
     def die(self, item):
         raise SystemExit  # ends the thread without the worker's own error handling

@@ -51,7 +51,7 @@ coordination between the camera and the recorder and no process-wide state: ever
 worker and stream, and two can record at once.
 
 The public API is re-exported here; tuning constants are read where they are used (``writer.FLUSH_EVERY``,
-``sinks.QUEUE_STEPS``, ``sinks.CLOSE_TIMEOUT``), so that is where a test patches them (for the thread and
+``sinks.QUEUE_BATCHES``, ``sinks.CLOSE_TIMEOUT``), so that is where a test patches them (for the thread and
 inline writers: a recording process has its own copy of the modules).
 
 Modules: :mod:`.recorder` (the caller side and its batches), :mod:`.sinks` (inline and thread writers),
@@ -78,7 +78,7 @@ from .replay import (
     read_scalars,
     summarize,
 )
-from .sinks import CLOSE_TIMEOUT, QUEUE_STEPS
+from .sinks import CLOSE_TIMEOUT, QUEUE_BATCHES
 from .writer import FLUSH_EVERY
 
 __all__ = [
@@ -102,6 +102,6 @@ __all__ = [
     "strict_json",
     "FLUSH_EVERY",
     "IMAGE",
-    "QUEUE_STEPS",
+    "QUEUE_BATCHES",
     "TWIST_LABELS",
 ]

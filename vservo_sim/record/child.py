@@ -48,7 +48,7 @@ log = logging.getLogger(__package__)
 #: go first, and the child takes the cores they leave idle (``benchmarks/bench_loop.py``, 5 alternated rounds,
 #: recorded / unrecorded per round: 0.97 at 19, 1.12 at 10, on a 2-core machine with llvmpipe). On a machine
 #: saturated by other processes the child gets little CPU: the caller then waits on a full queue, at most
-#: :data:`~.sinks.QUEUE_STEPS` batches ahead, and the run goes at the recording's pace.
+#: :data:`~.sinks.QUEUE_BATCHES` batches ahead, and the run goes at the recording's pace.
 WORKER_NICE = 19
 #: Longest the caller waits for the child to start and open the file (s): the interpreter and Rerun import.
 OPEN_TIMEOUT = 120.0
@@ -167,7 +167,7 @@ class ProcessSink:
         self._eof = False  # its reports have ended
         self._abandoned = False  # the pipes are closed
         self._broken = False  # a frame could not be written (the child is gone): the rest is dropped
-        self._queue: queue.Queue = queue.Queue(maxsize=sinks.QUEUE_STEPS)  # frames, None to end the sender
+        self._queue: queue.Queue = queue.Queue(maxsize=sinks.QUEUE_BATCHES)  # frames, None to end the sender
         self._sender = threading.Thread(target=self._send_frames, name="vservo-record-send", daemon=True)
         self._sender.start()
         try:

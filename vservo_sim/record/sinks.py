@@ -22,7 +22,7 @@ log = logging.getLogger(__package__)
 
 #: Batches waiting for a worker before log_step blocks (a batch: the steps from one view step to the next,
 #: one 640x480 RGB image of about 0.9 MB in each).
-QUEUE_STEPS = 32
+QUEUE_BATCHES = 8
 #: Longest :meth:`Sink.finish` waits for a worker to write what is queued (s) before finishing without it
 #: (a worker that hangs must not hang the caller's exit).
 CLOSE_TIMEOUT = 30.0
@@ -99,7 +99,7 @@ class ThreadSink:
 
     def __init__(self, writer: _Writer, fail: Fail) -> None:
         self.writer, self._fail = writer, fail
-        self._queue: queue.Queue = queue.Queue(maxsize=QUEUE_STEPS)
+        self._queue: queue.Queue = queue.Queue(maxsize=QUEUE_BATCHES)
         self._drained = threading.Event()  # set by the worker once it has written everything, at _STOP
         self._thread = threading.Thread(
             target=_work, args=(self._queue.get, writer, fail, self._drained), name="vservo-record", daemon=True
