@@ -66,7 +66,7 @@ def _make_recorder(sc, plant, rrd: Path, view_every: int | None = None, worker: 
     kw |= {} if worker is None else {"worker": worker}
     return Recorder(
         rrd, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
-        wMo=plant.wMo, **kw,
+        believed_intrinsics=plant.believed_intrinsics, wMo=plant.wMo, **kw,
     )  # fmt: skip
 
 

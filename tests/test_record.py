@@ -854,3 +854,31 @@ def test_what_was_logged_before_a_worker_failure_is_still_in_the_file(tmp_path, 
     assert len(errors) == 1 and "iteration 3" in str(errors[0])
     its, _ = columns(path, "/plots/error_norm", "Scalars:scalars")
     assert its[:3] == [0, 1, 2] and 4 not in its
+
+
+@pytest.mark.parametrize("belief", [(1.0, (20.0, -10.0)), (1.1, (-8.0, 6.0))], ids=["principal-point", "both"])
+def test_under_an_intrinsics_error_the_measured_features_are_drawn_where_the_image_shows_them(tmp_path, belief):
+    """With a focal-length or principal-point error, s is in the controller's (believed) coordinates: drawn
+    through the believed intrinsics it lies on the true projection drawn through the camera's, as the image
+    shows it; drawn through the camera's intrinsics it would be off by the error."""
+    from vservo_sim.runner import run
+    from vservo_sim.scenario import load_scenario
+    from vservo_sim.sim.ideal import IdealPlant
+
+    sc = load_scenario("rigid", {"task.stop.max_iterations": 3})
+    Kc = Intrinsics.from_fovy(50.0, 640, 480)
+    plant = IdealPlant(sc.features, sc.start_cMo, sc.dt, intrinsics=Kc, focal_scale=belief[0],
+                       principal_point_px=belief[1])  # fmt: skip
+    drawn = {}
+    for name, believed in (("believed", plant.believed_intrinsics), ("camera", None)):
+        path = tmp_path / f"{name}.rrd"
+        rec = Recorder(path, scenario_name="b", features=sc.features, targets=sc.targets, intrinsics=Kc,
+                       believed_intrinsics=believed, wMo=plant.wMo, worker="inline", view_every=1)  # fmt: skip
+        run(sc, plant=plant, recorder=rec)
+        rec.close()
+        drawn[name] = {
+            k: np.asarray(columns(path, f"/world/camera/image/features/{k}/points", "Points2D:positions")[1][0])
+            for k in ("current", "true")
+        }
+    np.testing.assert_allclose(drawn["believed"]["current"], drawn["believed"]["true"], atol=1e-6)
+    assert np.abs(drawn["camera"]["current"] - drawn["camera"]["true"]).max() > 5.0

@@ -126,7 +126,7 @@ def _recorder(sc, plant, path: Path):
 
     return Recorder(
         path, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
-        wMo=plant.wMo,
+        believed_intrinsics=plant.believed_intrinsics, wMo=plant.wMo,
     )
 
 

@@ -46,6 +46,9 @@ class Recorder:
         features: the feature set; its ``labels`` name the error series, its ``slices`` split ``s``.
         targets: the 3D primitives, drawn in the world (``wMo`` times their object-frame geometry).
         intrinsics: the camera; ``None`` uses :data:`DEFAULT_INTRINSICS` (640x480, fovy 60 deg).
+        believed_intrinsics: the intrinsics the controller reads the image with, when they differ from the
+            camera's (``[perturbations]``): the current and desired features are drawn through them, so that
+            they lie where they were measured; the true features through ``intrinsics``. Default: the same.
         wMo: pose of the object frame in the world.
         jpeg_quality: JPEG quality of logged images.
         image_plane_distance: depth (m) at which the frustum's image plane is drawn in 3D.
@@ -67,6 +70,7 @@ class Recorder:
         targets: Sequence[Feature],
         intrinsics: Intrinsics | None,
         wMo: np.ndarray,
+        believed_intrinsics: Intrinsics | None = None,
         jpeg_quality: int = 85,
         image_plane_distance: float = 0.1,
         view_every: int = VIEW_EVERY,
@@ -97,7 +101,8 @@ class Recorder:
         self._reported = False
         opening = Opening(
             path=self.path, recording_id=f"{scenario_name}-{os.getpid()}-{id(self):x}", scenario_name=scenario_name,
-            features=features, targets=list(targets), K=self.K, wMo=as_matrix(wMo).copy(),
+            features=features, targets=list(targets), K=self.K, K_believed=believed_intrinsics or self.K,
+            wMo=as_matrix(wMo).copy(),
             jpeg_quality=int(jpeg_quality), image_plane_distance=float(image_plane_distance),
         )  # fmt: skip
         self._sink: Sink

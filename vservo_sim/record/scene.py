@@ -44,6 +44,7 @@ class Opening:
     features: FeatureSet
     targets: Sequence[Feature]
     K: Intrinsics
+    K_believed: Intrinsics  #: what the controller reads pixels with: the current and desired features' drawing
     wMo: np.ndarray
     jpeg_quality: int
     image_plane_distance: float
@@ -56,7 +57,7 @@ def open_stream(o: Opening) -> _Writer:
     rec.save(str(o.path))
     rec.set_log_time_enabled(False)
     rec.send_recording_name(o.scenario_name)
-    writer = _Writer(rec, o.features, o.K, o.jpeg_quality)
+    writer = _Writer(rec, o.features, o.K, o.jpeg_quality, K_believed=o.K_believed)
     _log_static(writer, o)
     rec.send_blueprint(blueprint())
     return writer

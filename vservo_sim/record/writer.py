@@ -79,8 +79,19 @@ class _CameraPath:
 class _Writer:
     """Turns steps into drawings, JPEG images and buffered series, and writes them (in the worker)."""
 
-    def __init__(self, rec: rr.RecordingStream, features: FeatureSet, K: Intrinsics, jpeg_quality: int) -> None:
+    def __init__(
+        self,
+        rec: rr.RecordingStream,
+        features: FeatureSet,
+        K: Intrinsics,
+        jpeg_quality: int,
+        *,
+        K_believed: Intrinsics | None = None,
+    ) -> None:
         self.rec, self.features, self.K, self.jpeg_quality = rec, features, K, jpeg_quality
+        #: The current and desired features are in the controller's coordinates: drawn through the intrinsics it
+        #: believes, they land where it measured them in the image; the true features through the true ones.
+        self.K_of = {"current": K_believed or K, "desired": K_believed or K, "true": K}
         self.error_paths = [f"plots/error/{_entity_part(lab)}" for lab in features.labels]
         self.measurement_paths = [p.replace("plots/error/", "plots/measurement_error/", 1) for p in self.error_paths]
         self._buffers: dict[object, _Buffer] = {}
@@ -121,14 +132,14 @@ class _Writer:
             if yield_gil:
                 time.sleep(0)
 
-    def _draw(self, s: np.ndarray) -> Drawing2D:
+    def _draw(self, s: np.ndarray, K: Intrinsics) -> Drawing2D:
         out = Drawing2D()
         for f, sl in zip(self.features.features, self.features.slices):
-            out.extend(draw_feature(f.labels, s[sl], self.K))
+            out.extend(draw_feature(f.labels, s[sl], K))
         return out
 
     def _drawing(self, name: str, s: np.ndarray) -> None:
-        d = self._draw(s)
+        d = self._draw(s, self.K_of[name])
         ent = f"{IMAGE}/features/{name}"
         self._row(f"{ent}/lines", lambda: _send_one(f"{ent}/lines", _strips2d_columns), d.strips)
         self._row(f"{ent}/points", lambda: _send_one(f"{ent}/points", _points2d_columns), d.points)

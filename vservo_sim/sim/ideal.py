@@ -102,6 +102,11 @@ class IdealPlant:
         self._bind(features)
         self.reset()
 
+    @property
+    def believed_intrinsics(self) -> Intrinsics | None:
+        """The intrinsics the controller reads the image with (the camera's unless ``[perturbations]`` says)."""
+        return None if self.intrinsics is None else self.belief.believed(self.intrinsics)
+
     def set_features(self, features: FeatureSet, *, supply_terms: bool | None = None) -> None:
         """Observe other features from now on (a new phase); the camera, the noise generator and time go on."""
         if supply_terms is not None:

@@ -106,6 +106,11 @@ class Plant(Protocol):
     def intrinsics(self) -> Intrinsics | None:
         """The camera's intrinsics, or None when the plant has no image (the ideal camera without [camera])."""
 
+    @property
+    def believed_intrinsics(self) -> Intrinsics | None:
+        """The intrinsics the controller reads the image with: the camera's, unless ``[perturbations]`` gives a
+        focal-length or principal-point error; None without a camera. The features ``s`` are in these."""
+
     def link_poses(self) -> dict[str, np.ndarray]:
         """World poses of the robot's links now (for the recording's 3D view); empty without a robot."""
 
