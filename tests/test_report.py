@@ -171,3 +171,23 @@ def test_phases_logged_by_the_recorder_are_the_figures_transitions(tmp_path):
             rec.log_phase("align")
     rec.close({"status": "converged"})
     assert read_run(path).transitions == [(0, "approach"), (4, "align")]
+
+
+def test_the_robot_is_drawn_at_the_start_and_the_end_with_its_base_path(robot_run):
+    """read_run gives the robot's stick figure (its link origins in order) at the first and the last iteration
+    and the path of its first link; the figure's two 3D panels draw them."""
+    from test_record import links_at
+
+    path, _, _ = robot_run
+    data = read_run(path)
+    for strip, i in ((data.robot_start, 0), (data.robot_end, STEPS - 1)):
+        np.testing.assert_allclose(strip, [M[:3, 3] for M in links_at(i).values()], atol=1e-6)
+    np.testing.assert_allclose(data.base_path, [links_at(i)["base"][:3, 3] for i in range(STEPS)], atol=1e-6)
+    fig = draw_figure(data)
+    start, end = fig.axes[0], fig.axes[1]
+    for ax, strip in ((start, data.robot_start), (end, data.robot_end)):
+        lines = [ln for ln in ax.get_lines() if ln.get_label() == "robot"]
+        assert len(lines) == 1
+        np.testing.assert_allclose(np.array(lines[0].get_data_3d()).T, strip)
+        (base,) = [ln for ln in ax.get_lines() if ln.get_label() == "base path"]
+        np.testing.assert_allclose(np.array(base.get_data_3d()).T, data.base_path)

@@ -42,6 +42,9 @@ class RunData:
         targets: 3D polylines ``(m, 3)`` of the targets, in the world.
         target_points: ``(p, 3)`` target points in the world.
         start, end: the camera image at the first and the last iteration.
+        robot_start, robot_end: ``(m, 3)`` the robot's link origins in order (its stick figure) at the first and
+            the last iteration, or None (the free camera).
+        base_path: ``(p, 3)`` the path of the robot's first link (the cart's chassis) up to the end, or None.
         qdot: ``(n, j)`` joint velocities, or None (the free camera).
         cond_J: ``(n,)`` condition number of the robot's Jacobian, or None.
         transitions: ``(iteration, name)`` of each phase or task change, marked on every time plot.
@@ -63,6 +66,9 @@ class RunData:
     target_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     start: ImageView | None = None
     end: ImageView | None = None
+    robot_start: np.ndarray | None = None
+    robot_end: np.ndarray | None = None
+    base_path: np.ndarray | None = None
     qdot: np.ndarray | None = None
     cond_J: np.ndarray | None = None
     transitions: list[tuple[int, str]] = field(default_factory=list)

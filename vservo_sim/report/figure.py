@@ -17,6 +17,7 @@ from matplotlib.gridspec import GridSpec
 from .data import ImageView, RunData
 
 CURRENT, DESIRED, TARGET, PATH, CAMERA = "#1a9e3a", "#d62728", "#e08a00", "#1f77b4", "#333333"
+ROBOT, BASE_PATH = "#7f7f7f", "#c2409b"
 TWIST_NAMES = ("$v_x$", "$v_y$", "$v_z$", r"$\omega_x$", r"$\omega_y$", r"$\omega_z$")
 
 
@@ -31,13 +32,15 @@ def _frustum(wMc: np.ndarray, K: np.ndarray, width: int, height: int, depth: flo
 
 def _scene_bounds(data: RunData) -> tuple[np.ndarray, float]:
     pts = [data.wMc[np.isfinite(data.wMc[:, 0, 3]), :3, 3], data.target_points] + list(data.targets)
+    pts += [p for p in (data.robot_start, data.robot_end, data.base_path) if p is not None]
     allp = np.vstack([p for p in pts if len(p)]) if any(len(p) for p in pts) else np.zeros((1, 3))
     lo, hi = allp.min(0), allp.max(0)
     return (lo + hi) / 2, max(float((hi - lo).max()), 1e-3)
 
 
-def _scene(ax, data: RunData, k: int, title: str) -> None:
-    """The targets, the whole camera path, and the camera at row ``k``."""
+def _scene(ax, data: RunData, k: int, title: str, robot: np.ndarray | None = None) -> None:
+    """The targets, the whole camera path (and the robot base's), the camera at row ``k``, and ``robot``: the
+    stick figure through the link origins there."""
     centre, span = _scene_bounds(data)
     for s in data.targets:
         ax.plot(s[:, 0], s[:, 1], s[:, 2], color=TARGET, lw=1.2)
@@ -47,6 +50,12 @@ def _scene(ax, data: RunData, k: int, title: str) -> None:
     path = data.wMc[np.isfinite(data.wMc[:, 0, 3]), :3, 3]
     if len(path):
         ax.plot(path[:, 0], path[:, 1], path[:, 2], color=PATH, lw=1.0, label="camera path")
+    if data.base_path is not None and len(data.base_path) > 1:
+        b = data.base_path
+        ax.plot(b[:, 0], b[:, 1], b[:, 2], color=BASE_PATH, lw=1.0, label="base path")
+    if robot is not None and len(robot):
+        ax.plot(robot[:, 0], robot[:, 1], robot[:, 2], color=ROBOT, lw=2.0, label="robot")
+        ax.scatter(robot[:, 0], robot[:, 1], robot[:, 2], color=ROBOT, s=10, depthshade=False)
     if np.isfinite(data.wMc[k]).all():
         for e in _frustum(data.wMc[k], data.K, data.width, data.height, 0.18 * span):
             ax.plot(e[:, 0], e[:, 1], e[:, 2], color=CAMERA, lw=1.0)
@@ -122,8 +131,8 @@ def draw_figure(data: RunData) -> Figure:
     status = (data.summary or {}).get("status")
     fig.suptitle(f"{data.name}" + (f" ({status})" if status else ""), fontsize=13)
     n = len(data.t)
-    _scene(fig.add_subplot(gs[0, 0:3], projection="3d"), data, 0, "start")
-    _scene(fig.add_subplot(gs[0, 3:6], projection="3d"), data, n - 1, "end")
+    _scene(fig.add_subplot(gs[0, 0:3], projection="3d"), data, 0, "start", data.robot_start)
+    _scene(fig.add_subplot(gs[0, 3:6], projection="3d"), data, n - 1, "end", data.robot_end)
     _image(fig.add_subplot(gs[1, 0:3]), data, data.start, "image at the start")
     _image(fig.add_subplot(gs[1, 3:6]), data, data.end, "image at the end")
     _series(fig.add_subplot(gs[2, 0:2]), data, data.error, data.labels,

@@ -153,6 +153,9 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
         t=t, iterations=its, labels=labels, error=error, error_norm=en[:, 0], T_S=T_S, wMc=wMc,
         K=K, width=width, height=height, targets=targets, target_points=points,
         start=_view(rows, int(its[0])), end=_view(rows, int(its[-1])),
+        robot_start=_strip(rows, "/world/robot/skeleton", int(its[0]), before=False),
+        robot_end=_strip(rows, "/world/robot/skeleton", int(its[-1])),
+        base_path=_strip(rows, "/world/robot/base_path", int(its[-1])),
         qdot=qdot, cond_J=cond, transitions=list(transitions), summary=summary,
     )  # fmt: skip
 
@@ -210,6 +213,15 @@ def _drawing(rows: dict[str, _Rows], name: str, iteration: int) -> tuple[list[np
         [np.asarray(s, float).reshape(-1, 2) for s in strips or []],
         np.asarray(pts or [], float).reshape(-1, 2),
     )
+
+
+def _strip(rows: dict[str, _Rows], entity: str, iteration: int, *, before: bool = True) -> np.ndarray | None:
+    """The 3D strip ``(m, 3)`` that ``entity`` draws at ``iteration`` (its latest row at or before it; at or
+    after it, when not ``before``: the view is logged at one step in ``view_every``), or None."""
+    if entity not in rows:
+        return None
+    cell, _ = rows[entity].cell_at("LineStrips3D:strips", iteration, before=before)
+    return None if not cell else np.asarray(cell[0], float).reshape(-1, 3)
 
 
 def _view(rows: dict[str, _Rows], iteration: int) -> ImageView:
