@@ -227,7 +227,7 @@ def test_a_hung_worker_delays_close_by_at_most_close_timeout(tmp_path, monkeypat
 
 DRIVER = textwrap.dedent(
     """
-    import signal, sys
+    import signal, sys, time
     import numpy as np
     sys.path.insert(0, {tests!r})
     from test_record_close import recorder, step
@@ -247,6 +247,7 @@ DRIVER = textwrap.dedent(
             rec.log_step(**step(i))
             i += 1
             if i == 20:
+                time.sleep(0.2)  # the sender thread writes the batches handed over so far (steps 0-16)
                 print("ready", getattr(rec._sink, "pid", 0), flush=True)
     except Stop as exc:
         rec.close({{"status": "interrupted", "signal": exc.args[0], "iterations": i}})
@@ -314,8 +315,8 @@ def test_a_caller_killed_outright_still_leaves_a_finished_file_without_a_summary
         time.sleep(0.1)
     assert has_footer(path)
     assert static_json(path, "summary") is None
-    its = iterations(path)  # the steps that reached the pipe: at most the last batches (view steps) are lost
-    assert its == list(range(len(its))) and its
+    its = iterations(path)  # the batches handed over before "ready" (steps 0-16), and maybe more, in order
+    assert its == list(range(len(its))) and len(its) >= 17
     rerun_verifies(path)
 
 
