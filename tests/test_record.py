@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
+from test_record_close import iterations
 
 from vservo_sim.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
 from vservo_sim.errors import UserError
@@ -204,16 +205,7 @@ def test_the_view_is_logged_at_one_step_in_view_every_and_at_the_last_step(tmp_p
     for ent in ("/world/robot/skeleton", "/world/robot/base_path"):
         assert columns(path, ent, "LineStrips3D:strips")[0] == views
     for ent in ("/plots/error_norm", "/world/camera", "/plots/measurement_error/" + fs.labels[0]):
-        assert sorted(set(iterations_of(path, ent))) == list(range(STEPS)), ent
-
-
-def iterations_of(path, entity: str) -> list[int]:
-    """The iterations at which ``entity`` has rows, any component."""
-    out = []
-    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
-        if ch.entity_path == entity and not ch.is_static:
-            out += ch.to_record_batch().column("iteration").to_pylist()
-    return out
+        assert iterations(path, ent) == list(range(STEPS)), ent
 
 
 def test_view_every_below_one_and_an_unknown_worker_are_refused(tmp_path):

@@ -320,6 +320,12 @@ def test_a_caller_killed_outright_still_leaves_a_finished_file_without_a_summary
     rerun_verifies(path)
 
 
+def kill_recording_process(rec: Recorder) -> None:
+    """SIGKILL the recording process of ``rec`` (worker="process") and reap it."""
+    os.kill(rec._sink.pid, signal.SIGKILL)
+    rec._sink._proc.wait(10)
+
+
 def test_a_killed_recording_process_is_an_error_that_names_it_and_close_does_not_wait(tmp_path):
     """The recording process killed mid-run: the next log_* calls raise RecordingError saying how it ended,
     and close returns at once, saying that the file ends where the process stopped."""
@@ -327,8 +333,7 @@ def test_a_killed_recording_process_is_an_error_that_names_it_and_close_does_not
     rec = recorder(path)
     for i in range(5):
         rec.log_step(**step(i))
-    os.kill(rec._sink.pid, signal.SIGKILL)
-    rec._sink._proc.wait(10)
+    kill_recording_process(rec)
 
     def log_more() -> None:
         for i in range(5, 500):

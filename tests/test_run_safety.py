@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_record_close import kill_recording_process
 
 from vservo_sim import cli, commands
 from vservo_sim.scenario import SCENARIO_DIR
@@ -206,8 +207,6 @@ def test_a_full_disk_is_one_line_exit_2_and_never_leaves_the_previous_summary_be
 def test_a_recorder_that_fails_mid_run_ends_the_run_with_status_error_naming_it(tmp_path):
     """The recording process killed during a run: the run stops with status error, its message says the
     recording failed and how, and the run's result up to there is whole."""
-    import signal
-
     from vservo_sim.plants import make_plant
     from vservo_sim.record import Recorder
     from vservo_sim.runner import run
@@ -220,8 +219,7 @@ def test_a_recorder_that_fails_mid_run_ends_the_run_with_status_error_naming_it(
 
     def kill_at_100(i: int, en: float) -> None:
         if i == 100:
-            os.kill(rec._sink.pid, signal.SIGKILL)
-            rec._sink._proc.wait(10)
+            kill_recording_process(rec)
 
     result = run(sc, plant=plant, recorder=rec, progress=kill_at_100)
     assert result.status == "error"
@@ -379,7 +377,6 @@ def test_a_recording_that_fails_at_close_is_one_line_exit_2_and_the_other_output
 ):
     """The recording process gone when the run closes its recording: exit 2, one line naming --rrd and how
     the recording ended; the summary and trace are written, and the recording is kept where it stopped."""
-    import signal
 
     from vservo_sim import commands
 
@@ -390,8 +387,7 @@ def test_a_recording_that_fails_at_close_is_one_line_exit_2_and_the_other_output
         close = rec.close
 
         def killed_then_closed(summary=None) -> None:
-            os.kill(rec._sink.pid, signal.SIGKILL)
-            rec._sink._proc.wait(10)
+            kill_recording_process(rec)
             close(summary)
 
         rec.close = killed_then_closed

@@ -97,15 +97,17 @@ class _Outputs:
         draw the report from the finished recording."""
         try:
             if recorder is not None:
+                failed = None
                 try:
                     recorder.close(None if result is None else result.summary)
                 except RecordingError as exc:  # the file is finished up to the failure: keep it, and say so
-                    os.replace(self.rrd_tmp, self.rrd)
-                    raise OutputWriteError(f"--rrd: {self.rrd}: {exc}") from exc
+                    failed = exc
                 try:
                     os.replace(self.rrd_tmp, self.rrd)
                 except OSError as exc:
                     raise OutputWriteError(f"--rrd: cannot write {self.rrd}: {exc.strerror or exc}") from exc
+                if failed is not None:
+                    raise OutputWriteError(f"--rrd: {self.rrd}: {failed}") from failed
             elif self.rrd_tmp is not None:
                 self.rrd_tmp.unlink(missing_ok=True)
         finally:

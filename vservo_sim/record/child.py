@@ -36,11 +36,13 @@ import threading
 import time
 from pathlib import Path
 
+from ..process import configure
 from . import sinks
 from .errors import RecordingError
 from .items import _STOP, _Close
-from .scene import Opening
-from .sinks import POLL, Fail
+from .scene import Opening, open_stream
+from .sinks import POLL, Fail, finish_stream, put_until
+from .writer import _work
 
 log = logging.getLogger(__package__)
 
@@ -112,12 +114,11 @@ def _read_frame(stream: io.RawIOBase | io.BufferedIOBase) -> object | None:
     return pickle.loads(meta, buffers=buffers)
 
 
-def _write_frame(fd: int, obj: object) -> None:
-    """Blocking write of one frame (the child's reports: small)."""
-    views = [memoryview(b).cast("B") for b in _frame(obj)]
+def _write_all(fd: int, buffers: list) -> None:
+    """Blocking write of ``buffers`` in order (one frame), however many writes the pipe takes."""
+    views = [memoryview(b).cast("B") for b in buffers]
     while views:
-        n = os.writev(fd, views)
-        views = _advance(views, n)
+        views = _advance(views, os.writev(fd, views))
 
 
 def _advance(views: list[memoryview], n: int) -> list[memoryview]:
@@ -161,7 +162,7 @@ class ProcessSink:
             raise RecordingError(f"cannot start the recording process for {self.path}: {exc}") from exc
         os.close(data_r)
         os.close(report_w)
-        self._data, self._report = data_w, report_r
+        self._data = data_w
         self._reports = os.fdopen(report_r, "rb", buffering=0)  # unbuffered: select sees every report
         self._done = False  # the child said it finished the file
         self._eof = False  # its reports have ended
@@ -185,7 +186,7 @@ class ProcessSink:
         if not self.submit(opening, deadline=deadline):
             raise RecordingError(f"the recording process for {self.path} did not start{self.stopped()}")
         while time.monotonic() < deadline:
-            if select.select([self._report], [], [], POLL)[0]:
+            if select.select([self._reports], [], [], POLL)[0]:
                 msg = _read_frame(self._reports)
                 if msg is None:
                     raise RecordingError(f"the recording process for {self.path} stopped{self.stopped()}")
@@ -202,30 +203,24 @@ class ProcessSink:
         pipe: a signal handler that raises in the caller's thread never cuts a frame."""
         if self._broken:
             return False
-        frame = _frame(batch)
-        while True:
-            try:
-                self._queue.put(frame, timeout=POLL)
-                return True
-            except queue.Full:
-                gone = self._broken or self._proc.poll() is not None
-                if gone or (deadline is not None and time.monotonic() > deadline):
-                    return False
+        return put_until(self._queue, _frame(batch), gone=self._gone, deadline=deadline)
+
+    def _gone(self) -> bool:
+        """The child has ended, or a frame could not be written to it."""
+        return self._broken or self._proc.poll() is not None
 
     def _send_frames(self) -> None:
         """The sender thread: write the queued frames in order (blocking writes, the GIL released)."""
         while (frame := self._queue.get()) is not None:
             if self._broken:
                 continue
-            views = [memoryview(b).cast("B") for b in frame]
             try:
-                while views:
-                    views = _advance(views, os.writev(self._data, views))
+                _write_all(self._data, frame)
             except OSError:  # the child is gone (EPIPE) or the pipe closed
                 self._broken = True
 
     def poll(self) -> None:
-        while not (self._done or self._eof or self._abandoned) and select.select([self._report], [], [], 0)[0]:
+        while not (self._done or self._eof or self._abandoned) and select.select([self._reports], [], [], 0)[0]:
             self._take(_read_frame(self._reports))
 
     def _take(self, msg: object) -> None:
@@ -249,7 +244,7 @@ class ProcessSink:
             self.poll()
             if self._proc.poll() is None and self.submit(_Close(summary_text), deadline=deadline):
                 while not (self._done or self._eof) and time.monotonic() < deadline:
-                    if select.select([self._report], [], [], POLL)[0]:
+                    if select.select([self._reports], [], [], POLL)[0]:
                         self._take(_read_frame(self._reports))
                     elif self._proc.poll() is not None:
                         break
@@ -298,8 +293,6 @@ def main(argv: list[str]) -> int:
         os.nice(nice)
     except OSError:
         pass
-    from ..process import configure
-
     configure()
     stream = os.fdopen(data_fd, "rb", buffering=PIPE_BYTES)
     report = threading.Lock()
@@ -307,17 +300,13 @@ def main(argv: list[str]) -> int:
     def say(*msg: object) -> None:
         with report:
             try:
-                _write_frame(report_fd, msg)
+                _write_all(report_fd, _frame(msg))
             except OSError:
                 pass  # the caller is gone: the file is finished all the same
 
     opening = _read_frame(stream)
     if not isinstance(opening, Opening):
         return 1
-    from .scene import open_stream
-    from .sinks import finish_stream
-    from .writer import _work
-
     try:
         writer = open_stream(opening)
     except Exception as exc:

@@ -85,9 +85,9 @@ class Recorder:
         self.view_every = int(view_every)
         self.worker = worker
         self._held: _Step | None = None  # the latest step when not a view step: its view is logged at close
-        self._held_image: np.ndarray | None = None  # its image (a buffer reused from step to step)
+        self._held_buffer: np.ndarray | None = None  # the held step's image is copied here (no allocation per step)
+        self._held_image: np.ndarray | None = None  # the held step's image: that buffer, or None
         self._held_links: _Links | None = None  # the robot's links at the latest step
-        self._held_has_image = False
         self._batch: list = []  # items not yet handed to the sink
         self._batch_seq = 0  # the number of the next batch
         self.path = Path(path)
@@ -101,7 +101,7 @@ class Recorder:
         self._reported = False
         opening = Opening(
             path=self.path, recording_id=f"{scenario_name}-{os.getpid()}-{id(self):x}", scenario_name=scenario_name,
-            features=features, targets=list(targets), K=self.K, K_believed=believed_intrinsics or self.K,
+            features=features, targets=list(targets), K=self.K, K_believed=believed_intrinsics,
             wMo=as_matrix(wMo).copy(),
             jpeg_quality=int(jpeg_quality), image_plane_distance=float(image_plane_distance),
         )  # fmt: skip
@@ -222,11 +222,12 @@ class Recorder:
             view=view,
         )
         self._held, self._held_links = (None if view else step), None
-        if not view and img is not None:  # kept for the last step's view (no allocation per step)
-            if self._held_image is None or self._held_image.shape != img.shape:
-                self._held_image = np.empty_like(img)
-            np.copyto(self._held_image, img)
-        self._held_has_image = img is not None
+        self._held_image = None
+        if not view and img is not None:  # kept for the last step's view
+            if self._held_buffer is None or self._held_buffer.shape != img.shape:
+                self._held_buffer = np.empty_like(img)
+            np.copyto(self._held_buffer, img)
+            self._held_image = self._held_buffer
         self._submit(step)
         self._steps += 1
 
@@ -292,8 +293,8 @@ class Recorder:
                 except RecordingError as exc:
                     bad_summary = exc
             if self._held is not None:  # the last step's view
-                image = self._held_image if self._held_has_image else None
-                self._batch.append(_View(dataclasses.replace(self._held, image=image, view=True), self._held_links))
+                step = dataclasses.replace(self._held, image=self._held_image, view=True)
+                self._batch.append(_View(step, self._held_links))
                 self._held = None
             if self._batch:
                 self._sink.poll()

@@ -44,7 +44,7 @@ class Opening:
     features: FeatureSet
     targets: Sequence[Feature]
     K: Intrinsics
-    K_believed: Intrinsics  #: what the controller reads pixels with: the current and desired features' drawing
+    K_believed: Intrinsics | None  #: what the controller reads pixels with (None: K), for the current and desired
     wMo: np.ndarray
     jpeg_quality: int
     image_plane_distance: float

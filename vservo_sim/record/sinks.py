@@ -49,6 +49,18 @@ class Sink(Protocol):
         """Write everything, log the summary, finish the file; at most ``CLOSE_TIMEOUT`` for a worker."""
 
 
+def put_until(q: queue.Queue, item: object, *, gone: Callable[[], bool], deadline: float | None) -> bool:
+    """Put ``item`` on the bounded ``q``, waiting while it is full; False once ``gone()`` (the worker ended) or
+    ``deadline`` (monotonic) passed."""
+    while True:
+        try:
+            q.put(item, timeout=POLL)
+            return True
+        except queue.Full:
+            if gone() or (deadline is not None and time.monotonic() > deadline):
+                return False
+
+
 def finish_stream(writer: _Writer, summary_text: str | None) -> None:
     """Log the summary (when given), flush and close the stream: the file gets Rerun's footer."""
     try:
@@ -107,13 +119,7 @@ class ThreadSink:
         self._thread.start()
 
     def submit(self, batch: _Batch | object, *, deadline: float | None = None) -> bool:
-        while True:
-            try:
-                self._queue.put(batch, timeout=POLL)
-                return True
-            except queue.Full:
-                if not self._thread.is_alive() or (deadline is not None and time.monotonic() > deadline):
-                    return False
+        return put_until(self._queue, batch, gone=lambda: not self._thread.is_alive(), deadline=deadline)
 
     def poll(self) -> None:
         pass  # the thread reports through fail itself
