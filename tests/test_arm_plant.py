@@ -89,6 +89,19 @@ def test_apply_reports_joint_velocities(sphere_runs):
     assert info.qdot.shape == (6,)
 
 
+def test_each_observation_is_a_new_image_the_plant_never_writes_again(sphere_runs):
+    """The runner hands the plant's frame to the recorder without a copy (``copy_image=False``): each
+    observation's image is its own array, which later observations leave as it was."""
+    _, plant, _, _ = sphere_runs
+    plant.reset()
+    first = plant.observe().image
+    kept = first.copy()
+    plant.apply(np.array([0.02, 0.0, 0.0, 0.0, 0.0, 0.05]))
+    second = plant.observe().image
+    assert not np.shares_memory(first, second)
+    assert np.array_equal(first, kept) and not np.array_equal(second, kept)
+
+
 def test_unknown_arm_key_is_rejected_when_the_file_is_read():
     """An [arm] key the schema does not declare is refused on load, naming it and the valid keys."""
     with pytest.raises(ScenarioError, match=r"arm\.gripper: unknown key \(valid keys here: scene, q0"):

@@ -655,6 +655,31 @@ def test_the_caller_may_overwrite_its_arrays_once_log_step_returns(tmp_path, mon
         assert np.abs(decode(blob).astype(float) - kept_img).mean() < 3.0
 
 
+@pytest.mark.parametrize("worker", ["thread", "process"])
+def test_an_image_handed_over_is_kept_without_a_copy(tmp_path, monkeypatch, worker):
+    """With ``copy_image=False`` the recorder keeps the caller's array (what the runner does with a plant's
+    frame, new each period): the held last step's view shows the array as it is at close; the series are
+    still copies."""
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    s, img = fs.project(camera_at(0)), frame(0)
+    e = fs.error(s)
+    frames = [img.copy(), img.copy()]
+    path = tmp_path / "owned.rrd"
+    with Recorder(path, scenario_name="o", features=fs, targets=SQUARE, intrinsics=K, wMo=wMo, worker=worker) as rec:
+        for i in range(2):  # the first (a view step) is sent, the second is held for the last step's view
+            rec.log_step(iteration=i, t=0.1 * i, s=s, s_d=fs.s_d, error=e, error_norm=1.0, T_S=np.zeros(6),
+                         wMc=np.eye(4), image=frames[i], copy_image=False)  # fmt: skip
+        frames[1][:] = 0  # the caller breaks its word: the recording shows it, so no copy was made
+        e[:] = 9.0
+    _, vals = columns(path, f"/plots/error/{fs.labels[0]}", "Scalars:scalars")
+    assert vals[1] != [9.0]
+    _, blobs = columns(path, "/world/camera/image/rgb", "EncodedImage:blob")
+    assert len(blobs) == 2
+    assert np.abs(decode(blobs[0]).astype(float) - img).mean() < 3.0  # the view step's, sent before
+    assert decode(blobs[1]).max() <= 8  # the held one, blackened after log_step
+
+
 def _failing_recorder(tmp_path, monkeypatch, **kw) -> Recorder:
     """A recorder whose JPEG encoder raises, after one log_step with an image (iteration 0)."""
 

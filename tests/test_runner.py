@@ -191,3 +191,25 @@ def test_start_pose_is_that_of_the_scenario():
     sc = load_scenario("rigid", {"start.cMo": {"t": [0.0, 0.1, 2.0], "thetau_deg": [0.0, 0.0, 10.0]}})
     expected = pose([0, 0.1, 2.0], [0, 0, 10.0], degrees=True)
     np.testing.assert_allclose(ideal_plant(sc).observe().cMo_true, expected, atol=1e-14)
+
+
+class _SpyRecorder:
+    """Keeps the keyword arguments of every log_step."""
+
+    def __init__(self) -> None:
+        self.steps: list[dict] = []
+
+    def log_step(self, **kw) -> None:
+        self.steps.append(kw)
+
+    def log_robot(self, links) -> None:
+        pass
+
+
+def test_the_runner_hands_the_plants_frame_to_the_recorder_without_a_copy():
+    """Each period's image is a new array (the plant's contract), so the runner passes copy_image=False."""
+    sc = load_scenario("rigid")
+    spy = _SpyRecorder()
+    run(sc, plant=ideal_plant(sc), max_iterations=3, recorder=spy)
+    assert len(spy.steps) == 3
+    assert all(kw["copy_image"] is False for kw in spy.steps)

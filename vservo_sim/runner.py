@@ -142,7 +142,7 @@ def run(
                 recorder.log_step(
                     iteration=it, t=it * plant.dt, s=obs.s, s_d=s_d, error=e_s, error_norm=en, T_S=T,
                     wMc=wMc_obs, image=obs.image, s_true=None if obs.s_true is obs.s else obs.s_true,
-                    scalars=step_scalars(info),
+                    scalars=step_scalars(info), copy_image=False,  # the plant's frame: a new array each period
                 )
                 if links:
                     recorder.log_robot(links)

@@ -86,7 +86,7 @@ class Recorder:
         self.worker = worker
         self._held: _Step | None = None  # the latest step when not a view step: its view is logged at close
         self._held_buffer: np.ndarray | None = None  # the held step's image is copied here (no allocation per step)
-        self._held_image: np.ndarray | None = None  # the held step's image: that buffer, or None
+        self._held_image: np.ndarray | None = None  # that buffer, the caller's array (copy_image=False), or None
         self._held_links: _Links | None = None  # the robot's links at the latest step
         self._batch: list = []  # items not yet handed to the sink
         self._batch_seq = 0  # the number of the next batch
@@ -184,6 +184,7 @@ class Recorder:
         image: np.ndarray | None = None,
         scalars: Mapping[str, float] | None = None,
         s_true=None,
+        copy_image: bool = True,
     ) -> None:
         """Log one control period: the camera, the image and features, and the time series.
 
@@ -199,6 +200,9 @@ class Recorder:
                 a view step (``view_every``), and the last one at close.
             scalars: extra series, e.g. ``{"qdot/0": ..., "cond_J": ...}``, logged under ``plots/extra``.
             s_true: the exact features when ``s`` is measured: drawn, and ``s - s_true`` plotted.
+            copy_image: False when the caller hands ``image`` over: it never writes to it again (a plant's
+                frame is a new array each period, :class:`~vservo_sim.sim.plant.Observation`). It is then kept
+                without a copy (a 640x480 copy is about 0.07 ms here, at most steps); by default it is copied.
 
         Raises:
             RecordingError: on inputs of the wrong size, after :meth:`close`, or when the worker failed.
@@ -216,7 +220,7 @@ class Recorder:
             error_norm=float(error_norm),
             T_S=self._vector("T_S", T_S, 6),
             wMc=as_matrix(wMc).copy(),
-            image=np.array(img) if view and img is not None else None,  # a copy: the caller may reuse its buffer
+            image=(np.array(img) if copy_image else img) if view and img is not None else None,
             scalars=tuple((str(k), float(v)) for k, v in (scalars or {}).items()),
             s_true=None if s_true is None else self._vector("s_true", s_true, n),
             view=view,
@@ -224,10 +228,13 @@ class Recorder:
         self._held, self._held_links = (None if view else step), None
         self._held_image = None
         if not view and img is not None:  # kept for the last step's view
-            if self._held_buffer is None or self._held_buffer.shape != img.shape:
-                self._held_buffer = np.empty_like(img)
-            np.copyto(self._held_buffer, img)
-            self._held_image = self._held_buffer
+            if not copy_image:
+                self._held_image = img
+            else:
+                if self._held_buffer is None or self._held_buffer.shape != img.shape:
+                    self._held_buffer = np.empty_like(img)
+                np.copyto(self._held_buffer, img)
+                self._held_image = self._held_buffer
         self._submit(step)
         self._steps += 1
 

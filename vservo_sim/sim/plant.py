@@ -32,7 +32,8 @@ class Observation:
         cMo_true: the simulator's true pose of the target in the camera frame (ground truth: for metrics and
             recording only, never for control outside the ideal mode).
         s_true: the exact projection at the same instant (ground truth), for extraction error.
-        image: the rendered RGB image (H, W, 3) uint8, if any.
+        image: the rendered RGB image (H, W, 3) uint8, if any: a new array at each observation, which the plant
+            never writes to again (the runner hands it to the recorder without a copy).
     """
 
     s: np.ndarray | None

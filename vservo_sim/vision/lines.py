@@ -165,6 +165,14 @@ def _fit_px(pts: np.ndarray, dist: int = cv2.DIST_HUBER) -> tuple[np.ndarray, fl
     return n, float(n @ np.array([x0, y0], dtype=float))
 
 
+def _median(y: np.ndarray) -> float:
+    """``np.median(y)`` of finite values, bit for bit (the middle of the sorted values, or the mean of the two
+    middle ones), without its general machinery: this runs per line and frame."""
+    ys = np.sort(y)
+    k = len(ys) // 2
+    return float(ys[k]) if len(ys) % 2 else float((ys[k - 1] + ys[k]) / 2.0)
+
+
 def _fit_offsets(
     t: np.ndarray, y: np.ndarray, gates: tuple[float, ...] = (1.5, 1.0, 1.0)
 ) -> tuple[float, float, np.ndarray, float] | None:
@@ -182,9 +190,9 @@ def _fit_offsets(
     """
     tm = float(t.mean())
     tc = t - tm
-    a, b = float(np.median(y)), 0.0
-    for gate in gates:
-        inl = np.abs(y - a - b * tc) <= gate
+    a, b = _median(y), 0.0
+    for k, gate in enumerate(gates):
+        inl = (np.abs(y - a) if k == 0 else np.abs(y - a - b * tc)) <= gate  # b = 0 at first: the same values
         w = inl.astype(float)
         wt = w * tc
         sw, swt, swtt, swy, swty = w.sum(), wt.sum(), wt @ tc, w @ y, wt @ y
