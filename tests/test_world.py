@@ -31,6 +31,28 @@ def test_site_pose_matches_pinocchio(world):
     assert np.allclose(world.wMc, world.arm.camera_pose(world.q), atol=1e-9)
 
 
+def test_link_poses_are_the_robot_bodies_base_first_then_the_camera(world):
+    """link_poses: each robot body's simulated pose by name, base first, the camera last (= wMc); each call
+    gives new matrices."""
+    import mujoco
+
+    world.reset(UR5_HOME + 0.2)
+    links = world.link_poses()
+    names = list(links)
+    assert names[-1] == "camera" and len(names) >= 7
+    np.testing.assert_array_equal(links["camera"], world.wMc)
+    d = world.data
+    for name in names[:-1]:
+        b = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        np.testing.assert_array_equal(links[name][:3, :3], d.xmat[b].reshape(3, 3))
+        np.testing.assert_array_equal(links[name][:3, 3], d.xpos[b])
+        np.testing.assert_array_equal(links[name][3], [0.0, 0.0, 0.0, 1.0])
+    links[names[1]][:] = 0.0
+    assert not np.array_equal(world.link_poses()[names[1]], links[names[1]])
+    world.reset(UR5_HOME)
+    assert not np.allclose(world.link_poses()[names[-2]], links[names[-2]])
+
+
 def test_reset_to_cMo_places_the_camera(world):
     """After reset_to_cMo the true cMo is the requested one."""
     cMo = pose([0.03, -0.02, 0.9], [0.1, -0.05, 0.4])

@@ -118,6 +118,7 @@ class EyeInHandScene(ABC):
             self.model.cam_fovy[cam_id] = float(fovy_deg)
         self.camera = OffscreenCamera(self.model, cam_id, width, height)
         self._site = self.model.site(camera).id
+        self._links_named: tuple[tuple[str, ...], np.ndarray] | None = None  # link_poses' names and body ids
         self.reset(self._home())
 
     # -- what a robot world provides ---------------------------------------------------------------------
@@ -200,9 +201,17 @@ class EyeInHandScene(ABC):
 
     def link_poses(self) -> dict[str, np.ndarray]:
         """World poses (4x4) of the robot's bodies, base first, then the camera (for recording)."""
-        out = {self.model.body(b).name: self._body_pose(b) for b in self._link_bodies()}
-        out["camera"] = self.wMc
-        return out
+        if self._links_named is None:  # the names and ids, once: model.body() builds an accessor per call
+            ids = list(self._link_bodies())
+            self._links_named = ((*(self.model.body(b).name for b in ids), "camera"), np.array(ids, dtype=int))
+        names, ids = self._links_named
+        poses = np.zeros((len(names), 4, 4))
+        poses[:, 3, 3] = 1.0
+        poses[:-1, :3, :3] = self.data.xmat[ids].reshape(-1, 3, 3)
+        poses[:-1, :3, 3] = self.data.xpos[ids]
+        poses[-1, :3, :3] = self.data.site_xmat[self._site].reshape(3, 3)
+        poses[-1, :3, 3] = self.data.site_xpos[self._site]
+        return dict(zip(names, poses))
 
     # -- reset and stepping ------------------------------------------------------------------------------
 

@@ -177,7 +177,10 @@ class VisionPlant:
             # the extraction error is that of what the image measured (a selection's full base), against the
             # exact projection read through the same intrinsics (a calibration error is not the extractor's)
             self._s_meas.append(res.s_measured)
-            self._s_true.append(np.concatenate([self._perceive(m, m.project(cMo)) for m in self.tracker.measured]))
+            self._s_true.append(np.concatenate([
+                self._perceive(m, s_true[sl] if m is f else m.project(cMo))  # a feature the image measures itself
+                for m, f, sl in zip(self.tracker.measured, self.features.features, self.features.slices)
+            ]))  # fmt: skip
         terms = self.features.terms(cMo) if self.supply_terms else None
         if self.noise_px > 0:
             s = s + self._noise_sigma(s) * self._rng.standard_normal(s.size)
