@@ -226,24 +226,34 @@ class EyeInHandScene(ABC):
 
     def _hold(
         self,
-        rate: Callable[[np.ndarray], np.ndarray],
+        rate: Callable[[np.ndarray], np.ndarray] | np.ndarray,
         duration: float,
         after_step: Callable[[], bool] | None = None,
     ) -> int:
         """Advance ``duration`` s of physics; returns the steps taken.
 
-        At each physics step of length ``h`` the joint rate is ``qd = rate(q_ref)``; the reference moves by
-        ``qd h``, the position actuators track it and the velocity actuators track ``qd``. ``after_step()``, if
-        given, runs after each step; when it returns True the period ends there (e.g. on a collision).
+        At each physics step of length ``h`` the joint rate is ``qd = rate(q_ref)`` (or ``rate`` itself, an
+        array: a rate held over the period, whose actuator commands are then computed once); the reference
+        moves by ``qd h``, the position actuators track it and the velocity actuators track ``qd``.
+        ``after_step()``, if given, runs after each step; when it returns True the period ends there (e.g. on a
+        collision).
         """
         h = self.dt_physics
         n = max(1, int(round(duration / h)))
+        model, data, ctrl, pos, vel = self.model, self.data, self.data.ctrl, self._pos_act, self._vel_act
+        held = not callable(rate)
+        if held:
+            qd = np.asarray(rate, dtype=float)
+            qd_h = qd * h
+            ctrl[vel] = qd
         for i in range(n):
-            qd = rate(self.q_ref)
-            self.q_ref = self.q_ref + qd * h
-            self.data.ctrl[self._pos_act] = self.q_ref
-            self.data.ctrl[self._vel_act] = qd
-            mujoco.mj_step(self.model, self.data)
+            if not held:
+                qd = rate(self.q_ref)
+                qd_h = qd * h
+                ctrl[vel] = qd
+            self.q_ref = self.q_ref + qd_h
+            ctrl[pos] = self.q_ref
+            mujoco.mj_step(model, data)
             if after_step is not None and after_step():
                 n = i + 1
                 break

@@ -145,7 +145,7 @@ class World(EyeInHandScene):
         The position actuators track ``q_ref``, the command integrated at each physics step.
         """
         qdot = np.asarray(qdot, dtype=float).reshape(self.arm.nq)
-        return self._hold(lambda _q_ref: qdot, duration)
+        return self._hold(qdot, duration)
 
     def __enter__(self) -> World:
         return self
