@@ -192,8 +192,8 @@ class _Writer:
         if not items:
             return
         names = tuple(n for n, _ in items)
-        paths = [f"plots/extra/{_entity_part(n)}" for n in names]
-        self._row(("extra", names), lambda: _send_scalars(paths), [v for _, v in items])
+        sender = lambda: _send_scalars([f"plots/extra/{_entity_part(n)}" for n in names])  # noqa: E731 (once per set)
+        self._row(("extra", names), sender, [v for _, v in items])
 
     def _robot(self, links: _Links) -> None:
         """Every step: the first link's path; at a view step, the links, the stick figure and the path drawn."""
