@@ -48,19 +48,28 @@ class _TimedRecorder:
     """Wraps a recorder (or nothing) and times what the runner calls on it each step."""
 
     def __init__(self, inner) -> None:
-        self.inner, self.times = inner, []
+        self.inner, self.times, self.pending = inner, [], 0.0
 
     def log_step(self, **kw) -> None:
         t0 = time.perf_counter()
         if self.inner is not None:
             self.inner.log_step(**kw)
-        self.times.append(time.perf_counter() - t0)
+        self.times.append(time.perf_counter() - t0 + self.pending)
+        self.pending = 0.0
 
     def log_robot(self, link_poses) -> None:
         t0 = time.perf_counter()
         if self.inner is not None:
             self.inner.log_robot(link_poses)
         self.times[-1] += time.perf_counter() - t0
+
+    def hand_over(self) -> None:
+        """Called inside the observation, between the render and the extraction: its time is the next
+        period's recording (and out of the render's and the extraction's)."""
+        t0 = time.perf_counter()
+        if self.inner is not None:
+            self.inner.hand_over()
+        self.pending += time.perf_counter() - t0
 
 
 def _make_recorder(sc, plant, rrd: Path, view_every: int | None = None, worker: str | None = None):
@@ -95,8 +104,8 @@ class _PairedRender:
         plant.world.render = self
         observe = plant.observe
 
-        def observe_and_note():
-            obs = observe()
+        def observe_and_note(on_frame=None):
+            obs = observe(on_frame=on_frame)
             self.last_end = time.perf_counter()
             if self.first_end is None:
                 self.first_end = self.last_end

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -100,6 +102,31 @@ def test_each_observation_is_a_new_image_the_plant_never_writes_again(sphere_run
     second = plant.observe().image
     assert not np.shares_memory(first, second)
     assert np.array_equal(first, kept) and not np.array_equal(second, kept)
+
+
+def test_on_frame_is_called_once_between_the_render_and_the_extraction(sphere_runs):
+    """observe(on_frame=...) calls it after the frame is rendered and before the tracker measures it, once per
+    observation (where the runner hands the recording its batch), and its time is neither stage's."""
+    _, plant, _, _ = sphere_runs
+    plant.reset()
+    order: list[str] = []
+    render, tracker = plant.world.render, plant.tracker
+    plant.world.render = lambda: order.append("render") or render()
+    init, update = tracker.init, tracker.update
+    tracker.init = lambda *a, **k: order.append("extract") or init(*a, **k)
+    tracker.update = lambda *a, **k: order.append("extract") or update(*a, **k)
+
+    def on_frame():
+        order.append("frame")
+        time.sleep(0.25)
+
+    try:
+        for _ in range(2):
+            assert plant.observe(on_frame=on_frame).status == "ok"
+    finally:
+        del plant.world.render, tracker.init, tracker.update
+    assert order == ["render", "frame", "extract"] * 2
+    assert max(plant.timings["render"]) < 0.25 and max(plant.timings["extract"]) < 0.25
 
 
 def test_unknown_arm_key_is_rejected_when_the_file_is_read():

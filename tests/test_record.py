@@ -24,6 +24,7 @@ from vservo_sim.geometry import inverse, pose
 from vservo_sim.intrinsics import Intrinsics
 from vservo_sim.record import DEFAULT_INTRINSICS, TWIST_LABELS, Recorder, RecordingError, cmd_replay, summarize
 from vservo_sim.record import writer as record_writer
+from vservo_sim.record.sinks import ThreadSink
 
 K = Intrinsics.from_fovy(60.0, 640, 480)
 STEPS = 12
@@ -59,16 +60,20 @@ def record_run(
     s_true: bool = False,
     robot: bool = False,
     scalars: bool = True,
+    deferred: bool = False,
     **kw,
 ) -> list[dict]:
-    """Record STEPS steps (with the robot's links when robot, qdot and cond(J) when scalars); return what was
-    logged at each step."""
+    """Record STEPS steps (with the robot's links when robot, qdot and cond(J) when scalars; when deferred, as
+    the runner does: each step logged deferred, hand_over() before the next); return what was logged at each
+    step."""
     logged = []
     kw.setdefault("view_every", 1)
     with Recorder(
         path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo, **kw
     ) as rec:
         for i in range(STEPS):
+            if deferred:
+                rec.hand_over()
             cMo = camera_at(i)
             s = features.project(cMo)
             e = features.error(s)
@@ -85,7 +90,7 @@ def record_run(
                 scalars={"cond_J": 2.0 + i} | {f"qdot/{j}": -0.1 * i * (j + 1) for j in range(6)} if scalars else None,
                 s_true=s + 1e-3 if s_true else None,
             )
-            rec.log_step(**step)
+            rec.log_step(**step, deferred=deferred)
             if robot:
                 rec.log_robot(links_at(i))
             logged.append(step)
@@ -615,6 +620,54 @@ def test_a_worker_records_exactly_the_rows_of_the_inline_writer(tmp_path, monkey
     assert background.keys() == inline.keys()
     for key in inline:
         assert background[key] == inline[key], key
+
+
+@pytest.mark.parametrize("worker", ["thread", "process"])
+def test_steps_logged_deferred_record_exactly_the_rows_of_steps_handed_over_at_once(tmp_path, worker):
+    """The runner's way (each step deferred, hand_over() at the next frame) writes the same rows, values and
+    times as the batches handed over at each view step."""
+    fs = FeatureSet(SQUARE)
+    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
+    paths = {d: tmp_path / f"{d}.rrd" for d in (True, False)}
+    for d, path in paths.items():
+        record_run(path, fs, SQUARE, images=True, s_true=True, robot=True, worker=worker, view_every=3, deferred=d)
+    deferred, at_once = content(paths[True]), content(paths[False])
+    assert deferred.keys() == at_once.keys()
+    for key in at_once:
+        assert deferred[key] == at_once[key], key
+
+
+def test_a_deferred_view_step_waits_for_hand_over_or_the_next_view_step(tmp_path, monkeypatch):
+    """A view step logged deferred is handed over by hand_over() (and not before), or with the next view step
+    when no hand_over() came; steps that are not view steps never trigger a hand-over; close hands over the
+    rest."""
+    handed: list[list[int]] = []
+    submit = ThreadSink.submit
+
+    def counting_submit(self, batch, **kw):
+        if hasattr(batch, "items"):  # not the end-of-stream marker
+            handed.append([it.iteration for it in batch.items if hasattr(it, "iteration")])
+        return submit(self, batch, **kw)
+
+    monkeypatch.setattr(ThreadSink, "submit", counting_submit)
+    fs = FeatureSet(SQUARE, s_d=np.zeros(8))
+    rec = Recorder(tmp_path / "d.rrd", scenario_name="d", features=fs, targets=[], intrinsics=K, wMo=wMo,
+                   worker="thread", view_every=2)  # fmt: skip
+    rec.hand_over()  # nothing waits: nothing is handed over
+    rec.log_step(**quiet_step(0), deferred=True)  # a view step: it waits
+    rec.log_step(**quiet_step(1), deferred=True)
+    assert handed == []
+    rec.hand_over()
+    assert handed == [[0, 1]]
+    rec.hand_over()  # nothing waits any more
+    rec.log_step(**quiet_step(2), deferred=True)  # a view step, left waiting
+    rec.log_step(**quiet_step(3), deferred=True)
+    rec.log_step(**quiet_step(4), deferred=True)  # the next view step takes the waiting one with it
+    assert handed == [[0, 1], [2, 3, 4]]
+    rec.log_step(**quiet_step(5), deferred=True)
+    rec.close()
+    assert handed == [[0, 1], [2, 3, 4], [5]]
+    assert iterations(tmp_path / "d.rrd") == list(range(6))
 
 
 def test_times_are_the_logged_seconds_rounded_to_nanoseconds(square_run):

@@ -198,12 +198,17 @@ class _SpyRecorder:
 
     def __init__(self) -> None:
         self.steps: list[dict] = []
+        self.calls: list[str] = []
 
     def log_step(self, **kw) -> None:
         self.steps.append(kw)
+        self.calls.append("log_step")
 
     def log_robot(self, links) -> None:
         pass
+
+    def hand_over(self) -> None:
+        self.calls.append("hand_over")
 
 
 def test_the_runner_hands_the_plants_frame_to_the_recorder_without_a_copy():
@@ -213,3 +218,13 @@ def test_the_runner_hands_the_plants_frame_to_the_recorder_without_a_copy():
     run(sc, plant=ideal_plant(sc), max_iterations=3, recorder=spy)
     assert len(spy.steps) == 3
     assert all(kw["copy_image"] is False for kw in spy.steps)
+
+
+def test_the_runner_logs_each_period_deferred_and_hands_it_over_at_the_next_observation():
+    """Each period is logged deferred; every observation (the frame taken) hands over what waits, so the
+    recording's work overlaps the extraction, not the render."""
+    sc = load_scenario("rigid")
+    spy = _SpyRecorder()
+    run(sc, plant=ideal_plant(sc), max_iterations=3, recorder=spy)
+    assert all(kw["deferred"] is True for kw in spy.steps)
+    assert spy.calls == ["hand_over", "log_step"] * 3 + ["hand_over"]

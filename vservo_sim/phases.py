@@ -241,7 +241,7 @@ def _visual(sc, plant, ph: VisualPhaseSpec, index: int, sl: slice, rows: _Rows, 
         if rows.full:
             entry.update(status="max_iterations")
             break
-        obs = plant.observe()
+        obs = plant.observe(on_frame=None if recorder is None else recorder.hand_over)
         if obs.status != "ok":
             entry.update(status="lost", message=obs.message)
             break
@@ -308,7 +308,7 @@ def _log(recorder, iteration, dt, size, sl, s, s_d, e_s, en, T, wMc, info, image
     recorder.log_step(
         iteration=iteration, t=iteration * dt, s=pad(s), s_d=pad(s_d), error=pad(e_s), error_norm=en, T_S=T,
         wMc=wMc, image=image, s_true=None if s_true is None else pad(s_true), scalars=results.step_scalars(info),
-        copy_image=False,  # the plant's frame: a new array each period
+        copy_image=False, deferred=True,  # the plant's frame: a new array each period; handed over after a render
     )
 
 

@@ -71,7 +71,10 @@ def run(
         plant: the plant; default ``vservo_sim.plants.make_plant(sc)``.
         task: the task function; default ``vservo_sim.scenario_task.make_task(sc)``.
         max_iterations: overrides ``task.stop.max_iterations``.
-        recorder: an object with ``log_step(...)`` and ``log_robot(links)`` (``vservo_sim.record.Recorder``).
+        recorder: an object with ``log_step(...)``, ``log_robot(links)`` and ``hand_over()``
+            (``vservo_sim.record.Recorder``): each period is logged ``deferred``, and the batch handed over
+            right after the next frame is rendered (``Plant.observe(on_frame=...)``), when the extraction
+            leaves a core to the recording process.
         progress: called as ``progress(iteration, error_norm)`` every 25 iterations.
     """
     plant = make_plant(sc) if plant is None else plant
@@ -96,11 +99,12 @@ def run(
     terms_source = "none"
     wall0 = time.perf_counter()
     bug: BaseException | None = None
+    on_frame = None if recorder is None else recorder.hand_over
     try:
         plant.reset()
         task.reset()
         for it in range(n_max + 1):
-            obs = plant.observe()
+            obs = plant.observe(on_frame=on_frame)
             if obs.status != "ok":
                 status, message, end_cMo = "lost", obs.message, obs.cMo_true
                 break
@@ -142,7 +146,7 @@ def run(
                 recorder.log_step(
                     iteration=it, t=it * plant.dt, s=obs.s, s_d=s_d, error=e_s, error_norm=en, T_S=T,
                     wMc=wMc_obs, image=obs.image, s_true=None if obs.s_true is obs.s else obs.s_true,
-                    scalars=step_scalars(info), copy_image=False,  # the plant's frame: a new array each period
+                    scalars=step_scalars(info), copy_image=False, deferred=True,  # a new array each period
                 )
                 if links:
                     recorder.log_robot(links)

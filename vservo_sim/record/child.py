@@ -4,7 +4,8 @@ On a CPU-only machine the renderer (llvmpipe) runs on every core, and a writer t
 competes with it twice: for the cores, and for the interpreter lock whenever the loop's Python runs. Here the
 drawing, the JPEG encoding, the buffering and Rerun's own threads live in a child process at a lower
 priority (:data:`WORKER_NICE`): it takes the cores the single-threaded parts of the loop leave idle, and the
-control process only pickles a batch of steps per view step and queues it for a sender thread that writes it
+control process only pickles a batch of steps per view step (handed over right after the next frame is
+rendered, when the runner drives it: ``Recorder.hand_over``) and queues it for a sender thread that writes it
 to a pipe (an image goes out of band, by ``os.writev`` from the array's own memory: no copy beyond the one
 that keeps the caller free to reuse its buffers). The sender thread, not the caller's, writes: a signal
 handler that raises in the caller (the run's interruption) cannot cut a frame.

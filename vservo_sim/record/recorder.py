@@ -90,6 +90,8 @@ class Recorder:
         self._held_links: _Links | None = None  # the robot's links at the latest step
         self._batch: list = []  # items not yet handed to the sink
         self._batch_seq = 0  # the number of the next batch
+        self._view_due = False  # a view step logged deferred waits in the batch for hand_over()
+        self._deferred = False  # the latest log_step was deferred
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.features = features
@@ -133,9 +135,34 @@ class Recorder:
 
     def _submit(self, item: _Step | _View | _Links | _Phase | _Series) -> None:
         """Add ``item`` to the batch; a batching sink gets the batch at each view step (one hand-over per
-        ``view_every`` steps, whatever the number of ``log_*`` calls, the image at once), an inline one at once."""
+        ``view_every`` steps, whatever the number of ``log_*`` calls, the image at once), or at the next
+        :meth:`hand_over` when the step was logged ``deferred``; an inline sink gets each item at once."""
+        if not self._sink.batches:
+            self._batch.append(item)
+            self._hand_over()
+            return
+        if isinstance(item, _Step) and item.view:
+            if self._view_due:  # the previous view step still waits: it goes now, this one with it
+                self._batch.append(item)
+                self._view_due = False
+                self._hand_over()
+                return
+            if not self._deferred:
+                self._batch.append(item)
+                self._hand_over()
+                return
+            self._view_due = True
         self._batch.append(item)
-        if not self._sink.batches or (isinstance(item, _Step) and item.view):
+
+    def hand_over(self) -> None:
+        """Give the steps logged so far to the worker, if a view step among them waits (logged ``deferred``);
+        otherwise nothing. The runner calls it right after each frame is rendered.
+
+        Raises:
+            RecordingError: when the worker failed or stopped.
+        """
+        if self._view_due and not self._closed:
+            self._view_due = False
             self._hand_over()
 
     def _hand_over(self) -> None:
@@ -185,6 +212,7 @@ class Recorder:
         scalars: Mapping[str, float] | None = None,
         s_true=None,
         copy_image: bool = True,
+        deferred: bool = False,
     ) -> None:
         """Log one control period: the camera, the image and features, and the time series.
 
@@ -203,6 +231,10 @@ class Recorder:
             copy_image: False when the caller hands ``image`` over: it never writes to it again (a plant's
                 frame is a new array each period, :class:`~vservo_sim.sim.plant.Observation`). It is then kept
                 without a copy (a 640x480 copy is about 0.07 ms here, at most steps); by default it is copied.
+            deferred: True when the caller hands a view step's batch over itself, with :meth:`hand_over`, at
+                the moment the worker's CPU costs it least: the runner does it right after the next frame is
+                rendered, when the extraction leaves a core idle (``docs/design.md``). The batch waits at most
+                until the next view step (or :meth:`close`). By default it goes at once.
 
         Raises:
             RecordingError: on inputs of the wrong size, after :meth:`close`, or when the worker failed.
@@ -227,6 +259,7 @@ class Recorder:
         )
         self._held, self._held_links = (None if view else step), None
         self._held_image = None
+        self._deferred = bool(deferred)
         if not view and img is not None:  # kept for the last step's view
             if not copy_image:
                 self._held_image = img
@@ -303,6 +336,7 @@ class Recorder:
                 step = dataclasses.replace(self._held, image=self._held_image, view=True)
                 self._batch.append(_View(step, self._held_links))
                 self._held = None
+            self._view_due = False
             if self._batch:
                 self._sink.poll()
                 if self._failure is None:

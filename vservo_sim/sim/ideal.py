@@ -200,7 +200,10 @@ class IdealPlant:
             parts.append(f.from_measured(m.shift_principal_point(s_m, dX, dY)))
         return np.concatenate(parts)
 
-    def observe(self) -> Observation:
+    def observe(self, on_frame: Callable[[], None] | None = None) -> Observation:
+        """The exact features now (the ideal camera takes no image: ``on_frame()`` is called first)."""
+        if on_frame is not None:
+            on_frame()
         cMo = self.cMo()
         try:
             s_true = self._project(cMo)

@@ -7,6 +7,7 @@ loop and the ``run`` command use is declared here too, so that nothing probes a 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, runtime_checkable
 
@@ -85,8 +86,10 @@ class Plant(Protocol):
     def reset(self) -> None:
         """Go back to the scenario's initial state (deterministic for a given seed)."""
 
-    def observe(self) -> Observation:
-        """Measure the features now."""
+    def observe(self, on_frame: Callable[[], None] | None = None) -> Observation:
+        """Measure the features now; ``on_frame()``, if given, is called once the frame is taken and before
+        the features are extracted from it (the runner hands its recorder's batch over then, when the
+        extraction leaves a core idle; a plant without an image calls it first)."""
 
     def apply(self, T_S: np.ndarray) -> StepInfo:
         """Command the camera twist ``T_S`` (camera frame, (v, omega)) for one control period."""

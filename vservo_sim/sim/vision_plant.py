@@ -140,8 +140,9 @@ class VisionPlant:
         self._s_meas, self._s_true = [], []
         self._buffer.clear()
 
-    def observe(self) -> Observation:
-        """The features now: measured in the rendered image (or exact), with the ground truth beside them."""
+    def observe(self, on_frame: Callable[[], None] | None = None) -> Observation:
+        """The features now: measured in the rendered image (or exact), with the ground truth beside them;
+        ``on_frame()`` between the render and the extraction (first, without an image)."""
         cMo = self.world.cMo_true
         try:
             s_true = self.features.project(cMo)
@@ -154,6 +155,9 @@ class VisionPlant:
             t0 = time.perf_counter()
             image = self.world.render()
             t1 = time.perf_counter()
+            if on_frame is not None:
+                on_frame()  # its time is neither the render's nor the extraction's
+            t2 = time.perf_counter()
             if self._tracker_fresh:
                 # as a user clicking the features on the first image: the start pose's exact projection is the
                 # guess the tracker refines (within its init band) on the image
@@ -162,9 +166,11 @@ class VisionPlant:
             else:
                 res = self.tracker.update(image)
             self.timings["render"].append(t1 - t0)
-            self.timings["extract"].append(time.perf_counter() - t1)
+            self.timings["extract"].append(time.perf_counter() - t2)
             s, msg = (res.s if res.ok else None), res.message
         else:
+            if on_frame is not None:
+                on_frame()
             s, msg = s_true, "" if s_true is not None else f"frame {frame}: the exact projection degenerates"
             if s is not None and not self.belief.exact:
                 s = self._perceived(cMo)
