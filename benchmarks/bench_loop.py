@@ -105,7 +105,7 @@ class _PairedRender:
         observe = plant.observe
 
         def observe_and_note(on_frame=None):
-            obs = observe(on_frame=on_frame)
+            obs = observe() if on_frame is None else observe(on_frame=on_frame)  # (an older plant takes none)
             self.last_end = time.perf_counter()
             if self.first_end is None:
                 self.first_end = self.last_end

@@ -362,21 +362,22 @@ def test_targets_of_every_kind_are_static_line_strips_in_the_world(tmp_path):
 # --- bad input and the replay command -------------------------------------------------------------------
 
 
-def test_features_of_the_wrong_size_are_rejected(tmp_path):
-    """log_step with an s of the wrong length raises RecordingError naming s."""
+@pytest.mark.parametrize(
+    "name, wrong, expected",
+    [("s", np.zeros(6), 8), ("s_d", np.zeros(9), 8), ("error", [0.0] * 7, 8), ("T_S", np.zeros(5), 6),
+     ("s_true", np.zeros(4), 8)],
+)  # fmt: skip
+def test_vectors_of_the_wrong_size_are_rejected_by_name(tmp_path, name, wrong, expected):
+    """log_step with a vector of the wrong length raises RecordingError naming it and both sizes; a pose that
+    is not 4x4 is rejected too; nothing is logged."""
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     with Recorder(tmp_path / "x.rrd", scenario_name="x", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
-        with pytest.raises(RecordingError, match="s: expected 8 values"):
-            rec.log_step(
-                iteration=0,
-                t=0.0,
-                s=np.zeros(6),
-                s_d=np.zeros(8),
-                error=np.zeros(8),
-                error_norm=0.0,
-                T_S=np.zeros(6),
-                wMc=np.eye(4),
-            )
+        step = quiet_step(0) | {"s_true": np.zeros(8)}
+        with pytest.raises(RecordingError, match=f"^{name}: expected {expected} values, got {np.size(wrong)}"):
+            rec.log_step(**step | {name: wrong})
+        with pytest.raises(ValueError, match="4x4"):
+            rec.log_step(**step | {"wMc": np.eye(3)})
+        assert rec.steps == 0
 
 
 def test_an_image_of_another_size_than_the_intrinsics_is_rejected(tmp_path):

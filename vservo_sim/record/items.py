@@ -9,20 +9,42 @@ import numpy as np
 
 @dataclass(frozen=True)
 class _Step:
-    """One control period, copied: the caller may reuse its buffers once log_step returns."""
+    """One control period, copied: the caller may reuse its buffers once log_step returns. Its vectors are
+    packed in one array (``values``: ``s``, ``s_d``, ``error`` of ``n`` values each, ``T_S``, ``wMc`` row by
+    row, then ``s_true`` if any), which a batch pickles as one buffer, not six."""
 
     iteration: int
     t: float
-    s: np.ndarray
-    s_d: np.ndarray
-    error: np.ndarray
+    values: np.ndarray
+    n: int
     error_norm: float
-    T_S: np.ndarray
-    wMc: np.ndarray
     image: np.ndarray | None
     scalars: tuple[tuple[str, float], ...]
-    s_true: np.ndarray | None
     view: bool  #: a view step (``view_every``): the image and the drawings are logged with it
+
+    @property
+    def s(self) -> np.ndarray:
+        return self.values[: self.n]
+
+    @property
+    def s_d(self) -> np.ndarray:
+        return self.values[self.n : 2 * self.n]
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.values[2 * self.n : 3 * self.n]
+
+    @property
+    def T_S(self) -> np.ndarray:
+        return self.values[3 * self.n : 3 * self.n + 6]
+
+    @property
+    def wMc(self) -> np.ndarray:
+        return self.values[3 * self.n + 6 : 3 * self.n + 22].reshape(4, 4)
+
+    @property
+    def s_true(self) -> np.ndarray | None:
+        return self.values[3 * self.n + 22 :] if len(self.values) > 3 * self.n + 22 else None
 
 
 @dataclass(frozen=True)

@@ -168,20 +168,14 @@ class Recorder:
     def _hand_over(self) -> None:
         """Give the batch to the sink. An exception raised meanwhile in this thread (a signal handler's) goes
         through and keeps the batch, which ``close`` hands over again: the writer skips a number it has had."""
+        self._sink.poll()  # first: its system call then finds the interpreter lock free, before a sender wakes
         handed = self._sink.submit(_Batch(self._batch_seq, self._batch))
         self._batch_seq += 1
         self._batch = []
-        self._sink.poll()
         if self._failure is not None:
             self._check("")
         if not handed:
             raise RecordingError(f"the recording worker of {self.path} has stopped{self._sink.stopped()}")
-
-    def _vector(self, name: str, x: Any, n: int) -> np.ndarray:
-        v = np.array(x, dtype=float).reshape(-1)  # a copy
-        if v.shape != (n,):
-            raise RecordingError(f"{name}: expected {n} values, got {v.size}")
-        return v
 
     def _image(self, image: np.ndarray) -> np.ndarray:
         img = np.asarray(image)
@@ -243,18 +237,22 @@ class Recorder:
         n = self.features.size
         view = self._steps % self.view_every == 0
         img = None if image is None else self._image(image)
+        vectors = [("s", s, n), ("s_d", s_d, n), ("error", error, n), ("T_S", T_S, 6)]
+        if s_true is not None:
+            vectors.append(("s_true", s_true, n))
+        for name, x, k in vectors:
+            if np.size(x) != k:
+                raise RecordingError(f"{name}: expected {k} values, got {np.size(x)}")
+        flat = [np.ravel(x) for _, x, _ in vectors]
+        flat.insert(4, as_matrix(wMc).ravel())
         step = _Step(
             iteration=int(iteration),
             t=float(t),
-            s=self._vector("s", s, n),
-            s_d=self._vector("s_d", s_d, n),
-            error=self._vector("error", error, n),
+            values=np.concatenate(flat, dtype=float),  # a copy
+            n=n,
             error_norm=float(error_norm),
-            T_S=self._vector("T_S", T_S, 6),
-            wMc=as_matrix(wMc).copy(),
             image=(np.array(img) if copy_image else img) if view and img is not None else None,
             scalars=tuple((str(k), float(v)) for k, v in (scalars or {}).items()),
-            s_true=None if s_true is None else self._vector("s_true", s_true, n),
             view=view,
         )
         self._held, self._held_links = (None if view else step), None
