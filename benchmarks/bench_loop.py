@@ -157,7 +157,8 @@ def measure(sc, iterations: int, record: bool, view_every: int | None, worker: s
             inner = _make_recorder(sc, plant, rrd, view_every, worker) if record else None
             rec = _TimedRecorder(inner)
             t0 = time.perf_counter()
-            res = runner.run(sc, plant=plant, max_iterations=iterations, recorder=rec)
+            # unrecorded: no recorder at all (the runner then reads no link poses for it)
+            res = runner.run(sc, plant=plant, max_iterations=iterations, recorder=rec if record else None)
             t_run = time.perf_counter()
             if inner is not None:
                 inner.close()
@@ -236,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
         "recorded_over_unrecorded": {
             m: float(np.median([r["total"] / u["total"] for r, u in zip(runs[m], runs["unrecorded"])]))
             for m in recorded
-            if "unrecorded" in runs
+            if m in runs and "unrecorded" in runs
         },
         "real_time_factor_30hz": {m: period_ms / v["total"] for m, v in med.items()},
         "peak_rss_mb": rss_mb,
