@@ -91,7 +91,6 @@ class Recorder:
         self._batch: list = []  # items not yet handed to the sink
         self._batch_seq = 0  # the number of the next batch
         self._view_due = False  # a view step logged deferred waits in the batch for hand_over()
-        self._deferred = False  # the latest log_step was deferred
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.features = features
@@ -133,26 +132,19 @@ class Recorder:
         if self._closed:
             raise RecordingError(f"{what} on a closed Recorder")
 
-    def _submit(self, item: _Step | _View | _Links | _Phase | _Series) -> None:
+    def _submit(self, item: _Step | _View | _Links | _Phase | _Series, *, deferred: bool = False) -> None:
         """Add ``item`` to the batch; a batching sink gets the batch at each view step (one hand-over per
         ``view_every`` steps, whatever the number of ``log_*`` calls, the image at once), or at the next
-        :meth:`hand_over` when the step was logged ``deferred``; an inline sink gets each item at once."""
+        :meth:`hand_over` when the step is ``deferred``; an inline sink gets each item at once."""
+        self._batch.append(item)
         if not self._sink.batches:
-            self._batch.append(item)
             self._hand_over()
-            return
-        if isinstance(item, _Step) and item.view:
-            if self._view_due:  # the previous view step still waits: it goes now, this one with it
-                self._batch.append(item)
+        elif isinstance(item, _Step) and item.view:
+            if deferred and not self._view_due:
+                self._view_due = True  # waits for hand_over()
+            else:  # at once, with a previous view step that still waited, if any
                 self._view_due = False
                 self._hand_over()
-                return
-            if not self._deferred:
-                self._batch.append(item)
-                self._hand_over()
-                return
-            self._view_due = True
-        self._batch.append(item)
 
     def hand_over(self) -> None:
         """Give the steps logged so far to the worker, if a view step among them waits (logged ``deferred``);
@@ -257,7 +249,6 @@ class Recorder:
         )
         self._held, self._held_links = (None if view else step), None
         self._held_image = None
-        self._deferred = bool(deferred)
         if not view and img is not None:  # kept for the last step's view
             if not copy_image:
                 self._held_image = img
@@ -266,7 +257,7 @@ class Recorder:
                     self._held_buffer = np.empty_like(img)
                 np.copyto(self._held_buffer, img)
                 self._held_image = self._held_buffer
-        self._submit(step)
+        self._submit(step, deferred=deferred)
         self._steps += 1
 
     def log_robot(self, link_poses: Mapping[str, np.ndarray]) -> None:
