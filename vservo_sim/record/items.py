@@ -22,6 +22,12 @@ class _Step:
     scalars: tuple[tuple[str, float], ...]
     view: bool  #: a view step (``view_every``): the image and the drawings are logged with it
 
+    @staticmethod
+    def pack(s, s_d, error, T_S, wMc: np.ndarray, s_true=None) -> np.ndarray:
+        """The ``values`` of a step (a new array), in the order the properties read them."""
+        parts = [np.ravel(s), np.ravel(s_d), np.ravel(error), np.ravel(T_S), np.ravel(wMc)]
+        return np.concatenate(parts if s_true is None else [*parts, np.ravel(s_true)], dtype=float)
+
     @property
     def s(self) -> np.ndarray:
         return self.values[: self.n]

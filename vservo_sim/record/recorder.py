@@ -235,12 +235,10 @@ class Recorder:
         for name, x, k in vectors:
             if np.size(x) != k:
                 raise RecordingError(f"{name}: expected {k} values, got {np.size(x)}")
-        flat = [np.ravel(x) for _, x, _ in vectors]
-        flat.insert(4, as_matrix(wMc).ravel())
         step = _Step(
             iteration=int(iteration),
             t=float(t),
-            values=np.concatenate(flat, dtype=float),  # a copy
+            values=_Step.pack(s, s_d, error, T_S, as_matrix(wMc), s_true),  # a copy
             n=n,
             error_norm=float(error_norm),
             image=(np.array(img) if copy_image else img) if view and img is not None else None,

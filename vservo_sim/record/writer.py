@@ -192,7 +192,10 @@ class _Writer:
         if not items:
             return
         names = tuple(n for n, _ in items)
-        sender = lambda: _send_scalars([f"plots/extra/{_entity_part(n)}" for n in names])  # noqa: E731 (once per set)
+
+        def sender() -> Send:  # called once per set of names, when its buffer is made
+            return _send_scalars([f"plots/extra/{_entity_part(n)}" for n in names])
+
         self._row(("extra", names), sender, [v for _, v in items])
 
     def _robot(self, links: _Links) -> None:

@@ -209,8 +209,7 @@ class EyeInHandScene(ABC):
         poses[:, 3, 3] = 1.0
         poses[:-1, :3, :3] = self.data.xmat[ids].reshape(-1, 3, 3)
         poses[:-1, :3, 3] = self.data.xpos[ids]
-        poses[-1, :3, :3] = self.data.site_xmat[self._site].reshape(3, 3)
-        poses[-1, :3, 3] = self.data.site_xpos[self._site]
+        poses[-1] = self.wMc
         return dict(zip(names, poses))
 
     # -- reset and stepping ------------------------------------------------------------------------------

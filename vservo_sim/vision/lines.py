@@ -191,8 +191,8 @@ def _fit_offsets(
     tm = float(t.mean())
     tc = t - tm
     a, b = _median(y), 0.0
-    for k, gate in enumerate(gates):
-        inl = (np.abs(y - a) if k == 0 else np.abs(y - a - b * tc)) <= gate  # b = 0 at first: the same values
+    for gate in gates:
+        inl = np.abs(y - a - b * tc) <= gate
         w = inl.astype(float)
         wt = w * tc
         sw, swt, swtt, swy, swty = w.sum(), wt.sum(), wt @ tc, w @ y, wt @ y
