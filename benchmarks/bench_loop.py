@@ -1,19 +1,22 @@
 """Wall time of the rendered closed loop on the UR5, split render / extract / control / physics / record,
 beside rendering alone of the same scene and camera, and the peak RSS.
 
-Rendering alone is measured two ways. Paired (the target's): each frame the loop renders is rendered once
-more at once, timed apart and taken out of the loop's time (:class:`_PairedRender`), so that a neighbour's
-load on a shared machine, which moves a render by 20 % within seconds, hits the loop and its baseline alike.
-After the run: the loop's states rendered back to back (what earlier versions of this script compared with).
-The loop's figures are per period from the second frame on; the start-up (the first frame: the GL context,
-the tracker's whole-image initialisation), the run's summary and the recorder's close are printed apart, in
-milliseconds.
+Rendering alone is measured two ways. Paired (the target's): a random third of the frames the loop renders
+(seeded) are rendered once more at once, timed apart (:class:`_PairedRender`). Those renders sample the
+loop's own states at the loop's own moments, so that a neighbour's load on a shared machine, which moves a
+render by 20 % within seconds, hits the loop and its baseline alike. The loop is timed over the other
+periods only, which are the loop as a run makes it: a second render between the loop's render and its
+extraction evicts the frame from the caches and slows the extraction, so the paired periods are printed
+apart (pairs taken out) and left out of the target. After the run: the loop's states rendered back to back
+(what earlier versions of this script compared with). The loop's figures are per period from the second
+frame on; the start-up (the first frame: the GL context, the tracker's whole-image initialisation), the
+run's summary and the recorder's close are printed apart, in milliseconds.
 
 Each round runs the loop recorded and unrecorded, on fresh plants, alternately; medians over ``--rounds``
 are shown, with recorded / unrecorded per round and each over its rendering alone, all from one invocation.
 
 Run: ``.venv/bin/python benchmarks/bench_loop.py [--scenario cylinder] [--iterations 150] [--rounds 3]``
-``[--view-every K] [--no-record] [--workers process thread inline] [--json]``
+``[--view-every K] [--paired-fraction F] [--no-record] [--workers process thread inline] [--json]``
 
 Targets (2-core machine, 640x480): total per period <= 1.25 x rendering alone, recorded (issue 8) and
 unrecorded; >= 2x real time with a 30 Hz camera (<= 16.7 ms per period); peak RSS <= 600 MB.
@@ -45,31 +48,30 @@ CAMERA_HZ = 30.0
 
 
 class _TimedRecorder:
-    """Wraps a recorder (or nothing) and times what the runner calls on it each step."""
+    """Wraps a recorder (or nothing) and times what the runner calls on it: ``logs[k]`` the step ``k``'s
+    ``log_step`` and ``log_robot``, ``hand_overs[i]`` the hand-over inside observation ``i`` (between the
+    render and the extraction: its time is out of both)."""
 
     def __init__(self, inner) -> None:
-        self.inner, self.times, self.pending = inner, [], 0.0
+        self.inner, self.logs, self.hand_overs = inner, [], []
 
     def log_step(self, **kw) -> None:
         t0 = time.perf_counter()
         if self.inner is not None:
             self.inner.log_step(**kw)
-        self.times.append(time.perf_counter() - t0 + self.pending)
-        self.pending = 0.0
+        self.logs.append(time.perf_counter() - t0)
 
     def log_robot(self, link_poses) -> None:
         t0 = time.perf_counter()
         if self.inner is not None:
             self.inner.log_robot(link_poses)
-        self.times[-1] += time.perf_counter() - t0
+        self.logs[-1] += time.perf_counter() - t0
 
     def hand_over(self) -> None:
-        """Called inside the observation, between the render and the extraction: its time is the next
-        period's recording (and out of the render's and the extraction's)."""
         t0 = time.perf_counter()
         if self.inner is not None:
             self.inner.hand_over()
-        self.pending += time.perf_counter() - t0
+        self.hand_overs.append(time.perf_counter() - t0)
 
 
 def _make_recorder(sc, plant, rrd: Path, view_every: int | None = None, worker: str | None = None):
@@ -86,19 +88,20 @@ def _make_recorder(sc, plant, rrd: Path, view_every: int | None = None, worker: 
 
 
 class _PairedRender:
-    """Wraps the world's ``render``: each frame the loop renders is rendered once more, at once and timed
-    apart. Those second renders are rendering alone, of the loop's own states, sampled at the loop's own
-    moments: a neighbour's load on a shared machine, which moves either figure by 20 % within seconds, then
-    hits both alike. Their time is taken out of the loop's. The loop's frame comes first, so the extractor
-    works on caches the second render has just used (if anything, against the loop).
+    """Wraps the world's ``render``: the first frame and a random ``fraction`` of the others (seeded) are
+    rendered once more, at once and timed apart. Those second renders are rendering alone, of the loop's
+    own states, sampled at the loop's own moments: a neighbour's load on a shared machine, which moves either
+    figure by 20 % within seconds, then hits both alike. A paired frame's period is not the loop's: its
+    extraction works on caches that the second render has just used. ``alone`` maps those frames to their
+    second render's seconds; ``ends[i]`` is when observation ``i`` returned."""
 
-    The first frame (the GL context's creation, the tracker's whole-image initialisation) is start-up, kept
-    apart: ``first_end`` and ``last_end`` are when the first and the latest observations returned."""
-
-    def __init__(self, plant) -> None:
-        self.alone: list[float] = []
-        self.first_end: float | None = None
-        self.last_end = 0.0
+    def __init__(self, plant, fraction: float, seed: int = 0) -> None:
+        self.alone: dict[int, float] = {}
+        self.ends: list[float] = []
+        self.states: list[np.ndarray] = []
+        self._rng = np.random.default_rng(seed)
+        self._fraction = fraction
+        self._frames = 0
         self._world = plant.world
         self._render = plant.world.render
         plant.world.render = self
@@ -106,20 +109,19 @@ class _PairedRender:
 
         def observe_and_note(on_frame=None):
             obs = observe() if on_frame is None else observe(on_frame=on_frame)  # (an older plant takes none)
-            self.last_end = time.perf_counter()
-            if self.first_end is None:
-                self.first_end = self.last_end
+            self.ends.append(time.perf_counter())
             return obs
 
         plant.observe = observe_and_note
-        self.states: list[np.ndarray] = []
 
     def __call__(self):
         image = self._render()
-        self.states.append(self._world.data.qpos.copy())
-        t0 = time.perf_counter()
-        self._render()
-        self.alone.append(time.perf_counter() - t0)
+        frame, self._frames = self._frames, self._frames + 1
+        if frame == 0 or self._rng.random() < self._fraction:
+            self.states.append(self._world.data.qpos.copy())
+            t0 = time.perf_counter()
+            self._render()
+            self.alone[frame] = time.perf_counter() - t0
         return image
 
 
@@ -139,18 +141,21 @@ def _render_only(plant, states: list[np.ndarray], render) -> float:
     return total / max(len(states), 1)
 
 
-def measure(sc, iterations: int, record: bool, view_every: int | None, worker: str | None = None) -> dict:
-    """One rendered run on a fresh plant (recorded or not), with rendering alone timed beside each frame
-    (:class:`_PairedRender`), then the render-only time of its own states after the run. The recorder is built
-    before the clock starts (a recording process starts then).
+def measure(
+    sc, iterations: int, record: bool, view_every: int | None, worker: str | None = None, fraction: float = 1 / 3
+) -> dict:
+    """One rendered run on a fresh plant (recorded or not), with rendering alone timed beside a random
+    ``fraction`` of its frames (:class:`_PairedRender`), then the render-only time of those states after the run.
+    The recorder is built before the clock starts (a recording process starts then).
 
-    ``total`` is the loop's wall time per period, from the end of the first observation to the end of the
-    last, less the paired renders: periods 2..N, each the previous twist's control, physics and recording,
-    then an observation. The one-off costs are apart: ``startup`` (the first observation), ``finish`` (the
-    run's summary, after the last observation) and ``close`` (the recorder's drain and footer). The parts
-    are means over the same periods."""
+    Period ``i`` runs from the end of observation ``i - 1`` to the end of observation ``i``: the previous
+    twist's control, physics and recording, then an observation (render, hand-over, extraction). ``total`` is
+    the mean over the periods 2..N whose frame was not paired; ``paired_total`` the same over the paired ones,
+    their second render taken out. The parts are means over the same periods as ``total``. The one-off costs
+    are apart: ``startup`` (the first observation), ``finish`` (the run's summary, after the last observation)
+    and ``close`` (the recorder's drain and footer)."""
     plant = arm_plant(sc)
-    paired = _PairedRender(plant)
+    paired = _PairedRender(plant, fraction)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             rrd = Path(tmp) / "bench.rrd"
@@ -163,19 +168,34 @@ def measure(sc, iterations: int, record: bool, view_every: int | None, worker: s
             if inner is not None:
                 inner.close()
             t_end = time.perf_counter()
-        frames = len(paired.alone)
-        alone = np.array(paired.alone)
-        steady = (paired.last_end - paired.first_end - alone[1:].sum()) / max(frames - 1, 1) * 1e3
-        parts = {k: float(np.mean(v[1:])) * 1e3 if len(v) > 1 else 0.0 for k, v in plant.timings.items()}
-        parts["render"] -= float(np.mean(alone[1:])) * 1e3  # observe timed the wrapper: both renders
-        parts["record"] = float(np.mean(rec.times[1:])) * 1e3 if len(rec.times) > 1 else 0.0
-        parts["other"] = steady - sum(parts.values())
+        ends, alone, tm = np.array(paired.ends), paired.alone, plant.timings
+        frames = len(ends)
+        loop = [i for i in range(1, frames) if i not in alone]
+        pairs = [i for i in range(1, frames) if i in alone]
+        if not loop or not pairs:
+            raise SystemExit(f"{frames} frames leave no unpaired or no paired period: raise --iterations")
+        period = np.diff(ends)  # period[i - 1] is period i
+        handed = rec.hand_overs if record else [0.0] * frames
+        logged = rec.logs if record else [0.0] * frames
+        parts = {
+            "render": [tm["render"][i] for i in loop],
+            "extract": [tm["extract"][i] for i in loop],
+            "control": [tm["control"][i - 1] for i in loop],
+            "physics": [tm["physics"][i - 1] for i in loop],
+            "record": [logged[i - 1] + handed[i] for i in loop],
+        }
+        parts = {k: float(np.mean(v)) * 1e3 for k, v in parts.items()}
+        total = float(np.mean(period[np.array(loop) - 1])) * 1e3
+        parts["other"] = total - sum(parts.values())
+        paired_total = float(np.mean([period[i - 1] - alone[i] for i in pairs])) * 1e3
+        render_alone = float(np.mean([alone[i] for i in pairs])) * 1e3
+        alone_all = sum(alone.values())
         return {
-            "status": res.status, "n": frames, "total": steady, "parts": parts,
-            "render_alone": float(np.mean(alone[1:])) * 1e3,
+            "status": res.status, "n": frames, "total": total, "parts": parts, "paired_total": paired_total,
+            "periods": len(loop), "pairs": len(pairs), "render_alone": render_alone,
             "render_only": _render_only(plant, paired.states[1:], paired._render) * 1e3,
-            "startup": (paired.first_end - t0 - alone[0]) * 1e3, "finish": (t_run - paired.last_end) * 1e3,
-            "close": (t_end - t_run) * 1e3, "wall": (t_end - t0 - alone.sum()) * 1e3,
+            "startup": (ends[0] - t0 - alone[0]) * 1e3, "finish": (t_run - ends[-1]) * 1e3,
+            "close": (t_end - t_run) * 1e3, "wall": (t_end - t0 - alone_all) * 1e3,
             "extraction_error": res.summary["plant"].get("extraction_error", {}),
         }  # fmt: skip
     finally:
@@ -190,6 +210,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--rounds", type=int, default=3, help="alternated rounds of each mode (medians shown)")
     ap.add_argument("--view-every", type=int, default=None, help="the recorder's view_every (its default if unset)")
+    ap.add_argument(
+        "--paired-fraction", type=float, default=1 / 3,
+        help="the fraction of frames rendered a second time, as rendering alone (their periods are left out)",
+    )  # fmt: skip
     ap.add_argument("--no-record", action="store_true", help="only the unrecorded loop")
     ap.add_argument(
         "--workers", nargs="+", default=["process"], choices=["process", "thread", "inline"],
@@ -197,6 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args(argv)
+    if not 0.0 < args.paired_fraction < 1.0:
+        ap.error(f"--paired-fraction must be between 0 and 1, got {args.paired_fraction}")
 
     sc = load_scenario(
         args.scenario, overrides={"robot": "ur5", "camera.width": args.width, "camera.height": args.height}
@@ -206,16 +232,18 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[str, list[dict]] = {m: [] for m in modes}
     for _ in range(args.rounds):  # alternated: a neighbour's load on a shared machine hits both modes alike
         for m in modes:
-            runs[m].append(measure(sc, args.iterations, m in recorded, args.view_every, recorded.get(m)))
-    keys = ("total", "render_alone", "render_only", "startup", "finish", "close", "wall")
+            runs[m].append(
+                measure(sc, args.iterations, m in recorded, args.view_every, recorded.get(m), args.paired_fraction)
+            )
+    keys = ("total", "paired_total", "render_alone", "render_only", "startup", "finish", "close", "wall")
     med = {m: {k: float(np.median([r[k] for r in rs])) for k in keys} for m, rs in runs.items()}
     for m, rs in runs.items():
         med[m]["parts"] = {k: float(np.median([r["parts"][k] for r in rs])) for k in rs[0]["parts"]}
 
-    def per_run(m: str, key: str) -> float:
-        """The median over rounds of each run's total over its own rendering (``render_alone``: paired frame by
-        frame; ``render_only``: after the run)."""
-        return float(np.median([r["total"] / r[key] for r in runs[m]]))
+    def per_run(m: str, key: str, total: str = "total") -> float:
+        """The median over rounds of each run's ``total`` (or ``paired_total``) over its own rendering
+        (``render_alone``: the paired frames' second renders; ``render_only``: after the run)."""
+        return float(np.median([r[total] / r[key] for r in runs[m]]))
 
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     period_ms = 1e3 / CAMERA_HZ
@@ -233,6 +261,9 @@ def main(argv: list[str] | None = None) -> int:
         "once_ms": {m: {k: v[k] for k in ("startup", "finish", "close", "wall")} for m, v in med.items()},
         "total_over_render_alone": {m: per_run(m, "render_alone") for m in runs},
         "total_over_render_only_after": {m: per_run(m, "render_only") for m in runs},
+        # the paired periods, their second render taken out: the extraction on a frame evicted from the caches
+        "paired_periods_over_render_alone": {m: per_run(m, "render_alone", "paired_total") for m in runs},
+        "periods": {m: [int(np.median([r[k] for r in rs])) for k in ("periods", "pairs")] for m, rs in runs.items()},
         # per round (the two runs of a round are neighbours in time), then the median over rounds
         "recorded_over_unrecorded": {
             m: float(np.median([r["total"] / u["total"] for r, u in zip(runs[m], runs["unrecorded"])]))
@@ -249,12 +280,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(
         f"rendered closed loop, {args.scenario}, {args.width}x{args.height}, {first['n']} frames "
-        f"({first['status']}), median of {args.rounds} alternated rounds; per period from the second frame on"
+        f"({first['status']}), median of {args.rounds} alternated rounds; per period from the second frame on, "
+        f"{first['periods']} periods timed, {first['pairs']} paired (rendering alone; left out)"
     )
     names = list(next(iter(med.values()))["parts"])
     print(f"  {'ms per period':<26s}" + "".join(f"{m:>12s}" for m in med))
     rows = [("total", "total"), *((k, k) for k in names), ("render alone (paired)", "render_alone"),
-            ("render-only (after)", "render_only")]  # fmt: skip
+            ("render-only (after)", "render_only"), ("paired periods, less pair", "paired_total")]  # fmt: skip
     for label, k in rows:
         vals = [v["parts"][k] if k in v["parts"] else v[k] for v in med.values()]
         print(f"  {label:<26s}" + "".join(f"{x:12.2f}" for x in vals))
@@ -265,7 +297,8 @@ def main(argv: list[str] | None = None) -> int:
     for m in runs:
         print(
             f"  {m} total / render alone: {out['total_over_render_alone'][m]:.3f} (target <= 1.25); "
-            f"/ render-only after the run: {out['total_over_render_only_after'][m]:.3f}"
+            f"/ render-only after the run: {out['total_over_render_only_after'][m]:.3f}; "
+            f"paired periods / render alone: {out['paired_periods_over_render_alone'][m]:.3f}"
         )
     for m, v in out["recorded_over_unrecorded"].items():
         print(f"  {m} / unrecorded total, per round: {v:.3f} (median of rounds)")
