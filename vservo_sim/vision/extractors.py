@@ -131,7 +131,8 @@ class LinesExtractor:
 
     def measure(self, pred: np.ndarray, search: Search) -> Measurement:
         K, band = search.K, search.band
-        lines = [(float(pred[j]), float(pred[j + 1])) for j in range(0, len(pred), 2)]
+        flat = np.asarray(pred, dtype=float).tolist()
+        lines = list(zip(flat[0::2], flat[1::2]))
         for j, (rho, theta) in enumerate(lines):
             if visible_length(*line_to_pixels(rho, theta, K), K.width, K.height) < MIN_VISIBLE_PX:
                 return None, np.nan, np.nan, f"line {j + 1} leaves the image"
@@ -247,11 +248,12 @@ def extractor_for(feature: Feature) -> Extractor:
 def _order_limbs(s: np.ndarray, pred: np.ndarray) -> np.ndarray:
     """The limb order (and orientations) closest to the predicted pair."""
 
-    def cost(a, b):
-        return abs(a[0] - b[0]) + abs(wrap_angle(a[1] - b[1]))
+    def cost(rho: float, theta: float, rho_p: float, theta_p: float) -> float:
+        return abs(rho - rho_p) + abs(wrap_angle(theta - theta_p))
 
-    straight = cost(s[:2], pred[:2]) + cost(s[2:], pred[2:])
-    swapped = cost(s[2:], pred[:2]) + cost(s[:2], pred[2:])
+    (r1, t1, r2, t2), (p1, q1, p2, q2) = s.tolist(), np.asarray(pred, dtype=float).tolist()
+    straight = cost(r1, t1, p1, q1) + cost(r2, t2, p2, q2)
+    swapped = cost(r2, t2, p1, q1) + cost(r1, t1, p2, q2)
     return s if straight <= swapped else np.concatenate([s[2:], s[:2]])
 
 

@@ -106,7 +106,7 @@ def edge_map(image: np.ndarray, low: float = 20.0, high: float = 60.0) -> EdgeMa
     return EdgeMap(uv=p + t[:, None] * n, normal=n, strength=m0, grey=g)
 
 
-def line_to_normalized(n: np.ndarray, r: float, K: Intrinsics) -> tuple[float, float]:
+def line_to_normalized(n: np.ndarray | tuple[float, float], r: float, K: Intrinsics) -> tuple[float, float]:
     """A pixel line ``n . (u, v) = r`` as normalized ``(rho, theta)`` (exact, also for ``fx != fy``)."""
     n0, n1 = float(n[0]), float(n[1])
     a, b = n0 * K.fx, n1 * K.fy
@@ -180,7 +180,8 @@ def _fit_offsets(
     line, along its normal, at abscissae ``t`` (px). From the median offset (``b = 0``), least squares on
     the points within each gate (px) of the previous fit in turn: points off the line (another edge in
     the band) are out, wherever they lie along it. A Huber fit (``cv2.fitLine(DIST_HUBER)``, also 0.4 ms
-    for 200 points here) is tilted by outliers grouped at one end of the line; this is not.
+    for 200 points here) is tilted by outliers grouped at one end of the line; this is not. A gate that
+    keeps the points of the fit before it gives that fit again, and is skipped.
 
     The offsets are measured along the predicted normal, so regressing ``y`` on ``t`` is the right model.
 
@@ -191,8 +192,12 @@ def _fit_offsets(
     tm = float(t.mean())
     tc = t - tm
     a, b = _median(y), 0.0
+    inl = None
     for gate in gates:
-        inl = np.abs(y - a - b * tc) <= gate
+        kept = np.abs(y - a - b * tc) <= gate
+        if inl is not None and np.array_equal(kept, inl):
+            continue  # the points of the fit before: the same fit
+        inl = kept
         w = inl.astype(float)
         wt = w * tc
         sw, swt, swtt, swy, swty = w.sum(), wt.sum(), wt @ tc, w @ y, wt @ y
@@ -332,8 +337,9 @@ def track_lines(
     fits: list[LineFit | None] = [None] * len(lines)
     todo = list(range(len(lines)))
     preds = list(lines)
+    step, reach = search.step, 0.5 * search.band
     for _ in range(max(1, passes)):
-        frames, sites, normals, counts, abscissae = [], [], [], [], []
+        frames, sites, counts, abscissae = [], [], [], []
         for i in todo:
             n, r = line_to_pixels(*preds[i], K)
             d = np.array([-n[1], n[0]])
@@ -341,38 +347,40 @@ def track_lines(
             if extent is not None:
                 t1, t2 = sorted((float(extent[0] @ d), float(extent[1] @ d)))
                 lo, hi = max(lo, t1), min(hi, t2)
-            step = search.step
             t = np.arange(lo + 0.5 * ((hi - lo) % step), hi, step) if hi - lo >= step else np.zeros(0)
             frames.append((n, r, d))
             sites.append(n * r + t[:, None] * d)
-            normals.append(np.broadcast_to(n, (len(t), 2)))
             counts.append(len(t))
             abscissae.append(t)
         found = search_normals(
             grey,
             np.concatenate(sites),
-            np.concatenate(normals),
+            np.repeat(np.array([f[0] for f in frames]), counts, axis=0),  # each line's normal at its sites
             search.band,
             min_contrast=search.min_contrast,
             max_angle_deg=max_angle_deg,
         )
-        first = np.cumsum([0] + counts)
-        bounds = np.searchsorted(found.site, first)
-        t_all = np.concatenate(abscissae)
+        bounds = np.searchsorted(found.site, np.cumsum([0] + counts)).tolist()
+        t_found = np.concatenate(abscissae)[found.site]
         again = []
         for m, i in enumerate(todo):
             part = slice(bounds[m], bounds[m + 1])
-            t_m = t_all[found.site[part]]
-            fit = _fit_found(found.uv[part], t_m, found.offset[part], *frames[m], lines[i][1], counts[m], K)
+            fit = _fit_found(found.uv[part], t_found[part], found.offset[part], *frames[m], lines[i][1], counts[m], K)
             fits[i] = fit
-            ends = sites[m][[0, -1]] if counts[m] else np.zeros((0, 2))
-            if fit is not None and len(ends) and np.max(np.abs(ends @ fit.n - fit.r)) > 0.5 * search.band:
+            if fit is not None and counts[m] and _off_by(sites[m], fit) > reach:
                 again.append(i)
                 preds[i] = (fit.rho, fit.theta)
         if not again:
             break
         todo = again
     return fits
+
+
+def _off_by(sites: np.ndarray, fit: LineFit) -> float:
+    """How far (px) the fitted line lies from the first and the last of a predicted line's sites."""
+    (u0, v0), (u1, v1) = sites[0].tolist(), sites[-1].tolist()
+    n0, n1 = fit.n.tolist()
+    return max(abs(u0 * n0 + v0 * n1 - fit.r), abs(u1 * n0 + v1 * n1 - fit.r))
 
 
 def _fit_found(
@@ -395,7 +403,8 @@ def _fit_found(
         return None
     a, b, inl, rms = fit
     k = float(np.hypot(1.0, b))
-    rho_m, theta_m = orient_line(*line_to_normalized((n - b * d) / k, (r + a) / k, K), theta_ref)
+    (n0, n1), (d0, d1) = n.tolist(), d.tolist()
+    rho_m, theta_m = orient_line(*line_to_normalized(((n0 - b * d0) / k, (n1 - b * d1) / k), (r + a) / k, K), theta_ref)
     n_out, r_out = line_to_pixels(rho_m, theta_m, K)
     pts = uv[inl]
     return LineFit(

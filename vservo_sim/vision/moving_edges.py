@@ -34,7 +34,6 @@ __all__ = [
 SOBEL_PER_GREY_LEVEL = 8.0
 
 
-
 @dataclass(frozen=True)
 class MovingEdges:
     """How a predicted primitive is searched for along its normals (what the line, ellipse and segment
@@ -108,8 +107,15 @@ class GreyImage:
         uv = np.asarray(uv, dtype=np.float32)
         return self.sample_xy(uv[..., 0], uv[..., 1])
 
-    def sample_xy(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Grey levels (float32) at pixel abscissae ``u`` and ordinates ``v`` (arrays of one shape)."""
+    def sample_xy(
+        self, u: np.ndarray, v: np.ndarray, *, box: tuple[float, float, float, float] | None = None
+    ) -> np.ndarray:
+        """Grey levels (float32) at pixel abscissae ``u`` and ordinates ``v`` (arrays of one shape).
+
+        Args:
+            box: ``(u_min, v_min, u_max, v_max)`` (px), bounds of every sample known to the caller (spares
+                finding them); by default the samples' own.
+        """
         u, v = np.asarray(u, dtype=np.float32), np.asarray(v, dtype=np.float32)
         shape = u.shape
         if u.size == 0:
@@ -119,12 +125,13 @@ class GreyImage:
             rows = -(-n // _COLS)
             mu, mv = np.full(rows * _COLS, u.flat[0], np.float32), np.full(rows * _COLS, v.flat[0], np.float32)
             mu[:n], mv[:n] = u.ravel(), v.ravel()
-            return self.sample_xy(mu.reshape(rows, _COLS), mv.reshape(rows, _COLS)).ravel()[:n].reshape(shape)
+            return self.sample_xy(mu.reshape(rows, _COLS), mv.reshape(rows, _COLS), box=box).ravel()[:n].reshape(shape)
         h, w = self.shape
-        u0 = min(max(int(np.floor(u.min())), 0), w - 1)
-        v0 = min(max(int(np.floor(v.min())), 0), h - 1)
-        u1 = min(max(int(np.floor(u.max())) + 2, u0 + 1), w)
-        v1 = min(max(int(np.floor(v.max())) + 2, v0 + 1), h)
+        u_lo, v_lo, u_hi, v_hi = (u.min(), v.min(), u.max(), v.max()) if box is None else box
+        u0 = min(max(math.floor(u_lo), 0), w - 1)
+        v0 = min(max(math.floor(v_lo), 0), h - 1)
+        u1 = min(max(math.floor(u_hi) + 2, u0 + 1), w)
+        v1 = min(max(math.floor(v_hi) + 2, v0 + 1), h)
         roi = self._region(u0, v0, u1, v1)
         bu0, bv0 = self._box[:2]
         if bu0 or bv0:
@@ -173,16 +180,20 @@ def search_normals(
         max_angle_deg: largest angle between the image gradient at the edge and the normal.
     """
     sites = np.asarray(sites, dtype=float).reshape(-1, 2)
-    normals = np.broadcast_to(np.asarray(normals, dtype=float), sites.shape)
+    normals = np.asarray(normals, dtype=float)
+    if normals.shape != sites.shape:
+        normals = np.broadcast_to(normals, sites.shape)
     m = len(sites)
     if m == 0:
         e = np.zeros((0, 2))
         return EdgeSamples(e, e, np.zeros(0), np.zeros(0), np.zeros(0, dtype=int), 0)
-    R = max(1, int(np.ceil(band)))
+    R = max(1, math.ceil(band))
     k = np.arange(-R - 2, R + 3, dtype=np.float32)  # profile offsets; derivatives at -R-1 .. R+1, peaks at -R .. R
-    sx, sy, nx, ny = sites[:, 0:1], sites[:, 1:2], normals[:, 0:1], normals[:, 1:2]
+    (u_lo, v_lo), (u_hi, v_hi) = sites.min(axis=0).tolist(), sites.max(axis=0).tolist()
+    # every sample lies within R + 2 px of its site along each axis (the profiles' ends); one px more for rounding
+    box = (u_lo - R - 3, v_lo - R - 3, u_hi + R + 3, v_hi + R + 3)
     s32, n32 = sites.astype(np.float32), normals.astype(np.float32)  # the maps in remap's type directly
-    prof = grey.sample_xy(s32[:, 0:1] + k * n32[:, 0:1], s32[:, 1:2] + k * n32[:, 1:2])
+    prof = grey.sample_xy(s32[:, 0:1] + k * n32[:, 0:1], s32[:, 1:2] + k * n32[:, 1:2], box=box)
     D = prof[:, 2:] - prof[:, :-2]  # twice the central derivative
     absD = np.abs(D)
     j = np.argmax(absD[:, 1:-1], axis=1) + 1
@@ -190,13 +201,19 @@ def search_normals(
     at = np.arange(0, m * (2 * R + 3), 2 * R + 3) + j
     a0, a1, a2 = A[at - 1], A[at], A[at + 1]
     # a1 is the interior maximum: the parabola's curvature is <= 0, flat profiles give t = 0
-    t = np.clip(0.5 * (a0 - a2) / np.minimum(a0 - 2.0 * a1 + a2, -1e-9), -0.5, 0.5)
+    t = np.maximum(np.minimum(0.5 * (a0 - a2) / np.minimum(a0 - 2.0 * a1 + a2, -1e-9), 0.5), -0.5)
     off = (j - R - 1) + t
-    ux, uy = sx[:, 0] + off * nx[:, 0], sy[:, 0] + off * ny[:, 0]
-    side = grey.sample_xy(np.stack([ux - ny[:, 0], ux + ny[:, 0]]), np.stack([uy + nx[:, 0], uy - nx[:, 0]]))
+    uv_all = sites + off[:, None] * normals
+    ux, uy, nx, ny = uv_all[:, 0], uv_all[:, 1], normals[:, 0], normals[:, 1]
+    su, sv = np.empty((2, m), dtype=np.float32), np.empty((2, m), dtype=np.float32)
+    np.subtract(ux, ny, out=su[0])
+    np.add(ux, ny, out=su[1])
+    np.add(uy, nx, out=sv[0])
+    np.subtract(uy, nx, out=sv[1])
+    side = grey.sample_xy(su, sv, box=box)
     d_t = side[0] - side[1]  # twice the tangential derivative
-    d_n = D.ravel()[at]
     ok = (a1 >= 2.0 * min_contrast) & (np.abs(d_t) <= math.tan(math.radians(max_angle_deg)) * a1)
-    uv = np.stack([ux[ok], uy[ok]], axis=1)
     site = np.flatnonzero(ok)
-    return EdgeSamples(uv=uv, normal=normals[site], offset=off[site], contrast=0.5 * d_n[site], site=site, sites=m)
+    return EdgeSamples(
+        uv=uv_all[site], normal=normals[site], offset=off[site], contrast=0.5 * D.ravel()[at[site]], site=site, sites=m
+    )

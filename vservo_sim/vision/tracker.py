@@ -158,6 +158,7 @@ class FeatureTracker:
         self.features = parse_spec(spec)
         #: The features the image measures, one per feature (a selection's base, a reduced sphere's full one).
         self.measured: list[Feature] = [f.measured() for f in self.features]
+        self._angles = [m.angle_mask for m in self.measured]
         self._extractors: list[Extractor] = [extractor_for(f) for f in self.features]
         self.K = intrinsics
         self.band_px, self.init_band_px = float(band_px), float(init_band_px)
@@ -175,6 +176,7 @@ class FeatureTracker:
         self.slices: list[slice] = stacked.slices
         self.size: int = stacked.size
         self.angle_mask: np.ndarray = stacked.angle_mask
+        self._searches: dict[float, MovingEdges] = {}  # by band: init's and update's
         self._frame = -1
         self._state: list[np.ndarray | None] = []  # last measurement of each measured feature
         self._prev: list[np.ndarray | None] = []
@@ -250,7 +252,7 @@ class FeatureTracker:
         cur, prev = self._state[i], self._prev[i]
         if cur is None or not self.use_velocity or prev is None:
             return cur
-        ang = self.measured[i].angle_mask
+        ang = self._angles[i]
         d = cur - prev
         d[ang] = wrap_angle(d[ang])
         p = cur + d
@@ -261,7 +263,9 @@ class FeatureTracker:
         t0 = time.perf_counter()
         frame = _Frame(image, self.canny)
         whole = snap or self.search == "whole_image"
-        moving = MovingEdges(band, self.step_px, self.canny[1] / SOBEL_PER_GREY_LEVEL)
+        moving = self._searches.get(band)
+        if moving is None:
+            moving = self._searches[band] = MovingEdges(band, self.step_px, self.canny[1] / SOBEL_PER_GREY_LEVEL)
         search = Search(frame, self.K, band, moving, whole, snap)
         reports = []
         for i, (f, pred) in enumerate(zip(self.features, preds)):
