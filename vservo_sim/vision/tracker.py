@@ -158,7 +158,7 @@ class FeatureTracker:
         self.features = parse_spec(spec)
         #: The features the image measures, one per feature (a selection's base, a reduced sphere's full one).
         self.measured: list[Feature] = [f.measured() for f in self.features]
-        self._angles = [m.angle_mask for m in self.measured]
+        self._angles = [m.angles for m in self.measured]
         self._extractors: list[Extractor] = [extractor_for(f) for f in self.features]
         self.K = intrinsics
         self.band_px, self.init_band_px = float(band_px), float(init_band_px)
@@ -252,11 +252,11 @@ class FeatureTracker:
         cur, prev = self._state[i], self._prev[i]
         if cur is None or not self.use_velocity or prev is None:
             return cur
-        ang = self._angles[i]
-        d = cur - prev
-        d[ang] = wrap_angle(d[ang])
-        p = cur + d
-        p[ang] = wrap_angle(p[ang])
+        # cur + (cur - prev), angles wrapped: in Python floats (a few values; the same bits as arrays)
+        p = np.array([
+            wrap_angle(c + wrap_angle(c - q)) if angle else c + (c - q)
+            for c, q, angle in zip(cur.tolist(), prev.tolist(), self._angles[i])
+        ])  # fmt: skip
         return p if self._extractors[i].plausible(p) else cur
 
     def _measure(self, image: np.ndarray, preds: list[np.ndarray | None], band: float, snap: bool) -> TrackResult:
