@@ -147,24 +147,56 @@ def test_track_ellipse_measures_a_tilted_ellipse_within_a_hundredth_of_a_pixel()
     np.testing.assert_allclose(fit.s[2:], s_true[2:], atol=5e-3 * 0.5 * (s_true[2] + s_true[4]))
 
 
-def test_grey_levels_sampled_by_regions_equal_the_whole_frame_conversion():
-    """Sampling a small region first, then a larger one, gives the whole-frame grey levels (bilinear)."""
+def _bilinear(img: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """``img`` (H, W[, C]) at float positions ``uv`` (N, 2), bilinear, in float64."""
+    u0, v0 = np.floor(uv).astype(int).T
+    fu, fv = (uv - np.floor(uv)).T
+    if img.ndim == 3:
+        fu, fv = fu[:, None], fv[:, None]
+    u1, v1 = np.minimum(u0 + 1, img.shape[1] - 1), np.minimum(v0 + 1, img.shape[0] - 1)
+    img = img.astype(float)
+    return (
+        img[v0, u0] * (1 - fu) * (1 - fv)
+        + img[v0, u1] * fu * (1 - fv)
+        + img[v1, u0] * (1 - fu) * fv
+        + img[v1, u1] * fu * fv
+    )
+
+
+def test_a_grey_frame_is_sampled_bilinearly():
+    """A grey frame's samples at random sub-pixel positions are its bilinear interpolation (float32)."""
+    rng = np.random.default_rng(0)
+    grey = rng.uniform(0, 255, size=(H, W)).astype(np.float32)
+    uv = rng.uniform([0, 0], [W - 1, H - 1], size=(500, 2))
+    np.testing.assert_allclose(GreyImage(grey).sample(uv), _bilinear(grey, uv), atol=5e-3)
+
+
+def test_an_rgb_frame_is_sampled_in_colour_then_weighted_to_grey():
+    """At pixel centres, an RGB frame's samples are its cv2.COLOR_RGB2GRAY grey levels (within that
+    conversion's rounding and fixed-point weights, 0.51); between them, the BT.601 grey of its bilinear colours, within half a grey
+    level of the colours' own rounding and 1/64 px of remap's position grid (on a colour ramp)."""
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, size=(H, W, 3), dtype=np.uint8)
-    whole = to_grey(rgb)
-    grey = GreyImage(rgb)
-    for lo, hi in (([50, 40], [60, 50]), ([0, 0], [W - 1, H - 1])):
-        uv = rng.uniform(lo, hi, size=(200, 2))
-        u0, v0 = np.floor(uv).astype(int).T
-        fu, fv = (uv - np.floor(uv)).T
-        u1, v1 = np.minimum(u0 + 1, W - 1), np.minimum(v0 + 1, H - 1)
-        ref = (
-            whole[v0, u0] * (1 - fu) * (1 - fv)
-            + whole[v0, u1] * fu * (1 - fv)
-            + whole[v1, u0] * (1 - fu) * fv
-            + whole[v1, u1] * fu * fv
-        )
-        np.testing.assert_allclose(grey.sample(uv), ref, atol=5e-3)  # float32 interpolation
+    v, u = np.mgrid[0:H:7, 0:W:5]
+    centres = np.stack([u.ravel(), v.ravel()], axis=1).astype(float)
+    np.testing.assert_allclose(GreyImage(rgb).sample(centres), to_grey(rgb)[v.ravel(), u.ravel()], atol=0.51)
+    uu, vv = pixel_grid()
+    ramp = np.clip(np.stack([2.5 * uu, 2.5 * uu, 2.5 * vv], axis=-1), 0, 255).astype(np.uint8)  # steep: 2.5 levels/px
+    uv = rng.uniform(0, 100, size=(500, 2))  # where the ramp is not clipped
+    exact = _bilinear(ramp, uv) @ np.array([0.299, 0.587, 0.114])
+    np.testing.assert_allclose(GreyImage(ramp).sample(uv), exact, atol=0.5 + 2.5 * np.sqrt(2) / 64)
+
+
+def test_an_edge_in_an_rgb_frame_is_found_within_a_tenth_of_a_pixel():
+    """The step edge of the first test, as a uint8 RGB frame (its colours rounded, as a render's are): the
+    same accuracy as from the float grey frame."""
+    rgb = np.repeat(np.round(line_image(N_TRUE, R_TRUE))[..., None], 3, axis=2).astype(np.uint8)
+    d = np.array([-N_TRUE[1], N_TRUE[0]])
+    sites = (R_TRUE + 1.7) * N_TRUE + np.arange(-45.0, 45.0, 3.0)[:, None] * d
+    found = search_normals(GreyImage(rgb), sites, N_TRUE, 4.0, min_contrast=7.5, max_angle_deg=20.0)
+    assert len(found.uv) == len(sites)
+    err = np.abs(found.uv @ N_TRUE - R_TRUE)
+    assert np.median(err) < 0.05 and err.max() < 0.1
 
 
 LINE = Line([0, 0, 1], [0, 1, 0])

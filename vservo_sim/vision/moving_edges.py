@@ -48,6 +48,8 @@ class MovingEdges:
 #: The default search of the line and ellipse trackers.
 MOVING_EDGES = MovingEdges()
 
+#: ``cv2.COLOR_RGB2GRAY``'s weights (ITU-R BT.601), as a 1x3 matrix for ``cv2.transform``.
+_GREY_WEIGHTS = np.array([[0.299, 0.587, 0.114]], dtype=np.float32)
 _COLS = 1024  # cv2.remap wants maps under SHRT_MAX on each side: long sample lists are folded into rows
 
 
@@ -68,21 +70,24 @@ def to_grey(image: np.ndarray) -> np.ndarray:
 class GreyImage:
     """The grey levels of one frame, sampled at sub-pixel positions (bilinear, borders replicated).
 
-    Only the rectangle the samples need is converted to grey levels (``cv2.COLOR_RGB2GRAY``, float32),
-    once per frame: the region grows to the union of the requests, so that a small feature costs a small
-    conversion, and the whole frame is converted at most once.
+    An RGB frame is sampled in colour (``cv2.remap``) and only the samples are weighted to grey levels (the
+    weights of ``cv2.COLOR_RGB2GRAY``): tracking converts no part of the frame, and reads only the pixels
+    around its samples. A grey frame is sampled directly. :attr:`grey`, the whole frame's grey levels (the
+    initialisation's whole-image search), is converted on first use.
 
     Args:
-        image: RGB ``(H, W, 3)`` uint8 or grey ``(H, W)``.
+        image: RGB ``(H, W, 3)`` or grey ``(H, W)``, uint8 (or uint16, float32).
     """
 
     def __init__(self, image: np.ndarray) -> None:
         image = np.asarray(image)
         if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
             raise ValueError(f"expected an RGB (H, W, 3) or grey (H, W) image, got shape {image.shape}")
+        pixel = (3 * image.itemsize, image.itemsize) if image.ndim == 3 else (image.itemsize,)
+        if image.strides[0] <= 0 or image.strides[1:] != pixel:
+            image = np.ascontiguousarray(image)  # cv2 takes rows at any positive stride, not pixels
         self.image = image
-        self._roi: np.ndarray | None = None
-        self._box = (0, 0, 0, 0)  # u0, v0, u1, v1 of the converted region (end exclusive)
+        self._grey: np.ndarray | None = image.astype(np.float32, copy=False) if image.ndim == 2 else None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -91,31 +96,17 @@ class GreyImage:
     @property
     def grey(self) -> np.ndarray:
         """The whole frame's grey levels (float32)."""
-        h, w = self.shape
-        return self._region(0, 0, w, h)
-
-    def _region(self, u0: int, v0: int, u1: int, v1: int) -> np.ndarray:
-        bu0, bv0, bu1, bv1 = self._box
-        if self._roi is None or not (bu0 <= u0 and bv0 <= v0 and u1 <= bu1 and v1 <= bv1):
-            if self._roi is not None:
-                u0, v0, u1, v1 = min(u0, bu0), min(v0, bv0), max(u1, bu1), max(v1, bv1)
-            self._roi, self._box = to_grey(self.image[v0:v1, u0:u1]), (u0, v0, u1, v1)
-        return self._roi
+        if self._grey is None:
+            self._grey = to_grey(self.image)
+        return self._grey
 
     def sample(self, uv: np.ndarray) -> np.ndarray:
         """Grey levels at float pixel positions ``uv`` ``(..., 2)``."""
         uv = np.asarray(uv, dtype=np.float32)
         return self.sample_xy(uv[..., 0], uv[..., 1])
 
-    def sample_xy(
-        self, u: np.ndarray, v: np.ndarray, *, box: tuple[float, float, float, float] | None = None
-    ) -> np.ndarray:
-        """Grey levels (float32) at pixel abscissae ``u`` and ordinates ``v`` (arrays of one shape).
-
-        Args:
-            box: ``(u_min, v_min, u_max, v_max)`` (px), bounds of every sample known to the caller (spares
-                finding them); by default the samples' own.
-        """
+    def sample_xy(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Grey levels (float32) at pixel abscissae ``u`` and ordinates ``v`` (arrays of one shape)."""
         u, v = np.asarray(u, dtype=np.float32), np.asarray(v, dtype=np.float32)
         shape = u.shape
         if u.size == 0:
@@ -125,18 +116,11 @@ class GreyImage:
             rows = -(-n // _COLS)
             mu, mv = np.full(rows * _COLS, u.flat[0], np.float32), np.full(rows * _COLS, v.flat[0], np.float32)
             mu[:n], mv[:n] = u.ravel(), v.ravel()
-            return self.sample_xy(mu.reshape(rows, _COLS), mv.reshape(rows, _COLS), box=box).ravel()[:n].reshape(shape)
-        h, w = self.shape
-        u_lo, v_lo, u_hi, v_hi = (u.min(), v.min(), u.max(), v.max()) if box is None else box
-        u0 = min(max(math.floor(u_lo), 0), w - 1)
-        v0 = min(max(math.floor(v_lo), 0), h - 1)
-        u1 = min(max(math.floor(u_hi) + 2, u0 + 1), w)
-        v1 = min(max(math.floor(v_hi) + 2, v0 + 1), h)
-        roi = self._region(u0, v0, u1, v1)
-        bu0, bv0 = self._box[:2]
-        if bu0 or bv0:
-            u, v = u - np.float32(bu0), v - np.float32(bv0)
-        return cv2.remap(roi, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            return self.sample_xy(mu.reshape(rows, _COLS), mv.reshape(rows, _COLS)).ravel()[:n].reshape(shape)
+        if self.image.ndim == 2:
+            return cv2.remap(self.grey, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        rgb = cv2.remap(self.image, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return cv2.transform(rgb.astype(np.float32, copy=False), _GREY_WEIGHTS).reshape(shape)
 
 
 @dataclass(frozen=True)
@@ -189,11 +173,8 @@ def search_normals(
         return EdgeSamples(e, e, np.zeros(0), np.zeros(0), np.zeros(0, dtype=int), 0)
     R = max(1, math.ceil(band))
     k = np.arange(-R - 2, R + 3, dtype=np.float32)  # profile offsets; derivatives at -R-1 .. R+1, peaks at -R .. R
-    (u_lo, v_lo), (u_hi, v_hi) = sites.min(axis=0).tolist(), sites.max(axis=0).tolist()
-    # every sample lies within R + 2 px of its site along each axis (the profiles' ends); one px more for rounding
-    box = (u_lo - R - 3, v_lo - R - 3, u_hi + R + 3, v_hi + R + 3)
     s32, n32 = sites.astype(np.float32), normals.astype(np.float32)  # the maps in remap's type directly
-    prof = grey.sample_xy(s32[:, 0:1] + k * n32[:, 0:1], s32[:, 1:2] + k * n32[:, 1:2], box=box)
+    prof = grey.sample_xy(s32[:, 0:1] + k * n32[:, 0:1], s32[:, 1:2] + k * n32[:, 1:2])
     D = prof[:, 2:] - prof[:, :-2]  # twice the central derivative
     absD = np.abs(D)
     j = np.argmax(absD[:, 1:-1], axis=1) + 1
@@ -210,7 +191,7 @@ def search_normals(
     np.add(ux, ny, out=su[1])
     np.add(uy, nx, out=sv[0])
     np.subtract(uy, nx, out=sv[1])
-    side = grey.sample_xy(su, sv, box=box)
+    side = grey.sample_xy(su, sv)
     d_t = side[0] - side[1]  # twice the tangential derivative
     ok = (a1 >= 2.0 * min_contrast) & (np.abs(d_t) <= math.tan(math.radians(max_angle_deg)) * a1)
     site = np.flatnonzero(ok)
