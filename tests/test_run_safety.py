@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_record_close import kill_recording_process
+from test_record_close import iterations, kill_recording_process
 
 from vservo_sim import cli, commands
 from vservo_sim.scenario import SCENARIO_DIR
@@ -144,6 +144,31 @@ def test_max_iter_out_of_range_exits_2(capsys):
     assert cli.main(["run", "rigid", "--quiet", "--max-iter", "0"]) == 2
     assert cli.main(["run", "rigid", "--quiet", "--max-iter", str(10**12)]) == 2
     assert capsys.readouterr().err.count("--max-iter: expected an integer in [1, 1000000]") == 2
+
+
+@pytest.mark.parametrize(("flag", "views"), [([], [0, 4, 8]), (["--view-every", "3"], [0, 3, 6, 8])])
+def test_view_every_sets_the_recorded_views_and_the_series_stay_at_every_period(tmp_path, flag, views):
+    """`run --rrd F --view-every K`: the view (drawn features, paths) at periods 0, K, 2K... and the last one
+    (by default K = 4); the error series at every period."""
+    f = tmp_path / "r.rrd"
+    assert cli.main(["run", "rigid", "--quiet", "--max-iter", "9", "--rrd", str(f), *flag]) == 0
+    assert iterations(f, "/world/camera/image/features/current/points") == views
+    assert iterations(f) == list(range(9))
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--view-every", "0", "--rrd", "r.rrd"], "--view-every: expected an integer in [1, 1000000], got 0"),
+        (["--view-every", "2"], "--view-every: nothing is recorded (add --rrd FILE or --report DIR)"),
+    ],
+)
+def test_a_bad_view_every_exits_2_before_the_run(tmp_path, capsys, monkeypatch, args, message):
+    """A --view-every below 1, or without a recording to apply to, is one line and exit 2; nothing is written."""
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["run", "rigid", "--quiet", *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
 
 
 def test_a_refused_run_keeps_the_previous_runs_outputs(tmp_path, capsys):

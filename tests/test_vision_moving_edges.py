@@ -173,8 +173,8 @@ def test_a_grey_frame_is_sampled_bilinearly():
 
 def test_an_rgb_frame_is_sampled_in_colour_then_weighted_to_grey():
     """At pixel centres, an RGB frame's samples are its cv2.COLOR_RGB2GRAY grey levels (within that
-    conversion's rounding and fixed-point weights, 0.51); between them, the BT.601 grey of its bilinear colours, within half a grey
-    level of the colours' own rounding and 1/64 px of remap's position grid (on a colour ramp)."""
+    conversion's rounding and fixed-point weights, 0.51); between them, the BT.601 grey of its bilinear
+    colours, within half a grey level (the colours' own rounding) and 1/64 px (remap's position grid)."""
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, size=(H, W, 3), dtype=np.uint8)
     v, u = np.mgrid[0:H:7, 0:W:5]

@@ -34,6 +34,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--rrd", metavar="FILE", help="record the run to this Rerun file (.rrd)")
     r.add_argument("--report", metavar="DIR", help="write figure.png (the paper's Fig. 6) and summary.json here")
     r.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
+    r.add_argument(
+        "--view-every", type=int, metavar="K",
+        help="record the image and the drawn features at one period in K (default 4; the series at every period)",
+    )  # fmt: skip
     r.add_argument("--quiet", action="store_true", help="no progress display, no summary table")
 
     sub.add_parser("list", help="list the shipped scenarios")

@@ -123,13 +123,14 @@ class _Outputs:
             write_report(self.rrd, self.report)
 
 
-def _recorder(sc, plant, path: Path):
-    from .record import Recorder
+def _recorder(sc, plant, path: Path, view_every: int | None):
+    from .record import VIEW_EVERY, Recorder
 
     return Recorder(
         path, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
         believed_intrinsics=plant.believed_intrinsics, wMo=plant.wMo,
-    )
+        view_every=VIEW_EVERY if view_every is None else view_every,
+    )  # fmt: skip
 
 
 def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool) -> RunResult:
@@ -151,9 +152,15 @@ def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool
 
 
 def cmd_run(args) -> int:
-    """``vservo-sim run SCENARIO [--ideal] [--out DIR] [--rrd FILE] [--report DIR] [--max-iter N] [--quiet]``."""
+    """``vservo-sim run SCENARIO [--ideal] [--out DIR] [--rrd FILE] [--report DIR] [--max-iter N]
+    [--view-every K] [--quiet]``."""
     if args.max_iter is not None and not 1 <= args.max_iter <= MAX_ITERATIONS:
         raise InputError(f"--max-iter: expected an integer in [1, {MAX_ITERATIONS}], got {args.max_iter}")
+    if args.view_every is not None:
+        if not 1 <= args.view_every <= MAX_ITERATIONS:
+            raise InputError(f"--view-every: expected an integer in [1, {MAX_ITERATIONS}], got {args.view_every}")
+        if args.rrd is None and args.report is None:
+            raise InputError("--view-every: nothing is recorded (add --rrd FILE or --report DIR)")
     with interruptible() as sig:
         plant = outputs = None
         try:
@@ -183,7 +190,7 @@ def cmd_run(args) -> int:
             n_max = None  # the phases' own stop rules
         try:
             if outputs.rrd_tmp is not None:
-                recorder = _recorder(sc, plant, outputs.rrd_tmp)
+                recorder = _recorder(sc, plant, outputs.rrd_tmp, args.view_every)
             result = _run_with_progress(sc, plant, task, n_max, recorder, args.quiet)
         except RunInterrupted:  # between the loop and here (the loop itself turns it into a status)
             pass
