@@ -186,12 +186,7 @@ def search_normals(
     off = (j - R - 1) + t
     uv_all = sites + off[:, None] * normals
     ux, uy, nx, ny = uv_all[:, 0], uv_all[:, 1], normals[:, 0], normals[:, 1]
-    su, sv = np.empty((2, m), dtype=np.float32), np.empty((2, m), dtype=np.float32)
-    np.subtract(ux, ny, out=su[0])
-    np.add(ux, ny, out=su[1])
-    np.add(uy, nx, out=sv[0])
-    np.subtract(uy, nx, out=sv[1])
-    side = grey.sample_xy(su, sv)
+    side = grey.sample_xy(np.array([ux - ny, ux + ny], np.float32), np.array([uy + nx, uy - nx], np.float32))
     d_t = side[0] - side[1]  # twice the tangential derivative
     ok = (a1 >= 2.0 * min_contrast) & (np.abs(d_t) <= math.tan(math.radians(max_angle_deg)) * a1)
     site = np.flatnonzero(ok)
