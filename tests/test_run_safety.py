@@ -407,8 +407,8 @@ def test_a_recording_that_fails_at_close_is_one_line_exit_2_and_the_other_output
 
     make = commands._recorder
 
-    def recorder(sc, plant, path):
-        rec = make(sc, plant, path)
+    def recorder(*args):
+        rec = make(*args)
         close = rec.close
 
         def killed_then_closed(summary=None) -> None:
