@@ -778,10 +778,11 @@ def test_an_inline_failure_is_raised_by_the_call_itself(tmp_path, monkeypatch):
 
 
 def test_a_fixed_s_d_is_drawn_once_and_a_changed_one_again(tmp_path):
-    """The desired features get a row at the first step and at each step where s_d changes, not at every step."""
+    """The desired features get a row at the first view step and at each view step where s_d changes, not at
+    every one (a view in 4 here)."""
     fs = FeatureSet(SQUARE, s_d=np.zeros(8))
     path = tmp_path / "sd.rrd"
-    with Recorder(path, scenario_name="d", features=fs, targets=[], intrinsics=K, wMo=wMo) as rec:
+    with Recorder(path, scenario_name="d", features=fs, targets=[], intrinsics=K, wMo=wMo, view_every=4) as rec:
         for i in range(6):
             s_d = fs.project(pose([0.0, 0.0, 0.6 if i < 4 else 0.7]))
             rec.log_step(**(quiet_step(i) | {"s_d": s_d}))

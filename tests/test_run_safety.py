@@ -146,10 +146,10 @@ def test_max_iter_out_of_range_exits_2(capsys):
     assert capsys.readouterr().err.count("--max-iter: expected an integer in [1, 1000000]") == 2
 
 
-@pytest.mark.parametrize(("flag", "views"), [([], [0, 4, 8]), (["--view-every", "3"], [0, 3, 6, 8])])
+@pytest.mark.parametrize(("flag", "views"), [([], [0, 8]), (["--view-every", "3"], [0, 3, 6, 8])])
 def test_view_every_sets_the_recorded_views_and_the_series_stay_at_every_period(tmp_path, flag, views):
     """`run --rrd F --view-every K`: the view (drawn features, paths) at periods 0, K, 2K... and the last one
-    (by default K = 4); the error series at every period."""
+    (by default K = 8); the error series at every period."""
     f = tmp_path / "r.rrd"
     assert cli.main(["run", "rigid", "--quiet", "--max-iter", "9", "--rrd", str(f), *flag]) == 0
     assert iterations(f, "/world/camera/image/features/current/points") == views

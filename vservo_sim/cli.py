@@ -36,7 +36,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
     r.add_argument(
         "--view-every", type=int, metavar="K",
-        help="record the image and the drawn features at one period in K (default 4; the series at every period)",
+        help="record the image and the drawn features at one period in K (default 8; the series at every period)",
     )  # fmt: skip
     r.add_argument("--quiet", action="store_true", help="no progress display, no summary table")
 

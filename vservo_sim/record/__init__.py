@@ -24,7 +24,7 @@ Figure 6 of the paper shows top the 3D scene, middle the image, bottom the three
 with the recording does the same, with the joint velocities and ``cond(J)`` in tabs beside ``T_S``.
 
 Cost on the control loop: :meth:`Recorder.log_step` only checks and copies its inputs into a batch; the
-batch goes to the writer at each view step (``Recorder(view_every=k)``, default :data:`VIEW_EVERY` = 4).
+batch goes to the writer at each view step (``Recorder(view_every=k)``, default :data:`VIEW_EVERY` = 8).
 The writer runs in the recording's own process by default (``worker="process"``, :mod:`.child`: the batch
 is pickled in the caller, the image out of band, and a sender thread writes it to a pipe), at a lower
 priority, so that it takes the cores the renderer and the loop's single-threaded parts leave idle and never

@@ -26,10 +26,12 @@ log = logging.getLogger(__package__)
 #: The image plane used for drawing features when the run gives no intrinsics (ideal mode).
 DEFAULT_INTRINSICS = Intrinsics.from_fovy(60.0, 640, 480)
 #: Default of ``Recorder(view_every=...)``: the view (the camera image, the features drawn on it, the camera
-#: and robot paths, the robot's links) is logged at one step in this many (at 25 Hz, about 6 per second of the
+#: and robot paths, the robot's links) is logged at one step in this many (at 25 Hz, about 3 per second of the
 #: run), and at the run's last step always; the series and the camera pose at every step. The view is most of
-#: the writer's CPU work, the JPEG encoding first (``benchmarks/bench_loop.py``).
-VIEW_EVERY = 4
+#: the writer's work (about 2.5 ms of CPU each, in the recording's process), and on a 2-core machine that work
+#: slows the loop even from the other core: ``benchmarks/bench_loop.py`` measured the recorded loop at
+#: 1.22-1.24x rendering alone with a view in 4, 1.19-1.22x with a view in 8 (the unrecorded loop 1.15-1.20x).
+VIEW_EVERY = 8
 #: Where the writer runs (``Recorder(worker=...)``).
 WORKERS = ("process", "thread", "inline")
 Worker = Literal["process", "thread", "inline"]
