@@ -30,7 +30,8 @@ DEFAULT_INTRINSICS = Intrinsics.from_fovy(60.0, 640, 480)
 #: run), and at the run's last step always; the series and the camera pose at every step. The view is most of
 #: the writer's work (about 2.5 ms of CPU each, in the recording's process), and on a 2-core machine that work
 #: slows the loop even from the other core: ``benchmarks/bench_loop.py`` measured the recorded loop at
-#: 1.22-1.24x rendering alone with a view in 4, 1.19-1.22x with a view in 8 (the unrecorded loop 1.15-1.20x).
+#: 1.22-1.24x rendering alone with a view in 4, 1.19-1.24x with a view in 8, 0.01-0.03 less in alternated runs
+#: (the unrecorded loop 1.15-1.20x).
 VIEW_EVERY = 8
 #: Where the writer runs (``Recorder(worker=...)``).
 WORKERS = ("process", "thread", "inline")
