@@ -337,7 +337,7 @@ def track_lines(
     fits: list[LineFit | None] = [None] * len(lines)
     todo = list(range(len(lines)))
     preds = list(lines)
-    step, reach = search.step, 0.5 * search.band
+    step, off_limit = search.step, 0.5 * search.band  # a fit farther from its prediction is searched again
     for _ in range(max(1, passes)):
         frames, sites, counts, abscissae = [], [], [], []
         for i in todo:
@@ -367,7 +367,7 @@ def track_lines(
             part = slice(bounds[m], bounds[m + 1])
             fit = _fit_found(found.uv[part], t_found[part], found.offset[part], *frames[m], lines[i][1], counts[m], K)
             fits[i] = fit
-            if fit is not None and counts[m] and _off_by(sites[m], fit) > reach:
+            if fit is not None and counts[m] and _off_by(sites[m], fit) > off_limit:
                 again.append(i)
                 preds[i] = (fit.rho, fit.theta)
         if not again:

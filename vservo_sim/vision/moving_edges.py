@@ -53,17 +53,21 @@ _GREY_WEIGHTS = np.array([[0.299, 0.587, 0.114]], dtype=np.float32)
 _COLS = 1024  # cv2.remap wants maps under SHRT_MAX on each side: long sample lists are folded into rows
 
 
+def _frame(image: np.ndarray) -> np.ndarray:
+    """An RGB ``(H, W, 3)`` or grey ``(H, W)`` image, checked, laid out as cv2 takes it (rows at any positive
+    stride, pixels contiguous): as given, or a contiguous copy."""
+    image = np.asarray(image)
+    if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
+        raise ValueError(f"expected an RGB (H, W, 3) or grey (H, W) image, got shape {image.shape}")
+    pixel = (3 * image.itemsize, image.itemsize) if image.ndim == 3 else (image.itemsize,)
+    return image if image.strides[0] > 0 and image.strides[1:] == pixel else np.ascontiguousarray(image)
+
+
 def to_grey(image: np.ndarray) -> np.ndarray:
     """An RGB ``(H, W, 3)`` or grey ``(H, W)`` image as float32 grey levels (``cv2.COLOR_RGB2GRAY``)."""
-    image = np.asarray(image)
+    image = _frame(image)
     if image.ndim == 3:
-        if image.shape[2] != 3:
-            raise ValueError(f"expected an RGB image (H, W, 3), got shape {image.shape}")
-        if image.strides[1:] != (3 * image.itemsize, image.itemsize):  # cv2 takes rows at any stride, not pixels
-            image = np.ascontiguousarray(image)
         image = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
-    elif image.ndim != 2:
-        raise ValueError(f"expected an RGB (H, W, 3) or grey (H, W) image, got shape {image.shape}")
     return image.astype(np.float32, copy=False)
 
 
@@ -80,12 +84,7 @@ class GreyImage:
     """
 
     def __init__(self, image: np.ndarray) -> None:
-        image = np.asarray(image)
-        if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
-            raise ValueError(f"expected an RGB (H, W, 3) or grey (H, W) image, got shape {image.shape}")
-        pixel = (3 * image.itemsize, image.itemsize) if image.ndim == 3 else (image.itemsize,)
-        if image.strides[0] <= 0 or image.strides[1:] != pixel:
-            image = np.ascontiguousarray(image)  # cv2 takes rows at any positive stride, not pixels
+        image = _frame(image)
         self.image = image
         self._grey: np.ndarray | None = image.astype(np.float32, copy=False) if image.ndim == 2 else None
 
