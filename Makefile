@@ -33,7 +33,7 @@ golden: setup  ## re-run every shipped scenario, print what changed, rewrite tes
 	$(BIN)/python tests/golden/golden.py
 
 robustness: setup  ## run the robustness matrix (a few minutes) and rewrite docs/robustness.md
-	nice -n 10 $(BIN)/python -m vservo_sim.robustness docs/robustness.md
+	nice -n 10 $(BIN)/python studies/robustness.py docs/robustness.md
 
 docs: setup  ## regenerate the key reference of docs/scenarios.md from the schema
 	$(BIN)/vservo-sim schema --update-docs docs/scenarios.md

@@ -19,10 +19,10 @@ import subprocess
 import time
 from pathlib import Path
 
-from vservo_sim.plants import make_plant
-from vservo_sim.runner import run
-from vservo_sim.scenario import load_scenario
-from vservo_sim.scenario_task import make_task
+from vservo_sim.loop.runner import run
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import load_scenario
+from vservo_sim.scenario.task import make_task
 
 SCENARIOS = {"four_points": "rigid", "cylinder": "cylinder", "sphere": "sphere"}
 MODES = ("desired", "current")

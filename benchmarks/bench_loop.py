@@ -34,14 +34,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vservo_sim.process import configure  # noqa: E402
+from vservo_sim.app.process import configure  # noqa: E402
 
 configure()  # as the vservo-sim command does: MUJOCO_GL=egl, OpenCV on one thread
 
 import numpy as np  # noqa: E402
 
-from vservo_sim import runner  # noqa: E402
-from vservo_sim.scenario import load_scenario  # noqa: E402
+from vservo_sim.loop import runner  # noqa: E402
+from vservo_sim.scenario.scenario import load_scenario  # noqa: E402
 from vservo_sim.sim.arm_plant import arm_plant  # noqa: E402
 
 CAMERA_HZ = 30.0

@@ -44,12 +44,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from vservo_sim import runner
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.geometry import inverse, pose
-from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.loop import runner
+from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.record import Recorder
-from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario.scenario import load_scenario
 
 K = Intrinsics.from_fovy(60.0, 640, 480)
 LINKS = ("base", "shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "camera")

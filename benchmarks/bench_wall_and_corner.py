@@ -13,13 +13,13 @@ import argparse
 import json
 import time
 
-from vservo_sim.process import configure
+from vservo_sim.app.process import configure
 
 configure()
 
-from vservo_sim.plants import make_plant  # noqa: E402
-from vservo_sim.runner import run  # noqa: E402
-from vservo_sim.scenario import load_scenario  # noqa: E402
+from vservo_sim.loop.runner import run  # noqa: E402
+from vservo_sim.scenario.plants import make_plant  # noqa: E402
+from vservo_sim.scenario.scenario import load_scenario  # noqa: E402
 
 KEYS = {
     "wall": ("wall_distance_range_m", "height_range_m", "travel_m"),

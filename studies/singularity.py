@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario.scenario import load_scenario
 
 H = 0.5  #: height of the optical centre above the points' plane (m)
 HALF = 0.25  #: half-width of the grid of optical-centre positions (m)

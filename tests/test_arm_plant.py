@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 
-from vservo_sim import runner
-from vservo_sim.plants import make_plant, plant_factory
-from vservo_sim.scenario import ScenarioError, load_scenario
+from vservo_sim.loop import runner
+from vservo_sim.scenario.plants import make_plant, plant_factory
+from vservo_sim.scenario.scenario import ScenarioError, load_scenario
 from vservo_sim.sim.arm_plant import ArmConfigError, ArmPlant, arm_plant
 
 SMALL = {"robot": "ur5", "camera.width": 320, "camera.height": 240, "camera.fovy_deg": 45.0}

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from vservo_sim.geometry import pose, thetau
-from vservo_sim.plants import make_plant
-from vservo_sim.runner import run
-from vservo_sim.scenario import load_scenario
-from vservo_sim.scenario_task import make_task
+from vservo_sim.loop.runner import run
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import load_scenario
+from vservo_sim.scenario.task import make_task
 from vservo_sim.sim.batch import BatchError, run_batch
 from vservo_sim.sim.batch_lie import exp6
 

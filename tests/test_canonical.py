@@ -6,10 +6,10 @@ Where the paper errs, the corrected value is asserted and the printed one is sho
 import numpy as np
 import pytest
 
-from vservo_sim import canonical as C
 from vservo_sim.features import numerical_interaction
 from vservo_sim.geometry import move_camera
-from vservo_sim.linkage import analyse, screw_of
+from vservo_sim.linkage import canonical as C
+from vservo_sim.linkage.kernel import analyse, screw_of
 
 
 def same_span(A, B, tol=1e-6):

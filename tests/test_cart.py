@@ -11,12 +11,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vservo_sim.canonical import EQ58_L, NO_OMEGA_Z
 from vservo_sim.geometry import inverse
-from vservo_sim.linkage import analyse
-from vservo_sim.plants import make_plant
+from vservo_sim.linkage.canonical import EQ58_L, NO_OMEGA_Z
+from vservo_sim.linkage.kernel import analyse
 from vservo_sim.robots.cart import CART_MJCF, PAPER_ARM_Q, Cart, nonholonomic_map
-from vservo_sim.scenario import ScenarioError, load_scenario
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import ScenarioError, load_scenario
 from vservo_sim.sim.cart import CartConfigError, CartWorld
 
 ROOT = Path(__file__).resolve().parents[1]

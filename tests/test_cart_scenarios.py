@@ -12,12 +12,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vservo_sim import cli
+from vservo_sim.app import cli
 from vservo_sim.geometry import inverse, thetau
-from vservo_sim.plants import make_plant
+from vservo_sim.loop.runner import run
 from vservo_sim.robots.cart import Cart
-from vservo_sim.runner import run
-from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import load_scenario
 
 SMALL = {"camera.width": 320, "camera.height": 240}
 KINEMATIC = {"cart.base": "kinematic"}

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from vservo_sim.features import FeatureSet
-from vservo_sim.plants import make_plant
+from vservo_sim.loop.runner import run
 from vservo_sim.robots.cart import PAPER_ARM_Q, Cart
-from vservo_sim.runner import run
-from vservo_sim.scenario import ScenarioError, load_scenario
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import ScenarioError, load_scenario
 from vservo_sim.sim.cart import CartPlant, cart_world
 from vservo_sim.sim.cart_wheels import WheelGeometry, wheel_speeds
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vservo_sim.draw import draw_feature, draw_target
 from vservo_sim.features import (
     Circle,
     Cylinder,
@@ -23,9 +22,10 @@ from vservo_sim.features import (
 )
 from vservo_sim.features.shapes import ImagePoint, SolidPoint
 from vservo_sim.geometry import pose
-from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.pinhole.draw import draw_feature, draw_target
+from vservo_sim.pinhole.intrinsics import Intrinsics
+from vservo_sim.pinhole.visibility import out_of_view
 from vservo_sim.sim.ideal import IdealPlant
-from vservo_sim.visibility import out_of_view
 from vservo_sim.vision import EXTRACTORS, FeatureTracker, extractor_for
 
 K = Intrinsics.from_fovy(60.0, 640, 480)

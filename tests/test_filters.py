@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vservo_sim.filters import AlphaBetaGamma, FilterError, KalmanCV, RawRate, make_filter
+from vservo_sim.control.filters import AlphaBetaGamma, FilterError, KalmanCV, RawRate, make_filter
 
 DT = 0.04
 

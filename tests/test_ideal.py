@@ -9,8 +9,8 @@ from helpers import random_pose
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.line import Line
 from vservo_sim.geometry import exp_twist, inverse, move_camera, pose
-from vservo_sim.intrinsics import Intrinsics
-from vservo_sim.schema import ConstantMotion
+from vservo_sim.pinhole.intrinsics import Intrinsics
+from vservo_sim.scenario.schema import ConstantMotion
 from vservo_sim.sim.ideal import IdealPlant, target_motion_law
 
 SQUARE = [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]]

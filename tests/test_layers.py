@@ -9,7 +9,7 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "vservo_sim"
 #: Modules of the math and control layers: they import no simulator, renderer, vision or recording library.
-PURE = ("geometry", "features", "linkage", "task", "filters", "canonical", "schema", "scenario", "runner")
+PURE = ("geometry", "features", "linkage", "control", "pinhole", "scenario", "loop")
 SIMULATORS = ("mujoco", "cv2", "rerun")
 
 
@@ -83,7 +83,8 @@ def test_no_import_cycles():
 
 @pytest.mark.parametrize("module", PURE)
 def test_math_and_control_import_no_simulator(module):
-    """geometry, features, linkage, task, filters, the scenario and the loop never import MuJoCo, OpenCV or Rerun."""
+    """The maths (geometry, features, linkage, control, pinhole), the scenario layer and the loop never import
+    MuJoCo, OpenCV or Rerun."""
     names = [m for m in GRAPH if m == f"vservo_sim.{module}" or m.startswith(f"vservo_sim.{module}.")]
     assert names
     for m in names:
@@ -92,11 +93,11 @@ def test_math_and_control_import_no_simulator(module):
 
 def test_library_code_raises_no_cli_error():
     """Only cli.py maps errors to exit statuses: no library module imports the CLI."""
-    assert [m for m, (deps, _) in GRAPH.items() if "vservo_sim.cli" in deps and m != "vservo_sim.cli"] == []
+    assert [m for m, (deps, _) in GRAPH.items() if "vservo_sim.app.cli" in deps and m != "vservo_sim.app.cli"] == []
 
 
 def test_process_wide_settings_are_made_only_at_the_entry_point():
-    """Environment variables and OpenCV's thread count are set in vservo_sim.process (called by the CLI), not
+    """Environment variables and OpenCV's thread count are set in vservo_sim.app.process (called by the CLI), not
     as a side effect of importing a module or building an object."""
     offenders = []
     for p in sorted(PKG.rglob("*.py")):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vservo_sim.geometry import screw_at
-from vservo_sim.linkage import analyse, screw_of
+from vservo_sim.linkage.kernel import analyse, screw_of
 
 RNG_SEED = 7
 

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from vservo_sim import canonical
-from vservo_sim.cli import main
+from vservo_sim.app.cli import main
+from vservo_sim.linkage import canonical
 
 POINT_SCENARIO = """
 description = "one point on the optical axis, omega_z fixed"

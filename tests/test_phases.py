@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vservo_sim import cli
-from vservo_sim.plants import make_plant
-from vservo_sim.runner import run
-from vservo_sim.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+from vservo_sim.app import cli
+from vservo_sim.loop.runner import run
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import SCENARIO_DIR, ScenarioError, load_scenario
 from vservo_sim.sim.ideal import IdealPlant
 from vservo_sim.sim.plant import StepInfo
 
@@ -214,6 +214,6 @@ def test_a_plant_stop_is_a_run_status_of_its_own(monkeypatch):
     monkeypatch.setattr(IdealPlant, "apply", colliding)
     r = run(load_scenario("rigid"))
     assert r.status == "collision" and "wall_a" in r.summary["message"] and r.summary["iterations"] == 1
-    from vservo_sim.commands import EXIT_CODES
+    from vservo_sim.app.commands import EXIT_CODES
 
     assert EXIT_CODES["collision"] == EXIT_CODES["slip"] == EXIT_CODES["joint_limit"] == 1

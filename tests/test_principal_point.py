@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from helpers import random_pose
-from vservo_sim.calibration import CameraBelief
 from vservo_sim.features import (
     Circle,
     Cylinder,
@@ -19,7 +18,8 @@ from vservo_sim.features import (
     Sphere,
 )
 from vservo_sim.features.shapes import ImageConic, ImageLine, ImagePoint, ImageSegment
-from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.pinhole.calibration import CameraBelief
+from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.sim.ideal import IdealPlant
 from vservo_sim.sim.vision_plant import VisionPlant
 
@@ -144,7 +144,7 @@ class _ExactPlant(VisionPlant):
 def test_the_exact_feature_mode_of_a_robot_reads_the_projection_through_the_belief_with_noise_and_latency():
     """A robot's exact-feature mode (the cart's ``features = "exact"``): the features as the believed intrinsics
     read them (a selection through its base), the seeded feature noise, and the first observation repeated."""
-    from vservo_sim.schema import Perturbations
+    from vservo_sim.scenario.schema import Perturbations
 
     line = FEATURES["line"]
     fs = FeatureSet([SelectedFeature(line, ["rho"]), Point([0.0, 0.0, 0.0])])

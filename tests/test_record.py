@@ -13,7 +13,6 @@ import rerun as rr
 import rerun.blueprint as rrb
 from test_record_close import iterations
 
-from vservo_sim.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
 from vservo_sim.errors import UserError
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.circle import Circle
@@ -21,7 +20,8 @@ from vservo_sim.features.cylinder import Cylinder
 from vservo_sim.features.line import Line
 from vservo_sim.features.segment import Segment
 from vservo_sim.geometry import inverse, pose
-from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.pinhole.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
+from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.record import DEFAULT_INTRINSICS, TWIST_LABELS, Recorder, RecordingError, cmd_replay, summarize
 from vservo_sim.record import writer as record_writer
 from vservo_sim.record.sinks import ThreadSink
@@ -933,8 +933,8 @@ def test_under_an_intrinsics_error_the_measured_features_are_drawn_where_the_ima
     """With a focal-length or principal-point error, s is in the controller's (believed) coordinates: drawn
     through the believed intrinsics it lies on the true projection drawn through the camera's, as the image
     shows it; drawn through the camera's intrinsics it would be off by the error."""
-    from vservo_sim.runner import run
-    from vservo_sim.scenario import load_scenario
+    from vservo_sim.loop.runner import run
+    from vservo_sim.scenario.scenario import load_scenario
     from vservo_sim.sim.ideal import IdealPlant
 
     sc = load_scenario("rigid", {"task.stop.max_iterations": 3})

@@ -19,7 +19,7 @@ import rerun as rr
 
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.geometry import pose
-from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.record import Recorder, RecordingError
 from vservo_sim.record import sinks as record_sinks
 from vservo_sim.record import writer as record_writer

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from vservo_sim.plants import make_plant
-from vservo_sim.runner import run
-from vservo_sim.scenario import load_scenario
+from vservo_sim.loop.runner import run
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import load_scenario
 
 
 def _short_rendered_run():

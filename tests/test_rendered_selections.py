@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vservo_sim.features import Cylinder, FeatureSet, Segment, SelectedFeature
-from vservo_sim.scenario import load_scenario
+from vservo_sim.scenario.scenario import load_scenario
 from vservo_sim.sim.arm_plant import ArmPlant
 from vservo_sim.sim.world import World
 

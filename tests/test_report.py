@@ -13,10 +13,10 @@ import pytest
 from test_record import SQUARE, STEPS, K, frame, record_run
 from test_replay import record
 
-from vservo_sim.draw import Drawing2D, draw_feature
 from vservo_sim.errors import UserError
 from vservo_sim.features import FeatureSet
 from vservo_sim.geometry import pose
+from vservo_sim.pinhole.draw import Drawing2D, draw_feature
 from vservo_sim.report import draw_figure, read_run, write_report
 
 VSERVO = str(Path(sys.executable).with_name("vservo-sim"))

@@ -1,4 +1,4 @@
-"""The robustness table's smallest version (docs/robustness.md, vservo_sim.robustness): every ideal case does
+"""The robustness table's smallest version (docs/robustness.md, studies/robustness.py): every ideal case does
 what the theory predicts, the predictions hold quantitatively where the theory gives a number, and the
 rendered plant applies each perturbation (one short UR5 run)."""
 
@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from vservo_sim.calibration import CameraBelief
-from vservo_sim.plants import make_plant
-from vservo_sim.robustness import CASES, PERTURBATIONS, Case, _intrinsics, run_case, scenario_of, verdict
-from vservo_sim.runner import run
-from vservo_sim.scenario import load_scenario
+from studies.robustness import CASES, PERTURBATIONS, Case, _intrinsics, run_case, scenario_of, verdict
+from vservo_sim.loop.runner import run
+from vservo_sim.pinhole.calibration import CameraBelief
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import load_scenario
 
 IDEAL = [c for c in CASES if c.mode == "ideal"]
 

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from test_record_close import iterations, kill_recording_process
 
-from vservo_sim import cli, commands
-from vservo_sim.scenario import SCENARIO_DIR
+from vservo_sim.app import cli, commands
+from vservo_sim.scenario.scenario import SCENARIO_DIR
 
 ENV = {**os.environ, "CI": "true", "MUJOCO_GL": "egl", "PYTHONWARNINGS": "ignore"}
 RERUN = Path(sys.executable).with_name("rerun")
@@ -24,7 +24,7 @@ RERUN = Path(sys.executable).with_name("rerun")
 
 def vservo(*args: str, cwd: Path | None = None, **kw) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "vservo_sim.cli", *args], capture_output=True, text=True, env=ENV, cwd=cwd,
+        [sys.executable, "-m", "vservo_sim.app.cli", *args], capture_output=True, text=True, env=ENV, cwd=cwd,
         timeout=300, **kw,
     )
 
@@ -195,7 +195,7 @@ def test_a_failed_run_replaces_both_files(tmp_path):
 
 def test_summary_json_is_strict_and_says_why_a_number_is_missing(tmp_path):
     """A non-finite number in a summary is written null, and summary.missing names it and why."""
-    from vservo_sim.outputs import write_json
+    from vservo_sim.app.outputs import write_json
 
     p = write_json({"a": 1.0, "plant": {"cond_max": float("nan"), "ratios": [1.0, float("inf")]}}, tmp_path / "s.json")
     s = strict(p)
@@ -208,7 +208,7 @@ def test_a_full_disk_is_one_line_exit_2_and_never_leaves_the_previous_summary_be
 ):
     """When the summary cannot be written after the trace was (a full disk): exit 2, one line naming the file
     and the reason, and the folder holds no summary of an older run."""
-    from vservo_sim import outputs
+    from vservo_sim.app import outputs
 
     out = tmp_path / "o"
     assert cli.main(["run", "rigid", "--quiet", "--out", str(out)]) == 0
@@ -232,10 +232,10 @@ def test_a_full_disk_is_one_line_exit_2_and_never_leaves_the_previous_summary_be
 def test_a_recorder_that_fails_mid_run_ends_the_run_with_status_error_naming_it(tmp_path):
     """The recording process killed during a run: the run stops with status error, its message says the
     recording failed and how, and the run's result up to there is whole."""
-    from vservo_sim.plants import make_plant
+    from vservo_sim.loop.runner import run
     from vservo_sim.record import Recorder
-    from vservo_sim.runner import run
-    from vservo_sim.scenario import load_scenario
+    from vservo_sim.scenario.plants import make_plant
+    from vservo_sim.scenario.scenario import load_scenario
 
     sc = load_scenario("rigid", {"task.stop.at_convergence": False, "task.stop.max_iterations": 3000})
     plant = make_plant(sc, ideal=True)
@@ -266,13 +266,13 @@ def test_a_bug_shows_its_traceback_in_a_subprocess(tmp_path):
     """As a shell sees it: an unexpected exception exits 1 with Python's traceback (not a one-line user error),
     after the run so far is written."""
     code = (
-        "import sys; from vservo_sim import task; step = task.TaskFunction.step; n = [0]\n"
+        "import sys; from vservo_sim.control import task; step = task.TaskFunction.step; n = [0]\n"
         "def broken(self, *a, **k):\n"
         "    n[0] += 1\n"
         "    if n[0] == 3: raise ZeroDivisionError('a bug')\n"
         "    return step(self, *a, **k)\n"
         "task.TaskFunction.step = broken\n"
-        "from vservo_sim.cli import main; sys.exit(main(sys.argv[1:]))\n"
+        "from vservo_sim.app.cli import main; sys.exit(main(sys.argv[1:]))\n"
     )
     out = tmp_path / "o"
     r = subprocess.run([sys.executable, "-c", code, "run", "rigid", "--quiet", "--out", str(out)],
@@ -285,7 +285,7 @@ def _start(out: Path, args: list[str]) -> subprocess.Popen:
     """``vservo-sim run ARGS --quiet --out OUT --rrd OUT/run.rrd`` with the default signal dispositions, returned
     once its loop runs (the recording's temporary file holds the static scene, then a moment)."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "vservo_sim.cli", "run", *args, "--quiet", "--out", str(out), "--rrd",
+        [sys.executable, "-m", "vservo_sim.app.cli", "run", *args, "--quiet", "--out", str(out), "--rrd",
          str(out / "run.rrd")],
         env=ENV, stderr=subprocess.PIPE, text=True,
         preexec_fn=lambda: [signal.signal(s, signal.SIG_DFL) for s in (signal.SIGINT, signal.SIGTERM)],
@@ -319,7 +319,7 @@ def test_two_runs_into_one_folder_the_second_refuses(tmp_path, capsys):
 
 def test_a_bug_shows_its_traceback_after_writing_the_run_so_far(tmp_path, monkeypatch):
     """An unexpected exception is not a user error: it propagates, and the outputs up to it are written."""
-    from vservo_sim.task import TaskFunction
+    from vservo_sim.control.task import TaskFunction
 
     calls = {"n": 0}
     step = TaskFunction.step
@@ -403,7 +403,7 @@ def test_a_recording_that_fails_at_close_is_one_line_exit_2_and_the_other_output
     """The recording process gone when the run closes its recording: exit 2, one line naming --rrd and how
     the recording ended; the summary and trace are written, and the recording is kept where it stopped."""
 
-    from vservo_sim import commands
+    from vservo_sim.app import commands
 
     make = commands._recorder
 

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vservo_sim import cli
+from vservo_sim.app import cli
 from vservo_sim.geometry import pose, thetau
-from vservo_sim.plants import PLANT_FACTORIES, PlantUnavailable, make_plant, plant_factory
-from vservo_sim.runner import run
-from vservo_sim.scenario import SCENARIO_DIR, load_scenario
-from vservo_sim.schema import ROBOTS
+from vservo_sim.loop.runner import run
+from vservo_sim.scenario.plants import PLANT_FACTORIES, PlantUnavailable, make_plant, plant_factory
+from vservo_sim.scenario.scenario import SCENARIO_DIR, load_scenario
+from vservo_sim.scenario.schema import ROBOTS
 from vservo_sim.sim.ideal import ideal_plant
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from vservo_sim.features.segment import Segment
 from vservo_sim.geometry import pose
-from vservo_sim.scenario import SCENARIO_DIR, ScenarioError, SelectedFeature, list_scenarios, load_scenario
+from vservo_sim.scenario.scenario import SCENARIO_DIR, ScenarioError, SelectedFeature, list_scenarios, load_scenario
 
 MINIMAL = """
 robot = "ideal"

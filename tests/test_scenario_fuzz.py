@@ -18,8 +18,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from toml_writer import dumps
 
-from vservo_sim import cli
-from vservo_sim.scenario import SCENARIO_DIR
+from vservo_sim.app import cli
+from vservo_sim.scenario.scenario import SCENARIO_DIR
 
 SHIPPED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 EXAMPLES = int(os.environ.get("VS_FUZZ_EXAMPLES", "120"))

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vservo_sim import cli
+from vservo_sim.app import cli
+from vservo_sim.app.outputs import write_outputs
 from vservo_sim.geometry import inverse, log_pose
-from vservo_sim.linkage import analyse
-from vservo_sim.outputs import write_outputs
-from vservo_sim.runner import run
-from vservo_sim.scenario import SCENARIO_DIR, load_scenario
+from vservo_sim.linkage.kernel import analyse
+from vservo_sim.loop.runner import run
+from vservo_sim.scenario.scenario import SCENARIO_DIR, load_scenario
 
 
 def load_ideal(name, overrides: dict | None = None):

@@ -7,9 +7,9 @@ import re
 import tomllib
 from pathlib import Path
 
-from vservo_sim import cli
-from vservo_sim.scenario import SCENARIO_DIR
-from vservo_sim.schema import ScenarioFile, json_schema, key_paths, markdown_keys
+from vservo_sim.app import cli
+from vservo_sim.scenario.scenario import SCENARIO_DIR
+from vservo_sim.scenario.schema import ScenarioFile, json_schema, key_paths, markdown_keys
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vservo_sim.control.task import TaskError, decompose, pinv_and_projector, svd_reduced
 from vservo_sim.features import DegenerateGeometryError, FeatureSet, Line, Point
 from vservo_sim.geometry import pose
-from vservo_sim.task import TaskError, decompose, pinv_and_projector, svd_reduced
 
 XYZ = [[-0.1, -0.1, 0.0], [0.1, -0.1, 0.02], [0.1, 0.1, 0.0], [-0.1, 0.12, 0.0]]
 

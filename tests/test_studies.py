@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vservo_sim.scenario import load_scenario
-from vservo_sim.scenario_task import make_task
+from vservo_sim.scenario.scenario import load_scenario
+from vservo_sim.scenario.task import make_task
 from vservo_sim.sim.batch import run_batch
 from vservo_sim.sweep.spec import start_pose
 

@@ -8,12 +8,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from vservo_sim.cli import main
+from vservo_sim.app.cli import main
 from vservo_sim.geometry import pose
-from vservo_sim.plants import make_plant
-from vservo_sim.runner import run
-from vservo_sim.scenario import load_scenario
-from vservo_sim.scenario_task import make_task
+from vservo_sim.loop.runner import run
+from vservo_sim.scenario.plants import make_plant
+from vservo_sim.scenario.scenario import load_scenario
+from vservo_sim.scenario.task import make_task
 from vservo_sim.sweep import SweepError, parse_spec
 from vservo_sim.sweep.command import sweep
 from vservo_sim.sweep.spec import start_pose
@@ -130,7 +130,7 @@ def test_a_rendered_sweep_runs_each_run_on_the_robot_and_reports_its_throughput(
 
 def test_an_unwritable_out_folder_is_one_line_and_exit_2(capsys):
     """`sweep --out` that cannot be created is a user error (exit 2, one line naming --out), not a traceback."""
-    from vservo_sim import cli
+    from vservo_sim.app import cli
 
     argv = ["sweep", "rigid", "--samples", "roll_deg=-10:10", "--count", "4", "--out", "/proc/vs-sweep", "--quiet"]
     rc = cli.main(argv)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vservo_sim.filters import KalmanCV
-from vservo_sim.task import (
+from vservo_sim.control.filters import KalmanCV
+from vservo_sim.control.task import (
     GeneralCost,
     ScrewMotion,
     TaskError,
@@ -253,7 +253,7 @@ def test_feedforward_cancels_a_constant_target_velocity_in_the_linear_model():
 
 def test_estimation_without_commit_between_steps_is_a_named_error():
     """With a target-motion estimator, a second step without commit() raises TaskError saying what to do."""
-    from vservo_sim.filters import make_filter
+    from vservo_sim.control.filters import make_filter
 
     L = np.array([[-1.0, 0, 0.1, 0, -1.0, 0], [0, -1.0, 0.1, 1.0, 0, 0]])
     task = TaskFunction(L, 1.0, 0.04, estimator=make_filter("kalman", 2, 0.04))
@@ -265,7 +265,7 @@ def test_estimation_without_commit_between_steps_is_a_named_error():
 @pytest.mark.parametrize("estimator", [None, "kalman"])
 def test_every_step_needs_its_commit_not_only_the_first(estimator):
     """A step without commit() is refused every time, not once: a stale estimate is never reused silently."""
-    from vservo_sim.filters import make_filter
+    from vservo_sim.control.filters import make_filter
 
     L = np.array([[-1.0, 0, 0.1, 0, -1.0, 0], [0, -1.0, 0.1, 1.0, 0, 0]])
     task = TaskFunction(L, 1.0, 0.04, estimator=None if estimator is None else make_filter(estimator, 2, 0.04))

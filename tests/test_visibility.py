@@ -1,11 +1,11 @@
-"""Field-of-view check of the ideal camera (vservo_sim.visibility)."""
+"""Field-of-view check of the ideal camera (vservo_sim.pinhole.visibility)."""
 
 import numpy as np
 
 from vservo_sim.features import Cylinder, FeatureSet, Point, Segment, Sphere
 from vservo_sim.geometry import pose
-from vservo_sim.intrinsics import Intrinsics
-from vservo_sim.visibility import out_of_view
+from vservo_sim.pinhole.intrinsics import Intrinsics
+from vservo_sim.pinhole.visibility import out_of_view
 
 K = Intrinsics.from_fovy(60.0, 640, 480)
 
@@ -41,8 +41,8 @@ def test_a_segment_with_one_end_outside_is_out_of_view():
 
 def test_the_fast_line_test_agrees_with_clipping_the_line_to_the_image():
     """FieldOfView.line_crosses gives the same answer as draw.clip_line_to_image on random lines."""
-    from vservo_sim.draw import clip_line_to_image
-    from vservo_sim.visibility import FieldOfView
+    from vservo_sim.pinhole.draw import clip_line_to_image
+    from vservo_sim.pinhole.visibility import FieldOfView
 
     fov, rng = FieldOfView(K), np.random.default_rng(0)
     for _ in range(500):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vservo_sim.features import Line
-from vservo_sim.intrinsics import Intrinsics
+from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.vision import FeatureTracker, GreyImage, search_normals, track_ellipse, track_line
 from vservo_sim.vision.ellipses import ellipse_to_normalized
 from vservo_sim.vision.lines import line_to_normalized, to_grey

@@ -1,12 +1,12 @@
 """vservo-sim: visual servoing after Chaumette, Rives and Espiau (1993).
 
-Subpackages and modules (docs/design.md has the map and the data flow): :mod:`vservo_sim.features`
-(interaction matrices, §2), :mod:`vservo_sim.linkage` (virtual linkages, §3), :mod:`vservo_sim.task` (the task
-function, §4), :mod:`vservo_sim.schema` and :mod:`vservo_sim.scenario` (scenario files), :mod:`vservo_sim.runner`
-(the control loop), :mod:`vservo_sim.plants` (which plant runs a scenario), :mod:`vservo_sim.sim` and
-:mod:`vservo_sim.robots` (the ideal camera, the UR5 and the cart in MuJoCo and Pinocchio), :mod:`vservo_sim.vision`
-(OpenCV extraction), :mod:`vservo_sim.record` (Rerun), :mod:`vservo_sim.commands` and :mod:`vservo_sim.cli`
-(the command line).
+The folders are docs/design.md's layers. The maths: :mod:`vservo_sim.geometry`, :mod:`vservo_sim.features`
+(interaction matrices, §2), :mod:`vservo_sim.linkage` (virtual linkages, §3), :mod:`vservo_sim.control` (the task
+function, §4) and :mod:`vservo_sim.pinhole` (the camera model). The scenario layer: :mod:`vservo_sim.scenario`
+(schema, files, the task and the plant of a scenario). The loop: :mod:`vservo_sim.loop`. The simulators and
+their tools: :mod:`vservo_sim.sim` and :mod:`vservo_sim.robots` (MuJoCo and Pinocchio), :mod:`vservo_sim.vision`
+(OpenCV extraction), :mod:`vservo_sim.record` (Rerun), :mod:`vservo_sim.report`, :mod:`vservo_sim.sweep`. The
+application: :mod:`vservo_sim.app` (the command line).
 """
 
 from importlib.metadata import PackageNotFoundError, version

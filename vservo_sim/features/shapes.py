@@ -2,14 +2,14 @@
 ``s`` describes (a point, a line of Eq. 8, a segment, an ellipse of Eq. 14).
 
 A feature class says which shapes its ``s`` draws (:meth:`vservo_sim.features.Feature.image_shapes`); the
-drawing (:mod:`vservo_sim.draw`) and the field-of-view check (:mod:`vservo_sim.visibility`) read only these
-shapes, so a new feature type needs no code of its own in either. Each shape decides whether it is in view
+drawing (:mod:`vservo_sim.pinhole.draw`) and the field-of-view check (:mod:`vservo_sim.pinhole.visibility`) read
+only these shapes, so a new feature type needs no code of its own in either. Each shape decides whether it is in view
 through a ``view`` with two tests, ``point_in(X, Y)`` and ``line_crosses(rho, theta)``
-(:class:`vservo_sim.visibility.FieldOfView`). A shape with a non-finite parameter (a component a selection
+(:class:`vservo_sim.pinhole.visibility.FieldOfView`). A shape with a non-finite parameter (a component a selection
 dropped) is not drawn and not checked.
 
 The primitive itself, in the object frame, is one of a few solids (:meth:`vservo_sim.features.Feature.solids`),
-which the 3D view draws (:func:`vservo_sim.draw.draw_target`).
+which the 3D view draws (:func:`vservo_sim.pinhole.draw.draw_target`).
 """
 
 from __future__ import annotations

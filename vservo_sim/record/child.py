@@ -37,7 +37,7 @@ import threading
 import time
 from pathlib import Path
 
-from ..process import configure
+from ..app.process import configure
 from . import sinks
 from .errors import RecordingError
 from .items import _STOP, _Close

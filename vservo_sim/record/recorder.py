@@ -14,7 +14,7 @@ import numpy as np
 
 from ..features import Feature, FeatureSet
 from ..geometry import as_matrix
-from ..intrinsics import Intrinsics
+from ..pinhole.intrinsics import Intrinsics
 from .errors import RecordingError
 from .items import _Batch, _Links, _Phase, _Series, _Step, _View
 from .metadata import strict_json

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from ..draw import draw_target, image_border
 from ..features import Feature, FeatureSet
-from ..intrinsics import Intrinsics
+from ..pinhole.draw import draw_target, image_border
+from ..pinhole.intrinsics import Intrinsics
 from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS
 from .layout import blueprint
 from .metadata import WRITER, log_json, strict_json, writer_info

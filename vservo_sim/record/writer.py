@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from ..draw import Drawing2D, draw_feature
 from ..features import FeatureSet
-from ..intrinsics import Intrinsics
+from ..pinhole.draw import Drawing2D, draw_feature
+from ..pinhole.intrinsics import Intrinsics
 from .columns import (
     Send,
     _Buffer,

@@ -6,7 +6,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..outputs import check_out_dir
+from ..app.outputs import check_out_dir
 from ..record.metadata import strict_json
 from ..record.replay import summarize
 from .data import RunData

@@ -7,7 +7,7 @@ Both robots realise a camera twist ``T_S`` through their camera Jacobian ``J`` (
 - below ``sigma_damp`` the pseudo-inverse is damped (Nakamura's variable damping,
   ``lambda^2 = (1 - (sigma_min/sigma_damp)^2) damping_max^2``), ``x = J^T (J J^T + lambda^2 I)^-1 T_S``;
 - the whole ``x`` is scaled down if any component exceeds its limit (the twist keeps its direction):
-  :func:`vservo_sim.limits.scale_to_limits`, which the task's camera-twist limits use too;
+  :func:`vservo_sim.control.limits.scale_to_limits`, which the task's camera-twist limits use too;
 - a joint within ``joint_margin`` of a limit (or that would cross it within ``dt``), driven towards it,
   stops the robot.
 """
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..limits import scale_to_limits
+from ..control.limits import scale_to_limits
 
 __all__ = ["DampedSolution", "ResolvedRate", "RobotCommand", "damped_solve", "scale_to_limits", "limit_reached"]
 

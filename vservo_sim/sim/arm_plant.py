@@ -8,7 +8,7 @@ Each control period (the scenario's ``task.dt``, the camera period):
 - ``apply(T_S)`` maps the camera twist to joint velocities through the Pinocchio camera Jacobian
   (:meth:`vservo_sim.robots.Arm.velocity`) and holds them for one period of physics.
 
-Scenario sections read here, as the schema validated them (``vservo_sim.schema.ArmSection``, all
+Scenario sections read here, as the schema validated them (``vservo_sim.scenario.schema.ArmSection``, all
 optional): ``[camera]`` width, height, fovy_deg; ``[arm]`` scene (models/scenes/<scene>.xml, default from the
 target), q0 (6 joint angles; default: IK of [start] cMo), physics_dt, joint_margin.
 """
@@ -135,7 +135,7 @@ class ArmPlant(VisionPlant):
 
 
 def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant:
-    """Build the UR5 plant of a scenario (``robot = "ur5"`` in ``vservo_sim.plants``).
+    """Build the UR5 plant of a scenario (``robot = "ur5"`` in ``vservo_sim.scenario.plants``).
 
     Raises:
         ArmConfigError: an unknown or unusable scene, or a target the scene does not hold (names the key).

@@ -1,4 +1,4 @@
-"""N ideal runs of one scenario at once (issue 10 §2): the loop of ``vservo_sim.runner.run`` vectorised over N.
+"""N ideal runs of one scenario at once (issue 10 §2): the loop of ``vservo_sim.loop.runner.run`` vectorised over N.
 
 The runs share the scenario (features, desired pose, dt, stop rule, limits, secondary task, camera) and may
 differ in their initial pose ``start_cMo``, gain ``lam``, interaction-matrix choice (``desired``, ``current``,
@@ -26,11 +26,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..control.task import RANK_RTOL, TaskFunction, svd_reduced
 from ..errors import InputError
-from ..intrinsics import Intrinsics
-from ..scenario import Scenario
-from ..task import RANK_RTOL, TaskFunction, svd_reduced
-from ..visibility import FieldOfView
+from ..pinhole.intrinsics import Intrinsics
+from ..pinhole.visibility import FieldOfView
+from ..scenario.scenario import Scenario
 from . import batch_lie
 from .batch_features import evaluators
 
@@ -136,7 +136,7 @@ def run_batch(
     """
     _refuse(sc)
     if task is None:
-        raise BatchError("run_batch needs the scenario's task function (vservo_sim.scenario_task.make_task(sc))")
+        raise BatchError("run_batch needs the scenario's task function (vservo_sim.scenario.task.make_task(sc))")
     lens = [len(np.asarray(x)) for x in (lam, seed, noise_px) if x is not None and np.ndim(x) == 1]
     if start_cMo is not None and np.ndim(start_cMo) == 3:
         lens.append(len(start_cMo))

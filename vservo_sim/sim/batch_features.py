@@ -27,7 +27,7 @@ import numpy as np
 from ..features import Cylinder, DegenerateGeometryError, Feature, Line, Point
 from ..features.line import MIN_DISTANCE, MIN_IMAGE_SLOPE
 from ..features.point import MIN_DEPTH
-from ..visibility import FieldOfView
+from ..pinhole.visibility import FieldOfView
 
 __all__ = ["evaluators", "PointsBatch", "LineBatch", "CylinderBatch", "PerPose"]
 

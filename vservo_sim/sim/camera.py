@@ -2,7 +2,7 @@
 
 MuJoCo cameras look along their -z with y up; the vision frame (docs/design.md) has z forward, x right,
 y down, so ``R_world_cv = cam_xmat @ diag(1, -1, -1)``. Intrinsics of a ``fovy`` camera follow
-:meth:`vservo_sim.intrinsics.Intrinsics.from_fovy` (pixel centres at integers).
+:meth:`vservo_sim.pinhole.intrinsics.Intrinsics.from_fovy` (pixel centres at integers).
 
 Only :meth:`OffscreenCamera.rgb` is meant for feature extraction; :meth:`OffscreenCamera.depth` and
 :meth:`OffscreenCamera.segmentation` are ground truth, for evaluation and tests.
@@ -15,7 +15,7 @@ import os
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..intrinsics import Intrinsics  # noqa: E402
+from ..pinhole.intrinsics import Intrinsics  # noqa: E402
 
 __all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV", "RendererUnavailable"]
 
@@ -76,7 +76,7 @@ class OffscreenCamera:
             gl = os.environ.get("MUJOCO_GL", "unset")
             raise RendererUnavailable(
                 f"MuJoCo cannot render offscreen with MUJOCO_GL={gl} ({exc}); without a display set MUJOCO_GL=egl "
-                "before mujoco is imported (vservo_sim.process.configure() does)"
+                "before mujoco is imported (vservo_sim.app.process.configure() does)"
             ) from exc
 
     @property

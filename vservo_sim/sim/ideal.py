@@ -7,7 +7,7 @@ target may move with a known law (``wMo(t)``). Optional perturbations, all seede
   as its class says (:meth:`vservo_sim.features.Feature.noise_sigma`: to first order ``sigma / f`` on
   positions, radians on angles, ``2 R sigma / f`` on a second moment ``mu ~ R^2``);
 - an intrinsics error: the controller believes the focal length is ``focal_scale * f`` and the principal
-  point at ``(cx + du, cy + dv)`` (:class:`vservo_sim.calibration.CameraBelief`). Normalized image
+  point at ``(cx + du, cy + dv)`` (:class:`vservo_sim.pinhole.calibration.CameraBelief`). Normalized image
   coordinates then become ``(X - du/fx, Y - dv/fy) / focal_scale``: each feature first moves as its class
   says (:meth:`vservo_sim.features.Feature.shift_principal_point`, applied to the feature the image measures
   for it, so that a selection's components shift with their base), then a component of power ``dim`` of the
@@ -24,12 +24,12 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..calibration import CameraBelief
 from ..features import DegenerateGeometryError, FeatureSet, Point
 from ..features.point import MIN_DEPTH
 from ..geometry import inverse
-from ..intrinsics import Intrinsics
-from ..visibility import FieldOfView
+from ..pinhole.calibration import CameraBelief
+from ..pinhole.intrinsics import Intrinsics
+from ..pinhole.visibility import FieldOfView
 from .plant import Observation, StepInfo
 
 __all__ = ["IdealPlant", "ideal_plant", "target_motion_law"]
@@ -38,7 +38,7 @@ _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def target_motion_law(spec) -> Callable[[float], np.ndarray] | None:
-    """``wMo(t)`` for a scenario's ``[target_motion]`` (``vservo_sim.schema.TargetMotion``): ``constant``
+    """``wMo(t)`` for a scenario's ``[target_motion]`` (``vservo_sim.scenario.schema.TargetMotion``): ``constant``
     ``exp(V t)`` or ``sinusoid`` ``exp(A sin(2 pi f t))`` (V, A: 6-vector twists of the object in the world
     frame); None when static."""
     if spec is None:

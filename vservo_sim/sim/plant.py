@@ -1,6 +1,6 @@
 """What the control loop needs from a simulated system (the ideal camera, the UR5, the cart).
 
-The loop (``vservo_sim.runner``) drives any :class:`Plant`: each control period it calls ``observe()``
+The loop (``vservo_sim.loop.runner``) drives any :class:`Plant`: each control period it calls ``observe()``
 (features measured now), computes ``T_S`` and calls ``apply(T_S)`` (advance one period). Everything else the
 loop and the ``run`` command use is declared here too, so that nothing probes a plant with ``hasattr``.
 """
@@ -13,7 +13,7 @@ from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..intrinsics import Intrinsics
+from ..pinhole.intrinsics import Intrinsics
 
 __all__ = ["Observation", "StepInfo", "Plant", "JointPlant"]
 

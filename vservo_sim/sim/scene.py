@@ -46,7 +46,7 @@ def scene_path(name_or_path: str | Path) -> Path:
 
 
 def image_settings(camera, defaults: dict[str, float]) -> dict[str, float]:
-    """``width``, ``height``, ``fovy_deg`` for a world: the scenario's ``[camera]`` (``vservo_sim.schema.
+    """``width``, ``height``, ``fovy_deg`` for a world: the scenario's ``[camera]`` (``vservo_sim.scenario.schema.
     CameraSection``, or None) where it gives them, the robot's ``defaults`` elsewhere."""
     out = dict(defaults)
     if camera is not None:

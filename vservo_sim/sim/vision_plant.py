@@ -10,7 +10,7 @@ projection instead (the ground-truth mode). :meth:`VisionPlant._drive` maps ``T_
 
 The scenario's ``[perturbations]`` act here as on the ideal camera (docs/robustness.md), seeded by its seed:
 
-- an intrinsics error (:class:`vservo_sim.calibration.CameraBelief`): the tracker converts pixels with the
+- an intrinsics error (:class:`vservo_sim.pinhole.calibration.CameraBelief`): the tracker converts pixels with the
   intrinsics the controller believes, as the software of a miscalibrated camera does, so the measured ``s``
   carries the error through the image itself (an independent check of each feature class's
   ``shift_principal_point`` and ``dims``, which the ideal camera applies); it starts on the true pixels (a
@@ -35,9 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from ..calibration import CameraBelief
 from ..features.base import DegenerateGeometryError
-from ..schema import Perturbations
+from ..pinhole.calibration import CameraBelief
+from ..scenario.schema import Perturbations
 from .plant import Observation
 from .scene import EyeInHandScene
 
@@ -103,7 +103,7 @@ class VisionPlant:
 
     @property
     def intrinsics(self):
-        """The camera's :class:`vservo_sim.intrinsics.Intrinsics` (for the recorder)."""
+        """The camera's :class:`vservo_sim.pinhole.intrinsics.Intrinsics` (for the recorder)."""
         return self.world.camera.intrinsics
 
     def link_poses(self) -> dict[str, np.ndarray]:
@@ -208,7 +208,7 @@ class VisionPlant:
 
     def _perceived(self, cMo: np.ndarray) -> np.ndarray:
         """The exact features as the controller's intrinsics read them (each from the feature the image measures
-        for it, :meth:`~vservo_sim.calibration.CameraBelief.perceive_measured`)."""
+        for it, :meth:`~vservo_sim.pinhole.calibration.CameraBelief.perceive_measured`)."""
         K = self.world.camera.intrinsics
         feats = self.features.features
         return np.concatenate([self.belief.perceive_measured(f, f.measured().project(cMo), K) for f in feats])

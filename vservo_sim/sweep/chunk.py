@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from ..runner import run
-from ..scenario import load_scenario
-from ..scenario_task import make_task
+from ..loop.runner import run
+from ..scenario.scenario import load_scenario
+from ..scenario.task import make_task
 from ..sim.batch import run_batch
 from .spec import POSE_PARAMS, SweepError, start_pose
 

@@ -19,7 +19,7 @@ __all__ = ["add_arguments", "cmd_sweep", "sweep"]
 
 
 def add_arguments(p) -> None:
-    """The sweep subcommand's arguments (called by vservo_sim.cli)."""
+    """The sweep subcommand's arguments (called by vservo_sim.app.cli)."""
     p.add_argument("scenario")
     p.add_argument("--grid", action="append", default=[], metavar="NAME=SPEC", help="a:b:n or v1,v2,... (product)")
     p.add_argument("--samples", action="append", default=[], metavar="NAME=SPEC", help="a:b or v1,v2,... (random)")
@@ -63,8 +63,8 @@ def sweep(
     Raises:
         SweepError: a bad sweep (or a ``--resume`` whose settings differ from the folder's).
     """
-    from ..outputs import check_out_dir
-    from ..scenario import load_scenario
+    from ..app.outputs import check_out_dir
+    from ..scenario.scenario import load_scenario
     from . import output
     from .backends import run_local, run_ray
     from .chunk import run_chunk, run_rendered

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..intrinsics import Intrinsics
+from ..pinhole.intrinsics import Intrinsics
 from .lines import EdgeMap
 from .moving_edges import MOVING_EDGES, EdgeSamples, GreyImage, MovingEdges, search_normals
 

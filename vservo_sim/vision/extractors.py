@@ -16,7 +16,7 @@ import numpy as np
 
 from ..features import Circle, Cylinder, Feature, Line, Point, Segment, Sphere
 from ..features.base import wrap_angle
-from ..intrinsics import Intrinsics, line_to_pixels
+from ..pinhole.intrinsics import Intrinsics, line_to_pixels
 from .ellipses import ellipse_to_pixels, fit_ellipse, track_ellipse
 from .lines import fit_line, snap_to_lsd, track_lines, visible_length
 from .moving_edges import MovingEdges

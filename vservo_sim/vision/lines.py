@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from ..features.base import wrap_angle
-from ..intrinsics import Intrinsics, line_to_pixels, pixel_line_span
+from ..pinhole.intrinsics import Intrinsics, line_to_pixels, pixel_line_span
 from .moving_edges import MOVING_EDGES, GreyImage, MovingEdges, search_normals, to_grey
 
 __all__ = [

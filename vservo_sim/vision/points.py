@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..intrinsics import Intrinsics
+from ..pinhole.intrinsics import Intrinsics
 from .moving_edges import to_grey
 
 __all__ = ["BlobFit", "fit_blob"]

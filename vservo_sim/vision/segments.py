@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..features.base import wrap_angle
-from ..intrinsics import Intrinsics
+from ..pinhole.intrinsics import Intrinsics
 from .lines import EdgeMap, LineFit, fit_line, track_line
 from .moving_edges import GreyImage, MovingEdges
 

@@ -25,7 +25,7 @@ import numpy as np
 from ..features import Feature, FeatureSet
 from ..features.base import wrap_angle
 from ..geometry import as_matrix
-from ..intrinsics import Intrinsics
+from ..pinhole.intrinsics import Intrinsics
 from .extractors import Extractor, Search, UnknownFeatureKind, extractor_for
 from .lines import EdgeMap, edge_map, lsd_segments
 from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage, MovingEdges
@@ -200,7 +200,7 @@ class FeatureTracker:
         a selection of components needs: its components alone do not give its base). Lines are first snapped
         to the nearest LSD segment; every feature is searched for within ``init_band_px`` of its guess.
         ``seen(feature, s)`` maps the pose's projection of a measured feature into the tracker's coordinates
-        when its intrinsics are not the camera's (:meth:`vservo_sim.calibration.CameraBelief.perceive`): the
+        when its intrinsics are not the camera's (:meth:`vservo_sim.pinhole.calibration.CameraBelief.perceive`): the
         guess then sits on the true pixels, where a user would click.
 
         Raises:

@@ -1,7 +1,7 @@
 """``vservo-sim linkage WHAT``: the virtual-linkage report of a scenario's features or a canonical example.
 
 ``WHAT`` is a scenario (a name in ``scenarios/`` or a path to a TOML file: ``L`` at ``s_d``, the scenario's
-fixed motions) or else a canonical example of :mod:`vservo_sim.canonical` (``--examples`` lists them; write
+fixed motions) or else a canonical example of :mod:`vservo_sim.linkage.canonical` (``--examples`` lists them; write
 ``example:NAME`` for an example whose name is also a scenario's). ``--json`` prints the report as JSON.
 """
 
@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from . import canonical
-from .errors import InputError
-from .geometry import DOF_NAMES
-from .linkage import Linkage, analyse
-from .scenario import list_scenarios, load_scenario
+from ..errors import InputError
+from ..geometry import DOF_NAMES
+from ..linkage import canonical
+from ..linkage.kernel import Linkage, analyse
+from ..scenario.scenario import list_scenarios, load_scenario
 
 __all__ = ["cmd_linkage", "resolve", "Subject", "render_text", "report_dict"]
 

@@ -1,7 +1,7 @@
 """``vservo-sim run``, ``list`` and ``schema``: a scenario to its files, with every failure accounted for.
 
 ``run`` checks everything it can before the first iteration (the scenario, the plant's sections, ``--out``,
-``--rrd``, ``--max-iter``, the folder lock), then runs under :func:`vservo_sim.interrupt.interruptible` and
+``--rrd``, ``--max-iter``, the folder lock), then runs under :func:`vservo_sim.loop.interrupt.interruptible` and
 always writes what it has: ``summary.json``, ``trace.csv`` (whole periods) and the recording (written to a
 temporary file in its folder and renamed when finished, so a ``.rrd`` is whole or absent).
 
@@ -20,15 +20,15 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError, OutputWriteError, RecordingError
-from .interrupt import RunInterrupted, interruptible
+from ..errors import InputError, OutputWriteError, RecordingError
+from ..loop.interrupt import RunInterrupted, interruptible
+from ..loop.phases import check_phases
+from ..loop.runner import PLANT_STOPS, RunResult, run
+from ..scenario.plants import make_plant
+from ..scenario.scenario import list_scenarios, load_scenario
+from ..scenario.schema import MAX_ITERATIONS
+from ..scenario.task import make_task
 from .outputs import OutputLock, check_file_path, check_out_dir, remove_stale, write_outputs
-from .phases import check_phases
-from .plants import make_plant
-from .runner import PLANT_STOPS, RunResult, run
-from .scenario import list_scenarios, load_scenario
-from .scenario_task import make_task
-from .schema import MAX_ITERATIONS
 
 __all__ = ["EXIT_CODES", "cmd_run", "cmd_list", "cmd_schema", "summary_table"]
 
@@ -118,13 +118,13 @@ class _Outputs:
                 if self.lock is not None:
                     self.lock.release()
         if result is not None and recorder is not None and self.report is not None:
-            from .report import write_report
+            from ..report import write_report
 
             write_report(self.rrd, self.report)
 
 
 def _recorder(sc, plant, path: Path, view_every: int | None):
-    from .record import VIEW_EVERY, Recorder
+    from ..record import VIEW_EVERY, Recorder
 
     return Recorder(
         path, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
@@ -231,7 +231,7 @@ def cmd_list(args) -> int:
 def cmd_schema(args) -> int:
     """``vservo-sim schema [--markdown | --update-docs FILE]``: the JSON Schema of scenario files, the docs' key
     table, or that table rewritten in place in FILE (between its schema markers)."""
-    from .schema import json_schema, markdown_keys, update_docs
+    from ..scenario.schema import json_schema, markdown_keys, update_docs
 
     if args.update_docs:
         try:

@@ -3,7 +3,7 @@
 Each example is a set of features at its desired location (a :class:`~vservo_sim.features.FeatureSet` and
 the desired pose ``cdMo``), or a matrix printed in the paper, with the camera motions the robot allows.
 :func:`get` returns a :class:`CanonicalTask`; ``task.interaction()`` is ``L`` at ``s_d`` and
-``task.analyse()`` its :class:`~vservo_sim.linkage.Linkage`. The builder functions (``cylinder(...)``,
+``task.analyse()`` its :class:`~vservo_sim.linkage.kernel.Linkage`. The builder functions (``cylinder(...)``,
 ``sphere(...)``, ...) take the geometry as arguments, for tests and for users who want other sizes.
 
 Every primitive sits at the object origin and the desired pose puts it ``z_d`` in front of the camera on
@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .features import Circle, Cylinder, FeatureSet, Line, Point, Segment, SelectedFeature, Sphere
-from .geometry import pose
-from .linkage import Linkage, analyse
+from ..features import Circle, Cylinder, FeatureSet, Line, Point, Segment, SelectedFeature, Sphere
+from ..geometry import pose
+from .kernel import Linkage, analyse
 
 __all__ = [
     "CanonicalTask",
@@ -105,7 +105,7 @@ class CanonicalTask:
         return self.build().L
 
     def analyse(self, **kwargs) -> Linkage:
-        """The virtual linkage of this task (keyword arguments go to :func:`vservo_sim.linkage.analyse`)."""
+        """The virtual linkage of this task (keyword arguments go to :func:`vservo_sim.linkage.kernel.analyse`)."""
         kwargs.setdefault("allowed", self.allowed)
         kwargs.setdefault("at", self.at)
         return analyse(self.interaction(), **kwargs)

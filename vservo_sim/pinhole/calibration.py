@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .features import Feature
+from ..features import Feature
 from .intrinsics import Intrinsics
 
 __all__ = ["CameraBelief"]
@@ -39,7 +39,7 @@ class CameraBelief:
 
     @classmethod
     def of(cls, perturbations) -> CameraBelief:
-        """From a scenario's ``[perturbations]`` (``vservo_sim.schema.Perturbations``)."""
+        """From a scenario's ``[perturbations]`` (``vservo_sim.scenario.schema.Perturbations``)."""
         du, dv = perturbations.principal_point_px
         return cls(float(perturbations.focal_scale), (float(du), float(dv)))
 

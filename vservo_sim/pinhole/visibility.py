@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .features import Feature, FeatureSet
+from ..features import Feature, FeatureSet
 from .intrinsics import Intrinsics
 
 __all__ = ["FieldOfView", "out_of_view"]

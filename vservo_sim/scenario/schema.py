@@ -22,7 +22,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from .geometry import DOF_NAMES
+from ..geometry import DOF_NAMES
 
 __all__ = [
     "MAX_ITERATIONS",
@@ -40,7 +40,7 @@ __all__ = [
 #: The largest ``task.stop.max_iterations`` (and ``--max-iter``): the trace of a run is held in memory, about
 #: 300 bytes a row for twelve features, so a million rows stay near 300 MB.
 MAX_ITERATIONS = 1_000_000
-#: The robots a scenario may name (``vservo_sim.plants`` builds each); the sections each one reads.
+#: The robots a scenario may name (``vservo_sim.scenario.plants`` builds each); the sections each one reads.
 ROBOTS = ("ideal", "ur5", "cart")
 _ROBOT_SECTIONS = {"arm": "ur5", "cart": "cart"}
 

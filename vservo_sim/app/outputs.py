@@ -23,9 +23,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .errors import OutputPathError, OutputWriteError
-from .geometry import DOF_NAMES
-from .runner import RunResult
+from ..errors import OutputPathError, OutputWriteError
+from ..geometry import DOF_NAMES
+from ..loop.runner import RunResult
 
 __all__ = [
     "SUMMARY",

@@ -24,15 +24,15 @@ from typing import Any
 
 import numpy as np
 
+from ..control.task import ScrewMotion, TaskError, TaskFunction, VelocityLimits
+from ..features import DegenerateGeometryError, FeatureSet, wrap_angle
+from ..geometry import inverse
+from ..scenario.scenario import JointsPhaseSpec, Scenario, ScenarioError, VisualPhaseSpec
+from ..scenario.task import phase_secondary
+from ..sim.cart_metrics import MetricsError, corner_metrics, wall_metrics
+from ..sim.plant import JointPlant, Plant
 from . import run_result as results
-from .features import DegenerateGeometryError, FeatureSet, wrap_angle
-from .geometry import inverse
 from .interrupt import RunInterrupted
-from .scenario import JointsPhaseSpec, Scenario, ScenarioError, VisualPhaseSpec
-from .scenario_task import phase_secondary
-from .sim.cart_metrics import MetricsError, corner_metrics, wall_metrics
-from .sim.plant import JointPlant, Plant
-from .task import ScrewMotion, TaskError, TaskFunction, VelocityLimits
 
 __all__ = ["check_phases", "run_phases"]
 

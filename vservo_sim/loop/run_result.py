@@ -1,5 +1,5 @@
 """What a run produces (:class:`RunResult`: the trace and the summary), its statuses, and the pieces the
-single-task loop (:mod:`vservo_sim.runner`) and the phased one (:mod:`vservo_sim.phases`) share."""
+single-task loop (:mod:`vservo_sim.loop.runner`) and the phased one (:mod:`vservo_sim.loop.phases`) share."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import RecordingError
-from .features import DegenerateGeometryError
-from .filters import FilterError
-from .sim.plant import Plant
-from .task import TaskError
+from ..control.filters import FilterError
+from ..control.task import TaskError
+from ..errors import RecordingError
+from ..features import DegenerateGeometryError
+from ..sim.plant import Plant
 
 __all__ = ["RunResult", "STATUSES", "PLANT_STOPS"]
 

@@ -1,13 +1,13 @@
 """A scenario's task function (§4): its secondary task, velocity limits and target-motion estimator, built
-from the validated ``[task]`` section (``vservo_sim.schema.Task``)."""
+from the validated ``[task]`` section (``vservo_sim.scenario.schema.Task``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .filters import make_filter
+from ..control.filters import make_filter
+from ..control.task import ScrewMotion, SecondaryTask, TaskFunction, TrajectoryTracking, VelocityLimits, kernel_basis
 from .scenario import Scenario, ScenarioError, VisualPhaseSpec
-from .task import ScrewMotion, SecondaryTask, TaskFunction, TrajectoryTracking, VelocityLimits, kernel_basis
 
 __all__ = ["make_task", "make_secondary", "phase_secondary", "oriented"]
 

@@ -1,7 +1,7 @@
 """Scenario files: a TOML description of a vision-based task, validated on load (docs/scenarios.md).
 
 ``load_scenario(name_or_path)`` reads ``scenarios/<name>.toml`` (or a path), validates it against the schema
-(:mod:`vservo_sim.schema`: every key declared once, unknown keys refused) and builds the primitives, the
+(:mod:`vservo_sim.scenario.schema`: every key declared once, unknown keys refused) and builds the primitives, the
 feature set with its desired value ``s_d`` and ``L`` at ``s_d``, and the start and desired poses. Any problem
 raises :class:`ScenarioError`, whose message names the file and the key, e.g.
 ``cylinder.toml: task.lamda: unknown key (did you mean task.lambda?)``.
@@ -10,6 +10,7 @@ raises :class:`ScenarioError`, whose message names the file and the key, e.g.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -19,9 +20,9 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from .errors import InputError
-from .features import Circle, Cylinder, Feature, FeatureSet, Line, Point, Segment, SelectedFeature, Sphere
-from .geometry import DOF_NAMES, pose
+from ..errors import InputError
+from ..features import Circle, Cylinder, Feature, FeatureSet, Line, Point, Segment, SelectedFeature, Sphere
+from ..geometry import DOF_NAMES, pose
 from .schema import (
     ArmSection,
     CameraSection,
@@ -51,7 +52,7 @@ __all__ = [
 ]
 
 #: Where the shipped scenarios live (``scenarios/`` at the repository root).
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 #: The largest scenario file read (a TOML file of a few kB; anything this large is not a scenario).
 MAX_FILE_BYTES = 1 << 20
 
@@ -87,7 +88,7 @@ class VisualPhaseSpec:
 
 @dataclass
 class JointsPhaseSpec:
-    """A joint-space move (the schema's :class:`~vservo_sim.schema.JointsPhase`)."""
+    """A joint-space move (the schema's :class:`~vservo_sim.scenario.schema.JointsPhase`)."""
 
     name: str
     spec: JointsPhase = field(repr=False)
@@ -118,6 +119,10 @@ class Scenario:
     desired_cMo: np.ndarray | None
     L_d: np.ndarray | None = field(repr=False)
     phases: list[VisualPhaseSpec | JointsPhaseSpec] | None = None
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy of this scenario with ``changes`` (field name -> value); this one is left as it was."""
+        return dataclasses.replace(self, **changes)
 
     @property
     def plant_features(self) -> FeatureSet:

@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .features import Circle, Cylinder, Feature, Line, Point, Segment, SelectedFeature, Sphere
-from .features.shapes import (
+from ..features import Circle, Cylinder, Feature, Line, Point, Segment, SelectedFeature, Sphere
+from ..features.shapes import (
     ImageConic,
     ImageLine,
     ImagePoint,
@@ -38,7 +38,7 @@ from .features.shapes import (
     SolidSegment,
     SolidSphere,
 )
-from .geometry import as_matrix
+from ..geometry import as_matrix
 from .intrinsics import Intrinsics, clip_line_to_image
 
 __all__ = [

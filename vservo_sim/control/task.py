@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import wrap_angle
+from ..geometry import wrap_angle
 from .limits import scale_to_limits
 
 __all__ = [
@@ -269,7 +269,7 @@ class TaskFunction:
         mode: ``desired`` (L at s_d, computed once), ``current`` (L at each step), ``mean`` (their mean).
         secondary: a :class:`SecondaryTask`, or None.
         limits: :class:`VelocityLimits`, or None.
-        estimator: a filter from :mod:`vservo_sim.filters` for ``ds/dt hat`` (Eq. 47), or None.
+        estimator: a filter from :mod:`vservo_sim.control.filters` for ``ds/dt hat`` (Eq. 47), or None.
         allowed: 6 x n basis of the camera motions allowed (fixed DOFs removed), or None for all six.
         angle_mask: which components of ``s`` are angles (their differences are wrapped).
     """

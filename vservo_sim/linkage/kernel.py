@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .geometry import screw_at, skew
+from ..geometry import screw_at, skew
 
 __all__ = ["Linkage", "Screw", "analyse", "screw_of", "DEFAULT_TOL", "DEFAULT_GEOM_TOL"]
 

@@ -1,9 +1,9 @@
 """Which plant runs a scenario: one static table of lazily imported factories, keyed by ``robot``.
 
 ``PLANT_FACTORIES[robot]`` is ``"module:function"``; the function builds the plant from a validated
-:class:`~vservo_sim.scenario.Scenario`. Nothing registers itself on import: a robot exists when it is in this
+:class:`~vservo_sim.scenario.scenario.Scenario`. Nothing registers itself on import: a robot exists when it is in this
 table, and its simulator is imported only when a scenario asks for it. The schema's ``robot`` choices are the
-same names (``vservo_sim.schema.ROBOTS``; a test holds them equal).
+same names (``vservo_sim.scenario.schema.ROBOTS``; a test holds them equal).
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 
-from .errors import InputError
+from ..errors import InputError
+from ..sim.plant import Plant
 from .scenario import Scenario, ScenarioError
-from .sim.plant import Plant
 
 __all__ = ["PLANT_FACTORIES", "PlantFactory", "PlantUnavailable", "plant_factory", "make_plant"]
 

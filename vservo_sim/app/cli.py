@@ -12,7 +12,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["main"]
 
@@ -22,7 +22,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="vservo-sim",
         description="Visual servoing after Chaumette, Rives and Espiau (1993).",
     )
-    from . import __version__
+    from .. import __version__
 
     p.add_argument("--version", action="version", version=f"vservo-sim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -56,7 +56,7 @@ def _parser() -> argparse.ArgumentParser:
     y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
     y.add_argument("--report", metavar="DIR", help="write summary.json and figure.png (the paper's Fig. 6) here")
 
-    from .sweep.command import add_arguments
+    from ..sweep.command import add_arguments
 
     add_arguments(sub.add_parser("sweep", help="convergence-domain sweep: many batched ideal runs of a scenario"))
     return p
@@ -89,11 +89,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return cmd_linkage(args)
         if args.command == "sweep":
-            from .sweep.command import cmd_sweep
+            from ..sweep.command import cmd_sweep
 
             return cmd_sweep(args)
         if args.command == "replay":
-            from .record import cmd_replay
+            from ..record import cmd_replay
 
             return cmd_replay(args)
     except InputError as exc:

@@ -20,10 +20,14 @@ from typing import Any
 
 import numpy as np
 
-from .features import wrap_angle
+from ..control.task import TaskError, TaskFunction
+from ..features import wrap_angle
+from ..scenario.plants import make_plant
+from ..scenario.scenario import Scenario
+from ..scenario.task import make_task
+from ..sim.plant import Plant
 from .interrupt import RunInterrupted
 from .phases import run_phases
-from .plants import make_plant
 from .run_result import (
     PLANT_STOPS,
     RUN_ERRORS,
@@ -35,10 +39,6 @@ from .run_result import (
     summary_head,
     true_pose,
 )
-from .scenario import Scenario
-from .scenario_task import make_task
-from .sim.plant import Plant
-from .task import TaskError, TaskFunction
 
 __all__ = ["RunResult", "run", "STATUSES", "PLANT_STOPS"]
 
@@ -68,8 +68,8 @@ def run(
 
     Args:
         sc: the scenario.
-        plant: the plant; default ``vservo_sim.plants.make_plant(sc)``.
-        task: the task function; default ``vservo_sim.scenario_task.make_task(sc)``.
+        plant: the plant; default ``vservo_sim.scenario.plants.make_plant(sc)``.
+        task: the task function; default ``vservo_sim.scenario.task.make_task(sc)``.
         max_iterations: overrides ``task.stop.max_iterations``.
         recorder: an object with ``log_step(...)``, ``log_robot(links)`` and ``hand_over()``
             (``vservo_sim.record.Recorder``): each period is logged ``deferred``, and the batch handed over

@@ -1,0 +1,1 @@
+"""The application: the ``vservo-sim`` command, its subcommands, output files and process-wide settings."""
