@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
 from ..geometry import as_matrix
+from ..values import Direction, _Round
 from .base import DegenerateGeometryError, Feature
 from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction, shift_centre
 from .shapes import ImageShape, Solid, SolidCircle, conic_of_moments, xyz
+from .target import TargetModel
 
 __all__ = ["Circle"]
 
@@ -127,3 +130,14 @@ class Circle(Feature):
             f"circle at {np.round(self.center, 4).tolist()} normal {np.round(self.normal, 4).tolist()} "
             f"radius {self.radius:g}"
         )
+
+
+# -- the scenario file's target: type = "circle" -------------------------------------------------------------
+
+
+class CircleTarget(TargetModel, _Round):
+    type: Literal["circle"]
+    normal: Direction = Field(description="the normal of its plane")
+
+    def build(self) -> list[Feature]:
+        return [Circle(np.asarray(self.center), np.asarray(self.normal), self.radius)]

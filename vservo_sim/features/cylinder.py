@@ -18,14 +18,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
 from ..geometry import as_matrix
+from ..values import Radius, _Axis
 from .base import DegenerateGeometryError, Feature, unit_vector
 from .line import MIN_DISTANCE, MIN_IMAGE_SLOPE, line_from_normal, line_interaction, line_lambdas, shift_line
 from .shapes import ImageLine, ImageShape, Solid, SolidCylinder, xyz
+from .target import TargetModel
 
 __all__ = ["Cylinder", "cylinder_interaction"]
 
@@ -138,3 +141,14 @@ class Cylinder(Feature):
             f"cylinder r={self.radius:g} through {np.round(self.point, 4).tolist()} "
             f"along {np.round(self.direction, 4).tolist()}"
         )
+
+
+# -- the scenario file's target: type = "cylinder" -----------------------------------------------------------
+
+
+class CylinderTarget(TargetModel, _Axis):
+    type: Literal["cylinder"]
+    radius: Radius = Field(description="the radius (m)")
+
+    def build(self) -> list[Feature]:
+        return [Cylinder(np.asarray(self.point), np.asarray(self.direction), self.radius)]

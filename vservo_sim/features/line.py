@@ -20,13 +20,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
 from ..geometry import as_matrix
+from ..values import _Axis
 from .base import DegenerateGeometryError, Feature, unit_vector
 from .shapes import ImageLine, ImageShape, Solid, SolidLine, xyz
+from .target import TargetModel
 
 __all__ = ["Line", "line_from_normal", "line_interaction", "line_lambdas", "shift_line"]
 
@@ -173,3 +175,13 @@ class Line(Feature):
 
     def describe(self) -> str:
         return f"line through {np.round(self.point, 4).tolist()} along {np.round(self.direction, 4).tolist()}"
+
+
+# -- the scenario file's target: type = "line" ---------------------------------------------------------------
+
+
+class LineTarget(TargetModel, _Axis):
+    type: Literal["line"]
+
+    def build(self) -> list[Feature]:
+        return [Line(np.asarray(self.point), np.asarray(self.direction))]

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
 from ..geometry import as_matrix
+from ..values import Vec3
 from .base import DegenerateGeometryError, Feature
 from .shapes import ImagePoint, ImageShape, Solid, SolidPoint, xyz
+from .target import TargetModel
 
 __all__ = ["Point", "point_interaction"]
 
@@ -75,3 +78,24 @@ class Point(Feature):
 
     def describe(self) -> str:
         return f"point at {np.round(self.xyz, 4).tolist()}"
+
+
+# -- the scenario file's targets: type = "point", type = "points" --------------------------------------------
+
+
+class PointTarget(TargetModel):
+    type: Literal["point"]
+    point: Vec3 = Field(description="the point, in the object frame (m)")
+
+    def build(self) -> list[Feature]:
+        return [Point(np.asarray(self.point))]
+
+
+class PointsTarget(TargetModel):
+    type: Literal["points"]
+    points: Annotated[list[Vec3], Field(min_length=1, max_length=1000)] = Field(
+        description="one point feature per entry, [[x, y, z], ...] (m)"
+    )
+
+    def build(self) -> list[Feature]:
+        return [Point(np.asarray(p)) for p in self.points]

@@ -14,14 +14,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
 from ..geometry import as_matrix
+from ..values import Vec3
 from .base import DegenerateGeometryError, Feature
 from .point import MIN_DEPTH
 from .shapes import ImagePoint, ImageSegment, ImageShape, Solid, SolidSegment, xyz
+from .target import TargetModel
 
 __all__ = ["Segment", "segment_interaction"]
 
@@ -160,3 +163,18 @@ class Segment(Feature):
 
     def describe(self) -> str:
         return f"segment {np.round(self.p1, 4).tolist()} -> {np.round(self.p2, 4).tolist()}"
+
+
+# -- the scenario file's target: type = "segment" ------------------------------------------------------------
+
+
+class SegmentTarget(TargetModel):
+    type: Literal["segment"]
+    p1: Vec3 = Field(description="end point 1 (m)")
+    p2: Vec3 = Field(description="end point 2 (m); alpha is the direction from p1 to p2")
+
+    #: ``features = "length"``: the length alone (Eq. 37).
+    presets: ClassVar[dict[str, tuple[str, ...]]] = {"length": ("l",)}
+
+    def build(self) -> list[Feature]:
+        return [Segment(np.asarray(self.p1), np.asarray(self.p2))]

@@ -4,14 +4,16 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
 from ..geometry import as_matrix
+from ..values import _Round
 from .base import DegenerateGeometryError, Feature
 from .ellipse import ELLIPSE_DIMS, ELLIPSE_LABELS, ellipse_interaction, shift_centre
 from .shapes import ImageConic, ImagePoint, ImageShape, Solid, SolidSphere, conic_of_moments, xyz
+from .target import TargetModel
 
 __all__ = ["Sphere", "sphere_moments"]
 
@@ -150,3 +152,16 @@ class Sphere(Feature):
     def describe(self) -> str:
         name = "sphere (Xc, Yc, mu)" if self.reduced else "sphere"
         return f"{name} at {np.round(self.center, 4).tolist()} radius {self.radius:g}"
+
+
+# -- the scenario file's target: type = "sphere" -------------------------------------------------------------
+
+
+class SphereTarget(TargetModel, _Round):
+    type: Literal["sphere"]
+
+    #: ``features = "reduced"``: the reduced sphere ``(Xc, Yc, mu)`` (§3.2.6), which :meth:`build` makes.
+    presets: ClassVar[dict[str, tuple[str, ...]]] = {"reduced": ()}
+
+    def build(self) -> list[Feature]:
+        return [Sphere(np.asarray(self.center), self.radius, reduced=self.features == "reduced")]

@@ -21,7 +21,8 @@ import numpy as np
 from pydantic import ValidationError
 
 from ..errors import InputError
-from ..features import Circle, Cylinder, Feature, FeatureSet, Line, Point, Segment, SelectedFeature, Sphere
+from ..features import Feature, FeatureSet, SelectedFeature
+from ..features.target import TargetModel
 from ..geometry import DOF_NAMES, pose
 from .schema import (
     ArmSection,
@@ -221,38 +222,16 @@ def _pose(p) -> np.ndarray:
     return pose(np.asarray(p.t), np.asarray(p.thetau_deg), degrees=True)
 
 
-def _features_of(entry, name: str, where: str) -> list[Feature]:
-    """The features of one ``[[targets]]`` table (``points`` gives one Point per entry)."""
-    kind, sel = entry.type, entry.features
+def _features_of(entry: TargetModel, name: str, where: str) -> list[Feature]:
+    """The features of one ``[[targets]]`` table: what its model builds (:meth:`TargetModel.build`), then its
+    selection of components, if any."""
     try:
-        if kind == "points":
-            feats: list[Feature] = [Point(np.asarray(p)) for p in entry.points]
-        elif kind == "point":
-            feats = [Point(np.asarray(entry.point))]
-        elif kind == "segment":
-            feats = [Segment(np.asarray(entry.p1), np.asarray(entry.p2))]
-        elif kind == "line":
-            feats = [Line(np.asarray(entry.point), np.asarray(entry.direction))]
-        elif kind == "circle":
-            feats = [Circle(np.asarray(entry.center), np.asarray(entry.normal), entry.radius)]
-        elif kind == "sphere":
-            feats = [Sphere(np.asarray(entry.center), entry.radius, reduced=sel == "reduced")]
-            if sel == "reduced":
-                sel = None
-        else:
-            feats = [Cylinder(np.asarray(entry.point), np.asarray(entry.direction), entry.radius)]
+        feats = entry.build()
     except ValueError as exc:
         raise ScenarioError(f"{where}: {name}: {exc}") from exc
-    if sel is None:
-        return feats
-    if isinstance(sel, str) and sel != "length":
-        raise ScenarioError(f"{where}: {name}.features: unknown preset {sel!r} for a {kind} (presets: reduced on "
-                            "a sphere, length on a segment)")
-    if sel == "length" and kind != "segment":
-        raise ScenarioError(f"{where}: {name}.features: the preset 'length' is for a segment, not a {kind}")
-    labels = ["l"] if sel == "length" else list(sel)
     try:
-        return [SelectedFeature(f, labels) for f in feats]
+        labels = entry.selection()
+        return feats if labels is None else [SelectedFeature(f, labels) for f in feats]
     except ValueError as exc:
         raise ScenarioError(f"{where}: {name}.features: {exc}") from exc
 

@@ -47,16 +47,7 @@ from .models import (
     VisualPhase,
     WallMetrics,
 )
-from .targets import (
-    CircleTarget,
-    CylinderTarget,
-    LineTarget,
-    PointsTarget,
-    PointTarget,
-    SegmentTarget,
-    SphereTarget,
-    Target,
-)
+from .targets import TARGET_MODELS, Target, TargetModel
 
 __all__ = [
     "MAX_ITERATIONS",
@@ -96,11 +87,6 @@ __all__ = [
     "VisualPhase",
     "JointsPhase",
     "Target",
-    "PointTarget",
-    "PointsTarget",
-    "SegmentTarget",
-    "LineTarget",
-    "CircleTarget",
-    "SphereTarget",
-    "CylinderTarget",
+    "TargetModel",
+    "TARGET_MODELS",
 ]

@@ -21,8 +21,8 @@ def key_paths(model: type[BaseModel] = ScenarioFile, prefix: str = "") -> list[t
     """Every key path of the schema with its description, depth first (``task.stop.max_iterations``, ...).
 
     Under a tagged union (targets, secondary tasks, target motion) the tag comes first, listing its values,
-    and each key says which members have it: ``targets[].radius`` "its radius (m) (type: circle, sphere,
-    cylinder)"."""
+    and each key says which members have it: ``targets[].radius`` "the radius (m) (type: circle, cylinder,
+    sphere)"; a key that members describe differently gives each description with its members."""
     out: list[tuple[str, str]] = []
     for name, field in model.model_fields.items():
         key = f"{prefix}{field.alias or name}"
@@ -36,15 +36,15 @@ def key_paths(model: type[BaseModel] = ScenarioFile, prefix: str = "") -> list[t
             continue
         values = [typing.get_args(m.model_fields[tag].annotation)[0] for m in members]
         out.append((f"{sub}.{tag}", "one of " + ", ".join(_show(v) for v in values)))
-        owners: dict[str, list[str]] = {}
-        described: dict[str, str] = {}
+        owners: dict[str, dict[str, list[str]]] = {}  # key -> its description -> the members that give it
         for m, value in zip(members, values, strict=True):
             for k, d in key_paths(m, f"{sub}."):
-                if k == f"{sub}.{tag}":
-                    continue
-                owners.setdefault(k, []).append(str(value))
-                described.setdefault(k, d)
-        out += [(k, f"{described[k]} ({tag}: {', '.join(v)})".strip()) for k, v in owners.items()]
+                if k != f"{sub}.{tag}":
+                    owners.setdefault(k, {}).setdefault(d, []).append(str(value))
+        out += [
+            (k, "; ".join(f"{d} ({tag}: {', '.join(v)})".strip() for d, v in by_text.items()))
+            for k, by_text in owners.items()
+        ]
     return out
 
 
