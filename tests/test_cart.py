@@ -219,7 +219,7 @@ def test_wall_lines_with_omega_z_fixed_realise_a_prismatic_linkage_along_the_wal
 def test_wall_kernel_is_the_same_within_the_range_of_jc(cart):
     """Restricting the motions to range(J_c) at q0 instead of wz = 0 gives the same kernel screw."""
     sc, L, _ = _task("wall_following")
-    q0 = np.array(sc.cart.q0)
+    q0 = np.array(sc.section("cart").q0)
     k_wz = analyse(L, allowed=NO_OMEGA_Z).kernel[:, 0]
     k_jc = analyse(L, allowed=cart.allowed_twists(q0)).kernel[:, 0]
     assert abs(k_wz @ k_jc) > 1 - 1e-9
@@ -235,7 +235,7 @@ def test_corner_segment_with_omega_z_fixed_realises_a_rotation_about_the_corner_
     edge = cdMo[:3, 3]  # the object origin is on the corner edge
     off = edge - lk.axis_point
     assert np.linalg.norm(off - (off @ up_in_camera) * up_in_camera) < 1e-9
-    q0 = np.array(sc.cart.q0)
+    q0 = np.array(sc.section("cart").q0)
     k_jc = analyse(L, allowed=cart.allowed_twists(q0)).kernel[:, 0]
     assert abs(lk.kernel[:, 0] @ k_jc) > 1 - 1e-9
 

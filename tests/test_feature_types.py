@@ -1,4 +1,4 @@
-"""What a feature type is, said once (issue 8, §1): every layer outside ``features/`` reads a type's needs from
+"""What a feature type is, said once: every layer outside ``features/`` reads a type's needs from
 its class (sizes, angles, powers of length, image shapes, the feature the image measures), so a selection of
 components works wherever its base does."""
 
@@ -26,7 +26,7 @@ from vservo_sim.pinhole.draw import draw_feature, draw_target
 from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.pinhole.visibility import out_of_view
 from vservo_sim.sim.ideal import IdealPlant
-from vservo_sim.vision import EXTRACTORS, FeatureTracker, extractor_for
+from vservo_sim.vision import FeatureTracker, extractor_for, extractors
 
 K = Intrinsics.from_fovy(60.0, 640, 480)
 CMO = pose([0.02, -0.01, 1.0], [0.05, -0.03, 0.1])
@@ -52,7 +52,7 @@ def test_a_type_declares_one_angle_flag_and_one_power_of_length_per_component(f)
 def test_every_type_has_an_extractor_found_by_its_class_and_measures_itself_back(f):
     """The vision side finds each type's extractor by the class of the feature the image measures, and the
     measured values give the feature's own: from_measured(to_measured(s)) = s."""
-    assert type(f.measured()) in EXTRACTORS and extractor_for(f) is EXTRACTORS[type(f.measured())]
+    assert type(f.measured()) in extractors() and extractor_for(f) is extractors()[type(f.measured())]
     s = f.project(CMO)
     np.testing.assert_allclose(f.from_measured(f.to_measured(s)), s, rtol=1e-12)
     np.testing.assert_allclose(f.from_measured(f.measured().project(CMO)), s, rtol=1e-12)
@@ -80,8 +80,7 @@ def test_a_selection_of_a_reduced_sphere_is_measured_as_the_full_sphere():
 
 
 def test_the_tracker_sizes_a_selection_as_itself_and_tracks_its_base():
-    """FeatureTracker stacks a selection by its own size and measures its base (the crash of issue 8: a
-    selection sized as its whole base)."""
+    """FeatureTracker stacks a selection by its own size (not its whole base's) and measures its base."""
     seg = Segment([-0.1, 0.0, 0.0], [0.1, 0.05, 0.0])
     tracker = FeatureTracker([SelectedFeature(seg, ["l"]), Point([0.0, 0.0, 0.0])], K)
     assert tracker.size == 3 and tracker.measured[0] is seg
@@ -172,15 +171,15 @@ class _Dot(Feature):
         return [SolidPoint(tuple(self.xyz))]
 
 
-def test_a_new_type_needs_only_its_class_and_one_extractor_entry(monkeypatch):
-    """With its class and one line in EXTRACTORS, a new type is tracked in a rendered image, drawn in 2D and
+def test_a_new_type_needs_only_its_class_and_its_extractor(monkeypatch):
+    """With its class and its entry in the extractor table, a new type is tracked in a rendered image, drawn in 2D and
     3D, checked in view and perturbed by the ideal camera's noise, selections included: no other edit."""
     from test_vision_support import inverse, look_at, place_camera, scene
     from test_vision_tracking import OBJECTS
 
     from vservo_sim.vision.extractors import PointExtractor
 
-    monkeypatch.setitem(EXTRACTORS, _Dot, PointExtractor())
+    monkeypatch.setitem(extractors(), _Dot, PointExtractor())
     dot = _Dot([1.2, 0.0, -0.0198])  # the dark dot of test_vision_tracking's scene
     model, data, cam = scene(OBJECTS, 320, 240)
     try:

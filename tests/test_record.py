@@ -14,7 +14,7 @@ import rerun.blueprint as rrb
 from test_record_close import iterations
 
 from vservo_sim.errors import UserError
-from vservo_sim.features import FeatureSet, Point
+from vservo_sim.features import FeatureSet, Point, SelectedFeature, Sphere
 from vservo_sim.features.circle import Circle
 from vservo_sim.features.cylinder import Cylinder
 from vservo_sim.features.line import Line
@@ -481,7 +481,7 @@ def test_drawn_circle_passes_through_the_projected_3d_circle():
     circle = Circle([0.02, -0.03, 0.0], [0.2, 0.1, 1.0], 0.08)
     cMo = pose([0.05, 0.02, 0.8], [0.3, -0.2, 0.1])
     s = circle.project(cMo)
-    (strip,) = draw_feature(circle.labels, s, K).strips
+    (strip,) = draw_feature(circle, s, K).strips
     c, mu = s[:2], np.array([[s[2], s[3]], [s[3], s[4]]])
     d = K.to_normalized(strip) - c
     np.testing.assert_allclose(np.einsum("ni,ij,nj->n", d, np.linalg.inv(mu), d), 1.0, rtol=1e-9)
@@ -496,7 +496,7 @@ def test_drawn_segment_joins_the_projected_end_points():
     """The segment drawn from (Xc, Yc, l, alpha) ends at the projections of p1 and p2, in that order."""
     seg = Segment([-0.1, 0.02, 0.0], [0.12, -0.03, 0.05])
     cMo = pose([0.0, 0.05, 1.0], [0.1, 0.2, -0.3])
-    (strip,) = draw_feature(seg.labels, seg.project(cMo), K).strips
+    (strip,) = draw_feature(seg, seg.project(cMo), K).strips
     ends = [Point(p).project(cMo) for p in (seg.p1, seg.p2)]
     np.testing.assert_allclose(K.to_normalized(strip), ends, atol=1e-12)
 
@@ -504,19 +504,19 @@ def test_drawn_segment_joins_the_projected_end_points():
 def test_a_cylinder_draws_its_two_limb_lines():
     """(rho1, theta1, rho2, theta2) draws two clipped lines."""
     cyl = Cylinder([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.05)
-    d = draw_feature(cyl.labels, cyl.project(pose([0.0, 0.0, 0.8])), K)
+    d = draw_feature(cyl, cyl.project(pose([0.0, 0.0, 0.8])), K)
     assert len(d.strips) == 2 and not d.points
 
 
 def test_a_reduced_sphere_draws_a_circle_of_radius_sqrt_mu():
     """(Xc, Yc, mu) draws a circle of normalized radius sqrt(mu) around (Xc, Yc)."""
-    (strip,) = draw_feature(("Xc", "Yc", "mu"), np.array([0.1, 0.05, 0.0225]), K).strips
+    (strip,) = draw_feature(Sphere([0.0, 0.0, 1.0], 0.1, reduced=True), np.array([0.1, 0.05, 0.0225]), K).strips
     np.testing.assert_allclose(np.linalg.norm(K.to_normalized(strip) - [0.1, 0.05], axis=1), 0.15)
 
 
 def test_components_that_cannot_be_drawn_draw_nothing():
     """A feature reduced to a segment's length alone draws nothing (and does not raise)."""
-    d = draw_feature(("l",), np.array([0.2]), K)
+    d = draw_feature(SelectedFeature(Segment([0.0, 0.0, 1.0], [1.0, 0.0, 1.0]), ["l"]), np.array([0.2]), K)
     assert d.strips == [] and d.points == []
 
 

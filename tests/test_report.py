@@ -35,7 +35,7 @@ def robot_run(tmp_path_factory):
 def drawn(fs: FeatureSet, s: np.ndarray) -> Drawing2D:
     out = Drawing2D()
     for f, sl in zip(fs.features, fs.slices):
-        out.extend(draw_feature(f.labels, s[sl], K))
+        out.extend(draw_feature(f, s[sl], K))
     return out
 
 

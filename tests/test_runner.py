@@ -76,12 +76,22 @@ def test_unknown_robot_is_refused_naming_every_robot(tmp_path, capsys):
     p = robot_variant(tmp_path, "kuka")
     assert cli.main(["run", str(p), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "kuka" in err and all(r in err for r in ("ideal", "ur5", "cart"))
+    assert "kuka" in err and all(r in err for r in ROBOTS)
 
 
-def test_the_schema_robots_are_the_plant_table():
-    """Every robot a scenario may name has a plant, and every plant is nameable."""
-    assert set(ROBOTS) == set(PLANT_FACTORIES)
+def test_every_robot_of_the_table_names_a_plant_function_and_its_own_table():
+    """Each robot of the schema's table is a plant factory that exists, and the table it reads is a key of
+    scenario files, refused for another robot; the plant table and the robot choices are that table."""
+    import importlib
+
+    from vservo_sim.scenario.schema import ROBOT_TABLE, ScenarioFile
+
+    assert list(PLANT_FACTORIES) == list(ROBOTS) == [r.name for r in ROBOT_TABLE]
+    for r in ROBOT_TABLE:
+        module, _, name = r.plant.partition(":")
+        assert callable(getattr(importlib.import_module(module), name)), r
+        if r.section is not None:
+            assert ScenarioFile.model_fields[r.section].description == f'read by robot = "{r.name}"'
 
 
 def test_plants_come_from_the_static_table(tmp_path, monkeypatch):

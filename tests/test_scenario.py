@@ -140,4 +140,4 @@ def test_reduced_sphere_features():
 def test_robot_sections_are_validated_objects():
     """Sections for robot plants ([arm], [camera]) are typed objects the plants read, not raw dicts."""
     sc = load_scenario("cylinder", {"arm.q0": [0.0] * 6, "camera.width": 320})
-    assert sc.arm.q0 == [0.0] * 6 and sc.camera.width == 320 and sc.arm.scene == "ur5_cylinder"
+    assert sc.section("arm").q0 == [0.0] * 6 and sc.camera.width == 320 and sc.section("arm").scene == "ur5_cylinder"

@@ -15,7 +15,7 @@ What the layers outside ``features/`` need of a type is said here, by the class:
 (:meth:`Feature.shift_principal_point`), what it looks like in the image (:meth:`Feature.image_shapes`, which
 the drawing and the field-of-view check read), and which feature the image measures for it (:meth:`Feature.measured`: a
 selection of components or a reduced sphere is measured as its full feature, then reduced). The vision side
-finds a type's extractor by its class (:data:`vservo_sim.vision.extractors.EXTRACTORS`).
+finds a type's extractor by its class (:func:`vservo_sim.vision.extractors.extractors`).
 
 Columns of ``L`` are ``(vx, vy, vz, wx, wy, wz)`` of the camera's own twist in the camera frame, so that
 ``s_dot = L T_S`` for a static target (Eq. 3 with ``T_T = 0``).

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..features import Circle, Cylinder, Feature, Line, Point, Segment, SelectedFeature, Sphere
+from ..features import Feature
 from ..features.shapes import (
     ImageConic,
     ImageLine,
@@ -123,38 +123,11 @@ def draw_shapes(shapes: Sequence[ImageShape], K: Intrinsics) -> Drawing2D:
     return out
 
 
-def draw_feature(feature: Feature | Sequence[str], s: np.ndarray, K: Intrinsics) -> Drawing2D:
+def draw_feature(feature: Feature, s: np.ndarray, K: Intrinsics) -> Drawing2D:
     """The image drawing (pixels) of one feature's values ``s``: its class's image shapes
-    (:meth:`vservo_sim.features.Feature.image_shapes`). Non-finite values draw nothing.
-
-    ``feature`` may still be the feature's component labels (as the recorder passes them): the shapes are then
-    read from the labels of the known features (see :func:`_shapes_from_labels`). Pass the feature.
-    """
-    s = np.asarray(s, dtype=float).reshape(-1)
-    if isinstance(feature, Feature):
-        return draw_shapes(feature.image_shapes(s), K)
-    return draw_shapes(_shapes_from_labels(tuple(feature), s), K)
-
-
-def _shapes_from_labels(labels: tuple[str, ...], s: np.ndarray) -> list[ImageShape]:
-    """The shapes of values named by component labels only: those of the first feature type that has all the
-    labels (its other components unknown), e.g. ``("Xc", "Yc", "mu")`` a reduced sphere's circle; none when no
-    type has them all. For callers that pass labels in place of the feature."""
-    for f in _LABELLED:
-        if set(labels) <= set(f.labels):
-            return SelectedFeature(f, list(labels)).image_shapes(s)
-    return []
-
-
-#: One feature of each type, for :func:`_shapes_from_labels` (their geometry is not read).
-_LABELLED: tuple[Feature, ...] = (
-    Point([0.0, 0.0, 1.0]),
-    Line([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
-    Cylinder([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], 1.0),
-    Segment([0.0, 0.0, 1.0], [1.0, 0.0, 1.0]),
-    Circle([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], 1.0),
-    Sphere([0.0, 0.0, 1.0], 1.0, reduced=True),
-)
+    (:meth:`vservo_sim.features.Feature.image_shapes`), never guessed from its component labels. Non-finite
+    values draw nothing."""
+    return draw_shapes(feature.image_shapes(np.asarray(s, dtype=float).reshape(-1)), K)
 
 
 # --- 3D targets -----------------------------------------------------------------------------------------

@@ -135,7 +135,7 @@ class _Writer:
     def _draw(self, s: np.ndarray, K: Intrinsics) -> Drawing2D:
         out = Drawing2D()
         for f, sl in zip(self.features.features, self.features.slices):
-            out.extend(draw_feature(f.labels, s[sl], K))
+            out.extend(draw_feature(f, s[sl], K))
         return out
 
     def _drawing(self, name: str, s: np.ndarray) -> None:

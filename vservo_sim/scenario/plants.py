@@ -2,8 +2,8 @@
 
 ``PLANT_FACTORIES[robot]`` is ``"module:function"``; the function builds the plant from a validated
 :class:`~vservo_sim.scenario.scenario.Scenario`. Nothing registers itself on import: a robot exists when it is in this
-table, and its simulator is imported only when a scenario asks for it. The schema's ``robot`` choices are the
-same names (``vservo_sim.scenario.schema.ROBOTS``; a test holds them equal).
+table, and its simulator is imported only when a scenario asks for it. The table is read from the schema's
+robots (``vservo_sim.scenario.schema.ROBOT_TABLE``), so that the ``robot`` choices and the plants are one list.
 """
 
 from __future__ import annotations
@@ -14,16 +14,13 @@ from collections.abc import Callable
 from ..errors import InputError
 from ..sim.plant import Plant
 from .scenario import Scenario, ScenarioError
+from .schema import ROBOT_TABLE
 
 __all__ = ["PLANT_FACTORIES", "PlantFactory", "PlantUnavailable", "plant_factory", "make_plant"]
 
 PlantFactory = Callable[[Scenario], Plant]
 #: robot name -> "module:function" building its plant from a scenario.
-PLANT_FACTORIES: dict[str, str] = {
-    "ideal": "vservo_sim.sim.ideal:ideal_plant",
-    "ur5": "vservo_sim.sim.arm_plant:arm_plant",
-    "cart": "vservo_sim.sim.cart:cart_plant",
-}
+PLANT_FACTORIES: dict[str, str] = {r.name: r.plant for r in ROBOT_TABLE}
 
 
 class PlantUnavailable(InputError):

@@ -24,10 +24,10 @@ from ..errors import InputError
 from ..features import Feature, FeatureSet, SelectedFeature
 from ..features.target import TargetModel
 from ..geometry import DOF_NAMES, pose
+from ..values import Section
 from .schema import (
-    ArmSection,
+    ROBOT_TABLE,
     CameraSection,
-    CartSection,
     Feedforward,
     JointsPhase,
     Limits,
@@ -189,13 +189,18 @@ class Scenario:
     def camera(self) -> CameraSection | None:
         return self.spec.camera
 
-    @property
-    def arm(self) -> ArmSection:
-        return self.spec.arm or ArmSection()
+    def section(self, key: str) -> Section:
+        """A robot's table (``"arm"``, ``"cart"``: :data:`~vservo_sim.scenario.schema.ROBOT_TABLE`) as the schema
+        validated it, or its defaults when the file has none.
 
-    @property
-    def cart(self) -> CartSection:
-        return self.spec.cart or CartSection()
+        Raises:
+            KeyError: no robot reads a table of that name.
+        """
+        robot = next((r for r in ROBOT_TABLE if r.section == key), None)
+        if robot is None:
+            tables = ", ".join(r.section for r in ROBOT_TABLE if r.section)
+            raise KeyError(f"no robot reads a [{key}] table (the robots' tables: {tables})")
+        return getattr(self.spec, key) or robot.model()
 
     @property
     def s_d(self) -> np.ndarray:

@@ -140,7 +140,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
     Raises:
         ArmConfigError: an unknown or unusable scene, or a target the scene does not hold (names the key).
     """
-    arm_cfg = sc.arm
+    arm_cfg = sc.section("arm")
     scene = arm_cfg.scene
     if scene is None:
         primitive = sc.targets[0].measured()

@@ -403,7 +403,7 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
         CartConfigError: an unknown [cart] key, a bad ``base``, ``q0`` or ``features``, or a ``[start] cMo``
             that is not the pose ``q0`` gives (the message gives the right one).
     """
-    cfg = sc.cart  # validated by vservo_sim.scenario.schema.CartSection
+    cfg = sc.section("cart")  # validated by vservo_sim.scenario.schema.CartSection
     mode, base = cfg.features, cfg.base
     q0 = np.asarray(cfg.q0 if cfg.q0 is not None else [0.0, 0.0, 0.0, *PAPER_ARM_Q], dtype=float)
     slip_stop = float(cfg.slip_stop)

@@ -15,7 +15,7 @@ Usage, once per control period::
 
 Each feature is measured as the feature the image sees for it (``Feature.measured()``: a selection of
 components as its base, a reduced sphere as its full moments) by the extractor of that class
-(:data:`.extractors.EXTRACTORS`): a point (X, Y), a segment (Xc, Yc, l, alpha), a line (rho, theta), a
+(:func:`.extractors.extractors`): a point (X, Y), a segment (Xc, Yc, l, alpha), a line (rho, theta), a
 cylinder (rho1, theta1, rho2, theta2: two limbs, kept in the predicted order), a circle or sphere
 (Xc, Yc, mu20, mu11, mu02, Eq. 14); then reduced to its own components. Lines follow Eq. 8,
 ``X cos(theta) + Y sin(theta) = rho``, oriented like the prediction (theta continuous from frame to
@@ -33,7 +33,7 @@ fits, LSD initialisation), :mod:`.ellipses`, :mod:`.segments`, :mod:`.points` (b
 """
 
 from .ellipses import EllipseFit, fit_ellipse, track_ellipse
-from .extractors import EXTRACTORS, extractor_for
+from .extractors import extractor_for, extractors
 from .lines import EdgeMap, LineFit, edge_map, fit_line, lsd_segments, snap_to_lsd, track_line, track_lines
 from .moving_edges import EdgeSamples, GreyImage, MovingEdges, search_normals
 from .points import BlobFit, fit_blob
@@ -48,7 +48,6 @@ from .tracker import (
 )
 
 __all__ = [
-    "EXTRACTORS",
     "SEARCHES",
     "BlobFit",
     "EdgeMap",
@@ -65,6 +64,7 @@ __all__ = [
     "edge_map",
     "extraction_error",
     "extractor_for",
+    "extractors",
     "fit_blob",
     "fit_ellipse",
     "fit_line",

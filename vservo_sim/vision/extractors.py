@@ -3,14 +3,19 @@
 An extractor measures the feature that the image sees (:meth:`vservo_sim.features.Feature.measured`: a
 selection of components or a reduced sphere is measured as its full feature, then reduced), near a prediction
 of it, in one frame, and says how far a measurement is from the exact one (:meth:`Extractor.errors`, for
-``summary.json``). :data:`EXTRACTORS` is the one table from feature classes to extractors: a new feature type
-adds its extractor here, and nothing else of the vision side changes.
+``summary.json``). Each extractor names the feature classes it measures (``measures``); :func:`extractors`
+finds every extractor class that a module of ``vision/`` defines and keys it by those classes, so a new feature
+type adds its extractor (here or in a module of its own), and nothing else of the vision side changes.
 """
 
 from __future__ import annotations
 
+import importlib
+import inspect
+import pkgutil
 from dataclasses import dataclass
-from typing import Any, Protocol
+from functools import cache
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -23,7 +28,7 @@ from .moving_edges import MovingEdges
 from .points import fit_blob
 from .segments import fit_segment, track_segment
 
-__all__ = ["EXTRACTORS", "Extractor", "Measurement", "Search", "UnknownFeatureKind", "extractor_for"]
+__all__ = ["Extractor", "Measurement", "Search", "UnknownFeatureKind", "extractor_for", "extractors"]
 
 #: Shortest visible length (px) of a predicted line for it to be searched for.
 MIN_VISIBLE_PX = 10.0
@@ -54,6 +59,8 @@ Measurement = tuple[np.ndarray | None, float, float, str]
 class Extractor(Protocol):
     """Measures one feature type near a prediction of its values."""
 
+    #: The feature classes it measures (and their subclasses, unless one has its own extractor).
+    measures: ClassVar[tuple[type[Feature], ...]]
     #: How messages name what was searched for ("line", "ellipse", ...).
     what: str
     #: Whether the tracker checks the measurement's support and residual against its limits.
@@ -80,6 +87,7 @@ def _centre_px(a: np.ndarray, b: np.ndarray, K: Intrinsics) -> np.ndarray:
 class PointExtractor:
     """A bright blob's centre (:func:`vservo_sim.vision.points.fit_blob`) in a window about the prediction."""
 
+    measures = (Point,)
     what = "point"
     fit_checked = False  # a blob's residual is its spread about the centroid, not an edge-fit error
 
@@ -99,6 +107,7 @@ class PointExtractor:
 class SegmentExtractor:
     """A step edge's supporting line and extent (:mod:`vservo_sim.vision.segments`)."""
 
+    measures = (Segment,)
     what = "segment"
     fit_checked = True
 
@@ -126,6 +135,7 @@ class SegmentExtractor:
 class LinesExtractor:
     """Image lines ``(rho_1, theta_1, ...)`` (Eq. 8) fitted to edge points in a band about each prediction."""
 
+    measures = (Line,)
     what = "line"
     fit_checked = True
 
@@ -173,6 +183,8 @@ class LinesExtractor:
 class CylinderExtractor(LinesExtractor):
     """A cylinder's two limb lines, in the order closest to the prediction and checked to be two edges."""
 
+    measures = (Cylinder,)
+
     def measure(self, pred: np.ndarray, search: Search) -> Measurement:
         s, res, sup, why = super().measure(pred, search)
         if s is None:
@@ -186,6 +198,7 @@ class CylinderExtractor(LinesExtractor):
 class EllipseExtractor:
     """An ellipse's moments ``(Xc, Yc, mu20, mu11, mu02)`` (Eq. 14) fitted to edge points about the prediction."""
 
+    measures = (Circle, Sphere)
     what = "ellipse"
     fit_checked = True
 
@@ -218,15 +231,29 @@ class EllipseExtractor:
         }
 
 
-#: The extractor of each feature type the image measures, by class.
-EXTRACTORS: dict[type[Feature], Extractor] = {
-    Point: PointExtractor(),
-    Segment: SegmentExtractor(),
-    Line: LinesExtractor(),
-    Cylinder: CylinderExtractor(),
-    Circle: EllipseExtractor(),
-    Sphere: EllipseExtractor(),
-}
+@cache
+def extractors() -> dict[type[Feature], Extractor]:
+    """The extractor of each feature class the image measures: one instance of every class with a ``measures``
+    that a module of this package defines (found by walking the package, not kept by hand).
+
+    Raises:
+        TypeError: two extractors measure the same class.
+    """
+    package = importlib.import_module(__package__)
+    table: dict[type[Feature], Extractor] = {}
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"{__package__}.{info.name}")
+        for _, cls in inspect.getmembers(module, inspect.isclass):
+            if cls.__module__ != module.__name__ or "measures" not in vars(cls):
+                continue
+            ext = cls()
+            for feature in cls.measures:
+                if feature in table:
+                    raise TypeError(
+                        f"{feature.__name__} has two extractors: {type(table[feature]).__name__} and {cls.__name__}"
+                    )
+                table[feature] = ext
+    return table
 
 
 def extractor_for(feature: Feature) -> Extractor:
@@ -236,10 +263,11 @@ def extractor_for(feature: Feature) -> Extractor:
         UnknownFeatureKind: no extractor for that class (nor for a class it derives from).
     """
     measured = feature.measured()
+    table = extractors()
     for cls in type(measured).__mro__:
-        if cls in EXTRACTORS:
-            return EXTRACTORS[cls]
-    known = sorted(c.__name__ for c in EXTRACTORS)
+        if cls in table:
+            return table[cls]
+    known = sorted(c.__name__ for c in table)
     raise UnknownFeatureKind(
         f"cannot track {feature.describe()}: no extractor for {type(measured).__name__} (known: {known})"
     )

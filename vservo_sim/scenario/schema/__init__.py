@@ -18,6 +18,7 @@ from .docs import DOCS_BEGIN, DOCS_END, json_schema, key_paths, markdown_keys, u
 from .errors import error_text
 from .models import (
     MAX_ITERATIONS,
+    ROBOT_TABLE,
     ROBOTS,
     ArmSection,
     CameraSection,
@@ -35,6 +36,7 @@ from .models import (
     PhaseMetrics,
     PhaseStop,
     Pose,
+    Robot,
     ScenarioFile,
     ScrewSecondary,
     Secondary,
@@ -52,6 +54,8 @@ from .targets import TARGET_MODELS, Target, TargetModel
 __all__ = [
     "MAX_ITERATIONS",
     "ROBOTS",
+    "ROBOT_TABLE",
+    "Robot",
     "ScenarioFile",
     "ArmSection",
     "CartSection",

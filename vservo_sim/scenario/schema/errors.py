@@ -11,7 +11,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ValidationError
 
 from ...values import _show
-from .introspect import _strip_annotated
+from .introspect import _strip_annotated, tagged_keys
 from .models import ScenarioFile
 
 
@@ -120,7 +120,7 @@ def error_text(exc: ValidationError, data: Any) -> str:
 
 
 #: Keys whose value is a tagged union (directly, or as list items): pydantic puts the tag in error locations.
-_UNION_KEYS = {"targets", "secondary", "target_motion", "phases", "metrics"}
+_UNION_KEYS = tagged_keys(ScenarioFile)
 
 
 def _strip_tags(loc: list, data: Any) -> list:

@@ -3,9 +3,10 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Annotated, Literal, Union
 
-from pydantic import ConfigDict, Field, field_validator, model_validator
+from pydantic import ConfigDict, Field, create_model, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from ...geometry import DOF_NAMES
@@ -28,9 +29,6 @@ from .targets import Target
 #: The largest ``task.stop.max_iterations`` (and ``--max-iter``): the trace of a run is held in memory, about
 #: 300 bytes a row for twelve features, so a million rows stay near 300 MB.
 MAX_ITERATIONS = 1_000_000
-#: The robots a scenario may name (``vservo_sim.scenario.plants`` builds each); the sections each one reads.
-ROBOTS = ("ideal", "ur5", "cart")
-_ROBOT_SECTIONS = {"arm": "ur5", "cart": "cart"}
 
 # -- poses, the task --------------------------------------------------------------------------------------------
 
@@ -260,6 +258,33 @@ class CartSection(Section):
         return self
 
 
+@dataclass(frozen=True)
+class Robot:
+    """A robot a scenario may name: its plant, and the table of the scenario file that only it reads."""
+
+    #: The ``robot = "..."`` of scenario files.
+    name: str
+    #: ``"module:function"`` building its plant from a scenario, imported when a scenario asks for the robot.
+    plant: str
+    #: Its table's key (``[arm]``) and model, or None: the plant reads it as ``sc.section(key)``.
+    section: str | None = None
+    model: type[Section] | None = None
+
+
+#: Every robot, in the order messages list them: the one table that the ``robot`` key, the robots' tables of
+#: :class:`ScenarioFile` and ``vservo_sim.scenario.plants.PLANT_FACTORIES`` are derived from.
+ROBOT_TABLE: tuple[Robot, ...] = (
+    Robot("ideal", "vservo_sim.sim.ideal:ideal_plant"),
+    Robot("ur5", "vservo_sim.sim.arm_plant:arm_plant", "arm", ArmSection),
+    Robot("cart", "vservo_sim.sim.cart:cart_plant", "cart", CartSection),
+)
+#: The robots a scenario may name.
+ROBOTS: tuple[str, ...] = tuple(r.name for r in ROBOT_TABLE)
+RobotName = Literal.__getitem__(ROBOTS)
+#: A robot's table -> the robot that reads it.
+_ROBOT_SECTIONS: dict[str, str] = {r.section: r.name for r in ROBOT_TABLE if r.section}
+
+
 # -- phases ----------------------------------------------------------------------------------------------------
 
 
@@ -351,15 +376,11 @@ class JointsPhase(Section):
 Phase = Annotated[Union[VisualPhase, JointsPhase], Field(discriminator="type")]  # noqa: UP007
 
 
-class ScenarioFile(Section):
-    """A scenario file (docs/scenarios.md)."""
-
-    model_config = ConfigDict(
-        extra="forbid", frozen=True, title="vservo-sim scenario", json_schema_extra={"$id": "vservo-sim-scenario"}
-    )
+class _ScenarioHead(Section):
+    """The tables of a scenario file before the robots' own (:class:`ScenarioFile` adds them)."""
 
     description: str = Field(default="", description="one line for `vservo-sim list`")
-    robot: Literal["ideal", "ur5", "cart"] = Field(default="ideal", description="the plant the task runs on")
+    robot: RobotName = Field(default="ideal", description="the plant the task runs on")
     seed: _integer(0, 2**63 - 1) = Field(default=0, description="seeds every perturbation")
     targets: Annotated[list[Target], Field(min_length=1)] | None = Field(
         default=None, description="primitives, in the object frame (a scenario without phases)"
@@ -371,8 +392,27 @@ class ScenarioFile(Section):
     perturbations: Perturbations = Field(
         default_factory=Perturbations, description="noise, intrinsics errors, latency (every plant, seeded)"
     )
-    arm: ArmSection | None = Field(default=None, description='read by robot = "ur5"')
-    cart: CartSection | None = Field(default=None, description='read by robot = "cart"')
+
+
+#: Each robot's table, after the common ones: ``[arm]``, read by robot = "ur5", ...
+_RobotSections = create_model(
+    "_RobotSections",
+    __base__=_ScenarioHead,
+    **{
+        r.section: (r.model | None, Field(default=None, description=f'read by robot = "{r.name}"'))
+        for r in ROBOT_TABLE
+        if r.section
+    },
+)
+
+
+class ScenarioFile(_RobotSections):
+    """A scenario file (docs/scenarios.md)."""
+
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, title="vservo-sim scenario", json_schema_extra={"$id": "vservo-sim-scenario"}
+    )
+
     phases: Annotated[list[Phase], Field(min_length=1, max_length=100)] | None = Field(
         default=None, description="tasks run in sequence (then targets and task.desired belong to each phase)"
     )
