@@ -137,7 +137,7 @@ def test_vservo_sim_linkage_wall_following_reports_the_prismatic_linkage(capsys)
 def test_from_a_perturbed_start_the_cart_brings_the_lines_back_to_s_d_while_sliding():
     """From a start a few cm and degrees off, the lines reach s_d (error / 10 in 6 s) while the camera slides."""
     sc0 = load_scenario("wall_following")
-    q0 = np.array(sc0.cart.q0) + np.array([0.03, -0.04, 0.05, -0.05, 0.06, -0.05])
+    q0 = np.array(sc0.section("cart").q0) + np.array([0.03, -0.04, 0.05, -0.05, 0.06, -0.05])
     cMo = inverse(Cart().camera_pose(q0))
     start = {"t": cMo[:3, 3].tolist(), "thetau_deg": np.rad2deg(thetau(cMo)).tolist()}
     sc, plant, result, wMc0, wMc, _ = _run(

@@ -201,3 +201,19 @@ def test_a_new_type_needs_only_its_class_and_its_extractor(monkeypatch):
     assert out_of_view(fs, s, K) is None and out_of_view(fs, s + [5.0, 0.0], K) is not None
     noisy = IdealPlant(fs, CMO, 0.04, intrinsics=K, noise_px=1.0, seed=3).observe().s
     assert 0.0 < np.abs(noisy - s).max() < 5.0 / K.fx
+
+
+class _LineLabelledDot(_Dot):
+    """A dot whose component labels are a line's, ``(rho, theta)``: only its class says it is a point."""
+
+    labels = ("rho", "theta")
+
+
+def test_the_recording_draws_a_feature_from_its_class_not_from_its_labels():
+    """The recorder draws a feature's image shapes: a dot labelled like a line is one point, no line."""
+    from vservo_sim.record.writer import _Writer
+
+    fs = FeatureSet([_LineLabelledDot([0.05, 0.02, 0.0]), Line([0.0, 0.0, 0.0], [1.0, 0.2, 0.1])])
+    d = _Writer(None, fs, K, 90)._draw(fs.project(CMO), K)
+    assert len(d.points) == 1 and len(d.strips) == 1
+    np.testing.assert_allclose(d.points[0], K.to_pixels(fs.project(CMO)[:2]))
