@@ -4,6 +4,7 @@ and reported, in a subprocess that imports the copy."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -97,15 +98,13 @@ class PolarPointTarget(TargetModel):
         return [PolarPoint(np.asarray(p)) for p in self.points]
 '''
 
-#: Its test, in the copy: the interaction matrix against finite differences, then a scenario run with it.
+#: Its test, in the copy: the interaction matrix against finite differences.
 POLAR_TEST = '''
-import json
 from pathlib import Path
 
 import numpy as np
 
 import vservo_sim
-from vservo_sim.app import cli
 from vservo_sim.features import numerical_interaction
 from vservo_sim.features.polar import PolarPoint
 from vservo_sim.geometry import pose
@@ -121,20 +120,9 @@ def test_interaction_matches_finite_differences():
     for _ in range(20):
         cMo = pose([*rng.uniform(-0.1, 0.1, 2), rng.uniform(0.6, 1.5)], rng.uniform(-20.0, 20.0, 3), degrees=True)
         np.testing.assert_allclose(f.interaction(cMo), numerical_interaction(f, cMo), rtol=1e-5, atol=1e-6)
-
-
-def test_a_scenario_with_it_converges_recorded_and_drawn_as_points(tmp_path):
-    from vservo_sim.report import read_run
-
-    out, rrd = tmp_path / "out", tmp_path / "run.rrd"
-    assert cli.main(["run", SCENARIO, "--quiet", "--out", str(out), "--rrd", str(rrd)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "converged", summary
-    data = read_run(rrd)
-    for view in (data.start, data.end):
-        strips, points = view.current
-        assert strips == [] and len(points) == 4, (len(strips), len(points))
 '''
+#: The command line, in a process that imports the copy and nothing of the new module before the scenario names it.
+RUN = "import sys; from vservo_sim.app.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
 def _tree(root: Path) -> dict[str, bytes]:
@@ -147,26 +135,39 @@ def _tree(root: Path) -> dict[str, bytes]:
 
 def test_a_new_feature_type_is_one_module_and_runs_in_a_scenario(tmp_path):
     """In a copy of the package, features/polar.py (the class and its target block) and its test are the only new
-    files; the copy's tests pass: L against finite differences, and a scenario of type "polar_point" converges on
-    the ideal camera, recorded, with each polar point drawn as one image point (its labels are a line's)."""
+    files: its test passes (L against finite differences), and a scenario of type "polar_point" converges on the
+    ideal camera, recorded, with each polar point drawn as one image point (its labels are a line's)."""
+    from vservo_sim.report import read_run
+
     root = tmp_path / "copy"
     shutil.copytree(PKG, root / "vservo_sim", ignore=shutil.ignore_patterns("__pycache__"))
     before = _tree(root / "vservo_sim")
     (root / "vservo_sim" / "features" / "polar.py").write_text(textwrap.dedent(POLAR).lstrip())
     assert set(_tree(root / "vservo_sim")) - set(before) == {"features/polar.py"}
     assert all(_tree(root / "vservo_sim")[k] == v for k, v in before.items())
-    scenario = tmp_path / "polar.toml"
-    rigid = (SCENARIO_DIR / "rigid.toml").read_text()
-    scenario.write_text(rigid.replace('type = "points"', 'type = "polar_point"'))
     (root / "tests").mkdir()
-    (root / "tests" / "test_polar.py").write_text(f"SCENARIO = {str(scenario)!r}\n" + POLAR_TEST)
+    (root / "tests" / "test_polar.py").write_text(POLAR_TEST)
     env = {**os.environ, "PYTHONPATH": str(root), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--rootdir", str(root), str(root / "tests")],
         cwd=root, env=env, capture_output=True, text=True, timeout=600,
     )
-    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
-    assert "3 passed" in proc.stdout
+    assert proc.returncode == 0 and "2 passed" in proc.stdout, proc.stdout[-4000:] + proc.stderr[-2000:]
+
+    scenario = tmp_path / "polar.toml"
+    scenario.write_text((SCENARIO_DIR / "rigid.toml").read_text().replace('type = "points"', 'type = "polar_point"'))
+    out, rrd = tmp_path / "out", tmp_path / "run.rrd"
+    proc = subprocess.run(
+        [sys.executable, "-c", RUN, "run", str(scenario), "--quiet", "--out", str(out), "--rrd", str(rrd)],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "converged" and summary["features"][:2] == ["polar_point0.rho", "polar_point0.theta"]
+    data = read_run(rrd)
+    for view in (data.start, data.end):
+        strips, points = view.current
+        assert strips == [] and len(points) == 4, (len(strips), len(points))
 
 
 def test_without_its_module_the_type_is_a_schema_error_naming_the_known_types(tmp_path, capsys):
