@@ -3,6 +3,10 @@
 One module per primitive; each class follows :class:`Feature` (``project``, ``terms``,
 ``interaction_from``, ``interaction``). Module functions give ``L`` from image-measured features and the
 3D terms a controller can estimate (a depth, a plane, the lambdas of Eq. 9).
+
+The names below are the shipped types, for convenience; a new type need not be added here. A scenario file names a
+type through the target model its module declares (:mod:`.target`), which :func:`.target.target_models` finds by
+walking this package.
 """
 
 from .base import DegenerateGeometryError, Feature, wrap_angle

@@ -73,7 +73,7 @@ def target_models() -> tuple[type[TargetModel], ...]:
     """Every target model that a module of this package defines, sorted by ``type`` name.
 
     Raises:
-        TypeError: two models answer to the same ``type``.
+        TypeError: two models answer to the same ``type``, or a model builds nothing (no :meth:`TargetModel.build`).
     """
     package = importlib.import_module(__package__)
     found: dict[str, type[TargetModel]] = {}
@@ -83,6 +83,8 @@ def target_models() -> tuple[type[TargetModel], ...]:
             if cls.__module__ != module.__name__ or not issubclass(cls, TargetModel) or "type" not in cls.model_fields:
                 continue
             name = cls.type_name()
+            if cls.build is TargetModel.build:
+                raise TypeError(f'target type "{name}" ({module.__name__}.{cls.__qualname__}) declares no build()')
             if name in found:
                 twice = f"{found[name].__module__}.{found[name].__qualname__}, {module.__name__}.{cls.__qualname__}"
                 raise TypeError(f'target type "{name}" is declared twice: {twice}')
