@@ -9,7 +9,8 @@ The robot plants read their sections (``[arm]``, ``[cart]``, ``[camera]``) from 
 ``vservo-sim schema`` prints :func:`json_schema`, for editors that complete and check TOML as it is typed.
 
 One idea a module: :mod:`vservo_sim.values` (the value types: numbers in ranges, vectors, flags, ``Section``),
-:mod:`.targets` (the ``[[targets]]`` tables), :mod:`.models` (every other table, down from ``ScenarioFile``),
+:mod:`.targets` (the ``[[targets]]`` tables: the union of the target models the feature modules declare),
+:mod:`.models` (every other table, down from ``ScenarioFile``, and the robots' table ``ROBOT_TABLE``),
 :mod:`.errors` (a validation error as one line), :mod:`.docs` (the JSON Schema and the docs' key table), and
 :mod:`.introspect` (reading the models' annotations, for the last two).
 """

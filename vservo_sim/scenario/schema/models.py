@@ -1,5 +1,6 @@
 """The scenario file's tables (docs/scenarios.md): typed models that refuse unknown keys, down from
-:class:`ScenarioFile`."""
+:class:`ScenarioFile`; and :data:`ROBOT_TABLE`, the robots a scenario may name, from which the ``robot`` key, each
+robot's own table and the plants are derived."""
 
 from __future__ import annotations
 
