@@ -238,3 +238,31 @@ def test_the_runner_logs_each_period_deferred_and_hands_it_over_at_the_next_obse
     run(sc, plant=ideal_plant(sc), max_iterations=3, recorder=spy)
     assert all(kw["deferred"] is True for kw in spy.steps)
     assert spy.calls == ["hand_over", "log_step"] * 3 + ["hand_over"]
+
+
+def test_a_new_robot_is_one_entry_of_the_robot_table(tmp_path):
+    """In a copy of the package, one line added to ROBOT_TABLE (a robot named "twin" on the ideal camera's plant)
+    makes robot = "twin" a valid scenario, run by that plant, and a name that error messages list."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    root = tmp_path / "copy"
+    pkg = Path(__file__).resolve().parents[1] / "vservo_sim"
+    shutil.copytree(pkg, root / "vservo_sim", ignore=shutil.ignore_patterns("__pycache__"))
+    models = root / "vservo_sim" / "scenario" / "schema" / "models.py"
+    entry = '    Robot("ideal", "vservo_sim.sim.ideal:ideal_plant"),\n'
+    text = models.read_text()
+    assert text.count(entry) == 1
+    models.write_text(text.replace(entry, entry + '    Robot("twin", "vservo_sim.sim.ideal:ideal_plant"),\n'))
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    run = "import sys; from vservo_sim.app.cli import main; sys.exit(main(sys.argv[1:]))"
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-c", run, "run", str(robot_variant(tmp_path, "twin")), "--quiet", "--out",
+                           str(out)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads((out / "summary.json").read_text())["status"] == "converged"
+    proc = subprocess.run([sys.executable, "-c", run, "run", str(robot_variant(tmp_path, "kuka")), "--quiet"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "ideal, twin, ur5, cart" in proc.stderr, proc.stderr
