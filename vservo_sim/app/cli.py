@@ -14,11 +14,28 @@ from collections.abc import Sequence
 
 from ..errors import InputError
 
-__all__ = ["main"]
+__all__ = ["main", "one_line"]
+
+#: The longest error line printed (a value quoted in a message is cut to fit).
+MAX_MESSAGE = 400
+
+
+def one_line(text: str, limit: int = MAX_MESSAGE) -> str:
+    """``text`` on one line (its line breaks and runs of blanks become one space), cut to ``limit`` characters."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[: limit - 5].rstrip() + " ..."
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors on one line (``vservo-sim run: error: ...; see vservo-sim run --help``), exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        sys.stderr.write(f"{one_line(f'{self.prog}: error: {message}; see {self.prog} --help')}\n")
+        self.exit(2)
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="vservo-sim",
         description="Visual servoing after Chaumette, Rives and Espiau (1993).",
     )
@@ -97,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return cmd_replay(args)
     except InputError as exc:
-        print(f"vservo-sim: {exc}", file=sys.stderr)
+        print(one_line(f"vservo-sim: {exc}"), file=sys.stderr)
         return 2
     return 2
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
+import stat
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -55,6 +57,8 @@ __all__ = [
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 #: The largest scenario file read (a TOML file of a few kB; anything this large is not a scenario).
 MAX_FILE_BYTES = 1 << 20
+#: The deepest nesting of tables and arrays read (a scenario nests five or six levels).
+MAX_DEPTH = 32
 
 
 class ScenarioError(InputError):
@@ -299,22 +303,65 @@ def _set_dotted(d: dict, key: str, value: Any) -> None:
 def _display(path: Path) -> str:
     try:
         return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except (ValueError, OSError):
+    except (ValueError, OSError, RuntimeError):  # RuntimeError: a symlink loop (Python < 3.13)
         try:
             return str(Path("scenarios") / path.resolve().relative_to(SCENARIO_DIR))
-        except (ValueError, OSError):
+        except (ValueError, OSError, RuntimeError):
             return str(path)
 
 
-def read_toml(path: Path, where: str) -> dict[str, Any]:
-    """The parsed file; unreadable, binary, non-UTF-8 and invalid TOML files are one-line ScenarioErrors."""
-    if path.is_dir():
-        raise ScenarioError(f"{where}: is a folder, not a scenario file")
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device")):  # fmt: skip
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def read_bytes(path: Path, where: str, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The first ``limit + 1`` bytes of a regular file; anything else is refused before it is read.
+
+    A FIFO, a device or a socket is refused from its ``stat`` (never opened, so nothing blocks); the file is
+    then opened without blocking and checked again (``fstat``), so a swap between the two is refused too. A
+    missing file, a symlink loop or a denied read is one line naming the reason.
+    """
     try:
-        with path.open("rb") as fh:
-            data = fh.read(MAX_FILE_BYTES + 1)
+        mode = os.stat(path).st_mode
+        if not stat.S_ISREG(mode):
+            raise ScenarioError(f"{where}: is {_kind(mode)}, not a scenario file")
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError as exc:
         raise ScenarioError(f"{where}: cannot read: {exc.strerror or exc}") from exc
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise ScenarioError(f"{where}: is {_kind(mode)}, not a scenario file")
+        with os.fdopen(fd, "rb") as fh:
+            fd = -1
+            return fh.read(limit + 1)
+    except OSError as exc:
+        raise ScenarioError(f"{where}: cannot read: {exc.strerror or exc}") from exc
+    finally:
+        if fd >= 0:
+            os.close(fd)
+
+
+def _depth(doc: Any) -> int:
+    """How deeply tables and arrays nest in a parsed document (without recursion)."""
+    deepest, stack = 0, [(doc, 0)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        if d <= MAX_DEPTH:
+            items = node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+            stack += [(v, d + 1) for v in items if isinstance(v, dict | list)]
+    return deepest
+
+
+def read_toml(path: Path, where: str) -> dict[str, Any]:
+    """The parsed file; anything but a regular file, binary, non-UTF-8 and invalid TOML files, and tables or
+    arrays nested deeper than :data:`MAX_DEPTH`, are one-line ScenarioErrors."""
+    data = read_bytes(path, where)
     if len(data) > MAX_FILE_BYTES:
         raise ScenarioError(f"{where}: larger than {MAX_FILE_BYTES} bytes: not a scenario file")
     try:
@@ -326,9 +373,14 @@ def read_toml(path: Path, where: str) -> dict[str, Any]:
     if "\x00" in text:
         raise ScenarioError(f"{where}: holds NUL bytes: a binary file, not a scenario file")
     try:
-        return tomllib.loads(text)
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{where}: not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise ScenarioError(f"{where}: tables or arrays nested too deeply: not a scenario file") from None
+    if _depth(doc) > MAX_DEPTH:
+        raise ScenarioError(f"{where}: tables or arrays nested deeper than {MAX_DEPTH} levels: not a scenario file")
+    return doc
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -344,7 +396,7 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     """
     path = scenario_path(name_or_path)
     where = _display(path)
-    if not path.exists():
+    if not os.path.lexists(path):
         names = ", ".join(n for n, _ in list_scenarios())
         shadow = ""
         if Path(str(name_or_path)).exists() and path.parent == SCENARIO_DIR:
