@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 from ..errors import InputError
 
@@ -79,44 +81,86 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    os.environ.setdefault("RUST_LOG", "error")  # Rerun's reader warns on stderr about cut files: replay says it
-    parser = _parser()
-    args = parser.parse_args(argv)
-    from .process import configure
+#: The signals that end a command with the interrupted status (128 + the signal's number).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-    configure()  # MUJOCO_GL=egl (before MuJoCo is imported), one OpenCV thread
+
+@contextmanager
+def _held_signals() -> Iterator[list[int]]:
+    """Within the block, SIGINT and SIGTERM are only remembered (the list gets their numbers), never raised:
+    start-up imports compiled modules whose import code can swallow an exception raised by a signal handler
+    (a lost Ctrl-C), or show it as a traceback. A signal the process ignores (``SIG_IGN``) stays ignored; the
+    previous handlers are restored on exit."""
+    held: list[int] = []
+    previous = {}
+    for s in STOP_SIGNALS:
+        if signal.getsignal(s) is not signal.SIG_IGN:
+            previous[s] = signal.signal(s, lambda signum, frame: held.append(signum))
     try:
-        if args.command == "run":
-            from .commands import cmd_run
+        yield held
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
-            return cmd_run(args)
-        if args.command == "list":
-            from .commands import cmd_list
 
-            return cmd_list(args)
-        if args.command == "schema":
-            from .commands import cmd_schema
+def _command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    """The function of ``args.command``, imported now (the heavy imports of start-up)."""
+    if args.command == "run":
+        from .commands import cmd_run
 
-            return cmd_schema(args)
-        if args.command == "linkage":
-            if args.what is None and not args.examples:
-                parser.error("linkage: give a scenario or an example name, or --examples")
-            from .linkage_report import cmd_linkage
+        return cmd_run
+    if args.command == "list":
+        from .commands import cmd_list
 
-            return cmd_linkage(args)
-        if args.command == "sweep":
-            from ..sweep.command import cmd_sweep
+        return cmd_list
+    if args.command == "schema":
+        from .commands import cmd_schema
 
-            return cmd_sweep(args)
-        if args.command == "replay":
-            from ..record import cmd_replay
+        return cmd_schema
+    if args.command == "linkage":
+        if args.what is None and not args.examples:
+            parser.error("linkage: give a scenario or an example name, or --examples")
+        from .linkage_report import cmd_linkage
 
-            return cmd_replay(args)
+        return cmd_linkage
+    if args.command == "sweep":
+        from ..sweep.command import cmd_sweep
+
+        return cmd_sweep
+    if args.command == "replay":
+        from ..record import cmd_replay
+
+        return cmd_replay
+    parser.error(f"unknown command {args.command!r}")
+    raise AssertionError  # parser.error exits
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse, import the command's modules with SIGINT and SIGTERM held, then run the command.
+
+    A signal held during start-up ends the command at once with status 128 + its number and one line; from
+    then on the command handles signals itself (``run``: the interrupted status, its outputs written), and a
+    ``KeyboardInterrupt`` that reaches here is one line and status 130."""
+    with _held_signals() as held:
+        os.environ.setdefault("RUST_LOG", "error")  # Rerun's reader warns on stderr about cut files: replay says it
+        parser = _parser()
+        args = parser.parse_args(argv)
+        from .process import configure
+
+        configure()  # MUJOCO_GL=egl (before MuJoCo is imported), one OpenCV thread
+        command = _command(args, parser)
+    if held:
+        name = signal.Signals(held[0]).name
+        sys.stderr.write(f"vservo-sim: {name} during start-up: nothing was run or written\n")
+        return 128 + held[0]
+    try:
+        return command(args)
     except InputError as exc:
         print(one_line(f"vservo-sim: {exc}"), file=sys.stderr)
         return 2
-    return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"vservo-sim: {args.command}: interrupted (SIGINT)\n")
+        return 128 + signal.SIGINT
 
 
 if __name__ == "__main__":
