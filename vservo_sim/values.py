@@ -11,15 +11,23 @@ import json
 import math
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator
 from pydantic_core import PydanticCustomError
 
+#: The most characters of a value quoted in an error message (a 1000-point list is cut, not dumped).
+MAX_SHOWN = 80
 
-def _show(value: Any) -> str:
+
+def _show(value: Any, limit: int = MAX_SHOWN) -> str:
+    """A value as the file wrote it (JSON, else ``repr``), cut to ``limit`` characters with its size said."""
     try:
-        return json.dumps(value, allow_nan=False)
-    except (TypeError, ValueError):
-        return repr(value)
+        text = json.dumps(value, allow_nan=False)
+    except (TypeError, ValueError, RecursionError):
+        text = repr(value)
+    if len(text) <= limit:
+        return text
+    size = f" ({len(value)} items)" if isinstance(value, list | dict) else f" ({len(text)} characters)"
+    return text[: limit - 4] + " ..." + size
 
 
 def _is_number(v: Any) -> bool:
@@ -110,6 +118,19 @@ class _Target(Section):
     features: Selection | None = Field(
         default=None, description='a selection: "reduced" (sphere), "length" (segment) or component names'
     )
+
+    @field_validator("features")
+    @classmethod
+    def _unique_components(cls, features: str | list[str] | None) -> str | list[str] | None:
+        if isinstance(features, list):
+            twice = sorted({c for c in features if features.count(c) > 1})
+            if twice:
+                raise PydanticCustomError(
+                    "vs_features",
+                    "names a component twice ({twice}): {got}",
+                    {"twice": ", ".join(twice), "got": _show(features)},
+                )
+        return features
 
 
 

@@ -11,11 +11,22 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FilterError", "RawRate", "AlphaBetaGamma", "KalmanCV", "make_filter"]
+__all__ = ["FilterError", "RawRate", "AlphaBetaGamma", "KalmanCV", "abg_gains_problem", "make_filter"]
 
 
 class FilterError(ValueError):
     """Bad filter parameters."""
+
+
+def abg_gains_problem(alpha: float, beta: float, gamma: float) -> str | None:
+    """Why the alpha-beta-gamma gains give an unstable tracker, or None when they are stable:
+    ``0 < alpha < 1``, ``0 < beta < 2``, ``gamma >= 0`` and, for ``gamma > 0``, ``gamma < 2 alpha beta / (2 - alpha)``
+    (the rule :class:`AlphaBetaGamma` and the scenario schema's ``task.feedforward`` both apply)."""
+    if not (0 < alpha < 1 and 0 < beta < 2 and 0 <= gamma):
+        return f"need 0 < alpha < 1, 0 < beta < 2, gamma >= 0, got alpha={alpha}, beta={beta}, gamma={gamma}"
+    if gamma > 0 and not gamma < 2 * alpha * beta / (2 - alpha):
+        return f"gamma={gamma} >= 2 alpha beta / (2 - alpha) = {2 * alpha * beta / (2 - alpha):.6g}: unstable"
+    return None
 
 
 class RawRate:
@@ -43,10 +54,9 @@ class AlphaBetaGamma:
     """
 
     def __init__(self, dim: int, dt: float, alpha: float = 0.5, beta: float = 0.2, gamma: float = 0.02) -> None:
-        if not (0 < alpha < 1 and 0 < beta < 2 and 0 <= gamma):
-            raise FilterError(f"alpha-beta-gamma: need 0<alpha<1, 0<beta<2, gamma>=0, got {alpha}, {beta}, {gamma}")
-        if gamma > 0 and not gamma < 2 * alpha * beta / (2 - alpha):
-            raise FilterError(f"alpha-beta-gamma: gamma={gamma} >= 2 alpha beta / (2 - alpha): unstable")
+        problem = abg_gains_problem(alpha, beta, gamma)
+        if problem is not None:
+            raise FilterError(f"alpha-beta-gamma: {problem}")
         self.dim, self.dt = dim, dt
         self.alpha, self.beta, self.gamma = alpha, beta, gamma
         self.reset()

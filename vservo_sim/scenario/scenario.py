@@ -446,7 +446,10 @@ def _desired(features: FeatureSet, desired, start_cMo: np.ndarray, key0: str, wh
             features.set_desired(np.asarray(desired.s))
             key = f"{key0}.terms_cMo" if desired.terms_cMo is not None else "start.cMo"
             terms_cMo = start_cMo if desired.terms_cMo is None else _pose(desired.terms_cMo)
-            L_d = features.interaction_from(features.s_d, features.terms(terms_cMo))
+            terms = features.terms(terms_cMo)
+            if np.all(np.isfinite(features.interaction_from(features.project(terms_cMo), terms))):
+                key = f"{key0}.s"  # the terms are sound where they were taken: what fails is s_d
+            L_d = features.interaction_from(features.s_d, terms)
     except ScenarioError:
         raise
     except ValueError as exc:

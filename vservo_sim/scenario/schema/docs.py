@@ -64,8 +64,10 @@ def update_docs(path) -> bool:
 
     path = Path(path)
     text = path.read_text()
-    if DOCS_BEGIN not in text or DOCS_END not in text:
-        raise ValueError(f"no {DOCS_BEGIN} ... {DOCS_END} markers to write the key table between")
+    if text.count(DOCS_BEGIN) != 1 or text.count(DOCS_END) != 1:
+        raise ValueError(f"expected one {DOCS_BEGIN} and one {DOCS_END} marker to write the key table between")
+    if text.index(DOCS_END) < text.index(DOCS_BEGIN):
+        raise ValueError(f"the markers are in reverse order: {DOCS_END} comes before {DOCS_BEGIN}")
     a, b = text.index(DOCS_BEGIN) + len(DOCS_BEGIN), text.index(DOCS_END)
     new = text[:a] + "\n" + markdown_keys() + text[b:]
     if new != text:

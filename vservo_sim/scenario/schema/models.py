@@ -8,6 +8,7 @@ from typing import Annotated, Literal, Union
 from pydantic import ConfigDict, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from ...control.filters import abg_gains_problem
 from ...geometry import DOF_NAMES
 from ...values import (
     Direction,
@@ -124,6 +125,13 @@ class Feedforward(Section):
     gamma: _number("a number in [0, 2]", 0.0, 2.0) = Field(default=0.02, description="abg gain gamma")
     process_noise: Positive = Field(default=1.0, description="kalman: white-acceleration intensity")
     measurement_noise: Positive = Field(default=1e-6, description="kalman: variance of the measured displacement")
+
+    @model_validator(mode="after")
+    def _stable_gains(self) -> Feedforward:
+        problem = abg_gains_problem(self.alpha, self.beta, self.gamma) if self.filter == "abg" else None
+        if problem is not None:
+            raise PydanticCustomError("vs_gains", "abg gains: {problem}", {"problem": problem})
+        return self
 
 
 Dof = Literal.__getitem__(DOF_NAMES)
