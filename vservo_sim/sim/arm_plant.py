@@ -23,8 +23,9 @@ import numpy as np
 from ..errors import InputError
 from ..features import Cylinder, Feature, Sphere
 from ..robots.arm import IKError
+from .camera import CameraSizeError
 from .plant import StepInfo
-from .scene import SceneError, image_settings
+from .scene import SceneError, image_settings, scene_from
 from .vision_plant import VisionPlant
 from .world import World
 
@@ -148,7 +149,10 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             raise ArmConfigError(f"{sc.path}: arm.scene: no default scene for a {primitive.kind!r} target: name one")
         scene = DEFAULT_SCENES[type(primitive)]
     try:
+        scene = scene_from(scene, sc.path.parent)
         world = World(scene, **image_settings(sc.camera, DEFAULT_CAMERA), physics_dt=arm_cfg.physics_dt)
+    except CameraSizeError as exc:
+        raise ArmConfigError(f"{sc.path}: camera: {exc}") from exc
     except SceneError as exc:
         raise ArmConfigError(f"{sc.path}: arm.scene: {exc}") from exc
     try:
@@ -161,6 +165,8 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
         q0 = None if arm_cfg.q0 is None else np.asarray(arm_cfg.q0, dtype=float)
         if q0 is not None and q0.shape != (world.arm.nq,):
             raise ArmConfigError(f"{sc.path}: arm.q0: expected {world.arm.nq} joint angles, got {q0.tolist()}")
+        if q0 is not None and (problem := world.q_problem(q0)) is not None:
+            raise ArmConfigError(f"{sc.path}: arm.q0: {problem}")
         return ArmPlant(
             world,
             sc.plant_features,

@@ -15,9 +15,10 @@ import os
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..errors import InputError  # noqa: E402
 from ..pinhole.intrinsics import Intrinsics  # noqa: E402
 
-__all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV", "RendererUnavailable"]
+__all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV", "RendererUnavailable", "render_bytes", "check_size"]
 
 #: Rotation from the vision camera frame to MuJoCo's camera frame (and back: it is its own inverse).
 R_MJ_CV = np.diag([1.0, -1.0, -1.0])
@@ -27,8 +28,57 @@ class RendererUnavailable(RuntimeError):
     """MuJoCo's offscreen renderer cannot start (no display and ``MUJOCO_GL`` not set to ``egl``)."""
 
 
-class CameraSizeError(ValueError):
-    """The requested image is larger than the model's offscreen buffer (``<visual><global offwidth/offheight>``)."""
+class CameraSizeError(InputError):
+    """The requested image is larger than the model's offscreen buffer (``<visual><global offwidth/offheight>``),
+    or it and the buffer need more memory than the machine has free."""
+
+
+#: Bytes a rendered period holds per image pixel: the renderer's RGB output and its copy, the grey image and
+#: the vision's float work images (a rough upper figure, for refusing sizes that cannot fit).
+IMAGE_BYTES_PER_PIXEL = 3 + 3 + 1 + 2 * 4
+#: Bytes per pixel of the offscreen buffer, per multisample: RGBA colour and 24+8-bit depth-stencil.
+BUFFER_BYTES_PER_SAMPLE = 4 + 4
+#: The share of the free memory one camera may take.
+MEMORY_SHARE = 0.5
+
+
+def render_bytes(model: mujoco.MjModel, width: int, height: int) -> int:
+    """The memory (bytes) rendering ``width`` x ``height`` images from ``model`` needs, about: the offscreen
+    buffer (``offwidth`` x ``offheight``, ``offsamples`` samples a pixel, and its resolved copy) and the images
+    of one period."""
+    g = model.vis.global_, model.vis.quality
+    offw, offh, samples = int(g[0].offwidth), int(g[0].offheight), max(1, int(g[1].offsamples))
+    return offw * offh * BUFFER_BYTES_PER_SAMPLE * (samples + 1) + int(width) * int(height) * IMAGE_BYTES_PER_PIXEL
+
+
+def _free_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_size(model: mujoco.MjModel, width: int, height: int) -> None:
+    """Refuse, before anything is allocated, an image the offscreen buffer cannot hold or whose rendering
+    needs more than :data:`MEMORY_SHARE` of the free memory (the message gives the estimate).
+
+    Raises:
+        CameraSizeError: naming the size, the buffer and the estimate.
+    """
+    if width <= 0 or height <= 0:
+        raise CameraSizeError(f"image size must be positive, got {width}x{height}")
+    offw, offh = int(model.vis.global_.offwidth), int(model.vis.global_.offheight)
+    if width > offw or height > offh:
+        raise CameraSizeError(
+            f"image {width}x{height} exceeds the model's offscreen buffer {offw}x{offh}: "
+            f'add <visual><global offwidth="{width}" offheight="{height}"/></visual> to the model'
+        )
+    need, free = render_bytes(model, width, height), _free_bytes()
+    if free is not None and need > MEMORY_SHARE * free:
+        raise CameraSizeError(
+            f"image {width}x{height} with an offscreen buffer of {offw}x{offh} needs about {need / 2**30:.2f} GiB, "
+            f"more than {MEMORY_SHARE:.0%} of the {free / 2**30:.2f} GiB free: use a smaller image or buffer"
+        )
 
 
 class OffscreenCamera:
@@ -41,7 +91,8 @@ class OffscreenCamera:
 
     Raises:
         ValueError: unknown camera, or a camera without a ``fovy`` projection (``sensorsize`` cameras).
-        CameraSizeError: the size exceeds the offscreen buffer.
+        CameraSizeError: the size exceeds the offscreen buffer, or needs more memory than is free
+            (:func:`check_size`).
     """
 
     def __init__(self, model: mujoco.MjModel, camera: str | int, width: int = 640, height: int = 480) -> None:
@@ -54,14 +105,7 @@ class OffscreenCamera:
             cam_id = int(camera)
             if not 0 <= cam_id < model.ncam:
                 raise ValueError(f"camera id {cam_id} out of range: the model has {model.ncam} cameras")
-        if width <= 0 or height <= 0:
-            raise CameraSizeError(f"image size must be positive, got {width}x{height}")
-        offw, offh = int(model.vis.global_.offwidth), int(model.vis.global_.offheight)
-        if width > offw or height > offh:
-            raise CameraSizeError(
-                f"image {width}x{height} exceeds the model's offscreen buffer {offw}x{offh}: "
-                f'add <visual><global offwidth="{width}" offheight="{height}"/></visual> to the model'
-            )
+        check_size(model, width, height)
         if np.any(model.cam_sensorsize[cam_id] > 0):
             raise ValueError(
                 f"camera {camera!r} uses sensorsize/principalpixel; only fovy cameras are supported (docs/design.md)"

@@ -41,10 +41,11 @@ from ..errors import InputError  # noqa: E402
 from ..geometry import as_se3, inverse  # noqa: E402
 from ..robots._dls import limit_reached, scale_to_limits  # noqa: E402
 from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map  # noqa: E402
+from .camera import CameraSizeError  # noqa: E402
 from .cart_scene import CartScene  # noqa: E402
 from .contacts import CollisionWatch  # noqa: E402
 from .plant import StepInfo  # noqa: E402
-from .scene import SceneError, image_settings  # noqa: E402
+from .scene import SceneError, image_settings, scene_from  # noqa: E402
 from .vision_plant import VisionPlant  # noqa: E402
 
 __all__ = [
@@ -408,7 +409,10 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
     q0 = np.asarray(cfg.q0 if cfg.q0 is not None else [0.0, 0.0, 0.0, *PAPER_ARM_Q], dtype=float)
     slip_stop = float(cfg.slip_stop)
     try:
-        world = cart_world(base, cfg.scene, **image_settings(sc.camera, DEFAULT_CAMERA), physics_dt=cfg.physics_dt)
+        scene = scene_from(cfg.scene, sc.path.parent)
+        world = cart_world(base, scene, **image_settings(sc.camera, DEFAULT_CAMERA), physics_dt=cfg.physics_dt)
+    except CameraSizeError as exc:
+        raise CartConfigError(f"{sc.path}: camera: {exc}") from exc
     except SceneError as exc:
         raise CartConfigError(f"{sc.path}: cart.scene: {exc}") from exc
     if cfg.joint_margin is not None:

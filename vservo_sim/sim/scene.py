@@ -20,16 +20,17 @@ from typing import ClassVar
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..errors import InputError  # noqa: E402
 from ..geometry import inverse  # noqa: E402
 from .camera import OffscreenCamera  # noqa: E402
 
-__all__ = ["SceneError", "EyeInHandScene", "SCENES_DIR", "scene_path"]
+__all__ = ["SceneError", "EyeInHandScene", "SCENES_DIR", "scene_path", "scene_from"]
 
 #: Where the scene files live.
 SCENES_DIR = Path(__file__).resolve().parents[2] / "models" / "scenes"
 
 
-class SceneError(ValueError):
+class SceneError(InputError):
     """The scene file cannot be used (missing, no camera, no target body, wrong joints, ...)."""
 
 
@@ -43,6 +44,13 @@ def scene_path(name_or_path: str | Path) -> Path:
         known = sorted(f.stem for f in SCENES_DIR.glob("*.xml"))
         raise SceneError(f"no scene file {p} (scenes in {SCENES_DIR}: {known})")
     return p
+
+
+def scene_from(name_or_path: str | Path, folder: Path) -> str | Path:
+    """A scene as a file names it: a name is kept (see :func:`scene_path`), a relative path (``.xml``) is taken
+    from ``folder`` (the scenario file's), not from the current folder."""
+    p = Path(name_or_path)
+    return Path(folder) / p if p.suffix == ".xml" and not p.is_absolute() else name_or_path
 
 
 def image_settings(camera, defaults: dict[str, float]) -> dict[str, float]:

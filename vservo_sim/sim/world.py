@@ -114,16 +114,27 @@ class World(EyeInHandScene):
 
     # -- reset and stepping ------------------------------------------------------------------------------
 
-    def reset(self, q0: np.ndarray) -> None:
-        """Put the arm at rest at ``q0`` (time 0)."""
+    def q_problem(self, q0: np.ndarray) -> str | None:
+        """What makes ``q0`` no configuration of the arm (a wrong length, a joint outside its limits), or None."""
         q0 = np.asarray(q0, dtype=float).reshape(-1)
         if q0.shape != (self.arm.nq,):
-            raise ValueError(f"q0 must have {self.arm.nq} joint values, got {q0.shape[0]}")
-        out = (q0 < self.arm.q_lower) | (q0 > self.arm.q_upper)
+            return f"q0 must have {self.arm.nq} joint values, got {q0.shape[0]}"
+        lo, hi = self.arm.q_lower, self.arm.q_upper
+        out = (q0 < lo) | (q0 > hi)
         if np.any(out):
             j = int(np.flatnonzero(out)[0])
-            raise ValueError(f"q0[{j}] = {q0[j]:.4f} rad is outside the limits of joint {self.arm.joint_names[j]}")
-        self._reset_at(q0)
+            return (
+                f"q0[{j}] = {q0[j]:.4f} rad is outside the limits [{lo[j]:.4f}, {hi[j]:.4f}] of joint "
+                f"{self.arm.joint_names[j]}"
+            )
+        return None
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Put the arm at rest at ``q0`` (time 0); a ValueError names a joint outside its limits."""
+        problem = self.q_problem(q0)
+        if problem is not None:
+            raise ValueError(problem)
+        self._reset_at(np.asarray(q0, dtype=float).reshape(-1))
 
     def reset_to_camera(self, wMc: np.ndarray, q_init: np.ndarray | None = None) -> np.ndarray:
         """Reset to the IK solution placing the camera at ``wMc``; returns that configuration.
