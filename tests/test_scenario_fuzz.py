@@ -101,3 +101,43 @@ def test_a_mutated_scenario_runs_or_is_refused_in_one_line_naming_the_file(case,
         assert f"{name}_mutated.toml" in lines[0], err
     else:
         assert (folder / "out" / "summary.json").is_file()
+
+
+@st.composite
+def swollen(draw) -> tuple[str, bytes]:
+    """A shipped scenario with one value wrapped in up to 5000 nested arrays or tables, or replaced by a list of up
+    to 5000 numbers."""
+    name = draw(st.sampled_from(SHIPPED))
+    doc = tomllib.loads((SCENARIO_DIR / f"{name}.toml").read_text())
+    path = draw(st.sampled_from(_paths(doc)))
+    parent = _parent(doc, path)
+    if draw(st.booleans()):
+        parent[path[-1]] = [draw(st.floats(-1e3, 1e3))] * draw(st.integers(1, 5000))
+        return name, dumps(doc).encode()
+    marker = "__SWOLLEN__"
+    parent[path[-1]] = marker
+    depth = draw(st.integers(1, 5000) | st.sampled_from([40, 400, 5000]))  # hypothesis raises the recursion limit
+    opener, closer = ("[", "]") if draw(st.booleans()) else ("{a = ", "}")
+    text = dumps(doc).replace(f'"{marker}"', opener * depth + "1" + closer * depth)
+    return name, text.encode()
+
+
+@settings(max_examples=max(10, EXAMPLES // 4), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(case=swollen())
+def test_a_deeply_nested_or_huge_value_is_refused_in_one_short_line(case, tmp_path_factory, capsys):
+    """Any depth of nesting and any length of list: the run goes, or one line of at most MAX_MESSAGE characters
+    names the file (never a RecursionError, never a dump of the value)."""
+    name, text = case
+    folder = tmp_path_factory.mktemp("swollen")
+    path = Path(folder) / f"{name}_swollen.toml"
+    path.write_bytes(text)
+    capsys.readouterr()
+    rc = cli.main(["run", str(path), "--ideal", "--quiet", "--max-iter", "3"])
+    err = capsys.readouterr().err
+    assert rc in (0, 1, 2), rc
+    if rc == 2:
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and f"{name}_swollen.toml" in lines[0], err
+        assert len(lines[0]) <= cli.MAX_MESSAGE, lines[0][:300]
+        assert not lines[0].endswith(" ..."), f"the message was cut by the CLI, not its value: {lines[0]}"
