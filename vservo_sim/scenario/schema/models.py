@@ -222,7 +222,9 @@ class ArmSection(Section):
     """``[arm]``, read by the UR5 plant (``robot = "ur5"``)."""
 
     scene: Annotated[str, Field(min_length=1)] | None = Field(
-        default=None, description="a scene in models/scenes/ or a path (default: from the first target's type)"
+        default=None,
+        description="a scene in models/scenes/, or a path (.xml) from the scenario file's folder (default: from "
+        "the first target's type)",
     )
     q0: _vector(6) | None = Field(default=None, description="six joint angles (rad); default: IK of [start] cMo")
     physics_dt: _number("a step in (0, 0.1] s", 0.0, 0.1, lo_open=True) | None = Field(
@@ -239,7 +241,9 @@ class CartSection(Section):
     base: Literal["wheels", "kinematic"] = Field(
         default="wheels", description="on its wheels (physics, slip), or kinematic (an ideal nonholonomic base)"
     )
-    scene: Annotated[str, Field(min_length=1)] = Field(default="cart_room", description="a scene in models/scenes/")
+    scene: Annotated[str, Field(min_length=1)] = Field(
+        default="cart_room", description="a scene in models/scenes/, or a path (.xml) from the scenario file's folder"
+    )
     q0: _vector(6) | None = Field(default=None, description="[x, y, phi, q1, q2, q3]; default: the paper's arm")
     features: Literal["rendered", "exact"] = Field(
         default="rendered", description="features from the rendered image, or exact (ground truth)"
