@@ -11,6 +11,7 @@ import argparse
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
@@ -93,7 +94,8 @@ def _held_signals() -> Iterator[list[int]]:
     previous handlers are restored on exit."""
     held: list[int] = []
     previous = {}
-    for s in STOP_SIGNALS:
+    main_thread = threading.current_thread() is threading.main_thread()  # elsewhere Python has no handlers
+    for s in STOP_SIGNALS if main_thread else ():
         if signal.getsignal(s) is not signal.SIG_IGN:
             previous[s] = signal.signal(s, lambda signum, frame: held.append(signum))
     try:

@@ -278,9 +278,8 @@ def list_scenarios() -> list[tuple[str, str]]:
     out = []
     for p in sorted(SCENARIO_DIR.glob("*.toml")):
         try:
-            with p.open("rb") as fh:
-                desc = str(tomllib.load(fh).get("description", ""))
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            desc = str(read_toml(p, p.name).get("description", ""))
+        except ScenarioError as exc:
             desc = f"(unreadable: {exc})"
         out.append((p.stem, desc))
     return out
