@@ -425,6 +425,14 @@ def build_scenario(raw: dict[str, Any], path: Path, where: str | None = None) ->
     return Scenario(path.stem, path, spec, targets, features, start_cMo, desired_cMo, L_d)
 
 
+def _sound_terms(features: FeatureSet, cMo: np.ndarray, terms) -> bool:
+    """Whether the 3D terms taken at ``cMo`` give a finite L at the features seen from ``cMo``."""
+    try:
+        return bool(np.all(np.isfinite(features.interaction_from(features.project(cMo), terms))))
+    except ValueError:
+        return False
+
+
 def _desired(features: FeatureSet, desired, start_cMo: np.ndarray, key0: str, where: str):
     """Set ``s_d`` of ``features`` from a ``Desired`` table; the desired pose (or None) and ``L`` at ``s_d``."""
     desired_cMo = None
@@ -446,9 +454,9 @@ def _desired(features: FeatureSet, desired, start_cMo: np.ndarray, key0: str, wh
             key = f"{key0}.terms_cMo" if desired.terms_cMo is not None else "start.cMo"
             terms_cMo = start_cMo if desired.terms_cMo is None else _pose(desired.terms_cMo)
             terms = features.terms(terms_cMo)
-            if np.all(np.isfinite(features.interaction_from(features.project(terms_cMo), terms))):
-                key = f"{key0}.s"  # the terms are sound where they were taken: what fails is s_d
             L_d = features.interaction_from(features.s_d, terms)
+            if not np.all(np.isfinite(L_d)) and _sound_terms(features, terms_cMo, terms):
+                key = f"{key0}.s"  # the terms give a finite L where they were taken: what fails is s_d
     except ScenarioError:
         raise
     except ValueError as exc:
