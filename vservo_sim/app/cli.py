@@ -9,16 +9,36 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 from ..errors import InputError
 
-__all__ = ["main"]
+__all__ = ["main", "one_line"]
+
+#: The longest error line printed (a value quoted in a message is cut to fit).
+MAX_MESSAGE = 400
+
+
+def one_line(text: str, limit: int = MAX_MESSAGE) -> str:
+    """``text`` on one line (its line breaks and runs of blanks become one space), cut to ``limit`` characters."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[: limit - 5].rstrip() + " ..."
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors on one line (``vservo-sim run: error: ...; see vservo-sim run --help``), exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        sys.stderr.write(f"{one_line(f'{self.prog}: error: {message}; see {self.prog} --help')}\n")
+        self.exit(2)
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="vservo-sim",
         description="Visual servoing after Chaumette, Rives and Espiau (1993).",
     )
@@ -62,44 +82,87 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    os.environ.setdefault("RUST_LOG", "error")  # Rerun's reader warns on stderr about cut files: replay says it
-    parser = _parser()
-    args = parser.parse_args(argv)
-    from .process import configure
+#: The signals that end a command with the interrupted status (128 + the signal's number).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-    configure()  # MUJOCO_GL=egl (before MuJoCo is imported), one OpenCV thread
+
+@contextmanager
+def _held_signals() -> Iterator[list[int]]:
+    """Within the block, SIGINT and SIGTERM are only remembered (the list gets their numbers), never raised:
+    start-up imports compiled modules whose import code can swallow an exception raised by a signal handler
+    (a lost Ctrl-C), or show it as a traceback. A signal the process ignores (``SIG_IGN``) stays ignored; the
+    previous handlers are restored on exit."""
+    held: list[int] = []
+    previous = {}
+    main_thread = threading.current_thread() is threading.main_thread()  # elsewhere Python has no handlers
+    for s in STOP_SIGNALS if main_thread else ():
+        if signal.getsignal(s) is not signal.SIG_IGN:
+            previous[s] = signal.signal(s, lambda signum, frame: held.append(signum))
     try:
-        if args.command == "run":
-            from .commands import cmd_run
+        yield held
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
-            return cmd_run(args)
-        if args.command == "list":
-            from .commands import cmd_list
 
-            return cmd_list(args)
-        if args.command == "schema":
-            from .commands import cmd_schema
+def _command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    """The function of ``args.command``, imported now (the heavy imports of start-up)."""
+    if args.command == "run":
+        from .commands import cmd_run
 
-            return cmd_schema(args)
-        if args.command == "linkage":
-            if args.what is None and not args.examples:
-                parser.error("linkage: give a scenario or an example name, or --examples")
-            from .linkage_report import cmd_linkage
+        return cmd_run
+    if args.command == "list":
+        from .commands import cmd_list
 
-            return cmd_linkage(args)
-        if args.command == "sweep":
-            from ..sweep.command import cmd_sweep
+        return cmd_list
+    if args.command == "schema":
+        from .commands import cmd_schema
 
-            return cmd_sweep(args)
-        if args.command == "replay":
-            from ..record import cmd_replay
+        return cmd_schema
+    if args.command == "linkage":
+        if args.what is None and not args.examples:
+            parser.error("linkage: give a scenario or an example name, or --examples")
+        from .linkage_report import cmd_linkage
 
-            return cmd_replay(args)
+        return cmd_linkage
+    if args.command == "sweep":
+        from ..sweep.command import cmd_sweep
+
+        return cmd_sweep
+    if args.command == "replay":
+        from ..record import cmd_replay
+
+        return cmd_replay
+    parser.error(f"unknown command {args.command!r}")
+    raise AssertionError  # parser.error exits
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse, import the command's modules with SIGINT and SIGTERM held, then run the command.
+
+    A signal held during start-up ends the command at once with status 128 + its number and one line; from
+    then on the command handles signals itself (``run``: the interrupted status, its outputs written), and a
+    ``KeyboardInterrupt`` that reaches here is one line and status 130."""
+    with _held_signals() as held:
+        os.environ.setdefault("RUST_LOG", "error")  # Rerun's reader warns on stderr about cut files: replay says it
+        parser = _parser()
+        args = parser.parse_args(argv)
+        from .process import configure
+
+        configure()  # MUJOCO_GL=egl (before MuJoCo is imported), one OpenCV thread
+        command = _command(args, parser)
+    if held:
+        name = signal.Signals(held[0]).name
+        sys.stderr.write(f"vservo-sim: {name} during start-up: nothing was run or written\n")
+        return 128 + held[0]
+    try:
+        return command(args)
     except InputError as exc:
-        print(f"vservo-sim: {exc}", file=sys.stderr)
+        print(one_line(f"vservo-sim: {exc}"), file=sys.stderr)
         return 2
-    return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"vservo-sim: {args.command}: interrupted (SIGINT)\n")
+        return 128 + signal.SIGINT
 
 
 if __name__ == "__main__":
