@@ -51,7 +51,7 @@ def test_the_sequence_runs_every_phase_from_where_the_last_one_ended(exact_run):
     assert r.summary["plant"]["collision"] is None
     starts = [p["start_iteration"] for p in phases]
     assert starts[0] == 0 and starts[1] == phases[0]["periods"] and starts[2] == starts[1] + phases[1]["periods"]
-    assert r.summary["iterations"] == sum(p["periods"] for p in phases) == len(r.iters)
+    assert r.summary["iterations"] == sum(p["periods"] for p in phases) == len(r.iters) - 1  # and the end state
     assert [r.phase_names[i] for i in r.phase[[0, starts[1], starts[2]]]] == ["wall", "half_turn", "corner"]
 
 
@@ -108,7 +108,7 @@ def test_trace_and_summary_of_a_phased_run(tmp_path):
     with (out / "trace.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [ph["name"] for ph in s["phases"]] == ["wall", "half_turn", "corner"]
-    assert len(rows) == s["iterations"]
+    assert len(rows) == s["iterations"] + 1  # a row per twist, and the last observation
     names = [r["phase"] for r in rows]
     assert names[0] == "wall" and names[-1] == "corner" and "half_turn" in names
     wall, turn = rows[0], rows[names.index("half_turn")]
@@ -188,7 +188,7 @@ def test_a_corner_phase_that_jerks_loses_the_segment_and_keeps_the_earlier_phase
     assert [ph["status"] for ph in s["phases"]] == ["completed", "completed", "lost"]
     assert s["phases"][0]["metrics"]["travel_m"] >= 0.4
     rows = (out / "trace.csv").read_text().strip().splitlines()
-    assert len(rows) == s["iterations"] + 1
+    assert len(rows) == s["iterations"] + 2  # the header, a row per twist, and the end state
 
 
 def test_turning_into_the_wall_ends_the_run_collision_naming_the_bodies(tmp_path):

@@ -146,14 +146,14 @@ def test_max_iter_out_of_range_exits_2(capsys):
     assert capsys.readouterr().err.count("--max-iter: expected an integer in [1, 1000000]") == 2
 
 
-@pytest.mark.parametrize(("flag", "views"), [([], [0, 8]), (["--view-every", "3"], [0, 3, 6, 8])])
+@pytest.mark.parametrize(("flag", "views"), [([], [0, 8, 9]), (["--view-every", "3"], [0, 3, 6, 9])])
 def test_view_every_sets_the_recorded_views_and_the_series_stay_at_every_period(tmp_path, flag, views):
     """`run --rrd F --view-every K`: the view (drawn features, paths) at periods 0, K, 2K... and the last one
-    (by default K = 8); the error series at every period."""
+    (by default K = 8); the error series at every period and at the last observation (9 twists, 10 steps)."""
     f = tmp_path / "r.rrd"
     assert cli.main(["run", "rigid", "--quiet", "--max-iter", "9", "--rrd", str(f), *flag]) == 0
     assert iterations(f, "/world/camera/image/features/current/points") == views
-    assert iterations(f) == list(range(9))
+    assert iterations(f) == list(range(10))
 
 
 @pytest.mark.parametrize(
@@ -189,7 +189,7 @@ def test_a_failed_run_replaces_both_files(tmp_path):
     assert cli.main(["run", str(lost), "--quiet", "--out", str(out)]) == 1
     s = strict(out / "summary.json")
     rows = (out / "trace.csv").read_text().strip().splitlines()
-    assert s["scenario"] == "camera_retreat" and s["status"] == "lost" and len(rows) == s["iterations"] + 1
+    assert s["scenario"] == "camera_retreat" and s["status"] == "lost" and len(rows) == s["iterations"] + 2
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
@@ -249,7 +249,7 @@ def test_a_recorder_that_fails_mid_run_ends_the_run_with_status_error_naming_it(
     result = run(sc, plant=plant, recorder=rec, progress=kill_at_100)
     assert result.status == "error"
     assert "RecordingError" in result.summary["message"] and "killed by signal 9" in result.summary["message"]
-    assert 100 < len(result.iters) < 3000 and np.all(np.isfinite(result.error_norm))
+    assert 100 < len(result.iters) < 3000 and np.all(np.isfinite(result.error_norm[:-1]))  # the end state
 
 
 def test_a_run_lost_at_the_start_writes_strict_json_with_the_reason(tmp_path):
@@ -377,7 +377,7 @@ def test_an_interrupted_ideal_run_keeps_everything(tmp_path, sig, status):
     assert "Traceback" not in err and f"{sig.name} after" in err
     s = strict(out / "summary.json")
     rows = (out / "trace.csv").read_text().strip().splitlines()
-    assert s["status"] == "interrupted" and s["iterations"] > 10 and len(rows) == s["iterations"] + 1
+    assert s["status"] == "interrupted" and s["iterations"] > 10 and len(rows) == s["iterations"] + 2
     assert (out / "run.rrd").is_file() and not list(out.glob("*.part"))
     verify = subprocess.run([str(RERUN), "rrd", "verify", str(out / "run.rrd")], capture_output=True, env=ENV)
     assert verify.returncode == 0, verify.stderr
@@ -392,7 +392,7 @@ def test_an_interrupted_rendered_run_keeps_everything(tmp_path):
     assert code == 130, err
     s = strict(out / "summary.json")
     assert s["status"] == "interrupted" and s["robot"] == "ur5" and s["iterations"] > 0
-    assert len((out / "trace.csv").read_text().strip().splitlines()) == s["iterations"] + 1
+    assert len((out / "trace.csv").read_text().strip().splitlines()) == s["iterations"] + 2  # header, end
     verify = subprocess.run([str(RERUN), "rrd", "verify", str(out / "run.rrd")], capture_output=True, env=ENV)
     assert verify.returncode == 0, verify.stderr
 

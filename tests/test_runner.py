@@ -132,16 +132,19 @@ def test_lost_run_exits_with_status_1(tmp_path):
 
 
 def test_lost_run_counts_every_twist_sent_and_ends_at_the_lost_pose(tmp_path):
-    """A lost run's iterations are the twists applied (one per trace row) and final_cMo is where it lost them."""
+    """A lost run's iterations are the twists applied (one trace row each), and its final row, without an error
+    or a twist, is the pose where it lost them (final_cMo)."""
     p = tmp_path / "cr.toml"
     p.write_text((SCENARIO_DIR / "camera_retreat.toml").read_text().replace('"current"', '"desired"', 1))
     sc = load_scenario(p)
     plant = ideal_plant(sc)
     result = run(sc, plant=plant)
     assert result.status == "lost"
-    assert result.summary["iterations"] == len(result.iters) == int(np.count_nonzero(result.T_S.any(axis=1)))
+    assert result.summary["iterations"] == len(result.iters) - 1 == int(np.count_nonzero(result.T_S.any(axis=1)))
     assert result.summary["sim_time"] == pytest.approx(result.summary["iterations"] * sc.dt)
     assert result.summary["final_cMo"]["t"] == pytest.approx(plant.cMo()[:3, 3].tolist())
+    assert np.isnan(result.error[-1]).all() and not result.T_S[-1].any()
+    np.testing.assert_array_equal(result.cMo[-1], plant.cMo())
 
 
 def test_max_iter_overrides_the_scenario(tmp_path):
@@ -216,7 +219,7 @@ def test_the_runner_hands_the_plants_frame_to_the_recorder_without_a_copy():
     sc = load_scenario("rigid")
     spy = _SpyRecorder()
     run(sc, plant=ideal_plant(sc), max_iterations=3, recorder=spy)
-    assert len(spy.steps) == 3
+    assert len(spy.steps) == 4  # three twists, then the last observation
     assert all(kw["copy_image"] is False for kw in spy.steps)
 
 
@@ -227,4 +230,4 @@ def test_the_runner_logs_each_period_deferred_and_hands_it_over_at_the_next_obse
     spy = _SpyRecorder()
     run(sc, plant=ideal_plant(sc), max_iterations=3, recorder=spy)
     assert all(kw["deferred"] is True for kw in spy.steps)
-    assert spy.calls == ["hand_over", "log_step"] * 3 + ["hand_over"]
+    assert spy.calls == ["hand_over", "log_step"] * 4

@@ -1,13 +1,16 @@
 """The control loop of §4, one control period at a time, over any :class:`~vservo_sim.sim.plant.Plant`.
 
-Each period: observe ``s``; ``e_s = s - s_d`` (angles wrapped); stop if converged, diverged or lost;
-``T_S = -lambda e - de/dt`` from the task function (Eqs. 42-47); apply ``T_S`` to the plant.
+One loop runs every scenario: a scenario without ``[[phases]]`` is one visual phase (:mod:`.phases`). Each period
+(:mod:`.period`) observes ``s``, takes ``e_s = s - s_d`` (angles wrapped), checks the stop rules (:mod:`.stop`) and
+sends ``T_S = -lambda e - de/dt`` (Eqs. 42-47) to the plant. The trace (:mod:`.trace`) has one row per twist and a
+final row with the state the run ended in (its last observation when it ended on one); the recording's last step
+is the same observation.
 
-A run always ends with a :class:`RunResult` whose trace holds whole periods only: a lost feature, a plant that
-stops (joint limit, singularity), an error of the control law and an interruption (:class:`RunInterrupted`,
-raised by the ``run`` command's signal handlers) are statuses, not exceptions. An unexpected exception (a bug)
-still propagates, carrying the result up to it as ``exc.partial_result``, so the caller can write it before
-the traceback shows.
+A run always ends with a :class:`RunResult`, in one place (:meth:`_Loop.result`): a lost feature, a plant that
+stops (joint limit, singularity), a joint move that times out, an error of the control law and an interruption
+(:class:`RunInterrupted`, raised by the ``run`` command's signal handlers) are statuses, not exceptions. An
+unexpected exception (a bug) still propagates, carrying the result up to it as ``exc.partial_result``, so the
+caller can write it before the traceback shows.
 """
 
 from __future__ import annotations
@@ -20,14 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from ..control.task import TaskError, TaskFunction
-from ..features import wrap_angle
+from ..control.task import ScrewMotion, TaskFunction
+from ..geometry import inverse
 from ..scenario.plants import make_plant
 from ..scenario.scenario import Scenario
-from ..scenario.task import make_task
 from ..sim.plant import Plant
 from .interrupt import RunInterrupted
-from .phases import run_phases
+from .period import VisualTask, joint_period, visual_period
+from .phases import Step, check_phases, joint_target, plan, positions_metrics, start_visual
 from .run_result import (
     PLANT_STOPS,
     RUN_ERRORS,
@@ -39,20 +42,15 @@ from .run_result import (
     summary_head,
     true_pose,
 )
+from .stop import nonfinite_message
+from .trace import Trace
 
 __all__ = ["RunResult", "run", "STATUSES", "PLANT_STOPS"]
 
 log = logging.getLogger(__name__)
 
-class _Trace:
-    """The preallocated trace of a run: row i is observation i and the twist sent from it."""
-
-    def __init__(self, n_max: int, k: int) -> None:
-        self.E = np.empty((n_max + 1, k))
-        self.EN = np.empty(n_max + 1)
-        self.TS = np.zeros((n_max + 1, 6))
-        self.CM = np.empty((n_max + 1, 4, 4))
-        self.LIM = np.zeros(n_max + 1, dtype=bool)
+#: How a phase may end and let the next one start (any other end ends the run).
+_PHASE_DONE = ("converged", "completed", "max_iterations")
 
 
 def run(
@@ -67,139 +65,285 @@ def run(
     """Run a scenario to its stop condition.
 
     Args:
-        sc: the scenario.
+        sc: the scenario (not written to).
         plant: the plant; default ``vservo_sim.scenario.plants.make_plant(sc)``.
-        task: the task function; default ``vservo_sim.scenario.task.make_task(sc)``.
-        max_iterations: overrides ``task.stop.max_iterations``.
-        recorder: an object with ``log_step(...)``, ``log_robot(links)`` and ``hand_over()``
+        task: the task function of a scenario without phases; default ``vservo_sim.scenario.task.make_task(sc)``
+            (each phase of a scenario with ``[[phases]]`` builds its own: giving one is refused).
+        max_iterations: overrides ``task.stop.max_iterations``; with ``[[phases]]``, caps the twists of the whole
+            run (status ``max_iterations`` when it cuts it).
+        recorder: an object with ``log_step(...)``, ``log_robot(links)``, ``log_phase(name)`` and ``hand_over()``
             (``vservo_sim.record.Recorder``): each period is logged ``deferred``, and the batch handed over
             right after the next frame is rendered (``Plant.observe(on_frame=...)``), when the extraction
             leaves a core to the recording process.
         progress: called as ``progress(iteration, error_norm)`` every 25 iterations.
+
+    Raises:
+        ValueError: ``task`` given for a scenario with ``[[phases]]``.
+        ScenarioError: a phase this plant cannot run (:func:`~vservo_sim.loop.phases.check_phases`).
     """
+    if task is not None and sc.phases is not None:
+        raise ValueError(
+            f"run: {sc.path} has [[phases]]: each visual phase builds its own task function (do not pass task=)"
+        )
     plant = make_plant(sc) if plant is None else plant
-    task = make_task(sc) if task is None and sc.phases is None else task
-    if sc.phases is not None:
-        return run_phases(sc, plant=plant, max_iterations=max_iterations, recorder=recorder, progress=progress)
-    stop = sc.stop
-    n_max = stop.max_iterations if max_iterations is None else int(max_iterations)
-    feats = sc.features
-    s_d = feats.s_d
-    mask = feats.angle_mask
-    has_angles = bool(mask.any())
-    needs_L = task.mode != "desired"
-    thr, div = stop.error_sq_below, stop.diverge_above
-    tr = _Trace(n_max, feats.size)
-    plant_limited = 0
-    status, message = "max_iterations", ""
-    converged_at: int | None = None
-    n = 0  # rows of the trace that are whole
-    sent = 0  # twists applied
-    end_cMo: np.ndarray | None = None  # where the run ended, when it is not the last row's pose
-    terms_source = "none"
-    wall0 = time.perf_counter()
-    bug: BaseException | None = None
-    on_frame = None if recorder is None else recorder.hand_over
-    try:
-        plant.reset()
-        task.reset()
-        for it in range(n_max + 1):
-            obs = plant.observe(on_frame=on_frame)
-            if obs.status != "ok":
-                status, message, end_cMo = "lost", obs.message, obs.cMo_true
-                break
-            terms_source = obs.terms_source
-            e_s = obs.s - s_d
-            if has_angles:
-                e_s[mask] = wrap_angle(e_s[mask])
-            en = math.sqrt(float(e_s @ e_s))
-            tr.E[n], tr.EN[n], tr.CM[n] = e_s, en, obs.cMo_true
-            if not en < div:
-                status, message = "diverged", f"||s - s_d|| = {en:.3g} >= {div:g} at iteration {it}"
-                n += 1
-                break
-            if en * en < thr:
-                if converged_at is None:
-                    converged_at = it
-                if stop.at_convergence:
-                    status = "converged"
-                    n += 1
+    check_phases(sc, plant)
+    return _Loop(sc, plant, task, max_iterations, recorder, progress).run()
+
+
+class _Loop:
+    """The state of one run: its phases, trace, counters, and how it ended."""
+
+    def __init__(self, sc, plant, task, max_iterations, recorder, progress) -> None:
+        self.sc, self.plant, self.task0, self.recorder, self.progress = sc, plant, task, recorder, progress
+        self.phased = sc.phases is not None
+        self.steps = plan(sc, max_iterations)
+        self.cap = int(max_iterations) if self.phased and max_iterations is not None else None
+        rows = sum(s.budget for s in self.steps) + 1
+        self.trace = Trace(rows if self.cap is None else min(rows, self.cap + 1), sc.features.size)
+        self.sent = 0  # twists applied
+        self.plant_limited = 0
+        self.converged_at: int | None = None  # in the last visual phase run
+        self.terms_source = "none"
+        self.vt: VisualTask | None = None  # the last visual task run
+        self.end_cMo: np.ndarray | None = None  # where the run ended, when no observation says it
+        self.final = None  # the open row's period, logged to the recording if the run ends on it
+        self.entries: list[dict[str, Any]] = []
+        self.on_frame = None if recorder is None else recorder.hand_over
+
+    # -- the loop ---------------------------------------------------------------------------------------------
+
+    def run(self) -> RunResult:
+        status, message, bug = "max_iterations", "", None
+        entry: dict[str, Any] | None = None
+        wall0 = time.perf_counter()
+        try:
+            self.plant.reset()
+            for step in self.steps:
+                entry = {"name": step.name, "type": step.kind, "start_iteration": self.trace.n, "status": "running"}
+                self.entries.append(entry)
+                if step.kind == "visual":
+                    self._visual(step, entry)
+                else:
+                    self._joints(step, entry)
+                status = entry["status"]
+                capped = self.cap is not None and self.sent >= self.cap and status == "max_iterations"
+                if capped:
+                    message = f"phase {step.name}: the run's max_iterations ({self.cap}) reached"
                     break
-            if it == n_max:  # last observation: recorded, no twist sent
-                n += 1
+                if status not in _PHASE_DONE:
+                    message = f"phase {step.name}: {entry['message']}" if self.phased else entry["message"]
+                    break
+                if step is not self.steps[-1]:
+                    self.trace.drop_open()
+                    self.final = None
+        except RUN_ERRORS as exc:
+            status, message = "error", f"{type(exc).__name__}: {exc}"
+            log.error("run %s stopped: %s", self.sc.name, message)
+        except RunInterrupted as exc:
+            status, message = "interrupted", f"{exc.signal_name} after {self.sent} periods"
+        except Exception as exc:  # a bug: the result so far travels with the traceback
+            status, message, bug = "error", f"internal error: {type(exc).__name__}: {exc}", exc
+        if entry is not None and status in ("error", "interrupted") and entry["status"] in ("running", *_PHASE_DONE):
+            entry.update(status=status, message=message)
+        return self.result(status, message, time.perf_counter() - wall0, bug)
+
+    def _send(self, k: int, step: Step) -> bool:
+        return k < step.budget and (self.cap is None or self.sent < self.cap)
+
+    def _visual(self, step: Step, entry: dict[str, Any]) -> None:
+        """One visual phase; fills ``entry`` (status, message, periods, metrics)."""
+        plant, trace, rec = self.plant, self.trace, self.recorder
+        entry.update(status="running", message="", periods=0)
+        vt = start_visual(self.sc, step, plant, self.task0, entry)
+        if isinstance(vt, tuple):
+            entry.update(status=vt[0], message=vt[1])
+            return
+        self.vt, self.converged_at = vt, None
+        vt.task.reset()
+        last = step is self.steps[-1]
+        positions = [inverse(plant.cMo_true)[:3, 3]] if self.phased else None
+        norms: list[float] = []
+        record, on_frame, sl, progress = rec is not None, self.on_frame, step.sl, self.progress
+        k = 0
+        while True:
+            send = self._send(k, step)
+            if not send and not last and k >= step.budget:  # the phase ran its course: the next one observes
+                entry["status"] = step.budget_status
                 break
-            L_c = None
-            if needs_L:
-                if obs.terms is None:
-                    raise TaskError(f"interaction {task.mode!r} needs 3D terms, and the plant supplies none")
-                L_c = feats.interaction_from(obs.s, obs.terms)
-            T = task.step(e_s, L_c)
-            if recorder is not None:  # the state the image was taken in, before the twist moves it
-                wMc_obs, links = plant.wMc, plant.link_poses()
-            tr.TS[n], tr.LIM[n] = T, task.limited
-            info = plant.apply(T)
-            n += 1
-            sent += 1
-            plant_limited += bool(info.limited)
-            task.commit(info.T_S_applied)
-            if recorder is not None:
-                recorder.log_step(
-                    iteration=it, t=it * plant.dt, s=obs.s, s_d=s_d, error=e_s, error_norm=en, T_S=T,
-                    wMc=wMc_obs, image=obs.image, s_true=None if obs.s_true is obs.s else obs.s_true,
-                    scalars=step_scalars(info), copy_image=False, deferred=True,  # a new array each period
-                )
-                if links:
-                    recorder.log_robot(links)
-            if info.status != "ok":
-                status = info.status if info.status in PLANT_STOPS else "error"
-                message, end_cMo = f"plant: {info.status}: {info.message}", plant.cMo_true
+            row = trace.n
+            p = visual_period(plant, vt, row, send=send, record=record, on_frame=on_frame)
+            if p.obs is None:
+                entry.update(status="lost", message=p.message)
+                self.end_cMo = p.cMo
                 break
-            if progress is not None and it % 25 == 0:
-                progress(it, en)
-    except RUN_ERRORS as exc:
-        status, message = "error", f"{type(exc).__name__}: {exc}"
-        log.error("run %s stopped: %s", sc.name, message)
-    except RunInterrupted as exc:
-        status, message = "interrupted", f"{exc.signal_name} after {sent} periods"
-        n, end_cMo = sent, true_pose(plant)
-    except Exception as exc:  # a bug: the result so far travels with the traceback
-        status, message, bug = "error", f"internal error: {type(exc).__name__}: {exc}", exc
-        n, end_cMo = sent, true_pose(plant)
-    wall = time.perf_counter() - wall0
-    if status == "max_iterations" and n and tr.EN[n - 1] ** 2 < thr:
-        status = "converged"
-    final_cMo = end_cMo if end_cMo is not None else tr.CM[n - 1] if n else sc.start_cMo
-    missing: dict[str, str] = {}
-    if not n:
-        missing["final_error_norm"] = f"no observation was made ({status}: {message})"
-    summary: dict[str, Any] = summary_head(sc, plant, status, message, sent) | {
-        "converged_at": converged_at,
-        "final_error_norm": float(tr.EN[n - 1]) if n else None,
-        "final_cMo": pose_dict(final_cMo),
-        "wall_time": wall,
-        "seconds_per_iteration": wall / max(n, 1),
-        "interaction": task.mode,
-        "lambda": task.lam,
-        "dt": task.dt,
-        "seed": sc.seed,
-        "features": feats.labels,
-        "limits": None
-        if task.limits is None
-        else {"mode": task.limits.mode, "max": task.limits.vmax.tolist(), "hits": int(task.limits.hits)},
-        "plant": {"limited_steps": int(plant_limited), "terms_source": terms_source},
-        "feedforward": None if sc.feedforward is None else sc.feedforward.filter,
-    }
-    if missing:
-        summary["missing"] = missing
-    plant_summary(plant, summary["plant"])
-    if summary["plant"].get("extraction_error") is not None:
-        # measured (image) vs exact features of the same frames: median and max per feature type
-        summary["extraction_error"] = summary["plant"]["extraction_error"]
-    result = RunResult(
-        summary, feats.labels, np.arange(n), np.arange(n) * sc.dt, tr.E[:n], tr.EN[:n], tr.TS[:n], tr.CM[:n],
-        tr.LIM[:n],
-    )
-    if bug is not None:
-        bug.partial_result = result  # type: ignore[attr-defined]
-        raise bug
-    return result
+            self.terms_source = p.obs.terms_source
+            norms.append(p.en)
+            trace.observed(step.index, p.cMo, sl, p.e, p.en)
+            if p.converged and self.converged_at is None:
+                self.converged_at = row
+            if p.T is None:  # an end on this observation
+                entry.update(status=p.end or ("max_iterations" if k < step.budget else step.budget_status),
+                             message=p.message)
+                self.final = p
+                break
+            trace.sent(p.T, p.limited)
+            self.sent += 1
+            k += 1
+            self.plant_limited += bool(p.info.limited)
+            entry["periods"] = k
+            if positions is not None:
+                positions.append(inverse(plant.cMo_true)[:3, 3])
+            if record:
+                self._log(row, step, p, p.T)
+            if p.end is not None:
+                entry.update(status=p.end, message=p.message)
+                self.end_cMo = plant.cMo_true
+                break
+            if progress is not None and row % 25 == 0:
+                progress(row, p.en)
+        if entry["status"] == "converged" and not entry["message"]:
+            entry["message"] = f"||s - s_d||^2 < {vt.error_sq_below:g}"
+        if self.phased:
+            entry["final_error_norm"] = norms[-1] if norms else None
+            entry["error_norm_max"] = max(norms) if norms else None
+            entry["s_d"] = None if vt.s_d is None else vt.s_d.tolist()
+            if isinstance(vt.task.secondary, ScrewMotion):
+                entry["screw"] = vt.task.secondary.screw.tolist()
+            entry["metrics"] = positions_metrics(step.spec, positions)
+
+    def _joints(self, step: Step, entry: dict[str, Any]) -> None:
+        """One joint-space phase; fills ``entry``."""
+        plant, trace, spec = self.plant, self.trace, step.spec.spec
+        q_start = np.asarray(plant.q, dtype=float)
+        target, why = joint_target(plant, spec)
+        entry.update(status="running", message="", periods=0, target=target.tolist(), q_start=q_start.tolist())
+        if why:
+            entry.update(status="joint_limit", message=why)
+            return
+        k = 0
+        while True:
+            send = self._send(k, step)
+            p = joint_period(plant, target, spec.max_speed, spec.tolerance, send=send, record=self.recorder is not None)
+            if p.end == "completed":
+                entry["status"] = "completed"
+                break
+            if p.T is None:  # no twist left: the run's cap, or the phase's time
+                if k < step.budget:
+                    entry["status"] = "max_iterations"
+                else:
+                    left = float(np.max(np.abs(target - plant.q)))
+                    entry.update(status="timeout",
+                                 message=f"the arm is {left:.4f} rad from its target after {spec.max_duration:g} s")
+                break
+            row = trace.observed(step.index, p.cMo)
+            trace.sent(p.T, p.limited)
+            self.sent += 1
+            k += 1
+            self.plant_limited += p.limited
+            entry["periods"] = k
+            if self.recorder is not None:
+                self._log(row, step, p, p.T)
+            if p.end is not None:
+                entry.update(status=p.end, message=p.message)
+                self.end_cMo = plant.cMo_true
+                break
+        entry["joint_error_rad"] = float(np.max(np.abs(target - plant.q)))
+        entry["q_end"] = np.asarray(plant.q, dtype=float).tolist()
+
+    def _log(self, row: int, step: Step, p, T: np.ndarray) -> None:
+        """A period to the recording, over every feature of the run (NaN outside this phase's); its phase's
+        marker at the phase's first period."""
+        n = self.sc.features.size
+        sl = step.sl
+        obs = p.obs
+
+        def pad(v) -> np.ndarray:
+            if sl.stop - sl.start == n:
+                return v
+            out = np.full(n, np.nan)
+            out[sl] = v
+            return out
+
+        if obs is None:  # a joint move: no features are measured, every feature series is empty
+            s = s_d = e = s_true = pad(())
+            en, image = math.nan, None
+        else:
+            s, s_d, e, en, image = pad(obs.s), pad(self.vt.s_d), pad(p.e), p.en, obs.image
+            s_true = None if obs.s_true is obs.s else pad(obs.s_true)
+        self.recorder.log_step(
+            iteration=row, t=row * self.plant.dt, s=s, s_d=s_d, error=e, error_norm=en, T_S=T, wMc=p.wMc,
+            image=image, s_true=s_true, scalars=None if p.info is None else step_scalars(p.info),
+            copy_image=False, deferred=True,  # the plant's frame: a new array each period; handed over after a render
+        )  # fmt: skip
+        if p.links:
+            self.recorder.log_robot(p.links)
+        if self.phased and row == self.entries[-1]["start_iteration"]:
+            self.recorder.log_phase(step.name)
+
+    # -- the run's end -------------------------------------------------------------------------------------------
+
+    def result(self, status: str, message: str, wall: float, bug: BaseException | None) -> RunResult:
+        """The one place where a run ends: its final row, its status and its summary."""
+        sc, plant, trace = self.sc, self.plant, self.trace
+        last_step = self.steps[max(len(self.entries), 1) - 1]  # the phase the run ended in
+        if trace.open and self.final is not None and self.recorder is not None and bug is None:
+            try:  # the run's last observation, as the recording's last step
+                self._log(trace.n - 1, last_step, self.final, np.zeros(6))
+            except RUN_ERRORS as exc:
+                status, message = "error", f"{type(exc).__name__}: {exc}"
+        if not trace.open:  # the run ended after a twist, or without an observation: the state it is in
+            end = self.end_cMo if self.end_cMo is not None else true_pose(plant)
+            if end is None:
+                end = trace.CM[trace.n - 1] if trace.n else sc.start_cMo
+            if trace.n < len(trace.EN):
+                trace.observed(last_step.index, end)
+                trace.open = False
+        n = trace.n
+        final_cMo = trace.CM[n - 1] if n else sc.start_cMo
+        final_en = trace.last_norm()
+        if status in ("lost", "error") and not np.isfinite(final_cMo).all():
+            status, message = "diverged", nonfinite_message("the camera pose", max(n - 1, 0))
+        vt = self.vt
+        if (
+            status == "max_iterations" and vt is not None and last_step.kind == "visual" and final_en is not None
+            and vt.error_sq_below is not None and final_en**2 < vt.error_sq_below
+        ):  # fmt: skip
+            status = "converged"
+        task = None if vt is None else vt.task
+        summary: dict[str, Any] = summary_head(sc, plant, status, message, self.sent) | {
+            "converged_at": self.converged_at,
+            "final_error_norm": final_en,
+            "final_cMo": pose_dict(final_cMo),
+            "wall_time": wall,
+            "seconds_per_iteration": wall / max(n, 1),
+            "interaction": None if task is None else task.mode,
+            "lambda": sc.lam if task is None else task.lam,
+            "dt": sc.dt if task is None else task.dt,
+            "seed": sc.seed,
+            "features": sc.features.labels,
+            "limits": None
+            if task is None or task.limits is None
+            else {"mode": task.limits.mode, "max": task.limits.vmax.tolist(), "hits": int(task.limits.hits)},
+            "plant": {"limited_steps": int(self.plant_limited), "terms_source": self.terms_source},
+            "feedforward": None if sc.feedforward is None else sc.feedforward.filter,
+        }
+        if self.phased:
+            for e in self.entries:
+                e.setdefault("periods", 0)
+            summary["phases"] = self.entries
+        if final_en is None:
+            summary["missing"] = {"final_error_norm": f"no observation was made ({status}: {message})"}
+        plant_summary(plant, summary["plant"])
+        if summary["plant"].get("extraction_error") is not None:
+            # measured (image) vs exact features of the same frames: median and max per feature type
+            summary["extraction_error"] = summary["plant"]["extraction_error"]
+        result = RunResult(
+            summary, sc.features.labels, np.arange(n), np.arange(n) * sc.dt, trace.E[:n], trace.EN[:n],
+            trace.TS[:n], trace.CM[:n], trace.LIM[:n],
+            phase=trace.PH[:n] if self.phased else None,
+            phase_names=[s.name for s in self.steps] if self.phased else None,
+        )  # fmt: skip
+        if bug is not None:
+            bug.partial_result = result  # type: ignore[attr-defined]
+            raise bug
+        return result
