@@ -57,7 +57,7 @@ def test_each_row_is_the_single_run_with_those_parameters(tmp_path):
     assert table["run"] == list(range(10)) and summary["runs"] == 10
     for i in (1, 8, 9):
         sc = load_scenario("rigid", {"task.interaction": table["interaction"][i]})
-        sc.start_cMo = start_pose(sc.desired_cMo, roll_deg=table["roll_deg"][i])
+        sc = sc.replace(start_cMo=start_pose(sc.desired_cMo, roll_deg=table["roll_deg"][i]))
         r = run(sc, plant=make_plant(sc, ideal=True), task=make_task(sc))
         assert (table["status"][i], table["iterations"][i]) == (r.status, r.summary["iterations"])
         assert table["final_error_norm"][i] == pytest.approx(r.summary["final_error_norm"], rel=1e-9)

@@ -5,10 +5,10 @@
 always writes what it has: ``summary.json``, ``trace.csv`` (whole periods) and the recording (written to a
 temporary file in its folder and renamed when finished, so a ``.rrd`` is whole or absent).
 
-Exit status: 0 when the run ends ``converged`` or ``max_iterations``; 1 when it ends ``lost``, ``diverged`` or
-``error``; 130 / 143 after SIGINT / SIGTERM (status ``interrupted``); 2 for bad input (raised as
-:class:`vservo_sim.errors.InputError` and printed by the CLI). A bug still shows its traceback, after the
-outputs of the run so far are written.
+Exit status: 0 when the run ends ``converged``, ``max_iterations`` or ``completed``; 1 when it ends ``lost``,
+``diverged``, ``timeout``, a plant stop or ``error`` (:data:`EXIT_CODES`); 130 / 143 after SIGINT / SIGTERM
+(status ``interrupted``); 2 for bad input (raised as :class:`vservo_sim.errors.InputError` and printed by the
+CLI). A bug still shows its traceback, after the outputs of the run so far are written.
 """
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ from .outputs import OutputLock, check_file_path, check_out_dir, remove_stale, w
 
 __all__ = ["EXIT_CODES", "cmd_run", "cmd_list", "cmd_schema", "summary_table"]
 
-#: run status -> exit status of ``vservo-sim run`` (``interrupted`` exits 128 + the signal's number; the plant
-#: stops joint_limit, singular, collision and slip exit 1).
-EXIT_CODES = {"converged": 0, "max_iterations": 0, "completed": 0, "lost": 1, "diverged": 1, "error": 1}
+#: run status -> exit status of ``vservo-sim run``, for every status but ``interrupted`` (which exits 128 + the
+#: signal's number): 0 for a run that ended as its scenario says, 1 for one that did not.
+EXIT_CODES = {"converged": 0, "max_iterations": 0, "completed": 0, "lost": 1, "diverged": 1, "timeout": 1, "error": 1}
 EXIT_CODES |= dict.fromkeys(PLANT_STOPS, 1)
 
 

@@ -1,5 +1,5 @@
-"""What a run produces (:class:`RunResult`: the trace and the summary), its statuses, and the pieces the
-single-task loop (:mod:`vservo_sim.loop.runner`) and the phased one (:mod:`vservo_sim.loop.phases`) share."""
+"""What a run produces (:class:`RunResult`: the trace and the summary), its statuses, and the pieces of a
+summary (:mod:`vservo_sim.loop.runner` builds it)."""
 
 from __future__ import annotations
 
@@ -25,8 +25,11 @@ RUN_ERRORS = (
 
 #: Plant stops that are run statuses of their own (anything else a plant reports is ``error``).
 PLANT_STOPS = ("joint_limit", "singular", "collision", "slip")
-#: Every status a run can end with (``completed``: every phase of a phased run ended as it should).
-STATUSES = ("converged", "max_iterations", "completed", "lost", "diverged", *PLANT_STOPS, "error", "interrupted")
+#: Every status a run can end with (``completed``: its last phase ran its duration, or its joint move arrived;
+#: ``timeout``: a joint move had not arrived after its ``max_duration``).
+STATUSES = (
+    "converged", "max_iterations", "completed", "lost", "diverged", *PLANT_STOPS, "timeout", "error", "interrupted",
+)  # fmt: skip
 
 
 @dataclass

@@ -61,7 +61,7 @@ class ScenarioError(InputError):
     """A scenario file is missing, unreadable or invalid; the message names the file and the key."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class VisualPhaseSpec:
     """A visual phase, built: its features and, unless its desired value is ``"start"``, ``s_d`` and ``L_d``."""
 
@@ -86,7 +86,7 @@ class VisualPhaseSpec:
         return _allowed(self.fixed)
 
 
-@dataclass
+@dataclass(frozen=True)
 class JointsPhaseSpec:
     """A joint-space move (the schema's :class:`~vservo_sim.scenario.schema.JointsPhase`)."""
 
@@ -101,13 +101,16 @@ def _allowed(fixed: tuple[str, ...]) -> np.ndarray | None:
     return np.eye(6)[:, [i for i, n in enumerate(DOF_NAMES) if n not in fixed]]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario: the file's typed sections (``spec``) and what is built from them.
 
     A scenario with ``[[phases]]`` has them in ``phases``; then ``targets`` and ``features`` stack every visual
     phase's (for the recording), ``plant_features`` are the first visual phase's, and there is no single
     ``s_d`` / ``L_d``.
+
+    A value: frozen (a field assigned raises ``dataclasses.FrozenInstanceError``), and a run does not write to it;
+    :meth:`replace` makes a changed copy.
     """
 
     name: str

@@ -86,8 +86,8 @@ def run_rendered(
         if any(p in params for p in POSE_PARAMS):
             if sc.desired_cMo is None:
                 raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
-            sc.start_cMo = start_pose(sc.desired_cMo, *(params.get(p, [d] * len(run_ids))[i]
-                                                         for p, d in zip(POSE_PARAMS, _POSE_DEFAULTS)))
+            sc = sc.replace(start_cMo=start_pose(sc.desired_cMo, *(params.get(p, [d] * len(run_ids))[i]
+                                                                    for p, d in zip(POSE_PARAMS, _POSE_DEFAULTS))))
         try:
             r = run(sc, max_iterations=max_iterations)
         except ValueError as exc:  # the plant cannot start there (an IK or model error): that run's row says why
