@@ -217,3 +217,19 @@ def test_a_plant_stop_is_a_run_status_of_its_own(monkeypatch):
     from vservo_sim.app.commands import EXIT_CODES
 
     assert EXIT_CODES["collision"] == EXIT_CODES["slip"] == EXIT_CODES["joint_limit"] == 1
+
+
+def test_a_joint_move_that_times_out_ends_the_run_timeout_with_its_outputs(tmp_path):
+    """The half turn given 0.2 s (it needs about 3 s): status timeout, exit 1, summary and trace written, the
+    phase saying how far the arm still is; the corner phase never starts."""
+    p = phased(tmp_path, {"stop = { duration = 5.5 }": "stop = { duration = 0.2 }",
+                          "max_duration = 8.0": "max_duration = 0.2",
+                          'base = "wheels"': 'base = "kinematic"', 'features = "rendered"': 'features = "exact"'})
+    out = tmp_path / "o"
+    assert cli.main(["run", str(p), "--quiet", "--out", str(out)]) == 1
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "timeout" and s["message"].startswith("phase half_turn: the arm is")
+    assert [ph["status"] for ph in s["phases"]] == ["completed", "timeout"]
+    assert s["phases"][1]["periods"] == 5 and s["phases"][1]["joint_error_rad"] > 2e-3
+    rows = (out / "trace.csv").read_text().strip().splitlines()
+    assert len(rows) == s["iterations"] + 2 and rows[-1].endswith(",half_turn")
