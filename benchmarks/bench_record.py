@@ -49,7 +49,9 @@ from vservo_sim.geometry import inverse, pose
 from vservo_sim.loop import runner
 from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.record import Recorder
+from vservo_sim.scenario.plants import make_plant
 from vservo_sim.scenario.scenario import load_scenario
+from vservo_sim.scenario.task import make_task
 
 K = Intrinsics.from_fovy(60.0, 640, 480)
 LINKS = ("base", "shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "camera")
@@ -149,7 +151,7 @@ def long_run(iterations: int, window: int, rrd: Path | None) -> dict:
     """One ideal cylinder run of ``iterations`` iterations, recorded to ``rrd`` (or not, when None): wall and
     CPU seconds per step over the first and the last ``window`` iterations, the close time and the file size."""
     sc = load_scenario("cylinder", {"task.stop.at_convergence": False})
-    plant, task = runner.make_plant(sc, ideal=True), runner.make_task(sc)
+    plant, task = make_plant(sc, ideal=True), make_task(sc)
     rec = None
     child0 = _children_cpu()
     if rrd is not None:

@@ -61,9 +61,9 @@ class Period:
 
 
 def _plant_stop(p: Period, info: StepInfo) -> None:
-    if info.status != "ok":
-        p.end = info.status if info.status in PLANT_STOPS else "error"
-        p.message = f"plant: {info.status}: {info.message}"
+    """A plant that reports a stop ends the phase: a status of its own (:data:`PLANT_STOPS`) or ``error``."""
+    p.end = info.status if info.status in PLANT_STOPS else "error"
+    p.message = f"plant: {info.status}: {info.message}"
 
 
 def visual_period(
@@ -104,14 +104,15 @@ def visual_period(
             raise TaskError(f"interaction {task.mode!r} needs 3D terms, and the plant supplies none")
         L_c = vt.features.interaction_from(obs.s, obs.terms)
     T = task.step(e_s, L_c)
-    if not np.isfinite(T).all():
+    if not math.isfinite(sum(T.tolist())):  # inf or NaN in any component (cheaper than np.isfinite on 6 values)
         p.end, p.message = "diverged", nonfinite_message("the twist T_S", it)
         return p
     p.T, p.limited = T, task.limited
     info = plant.apply(T)
     task.commit(info.T_S_applied)
     p.info = info
-    _plant_stop(p, info)
+    if info.status != "ok":
+        _plant_stop(p, info)
     return p
 
 
@@ -131,5 +132,6 @@ def joint_period(plant, target: np.ndarray, max_speed: float, tolerance: float, 
         p.wMc, p.links = plant.wMc, plant.link_poses()
     info = plant.apply_joint_velocity(rate)
     p.T, p.limited, p.info = info.T_S_applied, bool(info.limited), info
-    _plant_stop(p, info)
+    if info.status != "ok":
+        _plant_stop(p, info)
     return p

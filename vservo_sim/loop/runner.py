@@ -164,9 +164,10 @@ class _Loop:
         positions = [inverse(plant.cMo_true)[:3, 3]] if self.phased else None
         norms: list[float] = []
         record, on_frame, sl, progress = rec is not None, self.on_frame, step.sl, self.progress
+        budget, cap = step.budget, self.cap
         k = 0
         while True:
-            send = self._send(k, step)
+            send = k < budget and (cap is None or self.sent < cap)
             if not send and not last and k >= step.budget:  # the phase ran its course: the next one observes
                 entry["status"] = step.budget_status
                 break

@@ -18,8 +18,8 @@ class Trace:
     """Preallocated rows (at most ``cap``) over ``k`` feature components."""
 
     def __init__(self, cap: int, k: int) -> None:
-        self.E = np.full((cap, k), np.nan)
-        self.EN = np.full(cap, np.nan)
+        self.E = np.empty((cap, k))  # each row written whole when it is added: pages are touched as the run goes
+        self.EN = np.empty(cap)
         self.TS = np.zeros((cap, 6))
         self.CM = np.empty((cap, 4, 4))
         self.LIM = np.zeros(cap, dtype=bool)
@@ -32,9 +32,12 @@ class Trace:
         """A new row: the pose (and the error) of an observation, or of a period without one; its index."""
         i = self.n
         self.CM[i], self.PH[i] = cMo, phase
-        if sl is not None:
-            self.E[i, sl], self.EN[i] = e, en
-        self.OBS[i] = sl is not None
+        if sl is None:
+            self.E[i], self.EN[i], self.OBS[i] = np.nan, np.nan, False
+        else:
+            if sl.stop - sl.start != self.E.shape[1]:
+                self.E[i] = np.nan
+            self.E[i, sl], self.EN[i], self.OBS[i] = e, en, True
         self.n += 1
         self.open = True
         return i
@@ -49,8 +52,6 @@ class Trace:
         """Remove the last row if it has no twist (its phase ended there, and the run goes on)."""
         if self.open:
             self.n -= 1
-            self.E[self.n] = np.nan
-            self.EN[self.n] = np.nan
             self.OBS[self.n] = False
             self.open = False
 
