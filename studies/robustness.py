@@ -223,27 +223,29 @@ def run_case(case: Case) -> Outcome:
         plant.close()
     seconds = time.perf_counter() - t0
     s = result.summary
-    E = np.asarray(result.error, dtype=float)
-    true = np.array([fs.error(fs.project(M)) for M in result.cMo])
+    seen = ~np.isnan(result.error_norm)  # the rows of observations (a lost run's end state has none)
+    E, cMos = np.asarray(result.error, dtype=float)[seen], result.cMo[seen]
+    norms, iters = result.error_norm[seen], result.iters[seen]
+    true = np.array([fs.error(fs.project(M)) for M in cMos])
     tail = slice(max(0, 3 * len(E) // 4), len(E)) if len(E) else slice(0, 0)
     rms = lambda A: float(np.sqrt(np.mean(np.sum(A[tail] ** 2, axis=1)))) if len(A) else math.nan  # noqa: E731
     belief = CameraBelief.of(sc.perturbations)
     s_eq = np.concatenate([belief.true_of(f, fs.s_d[sl], K) for f, sl in zip(fs.features, fs.slices, strict=True)])
-    cMo_end = result.cMo[-1] if len(result.cMo) else sc.start_cMo
+    cMo_end = cMos[-1] if len(cMos) else sc.start_cMo
     feature = sc.targets[0]
     sigma = sc.perturbations.noise_px / K.fx
     sig = np.concatenate([f.noise_sigma(fs.s_d[sl], sigma) for f, sl in zip(fs.features, fs.slices, strict=True)])
     threshold = (
         math.sqrt(sc.stop.error_sq_below) if case.mode == "ideal" else RENDERED_RMS_PX / K.fx * math.sqrt(fs.size)
     )
-    conv = np.nonzero(result.error_norm < threshold)[0] if len(E) else []
+    conv = np.nonzero(norms < threshold)[0] if len(E) else []
     return Outcome(
         case=case,
         status=s["status"],
         periods=int(s["iterations"]),
-        converged_at=int(result.iters[conv[0]]) if len(conv) else None,
+        converged_at=int(iters[conv[0]]) if len(conv) else None,
         threshold=threshold,
-        final_error=float(result.error_norm[-1]) if len(E) else math.nan,
+        final_error=float(norms[-1]) if len(E) else math.nan,
         floor=rms(E),
         true_floor=rms(true),
         pose_error=task.pose_error(cMo_end, sc.desired_cMo, feature),

@@ -41,13 +41,18 @@ def assert_batch_equals_single_runs(name, overrides, starts, modes, lams, seeds=
     for i, r in enumerate(singles):
         tr = b.traces[i]
         assert (b.status[i], int(b.iterations[i])) == (r.status, r.summary["iterations"]), f"run {i}"
-        assert len(tr["error"]) == len(r.iters), f"run {i}: trace length"
-        for key, want in (("error", r.error), ("error_norm", r.error_norm), ("T_S", r.T_S), ("cMo", r.cMo)):
+        # the single run's trace ends with the end state; after a lost feature it is a row without an observation,
+        # which the batch's trace does not keep
+        end_only = np.isnan(r.error_norm[-1]) and not r.T_S[-1].any()
+        n = len(r.iters) - 1 if end_only and len(tr["error"]) == len(r.iters) - 1 else len(r.iters)
+        assert len(tr["error"]) == n, f"run {i}: trace length"
+        for key, want in (("error", r.error[:n]), ("error_norm", r.error_norm[:n]), ("T_S", r.T_S[:n]),
+                          ("cMo", r.cMo[:n])):
             scale = max(1.0, float(np.abs(want).max(initial=0.0)))
             np.testing.assert_allclose(tr[key], want, rtol=0, atol=1e-12 * scale, err_msg=f"run {i} {key}")
-        np.testing.assert_array_equal(tr["limited"], r.limited)
+        np.testing.assert_array_equal(tr["limited"], r.limited[:n])
         assert b.final_error_norm[i] == pytest.approx(r.summary["final_error_norm"], abs=1e-12, nan_ok=True)
-        farthest = np.sqrt((r.cMo[:, :3, 3] ** 2).sum(axis=1)).max(initial=0.0)  # as a rendered sweep row
+        farthest = np.sqrt((r.cMo[:n, :3, 3] ** 2).sum(axis=1)).max(initial=0.0)  # as a rendered sweep row
         assert b.max_distance[i] == pytest.approx(farthest, rel=1e-12), f"run {i}: max_distance"
     return b
 
