@@ -13,24 +13,25 @@ PURE = ("geometry", "features", "linkage", "control", "pinhole", "scenario", "lo
 SIMULATORS = ("mujoco", "cv2", "rerun")
 
 
-def _module_name(path: Path) -> str:
-    rel = path.relative_to(PKG.parent).with_suffix("")
+def _module_name(path: Path, root: Path = PKG.parent) -> str:
+    rel = path.relative_to(root).with_suffix("")
     parts = list(rel.parts)
     if parts[-1] == "__init__":
         parts.pop()
     return ".".join(parts)
 
 
-def _imports(path: Path) -> tuple[set[str], set[str]]:
-    """(vservo_sim modules, other top-level packages) that ``path`` imports anywhere (lazy imports included)."""
-    name = _module_name(path)
+def _imports(path: Path, root: Path = PKG.parent, top: str = "vservo_sim") -> tuple[set[str], set[str]]:
+    """(modules of package ``top``, other top-level packages) that ``path`` imports anywhere (lazy imports
+    included); a package's ``__init__`` importing its own modules counts like any other import."""
+    name = _module_name(path, root)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     inner, outer = set(), set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             for a in node.names:
-                (inner if a.name.startswith("vservo_sim") else outer).add(a.name.split(".")[0] if not
-                                                                          a.name.startswith("vservo_sim") else a.name)
+                (inner if a.name.startswith(top) else outer).add(a.name.split(".")[0] if not
+                                                                 a.name.startswith(top) else a.name)
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".")
@@ -38,25 +39,28 @@ def _imports(path: Path) -> tuple[set[str], set[str]]:
                 mod = ".".join(base + ([node.module] if node.module else []))
             else:
                 mod = node.module or ""
-            if not mod.startswith("vservo_sim"):
+            if not mod.startswith(top):
                 outer.add(mod.split(".")[0])
                 continue
             for a in node.names:  # `from . import scenario` imports a module, `from .x import f` the module x
                 sub = f"{mod}.{a.name}"
-                inner.add(sub if (PKG.parent / (sub.replace(".", "/") + ".py")).is_file()
-                          or (PKG.parent / sub.replace(".", "/")).is_dir() else mod)
+                inner.add(sub if (root / (sub.replace(".", "/") + ".py")).is_file()
+                          or (root / sub.replace(".", "/")).is_dir() else mod)
     inner.discard(name)
     return inner, outer
 
 
-GRAPH = {_module_name(p): _imports(p) for p in sorted(PKG.rglob("*.py"))}
+def _graph(package: Path) -> dict[str, tuple[set[str], set[str]]]:
+    return {_module_name(p, package.parent): _imports(p, package.parent, package.name)
+            for p in sorted(package.rglob("*.py"))}
 
 
-def _cycles() -> list[list[str]]:
-    edges = {m: {d for d in deps if d in GRAPH} for m, (deps, _) in GRAPH.items()}
-    # a package's __init__ re-exporting its own modules is not a cycle with them
-    for m in edges:
-        edges[m] = {d for d in edges[m] if not d.startswith(m + ".") or not (PKG.parent / m.replace(".", "/")).is_dir()}
+GRAPH = _graph(PKG)
+
+
+def _cycles(graph: dict[str, tuple[set[str], set[str]]] = GRAPH) -> list[list[str]]:
+    """Every import cycle of ``graph``, edges from a package's ``__init__`` to its own modules included."""
+    edges = {m: {d for d in deps if d in graph} for m, (deps, _) in graph.items()}
     out, state, stack = [], {}, []
 
     def visit(m):
@@ -79,6 +83,39 @@ def _cycles() -> list[list[str]]:
 def test_no_import_cycles():
     """No module imports, directly or through others, a module that imports it back."""
     assert _cycles() == []
+
+
+def _fake_package(tmp_path: Path, files: dict[str, str]) -> Path:
+    pkg = tmp_path / "fake"
+    for rel, text in {"__init__.py": "", **files}.items():
+        (pkg / rel).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / rel).write_text(text)
+    return pkg
+
+
+def test_a_cycle_through_a_package_init_is_found(tmp_path):
+    """A cycle that passes through a package's ``__init__`` (its re-export of its own module, as
+    record/__init__ -> record.replay -> report/__init__ -> report.write -> record.replay once was) is found."""
+    pkg = _fake_package(tmp_path, {
+        "low/__init__.py": "from .reader import read\n",
+        "low/reader.py": "def read():\n    from ..high import render\n    return render\n",
+        "high/__init__.py": "from .draw import render\n",
+        "high/draw.py": "from ..low.reader import read\n\ndef render():\n    return read\n",
+    })  # fmt: skip
+    cycles = _cycles(_graph(pkg))
+    assert cycles and {"fake.high", "fake.high.draw", "fake.low.reader"} <= set(cycles[0])
+
+
+def test_a_package_init_importing_its_modules_alone_is_no_cycle(tmp_path):
+    """The same packages without the lazy import back: no cycle (the test does not just fail on any
+    ``__init__``)."""
+    pkg = _fake_package(tmp_path, {
+        "low/__init__.py": "from .reader import read\n",
+        "low/reader.py": "def read():\n    return 1\n",
+        "high/__init__.py": "from .draw import render\n",
+        "high/draw.py": "from ..low.reader import read\n\ndef render():\n    return read\n",
+    })  # fmt: skip
+    assert _cycles(_graph(pkg)) == []
 
 
 @pytest.mark.parametrize("module", PURE)

@@ -214,6 +214,6 @@ def test_a_plant_stop_is_a_run_status_of_its_own(monkeypatch):
     monkeypatch.setattr(IdealPlant, "apply", colliding)
     r = run(load_scenario("rigid"))
     assert r.status == "collision" and "wall_a" in r.summary["message"] and r.summary["iterations"] == 1
-    from vservo_sim.app.commands import EXIT_CODES
+    from vservo_sim.app.commands.run import EXIT_CODES
 
     assert EXIT_CODES["collision"] == EXIT_CODES["slip"] == EXIT_CODES["joint_limit"] == 1

@@ -13,6 +13,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from test_record_close import iterations
 
+from vservo_sim.app.commands.replay import cmd_replay
 from vservo_sim.errors import UserError
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.circle import Circle
@@ -22,7 +23,7 @@ from vservo_sim.features.segment import Segment
 from vservo_sim.geometry import inverse, pose
 from vservo_sim.pinhole.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
 from vservo_sim.pinhole.intrinsics import Intrinsics
-from vservo_sim.record import DEFAULT_INTRINSICS, TWIST_LABELS, Recorder, RecordingError, cmd_replay, summarize
+from vservo_sim.record import DEFAULT_INTRINSICS, TWIST_LABELS, Recorder, RecordingError, summarize
 from vservo_sim.record import writer as record_writer
 from vservo_sim.record.sinks import ThreadSink
 

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from test_record_close import iterations, kill_recording_process
 
-from vservo_sim.app import cli, commands
+from vservo_sim.app import cli
+from vservo_sim.app.commands import run as commands
 from vservo_sim.scenario.scenario import SCENARIO_DIR
 
 ENV = {**os.environ, "CI": "true", "MUJOCO_GL": "egl", "PYTHONWARNINGS": "ignore"}
@@ -403,7 +404,7 @@ def test_a_recording_that_fails_at_close_is_one_line_exit_2_and_the_other_output
     """The recording process gone when the run closes its recording: exit 2, one line naming --rrd and how
     the recording ended; the summary and trace are written, and the recording is kept where it stopped."""
 
-    from vservo_sim.app import commands
+    from vservo_sim.app.commands import run as commands
 
     make = commands._recorder
 

@@ -1,7 +1,9 @@
 """The ``vservo-sim`` command: ``run``, ``list``, ``schema``, ``linkage``, ``replay``, ``sweep``.
 
-Each subcommand's work lives in its own module; this file parses arguments and maps the library's errors to
-exit statuses: :class:`vservo_sim.errors.InputError` (bad input: a scenario file, a name, a path) prints one
+Each subcommand's work lives in its own module (:mod:`vservo_sim.app.commands`, and
+:mod:`vservo_sim.sweep.command`); this file parses arguments and maps the library's errors to exit statuses:
+:class:`vservo_sim.errors.OutputWriteError` (an output lost after the run ran: a full disk) prints one line
+and exits 1; :class:`vservo_sim.errors.InputError` (bad input: a scenario file, a name, a path) prints one
 line naming the problem and exits 2. Anything else is a bug and shows its traceback.
 """
 
@@ -12,7 +14,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from ..errors import InputError
+from ..errors import InputError, OutputWriteError
 
 __all__ = ["main"]
 
@@ -31,6 +33,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario")
     r.add_argument("--ideal", action="store_true", help="free-flying camera with exact features (ground truth)")
     r.add_argument("--out", metavar="DIR", help="write summary.json and trace.csv here")
+    r.add_argument("--overwrite", action="store_true", help="replace an earlier run's outputs in --out")
     r.add_argument("--rrd", metavar="FILE", help="record the run to this Rerun file (.rrd)")
     r.add_argument("--report", metavar="DIR", help="write figure.png (the paper's Fig. 6) and summary.json here")
     r.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
@@ -71,21 +74,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     configure()  # MUJOCO_GL=egl (before MuJoCo is imported), one OpenCV thread
     try:
         if args.command == "run":
-            from .commands import cmd_run
+            from .commands.run import cmd_run
 
             return cmd_run(args)
         if args.command == "list":
-            from .commands import cmd_list
+            from .commands.list import cmd_list
 
             return cmd_list(args)
         if args.command == "schema":
-            from .commands import cmd_schema
+            from .commands.schema import cmd_schema
 
             return cmd_schema(args)
         if args.command == "linkage":
             if args.what is None and not args.examples:
                 parser.error("linkage: give a scenario or an example name, or --examples")
-            from .linkage_report import cmd_linkage
+            from .commands.linkage import cmd_linkage
 
             return cmd_linkage(args)
         if args.command == "sweep":
@@ -93,9 +96,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return cmd_sweep(args)
         if args.command == "replay":
-            from ..record import cmd_replay
+            from .commands.replay import cmd_replay
 
             return cmd_replay(args)
+    except OutputWriteError as exc:  # the run ran; what it could not write is named
+        print(f"vservo-sim: {exc}", file=sys.stderr)
+        return 1
     except InputError as exc:
         print(f"vservo-sim: {exc}", file=sys.stderr)
         return 2

@@ -1,116 +1,110 @@
 """A run's files: checked before the first iteration, locked against a second run, written atomically.
 
-- :func:`check_out_dir` / :func:`check_file_path` refuse, before anything runs, an empty argument, a file where
-  a folder is expected (or the reverse) and a place that cannot be written (they try it).
+- :class:`RunOutputs` checks ``--out``, ``--rrd`` and ``--report`` before anything runs, changing nothing on
+  disk: a refused run leaves every folder as it was. A folder that holds an earlier run's ``summary.json`` or
+  ``trace.csv`` is refused unless ``overwrite`` (``run --overwrite``); a link, folder or FIFO where a file of
+  ours should be is refused (:func:`vservo_sim.files.check_slot`).
 - :class:`OutputLock` holds ``DIR/.vservo-sim.lock`` (``fcntl.flock``) for the whole run: a second run given
   the same folder refuses at once, naming the first one's process id. The lock file stays (deleting it would
-  let two runs hold "the" lock at once); it holds the owner's pid.
+  let two runs hold "the" lock at once); it holds the owner's pid. It is opened without following a link.
 - :func:`write_outputs` writes ``summary.json`` and ``trace.csv`` through a temporary file and a rename, each
-  whole or absent; the stale pair of a previous run is removed when the lock is taken, so a folder never holds
-  one run's summary beside another's trace.
-- ``summary.json`` is strict JSON (:func:`strict_json`): a number that is missing or not finite is ``null``,
-  and ``summary["missing"][key]`` says why.
+  whole or absent (:func:`vservo_sim.files.atomic_write`); the summary is written even when the trace cannot
+  be. The pair of a previous run is removed when the lock is taken, so a folder never holds one run's summary
+  beside another's trace.
+- ``summary.json`` is strict JSON (:func:`vservo_sim.files.json_text`): a number that is missing or not finite
+  is ``null``, and ``summary["missing"][key]`` says why.
+- The recording is written to a temporary file in its folder and renamed onto ``--rrd`` only when it was
+  finished: a recording cut short (a full disk) is removed, and the previous file stays.
 """
 
 from __future__ import annotations
 
 import csv
+import errno
 import fcntl
-import json
 import math
 import os
-import tempfile
+import stat
 from pathlib import Path
 from typing import Any
 
-from ..errors import OutputPathError, OutputWriteError
+from ..errors import OutputPathError, OutputWriteError, RecordingError
+from ..files import (
+    FIGURE_FILE,
+    LOCK_FILE,
+    SUMMARY_FILE,
+    TRACE_FILE,
+    atomic_write,
+    check_file_path,
+    check_out_dir,
+    check_slot,
+    json_text,
+    make_out_dir,
+    open_new,
+    temporary_beside,
+    write_text,
+)
 from ..geometry import DOF_NAMES
 from ..loop.runner import RunResult
 
-__all__ = [
-    "SUMMARY",
-    "TRACE",
-    "check_out_dir",
-    "check_file_path",
-    "OutputLock",
-    "write_outputs",
-    "write_json",
-    "strict_json",
-]
-
-SUMMARY, TRACE, LOCK = "summary.json", "trace.csv", ".vservo-sim.lock"
-
-
-def _probe_writable(folder: Path, what: str) -> None:
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".vservo-sim-probe-", dir=folder)
-    except OSError as exc:
-        raise OutputPathError(f"{what}: {folder} is not writable ({exc.strerror or exc})") from exc
-    os.close(fd)
-    os.unlink(probe)
-
-
-def check_out_dir(out: str | os.PathLike, what: str = "--out") -> Path:
-    """The folder ``out``, created and known writable.
-
-    Raises:
-        OutputPathError: empty, a file, under a file, or not writable (the message names ``what``).
-    """
-    if not str(out).strip():
-        raise OutputPathError(f"{what}: expected a folder, got an empty path")
-    path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise OutputPathError(f"{what}: {path} exists and is not a folder")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputPathError(f"{what}: cannot create the folder {path} ({exc.strerror or exc})") from exc
-    _probe_writable(path, what)
-    return path
-
-
-def check_file_path(file: str | os.PathLike, what: str, suffix: str | None = None) -> Path:
-    """A file path whose folder exists (created) and is writable; the file itself may not be a folder.
-
-    Raises:
-        OutputPathError: empty, a folder, a folder part that is a file, not writable, or the wrong suffix.
-    """
-    if not str(file).strip():
-        raise OutputPathError(f"{what}: expected a file path, got an empty path")
-    path = Path(file)
-    if path.is_dir() or str(file).endswith(os.sep):
-        raise OutputPathError(f"{what}: {path} is a folder; give a file path (e.g. {path / ('run' + (suffix or ''))})")
-    if suffix is not None and path.suffix != suffix:
-        raise OutputPathError(f"{what}: expected a {suffix} file, got {path}")
-    check_out_dir(path.parent if str(path.parent) else Path("."), f"{what} (its folder)")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise OutputPathError(f"{what}: {path} exists and is not writable")
-    return path
+__all__ = ["RunOutputs", "OutputLock", "write_outputs", "write_json", "write_trace", "check_out_dir"]
 
 
 class OutputLock:
     """An exclusive lock on a folder's ``.vservo-sim.lock`` while a run writes there.
 
     Raises:
-        OutputPathError: another process holds it (the message gives its pid).
+        OutputPathError: another process holds it (the message gives its pid), or the lock's place holds a
+            link or anything but a regular file.
     """
 
     def __init__(self, folder: Path, what: str = "--out") -> None:
-        self.path = Path(folder) / LOCK
+        self.path = Path(folder) / LOCK_FILE
         self._fd: int | None = None
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = self._open(self.path, what, os.O_RDWR | os.O_CREAT)
+        self._take(fd, folder, what)
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+
+    @staticmethod
+    def _open(path: Path, what: str, flags: int) -> int:
+        check_slot(path, what)
+        try:
+            fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise OutputPathError(f"{what}: {path} is a symbolic link; vservo-sim never writes through one: "
+                                      "remove it") from exc
+            raise OutputPathError(f"{what}: cannot open the lock {path} ({exc.strerror or exc})") from exc
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            check_slot(path, what)
+            raise OutputPathError(f"{what}: {path} is not a regular file: remove it")
+        return fd
+
+    @staticmethod
+    def _take(fd: int, folder: Path, what: str) -> None:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            owner = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            owner = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
             os.close(fd)
             raise OutputPathError(
                 f"{what}: {folder} is in use by another vservo-sim run (pid {owner}); wait for it or choose "
                 "another folder"
             ) from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
-        self._fd = fd
+
+    @classmethod
+    def check(cls, folder: Path, what: str = "--out") -> None:
+        """Refuse at once a folder another run holds, without creating anything (the lock is taken later)."""
+        path = Path(folder) / LOCK_FILE
+        check_slot(path, what)
+        if not path.is_file():
+            return
+        fd = cls._open(path, what, os.O_RDONLY)
+        cls._take(fd, folder, what)
+        os.close(fd)
 
     def release(self) -> None:
         if self._fd is not None:
@@ -127,70 +121,21 @@ class OutputLock:
 
 def remove_stale(folder: Path) -> None:
     """Remove a previous run's summary and trace (called with the lock held, before the run starts)."""
-    for name in (SUMMARY, TRACE):
+    for name in (SUMMARY_FILE, TRACE_FILE):
         try:
             (folder / name).unlink()
         except FileNotFoundError:
             pass
 
 
-def strict_json(obj: Any, missing: dict[str, str] | None = None, path: str = "") -> Any:
-    """``obj`` with every non-finite float replaced by ``None``; ``missing[path] = why`` for each one."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        if missing is not None:
-            missing.setdefault(path, f"not a finite number ({obj})")
-        return None
-    if isinstance(obj, dict):
-        return {k: strict_json(v, missing, f"{path}.{k}" if path else str(k)) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [strict_json(v, missing, f"{path}[{i}]") for i, v in enumerate(obj)]
-    if hasattr(obj, "item") and callable(obj.item) and getattr(obj, "ndim", 1) == 0:  # numpy scalars
-        return strict_json(obj.item(), missing, path)
-    return obj
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _atomic_write(path: Path, write) -> None:
-    """``write(fh)`` into a temporary file beside ``path``, then renamed onto it: ``path`` is either its old
-    self or whole. An OSError (a full disk) is an :class:`OutputWriteError` naming ``path``."""
-    try:
-        _write_then_rename(path, write)
-    except OSError as exc:
-        raise OutputWriteError(f"cannot write {path}: {exc.strerror or exc}") from exc
-
-
-def _write_then_rename(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would make the outputs private
-        with os.fdopen(fd, "w", newline="") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def write_json(summary: dict[str, Any], path: str | os.PathLike) -> Path:
     """Write ``summary`` as strict JSON, atomically; non-finite numbers become null, explained in ``missing``."""
     path = Path(path)
-    missing = dict(summary.get("missing") or {})
-    clean = strict_json({k: v for k, v in summary.items() if k != "missing"}, missing)
-    if missing:
-        clean["missing"] = missing
-    text = json.dumps(clean, indent=2, allow_nan=False) + "\n"
-    _atomic_write(path, lambda fh: fh.write(text))
-    return path
+    try:
+        text = json_text(summary, explain_missing=True) + "\n"
+    except TypeError as exc:
+        raise OutputWriteError(f"cannot write {path}: {exc}") from exc
+    return write_text(path, text)
 
 
 def write_trace(result: RunResult, path: Path) -> Path:
@@ -208,7 +153,11 @@ def write_trace(result: RunResult, path: Path) -> Path:
         x = float(x)
         return repr(x) if math.isfinite(x) else ""
 
-    def write(fh) -> None:
+    def write(tmp: Path) -> None:
+        with open_new(tmp, "w", newline="") as fh:
+            fill(fh)
+
+    def fill(fh) -> None:
         w = csv.writer(fh)
         w.writerow(header)
         for i in range(len(result.iters)):
@@ -222,14 +171,128 @@ def write_trace(result: RunResult, path: Path) -> Path:
                 row.append(result.phase_names[int(result.phase[i])])
             w.writerow(row)
 
-    _atomic_write(path, write)
-    return path
+    return atomic_write(path, write)
 
 
 def write_outputs(result: RunResult, out: str | os.PathLike) -> tuple[Path, Path]:
-    """Write ``summary.json`` and ``trace.csv`` into ``out`` (created), each atomically; the trace first, so a
-    summary is never beside an older trace."""
-    out = check_out_dir(out)
-    tr = write_trace(result, out / TRACE)
-    js = write_json(result.summary, out / SUMMARY)
-    return js, tr
+    """Write ``summary.json`` and ``trace.csv`` into ``out`` (created), each atomically; the summary even when
+    the trace cannot be written.
+
+    Raises:
+        OutputWriteError: one of them could not be written (the message names each one and why).
+    """
+    out = make_out_dir(Path(out))
+    failed = []
+    for write, path in ((write_trace, out / TRACE_FILE), (write_json, out / SUMMARY_FILE)):
+        try:
+            write(result if write is write_trace else result.summary, path)
+        except OutputWriteError as exc:
+            failed.append(str(exc))
+    if failed:
+        raise OutputWriteError("; ".join(failed))
+    return out / SUMMARY_FILE, out / TRACE_FILE
+
+
+class RunOutputs:
+    """Where a run writes: checked before it starts (nothing changes on disk until :meth:`begin`), locked while
+    it runs, written whole by :meth:`finish`.
+
+    Raises:
+        OutputPathError: a bad path (see :func:`~vservo_sim.files.check_out_dir`), a link or anything but a
+            regular file where a file of ours goes, another run's lock, or (without ``overwrite``) an ``--out``
+            that holds an earlier run's outputs.
+    """
+
+    def __init__(self, out: str | None, rrd: str | None, report: str | None = None, *, overwrite: bool = False):
+        self.out = None if out is None else check_out_dir(out, "--out", create=False)
+        if self.out is not None:
+            for name in (LOCK_FILE, SUMMARY_FILE, TRACE_FILE):
+                check_slot(self.out / name, "--out")
+            OutputLock.check(self.out, "--out")
+            earlier = [n for n in (SUMMARY_FILE, TRACE_FILE) if (self.out / n).exists()]
+            if earlier and not overwrite:
+                raise OutputPathError(
+                    f"--out: {self.out} holds the outputs of an earlier run ({', '.join(earlier)}); give "
+                    "--overwrite to replace them, or choose another folder"
+                )
+        self.report = None if report is None else check_out_dir(report, "--report", create=False)
+        if self.report is not None:
+            for name in (SUMMARY_FILE, FIGURE_FILE):
+                check_slot(self.report / name, "--report")
+        if rrd is None and self.report is not None:  # the report is drawn from a recording: keep it beside
+            rrd = str(self.report / "run.rrd")
+        self.rrd = None if rrd is None else check_file_path(rrd, "--rrd", suffix=".rrd", create=False)
+        self.lock: OutputLock | None = None
+        self.rrd_tmp: Path | None = None
+
+    def begin(self) -> None:
+        """The run will start: create the folders, take the lock, drop a previous run's summary and trace, open
+        the recording's temporary file."""
+        if self.out is not None:
+            make_out_dir(self.out, "--out")
+            self.lock = OutputLock(self.out, "--out")
+            remove_stale(self.out)
+        if self.report is not None:
+            make_out_dir(self.report, "--report")
+        if self.rrd is not None:
+            make_out_dir(self.rrd.parent, "--rrd (its folder)")
+            try:
+                self.rrd_tmp = temporary_beside(self.rrd, ".rrd.part")
+            except OSError as exc:
+                raise OutputPathError(f"--rrd: cannot write in {self.rrd.parent} ({exc.strerror or exc})") from exc
+
+    def _close_recording(self, result: RunResult | None, recorder) -> str | None:
+        """Close the recording with the run's summary and rename it into place when it is whole; else remove
+        it (the previous file stays). Returns what went wrong, or None."""
+        if recorder is None:
+            if self.rrd_tmp is not None:
+                self.rrd_tmp.unlink(missing_ok=True)
+            return None
+        try:
+            recorder.close(None if result is None else result.summary)
+        except RecordingError as exc:  # a recording that failed is cut: never put in place
+            self.rrd_tmp.unlink(missing_ok=True)
+            kept = "the previous file is kept" if os.path.lexists(self.rrd) else "no recording was written"
+            return f"--rrd: {self.rrd}: the recording of this run is lost ({exc}); {kept}"
+        try:
+            check_slot(self.rrd, "--rrd", OutputWriteError)
+            os.replace(self.rrd_tmp, self.rrd)
+        except (OSError, OutputWriteError) as exc:
+            self.rrd_tmp.unlink(missing_ok=True)
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            return f"--rrd: cannot write {self.rrd}: {why}"
+        return None
+
+    def finish(self, result: RunResult | None, recorder) -> None:
+        """Close the recording (renamed into place when whole), write the summary and trace, release the lock,
+        and draw the report from the finished recording.
+
+        Raises:
+            OutputWriteError: an output could not be written; the others were (the message names each one lost).
+        """
+        failed = []
+        try:
+            lost = self._close_recording(result, recorder)
+            if lost is not None:
+                failed.append(lost)
+        finally:
+            try:
+                if result is not None and self.out is not None:
+                    write_outputs(result, self.out)
+            except OutputWriteError as exc:
+                failed.append(str(exc))
+            finally:
+                if self.lock is not None:
+                    self.lock.release()
+        if result is not None and recorder is not None and self.report is not None:
+            if failed and failed[0].startswith("--rrd"):
+                failed.append(f"--report: not drawn, the recording it is drawn from is lost: {self.report}")
+            else:
+                from ..report import write_report
+
+                try:
+                    write_report(self.rrd, self.report)
+                except OutputWriteError as exc:
+                    failed.append(f"--report: {exc}")
+        if failed:
+            raise OutputWriteError("; ".join(failed))

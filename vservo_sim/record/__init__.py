@@ -1,4 +1,4 @@
-"""Rerun recording of a run, laid out like the paper's Figure 6, and the ``vservo-sim replay`` command.
+"""Rerun recording of a run, laid out like the paper's Figure 6, and reading it back.
 
 A recording (one ``.rrd`` file, written offline) holds, on the timelines ``iteration`` (sequence) and
 ``time`` (duration):
@@ -59,7 +59,8 @@ Modules: :mod:`.recorder` (the caller side and its batches), :mod:`.sinks` (inli
 :mod:`.items` (what is handed over), :mod:`.writer` (drawings, JPEG, buffered series), :mod:`.columns`
 (buffers as Rerun columns),
 :mod:`.entities` (shared entity paths), :mod:`.metadata` (the ``writer`` and ``summary`` documents),
-:mod:`.layout` (the blueprint), :mod:`.replay` (reading back and ``vservo-sim replay``), :mod:`.errors`.
+:mod:`.layout` (the blueprint), :mod:`.reader` (reading back: what ``vservo-sim replay`` and the report read),
+:mod:`.errors`. The ``replay`` command is :mod:`vservo_sim.app.commands.replay`.
 """
 
 from __future__ import annotations
@@ -67,17 +68,16 @@ from __future__ import annotations
 from .entities import IMAGE, TWIST_LABELS
 from .errors import RecordingError
 from .layout import blueprint
-from .metadata import FORMAT, SUMMARY, WRITER, strict_json
-from .recorder import DEFAULT_INTRINSICS, VIEW_EVERY, WORKERS, Recorder
-from .replay import (
+from .metadata import FORMAT, SUMMARY_ENTITY, WRITER_ENTITY
+from .reader import (
     EntitySummary,
     RecordingSummary,
-    cmd_replay,
     format_summary,
     incomplete_message,
     read_scalars,
     summarize,
 )
+from .recorder import DEFAULT_INTRINSICS, VIEW_EVERY, WORKERS, Recorder
 from .sinks import CLOSE_TIMEOUT, QUEUE_BATCHES
 from .writer import FLUSH_EVERY
 
@@ -90,16 +90,14 @@ __all__ = [
     "format_summary",
     "incomplete_message",
     "read_scalars",
-    "cmd_replay",
     "blueprint",
     "DEFAULT_INTRINSICS",
     "CLOSE_TIMEOUT",
     "VIEW_EVERY",
     "WORKERS",
     "FORMAT",
-    "SUMMARY",
-    "WRITER",
-    "strict_json",
+    "SUMMARY_ENTITY",
+    "WRITER_ENTITY",
     "FLUSH_EVERY",
     "IMAGE",
     "QUEUE_BATCHES",

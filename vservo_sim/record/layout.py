@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from .entities import IMAGE
+from .entities import COND_J, ERROR, ERROR_NORM, EXTRA, IMAGE, MEASUREMENT_ERROR, QDOT, T_S_SERIES, WORLD
 
 
 def blueprint() -> rrb.Blueprint:
@@ -13,19 +13,19 @@ def blueprint() -> rrb.Blueprint:
     velocities, cond(J), the measurement error and any other series."""
     image_view = rrb.Spatial2DView(origin=IMAGE, name="image")
     plots = rrb.Horizontal(
-        rrb.TimeSeriesView(origin="plots/error", name="s - s_d"),
-        rrb.TimeSeriesView(origin="plots/error_norm", name="||s - s_d||"),
+        rrb.TimeSeriesView(origin=ERROR, name="s - s_d"),
+        rrb.TimeSeriesView(origin=ERROR_NORM, name="||s - s_d||"),
         rrb.Tabs(
-            rrb.TimeSeriesView(origin="plots/T_S", name="T_S"),
-            rrb.TimeSeriesView(origin="plots/extra/qdot", name="qdot"),
-            rrb.TimeSeriesView(origin="plots/extra/cond_J", name="cond(J)"),
-            rrb.TimeSeriesView(origin="plots/measurement_error", name="s - s_true"),
+            rrb.TimeSeriesView(origin=T_S_SERIES, name="T_S"),
+            rrb.TimeSeriesView(origin=QDOT, name="qdot"),
+            rrb.TimeSeriesView(origin=COND_J, name="cond(J)"),
+            rrb.TimeSeriesView(origin=MEASUREMENT_ERROR, name="s - s_true"),
             rrb.TimeSeriesView(
-                origin="plots/extra", contents=["+ $origin/**", "- $origin/qdot/**", "- $origin/cond_J"], name="other"
+                origin=EXTRA, contents=["+ $origin/**", "- $origin/qdot/**", "- $origin/cond_J"], name="other"
             ),
         ),
     )
     layout = rrb.Vertical(
-        rrb.Spatial3DView(origin="world", name="scene"), image_view, plots, row_shares=[3.0, 3.0, 2.0]
+        rrb.Spatial3DView(origin=WORLD, name="scene"), image_view, plots, row_shares=[3.0, 3.0, 2.0]
     )
     return rrb.Blueprint(layout, collapse_panels=True)

@@ -9,21 +9,16 @@ a recording holds its summary only when it was closed, so replay can tell a fini
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Mapping
-from pathlib import PurePath
 from typing import Any
 
-import numpy as np
 import rerun as rr
 
+from ..files import json_text
+from .entities import SUMMARY_ENTITY, WRITER_ENTITY
 from .errors import RecordingError
 
-#: Entity of the writer's versions (static JSON).
-WRITER = "writer"
-#: Entity of the run summary given to ``close`` (static JSON).
-SUMMARY = "summary"
+__all__ = ["FORMAT", "SUMMARY_ENTITY", "WRITER_ENTITY", "writer_info", "recording_json", "log_json"]
 #: Version of what this package writes into a recording (entities, their meaning): a reader refuses newer ones.
 FORMAT = 1
 
@@ -36,35 +31,17 @@ def writer_info(labels: list[str] | tuple[str, ...] = ()) -> dict[str, Any]:
     return {"format": FORMAT, "vservo_sim": __version__, "rerun_sdk": rr.__version__, "labels": list(labels)}
 
 
-def _plain(x: Any, where: str) -> Any:
-    """``x`` as plain JSON values: numpy scalars and arrays, tuples and paths converted, NaN and infinities
-    as ``None`` (strict JSON has no such numbers)."""
-    if isinstance(x, Mapping):
-        return {str(k): _plain(v, f"{where}.{k}") for k, v in x.items()}
-    if isinstance(x, list | tuple | np.ndarray):
-        return [_plain(v, f"{where}[{i}]") for i, v in enumerate(x)]
-    if isinstance(x, bool | np.bool_):
-        return bool(x)
-    if isinstance(x, int | np.integer):
-        return int(x)
-    if isinstance(x, float | np.floating):
-        return float(x) if math.isfinite(x) else None
-    if x is None or isinstance(x, str):
-        return x
-    if isinstance(x, PurePath):
-        return str(x)
-    raise RecordingError(f"summary: {where} is a {type(x).__name__}, which has no JSON form")
-
-
-def strict_json(doc: Mapping[str, Any]) -> str:
-    """``doc`` as strict JSON text (no NaN or Infinity), indented.
+def recording_json(doc: Mapping[str, Any]) -> str:
+    """``doc`` as strict JSON text (no NaN or Infinity: they become ``null``), indented
+    (:func:`vservo_sim.files.json_text`).
 
     Raises:
-        RecordingError: a value that has no JSON form (an object, a set).
+        RecordingError: not a mapping, or a value that has no JSON form (an object, a set).
     """
-    if not isinstance(doc, Mapping):
-        raise RecordingError(f"summary: expected a mapping, got a {type(doc).__name__}")
-    return json.dumps(_plain(doc, "summary"), indent=2, allow_nan=False)
+    try:
+        return json_text(doc)
+    except TypeError as exc:
+        raise RecordingError(f"summary: {exc}") from exc
 
 
 def log_json(rec: rr.RecordingStream, entity: str, text: str) -> None:

@@ -17,7 +17,7 @@ from ..geometry import as_matrix
 from ..pinhole.intrinsics import Intrinsics
 from .errors import RecordingError
 from .items import _Batch, _Links, _Phase, _Series, _Step, _View
-from .metadata import strict_json
+from .metadata import recording_json
 from .scene import Opening, open_stream
 from .sinks import InlineSink, Sink, ThreadSink
 
@@ -319,7 +319,7 @@ class Recorder:
         try:
             if summary is not None:
                 try:
-                    text = strict_json(summary)
+                    text = recording_json(summary)
                 except RecordingError as exc:
                     bad_summary = exc
             if self._held is not None:  # the last step's view

@@ -17,9 +17,26 @@ import rerun as rr
 from ..features import Feature, FeatureSet
 from ..pinhole.draw import draw_target, image_border
 from ..pinhole.intrinsics import Intrinsics
-from .entities import AXIS_LENGTH, IMAGE, TWIST_LABELS
+from .entities import (
+    AXIS_LENGTH,
+    BASE_PATH,
+    CAMERA,
+    CAMERA_PATH,
+    CAMERA_START,
+    COND_J,
+    ERROR_NORM,
+    IMAGE,
+    JOINTS,
+    SCENARIO,
+    SKELETON,
+    T_S_SERIES,
+    TARGETS,
+    TWIST_LABELS,
+    WORLD,
+    WRITER_ENTITY,
+)
 from .layout import blueprint
-from .metadata import WRITER, log_json, strict_json, writer_info
+from .metadata import log_json, recording_json, writer_info
 from .writer import _Writer
 
 CURRENT_COLOR = (40, 220, 60)
@@ -65,13 +82,13 @@ def open_stream(o: Opening) -> _Writer:
 
 def _log_static(writer: _Writer, o: Opening) -> None:
     rec, K, features = writer.rec, o.K, o.features
-    log_json(rec, WRITER, strict_json(writer_info(features.labels)))
+    log_json(rec, WRITER_ENTITY, recording_json(writer_info(features.labels)))
     lines = [f"# {o.scenario_name}", "", "features:"] + [f"- {f.describe()}" for f in features.features]
-    rec.log("scenario", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(SCENARIO, rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
+    rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     for k, target in enumerate(o.targets):
         d = draw_target(target, o.wMo)
-        ent = f"world/targets/{k}_{getattr(target, 'kind', 'target') or 'target'}"
+        ent = f"{TARGETS}/{k}_{getattr(target, 'kind', 'target') or 'target'}"
         if d.strips:
             rec.log(f"{ent}/lines", rr.LineStrips3D(d.strips, colors=TARGET_COLOR, radii=0.003), static=True)
         if d.points:
@@ -83,22 +100,22 @@ def _log_static(writer: _Writer, o: Opening) -> None:
         image_plane_distance=o.image_plane_distance,
     )
     rec.log(IMAGE, pinhole, static=True)
-    rec.log("world/camera", rr.TransformAxes3D(AXIS_LENGTH), static=True)
-    rec.log("world/camera_start/image", pinhole, static=True)
+    rec.log(CAMERA, rr.TransformAxes3D(AXIS_LENGTH), static=True)
+    rec.log(f"{CAMERA_START}/image", pinhole, static=True)
     rec.log(f"{IMAGE}/border", rr.LineStrips2D([image_border(K)], colors=(128, 128, 128)), static=True)
     rec.log(f"{IMAGE}/rgb", rr.EncodedImage.from_fields(draw_order=-10.0), static=True)
     for name, (color, radius) in DRAWINGS.items():  # per-step rows carry only the geometry
         ent = f"{IMAGE}/features/{name}"
         rec.log(f"{ent}/lines", rr.LineStrips2D.from_fields(colors=color, radii=radius), static=True)
         rec.log(f"{ent}/points", rr.Points2D.from_fields(colors=color, radii=2.5 * radius), static=True)
-    rec.log("world/camera_path", rr.LineStrips3D.from_fields(colors=PATH_COLOR, radii=0.002), static=True)
-    rec.log("world/robot/skeleton", rr.LineStrips3D.from_fields(colors=ROBOT_COLOR, radii=0.01), static=True)
-    rec.log("world/robot/base_path", rr.LineStrips3D.from_fields(colors=BASE_PATH_COLOR, radii=0.004), static=True)
-    rec.log("world/robot/joints", rr.Points3D.from_fields(radii=0.015), static=True)
+    rec.log(CAMERA_PATH, rr.LineStrips3D.from_fields(colors=PATH_COLOR, radii=0.002), static=True)
+    rec.log(SKELETON, rr.LineStrips3D.from_fields(colors=ROBOT_COLOR, radii=0.01), static=True)
+    rec.log(BASE_PATH, rr.LineStrips3D.from_fields(colors=BASE_PATH_COLOR, radii=0.004), static=True)
+    rec.log(JOINTS, rr.Points3D.from_fields(radii=0.015), static=True)
     for lab, ent, meas in zip(features.labels, writer.error_paths, writer.measurement_paths):
         rec.log(ent, rr.SeriesLines(names=lab), static=True)
         rec.log(meas, rr.SeriesLines(names=lab), static=True)
-    rec.log("plots/error_norm", rr.SeriesLines(names="||s - s_d||", colors=(255, 255, 255)), static=True)
-    rec.log("plots/extra/cond_J", rr.SeriesLines(names="cond(J)"), static=True)
+    rec.log(ERROR_NORM, rr.SeriesLines(names="||s - s_d||", colors=(255, 255, 255)), static=True)
+    rec.log(COND_J, rr.SeriesLines(names="cond(J)"), static=True)
     for lab, color in zip(TWIST_LABELS, TWIST_COLORS):
-        rec.log(f"plots/T_S/{lab}", rr.SeriesLines(names=lab, colors=color), static=True)
+        rec.log(f"{T_S_SERIES}/{lab}", rr.SeriesLines(names=lab, colors=color), static=True)

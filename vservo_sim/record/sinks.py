@@ -14,8 +14,9 @@ import time
 from collections.abc import Callable
 from typing import Protocol
 
+from .entities import SUMMARY_ENTITY
 from .items import _STOP, _Batch, _describe
-from .metadata import SUMMARY, log_json
+from .metadata import log_json
 from .writer import _work, _Writer
 
 log = logging.getLogger(__package__)
@@ -65,7 +66,7 @@ def finish_stream(writer: _Writer, summary_text: str | None) -> None:
     """Log the summary (when given), flush and close the stream: the file gets Rerun's footer."""
     try:
         if summary_text is not None:
-            log_json(writer.rec, SUMMARY, summary_text)
+            log_json(writer.rec, SUMMARY_ENTITY, summary_text)
     finally:
         writer.rec.flush()
         writer.rec.disconnect()

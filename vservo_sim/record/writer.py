@@ -29,7 +29,25 @@ from .columns import (
     _strips2d_columns,
     _strips3d_columns,
 )
-from .entities import AXIS_LENGTH, IMAGE, PHASE, TWIST_LABELS, _entity_part
+from .entities import (
+    AXIS_LENGTH,
+    BASE_PATH,
+    CAMERA,
+    CAMERA_PATH,
+    CAMERA_START,
+    ERROR,
+    ERROR_NORM,
+    EXTRA,
+    IMAGE,
+    JOINTS,
+    MEASUREMENT_ERROR,
+    PHASE,
+    ROBOT,
+    SKELETON,
+    T_S_SERIES,
+    TWIST_LABELS,
+    _entity_part,
+)
 from .errors import RecordingError
 from .items import _STOP, _describe, _Links, _Phase, _Series, _Step, _View
 
@@ -92,8 +110,8 @@ class _Writer:
         #: The current and desired features are in the controller's coordinates: drawn through the intrinsics it
         #: believes, they land where it measured them in the image; the true features through the true ones.
         self.K_of = {"current": K_believed or K, "desired": K_believed or K, "true": K}
-        self.error_paths = [f"plots/error/{_entity_part(lab)}" for lab in features.labels]
-        self.measurement_paths = [p.replace("plots/error/", "plots/measurement_error/", 1) for p in self.error_paths]
+        self.error_paths = [f"{ERROR}/{_entity_part(lab)}" for lab in features.labels]
+        self.measurement_paths = [f"{MEASUREMENT_ERROR}/{_entity_part(lab)}" for lab in features.labels]
         self._buffers: dict[object, _Buffer] = {}
         self._path = _CameraPath(MAX_PATH_VERTICES)
         self._base_path = _CameraPath(MAX_PATH_VERTICES)  # the robot's first link (the cart's chassis)
@@ -158,16 +176,16 @@ class _Writer:
         """Every step: the camera pose and the series; a view step (``st.view``) adds :meth:`_view`."""
         self._now = (st.iteration, st.t)
         M = st.wMc
-        self._row("camera", lambda: _send_transforms(["world/camera"]), M)
+        self._row("camera", lambda: _send_transforms([CAMERA]), M)
         if self._steps == 0:
-            self.rec.log("world/camera_start", rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
+            self.rec.log(CAMERA_START, rr.Transform3D(translation=M[:3, 3], mat3x3=M[:3, :3]), static=True)
         self._path.add(M[:3, 3])
         self._in_view = st.view
         if st.view:
             self._view(st)
         self._row("error", lambda: _send_scalars(self.error_paths), st.error)
-        self._row("error_norm", lambda: _send_scalars(["plots/error_norm"]), st.error_norm)
-        self._row("T_S", lambda: _send_scalars([f"plots/T_S/{lab}" for lab in TWIST_LABELS]), st.T_S)
+        self._row("error_norm", lambda: _send_scalars([ERROR_NORM]), st.error_norm)
+        self._row("T_S", lambda: _send_scalars([f"{T_S_SERIES}/{lab}" for lab in TWIST_LABELS]), st.T_S)
         if st.s_true is not None:
             meas = self.features.error(st.s, st.s_true)
             self._row("measurement_error", lambda: _send_scalars(self.measurement_paths), meas)
@@ -178,7 +196,7 @@ class _Writer:
 
     def _view(self, st: _Step) -> None:
         """What the 3D and image views draw at a step: the camera path, the image, the features."""
-        self._row("path", lambda: _send_one("world/camera_path", _strips3d_columns), self._path.strip())
+        self._row("path", lambda: _send_one(CAMERA_PATH, _strips3d_columns), self._path.strip())
         if st.image is not None:
             self._row("rgb", lambda: _send_one(f"{IMAGE}/rgb", _jpeg_columns), self._jpeg(st.image))
         self._drawing("current", st.s)
@@ -194,7 +212,7 @@ class _Writer:
         names = tuple(n for n, _ in items)
 
         def sender() -> Send:  # called once per set of names, when its buffer is made
-            return _send_scalars([f"plots/extra/{_entity_part(n)}" for n in names])
+            return _send_scalars([f"{EXTRA}/{_entity_part(n)}" for n in names])
 
         self._row(("extra", names), sender, [v for _, v in items])
 
@@ -207,16 +225,16 @@ class _Writer:
     def _robot_view(self, links: _Links) -> None:
         key = ("links", links.names)
         if key not in self._buffers:
-            entities = [f"world/robot/{_entity_part(n)}" for n in links.names]
+            entities = [f"{ROBOT}/{_entity_part(n)}" for n in links.names]
             for ent in entities:
                 self.rec.log(ent, rr.TransformAxes3D(AXIS_LENGTH), static=True)
             self._buffers[key] = _Buffer(_send_transforms(entities))
         self._row(key, lambda: None, links.poses)
         origins = links.poses[:, :3, 3]
-        self._row("skeleton", lambda: _send_one("world/robot/skeleton", _strips3d_columns), origins)
-        self._row("joints", lambda: _send_one("world/robot/joints", _joints_columns), (links.names, origins))
+        self._row("skeleton", lambda: _send_one(SKELETON, _strips3d_columns), origins)
+        self._row("joints", lambda: _send_one(JOINTS, _joints_columns), (links.names, origins))
         base = self._base_path.strip()
-        self._row("base_path", lambda: _send_one("world/robot/base_path", _strips3d_columns), base)
+        self._row("base_path", lambda: _send_one(BASE_PATH, _strips3d_columns), base)
 
 
 def _work(

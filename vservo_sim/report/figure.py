@@ -56,7 +56,7 @@ def _scene(ax, data: RunData, k: int, title: str, robot: np.ndarray | None = Non
     if robot is not None and len(robot):
         ax.plot(robot[:, 0], robot[:, 1], robot[:, 2], color=ROBOT, lw=2.0, label="robot")
         ax.scatter(robot[:, 0], robot[:, 1], robot[:, 2], color=ROBOT, s=10, depthshade=False)
-    if np.isfinite(data.wMc[k]).all():
+    if 0 <= k < len(data.wMc) and np.isfinite(data.wMc[k]).all():  # a run without a period has no camera
         for e in _frustum(data.wMc[k], data.K, data.width, data.height, 0.18 * span):
             ax.plot(e[:, 0], e[:, 1], e[:, 2], color=CAMERA, lw=1.0)
     half = 0.6 * span

@@ -11,13 +11,28 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import UserError
-from ..record.entities import IMAGE, TWIST_LABELS
-from ..record.metadata import SUMMARY, WRITER
-from ..record.replay import check_writer, json_document, open_recording
+from ..record.entities import (
+    BASE_PATH,
+    CAMERA,
+    CAMERA_PATH,
+    COND_J,
+    ERROR,
+    ERROR_NORM,
+    IMAGE,
+    PHASE,
+    QDOT,
+    SCENARIO,
+    SKELETON,
+    SUMMARY_ENTITY,
+    T_S_SERIES,
+    TARGETS,
+    TWIST_LABELS,
+    WRITER_ENTITY,
+)
+from ..record.reader import check_ours, check_writer, json_document, open_recording
 from .data import ImageView, RunData
 
-_ERROR, _EXTRA, _QDOT = "/plots/error/", "/plots/extra/", "/plots/extra/qdot/"
+_ERROR, _QDOT = f"/{ERROR}/", f"/{QDOT}/"
 
 
 class _Rows:
@@ -93,9 +108,12 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
         transitions: phase or task changes to mark, as ``(iteration, name)``; None reads them from the
             recording's ``phase`` entity (:meth:`~vservo_sim.record.Recorder.log_phase`).
 
+    A run that ended before its first period (lost or diverged at once) gives empty series: the figure then
+    shows the scene and what the recording holds.
+
     Raises:
-        UserError: the file is missing or not a recording, was written by a newer recording format or Rerun,
-            or holds no ``||s - s_d||`` series.
+        InputError: the file is missing, not a recording, a recording of another program, or was written by a
+            newer recording format or Rerun.
     """
     p = Path(path)
     store, _footer = open_recording(p)
@@ -103,19 +121,18 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
     static: dict[str, Any] = {}
     for ch in store.stream():
         ep = ch.entity_path
-        if ep.startswith("/__") or ep == "/world/camera_path":
+        if ep.startswith("/__") or ep == f"/{CAMERA_PATH}":
             continue
         b = ch.to_record_batch()
         if ch.is_static:
             static[ep] = b
         elif "iteration" in b.schema.names and "time" in b.schema.names:
             rows[ep].add(b)
-    writer = json_document(p, WRITER, static[f"/{WRITER}"]) if f"/{WRITER}" in static else None
+    writer = _document(p, WRITER_ENTITY, static)
     check_writer(p, writer)
-    summary = json_document(p, SUMMARY, static[f"/{SUMMARY}"]) if f"/{SUMMARY}" in static else None
-    its, t, en = rows["/plots/error_norm"].values("Scalars:scalars", 1)
-    if not len(its):
-        raise UserError(f"{p}: no ||s - s_d|| series (plots/error_norm): not a recording of a vservo-sim run")
+    check_ours(p, set(static) | set(rows), writer)
+    summary = _document(p, SUMMARY_ENTITY, static)
+    its, t, en = rows[f"/{ERROR_NORM}"].values("Scalars:scalars", 1)
     series = {}  # label -> entity of its s - s_d series (the label is the series' static name)
     for ep in sorted(e for e in rows if e.startswith(_ERROR)):
         b = static.get(ep)
@@ -133,9 +150,9 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
         if labels
         else np.zeros((len(its), 0))
     )
-    T_S = np.column_stack([_reindex(*_pick(rows[f"/plots/T_S/{lab}"]), its)[:, 0] for lab in TWIST_LABELS])
-    ci, _, trans = rows["/world/camera"].values("Transform3D:translation", 3)
-    _, _, mats = rows["/world/camera"].values("Transform3D:mat3x3", 9)
+    T_S = np.column_stack([_reindex(*_pick(rows[f"/{T_S_SERIES}/{lab}"]), its)[:, 0] for lab in TWIST_LABELS])
+    ci, _, trans = rows[f"/{CAMERA}"].values("Transform3D:translation", 3)
+    _, _, mats = rows[f"/{CAMERA}"].values("Transform3D:mat3x3", 9)
     wMc_rows = np.tile(np.eye(4), (len(ci), 1, 1))
     if len(mats) == len(ci):
         wMc_rows[:, :3, :3] = mats.reshape(-1, 3, 3).transpose(0, 2, 1)  # Rerun stores a Mat3x3 column-major
@@ -143,21 +160,26 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
     wMc = _reindex(ci, wMc_rows, its)
     qdot_eps = sorted((ep for ep in rows if ep.startswith(_QDOT)), key=lambda e: int(e[len(_QDOT) :] or 0))
     qdot = np.column_stack([_reindex(*_pick(rows[ep]), its)[:, 0] for ep in qdot_eps]) if qdot_eps else None
-    cond = _reindex(*_pick(rows[_EXTRA + "cond_J"]), its)[:, 0] if _EXTRA + "cond_J" in rows else None
+    cond = _reindex(*_pick(rows[f"/{COND_J}"]), its)[:, 0] if f"/{COND_J}" in rows else None
     K, width, height = _pinhole(static.get(f"/{IMAGE}"))
     targets, points = _targets(static)
     if transitions is None:
-        transitions = _phases(rows.get("/phase"))
+        transitions = _phases(rows.get(f"/{PHASE}"))
+    first, last = (int(its[0]), int(its[-1])) if len(its) else (0, 0)
     return RunData(
-        name=_scenario_name(static.get("/scenario")) or p.stem,
+        name=_scenario_name(static.get(f"/{SCENARIO}")) or p.stem,
         t=t, iterations=its, labels=labels, error=error, error_norm=en[:, 0], T_S=T_S, wMc=wMc,
         K=K, width=width, height=height, targets=targets, target_points=points,
-        start=_view(rows, int(its[0])), end=_view(rows, int(its[-1])),
-        robot_start=_strip(rows, "/world/robot/skeleton", int(its[0]), before=False),
-        robot_end=_strip(rows, "/world/robot/skeleton", int(its[-1])),
-        base_path=_strip(rows, "/world/robot/base_path", int(its[-1])),
+        start=_view(rows, first), end=_view(rows, last),
+        robot_start=_strip(rows, f"/{SKELETON}", first, before=False),
+        robot_end=_strip(rows, f"/{SKELETON}", last),
+        base_path=_strip(rows, f"/{BASE_PATH}", last),
         qdot=qdot, cond_J=cond, transitions=list(transitions), summary=summary,
     )  # fmt: skip
+
+
+def _document(p: Path, entity: str, static: dict[str, Any]) -> dict[str, Any] | None:
+    return json_document(p, entity, static[f"/{entity}"]) if f"/{entity}" in static else None
 
 
 def _pick(r: _Rows) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +200,7 @@ def _pinhole(batch) -> tuple[np.ndarray, int, int]:
 def _targets(static: dict[str, Any]) -> tuple[list[np.ndarray], np.ndarray]:
     strips, points = [], []
     for ep, b in static.items():
-        if not ep.startswith("/world/targets/"):
+        if not ep.startswith(f"/{TARGETS}/"):
             continue
         if "LineStrips3D:strips" in b.schema.names:
             strips += [np.asarray(s, float).reshape(-1, 3) for s in b.column("LineStrips3D:strips").to_pylist()[0]]

@@ -1,30 +1,23 @@
-"""``write_report``: summary.json and figure.png of a run, from its recording alone or from data in memory."""
+"""``write_report``: summary.json and figure.png of a run, from its recording alone or from data in memory.
+
+A report is whole or absent: both files are written to new temporary files in the folder first (never
+through a link), then renamed into place, the figure last; an interruption (SIGINT) or a failure before the
+renames leaves the folder as it was, and a figure whose rename fails takes the new summary with it.
+"""
 
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
-from ..app.outputs import check_out_dir
-from ..record.metadata import strict_json
-from ..record.replay import summarize
+from ..errors import OutputWriteError
+from ..files import FIGURE_FILE, SUMMARY_FILE, check_out_dir, check_slot, json_text, open_new, temporary_beside
+from ..record.reader import summarize
 from .data import RunData
 from .figure import save_figure
 from .reading import read_run
 
-
-def _atomic(path: Path, write) -> None:
-    """``write(tmp)`` then rename onto ``path``: a reader never sees a half-written file."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; a report is for reading
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+__all__ = ["write_report", "write_run_report"]
 
 
 def _out_dir(out_dir: str | os.PathLike) -> Path:
@@ -32,21 +25,51 @@ def _out_dir(out_dir: str | os.PathLike) -> Path:
 
 
 def write_run_report(data: RunData, out_dir: str | os.PathLike, summary: dict | None = None) -> Path:
-    """Write ``summary.json`` (``summary``, else ``data.summary``) and ``figure.png`` into ``out_dir``.
+    """Write ``summary.json`` (``summary``, else ``data.summary``) and ``figure.png`` into ``out_dir``, both or
+    neither.
 
     Returns:
         The path of figure.png.
 
     Raises:
-        UserError: ``out_dir`` is a file or cannot be created.
+        OutputPathError: ``out_dir`` is a file or cannot be created, or a link or folder is where a file goes.
+        OutputWriteError: a file could not be written (a full disk): neither is then in place.
     """
     out = _out_dir(out_dir)
     doc = summary if summary is not None else data.summary
-    if doc is not None:
-        text = strict_json(doc) + "\n"
-        _atomic(out / "summary.json", lambda p: p.write_text(text))
-    figure = out / "figure.png"
-    _atomic(figure, lambda p: save_figure(data, p))
+    figure, js = out / FIGURE_FILE, out / SUMMARY_FILE
+    targets = [figure] + ([js] if doc is not None else [])
+    for path in targets:
+        check_slot(path, "--report")
+    tmps: dict[Path, Path] = {}
+    try:
+        try:
+            for path in targets:
+                tmps[path] = temporary_beside(path)
+            if doc is not None:
+                try:
+                    text = json_text(doc) + "\n"
+                except TypeError as exc:
+                    raise OutputWriteError(f"cannot write {js}: {exc}") from exc
+                with open_new(tmps[js]) as fh:
+                    fh.write(text)
+            save_figure(data, tmps[figure])
+            for path in targets:
+                check_slot(path, "--report", OutputWriteError)
+            if doc is not None:
+                os.replace(tmps.pop(js), js)
+            try:
+                os.replace(tmps[figure], figure)
+                tmps.pop(figure)
+            except BaseException:
+                if doc is not None:
+                    js.unlink(missing_ok=True)
+                raise
+        except OSError as exc:
+            raise OutputWriteError(f"cannot write the report in {out}: {exc.strerror or exc}") from exc
+    finally:
+        for tmp in tmps.values():
+            tmp.unlink(missing_ok=True)
     return figure
 
 
@@ -57,7 +80,7 @@ def write_report(
 
     summary.json is the run summary stored in the recording; a recording without one (an incomplete file)
     gets what the data say (iterations held, final error norm), with ``"status": null`` and the reasons
-    under ``"incomplete"``.
+    under ``"incomplete"``. A run that ended before its first period is drawn with what it holds.
 
     Args:
         recording: a ``.rrd`` file written by ``vservo-sim run --rrd``.
@@ -68,7 +91,8 @@ def write_report(
         The path of figure.png.
 
     Raises:
-        UserError: the recording is missing, not a recording or from a newer version, or ``out_dir`` is bad.
+        InputError: the recording is missing, not a recording of vservo-sim or from a newer version, or
+            ``out_dir`` is bad; OutputWriteError: see :func:`write_run_report`.
     """
     info = summarize(recording)
     data = read_run(recording, transitions)
@@ -80,6 +104,3 @@ def write_report(
         }  # fmt: skip
     data.summary = summary
     return write_run_report(data, out_dir, summary)
-
-
-__all__ = ["write_report", "write_run_report"]

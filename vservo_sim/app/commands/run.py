@@ -1,36 +1,35 @@
-"""``vservo-sim run``, ``list`` and ``schema``: a scenario to its files, with every failure accounted for.
+"""``vservo-sim run``: a scenario to its files, with every failure accounted for.
 
 ``run`` checks everything it can before the first iteration (the scenario, the plant's sections, ``--out``,
-``--rrd``, ``--max-iter``, the folder lock), then runs under :func:`vservo_sim.loop.interrupt.interruptible` and
-always writes what it has: ``summary.json``, ``trace.csv`` (whole periods) and the recording (written to a
-temporary file in its folder and renamed when finished, so a ``.rrd`` is whole or absent).
+``--rrd``, ``--max-iter``, the folder lock), changing nothing on disk until then, then runs under
+:func:`vservo_sim.loop.interrupt.interruptible` and always writes what it has (:class:`~..outputs.RunOutputs`):
+``summary.json``, ``trace.csv`` (whole periods) and the recording (written to a temporary file in its folder
+and renamed when finished, so a ``.rrd`` is whole or absent). An ``--out`` that holds an earlier run's outputs
+is refused unless ``--overwrite``.
 
 Exit status: 0 when the run ends ``converged`` or ``max_iterations``; 1 when it ends ``lost``, ``diverged`` or
-``error``; 130 / 143 after SIGINT / SIGTERM (status ``interrupted``); 2 for bad input (raised as
-:class:`vservo_sim.errors.InputError` and printed by the CLI). A bug still shows its traceback, after the
-outputs of the run so far are written.
+``error``, or when an output could not be written after the run ran (a full disk:
+:class:`vservo_sim.errors.OutputWriteError`); 130 / 143 after SIGINT / SIGTERM (status ``interrupted``); 2 for
+bad input (raised as :class:`vservo_sim.errors.InputError` and printed by the CLI). A bug still shows its
+traceback, after the outputs of the run so far are written.
 """
 
 from __future__ import annotations
 
-import json
-import os
 import sys
-import tempfile
 from pathlib import Path
-from typing import Any
 
-from ..errors import InputError, OutputWriteError, RecordingError
-from ..loop.interrupt import RunInterrupted, interruptible
-from ..loop.phases import check_phases
-from ..loop.runner import PLANT_STOPS, RunResult, run
-from ..scenario.plants import make_plant
-from ..scenario.scenario import list_scenarios, load_scenario
-from ..scenario.schema import MAX_ITERATIONS
-from ..scenario.task import make_task
-from .outputs import OutputLock, check_file_path, check_out_dir, remove_stale, write_outputs
+from ...errors import InputError
+from ...loop.interrupt import RunInterrupted, interruptible
+from ...loop.phases import check_phases
+from ...loop.runner import PLANT_STOPS, RunResult, run
+from ...scenario.plants import make_plant
+from ...scenario.scenario import load_scenario
+from ...scenario.schema import MAX_ITERATIONS
+from ...scenario.task import make_task
+from ..outputs import RunOutputs
 
-__all__ = ["EXIT_CODES", "cmd_run", "cmd_list", "cmd_schema", "summary_table"]
+__all__ = ["EXIT_CODES", "cmd_run", "summary_table"]
 
 #: run status -> exit status of ``vservo-sim run`` (``interrupted`` exits 128 + the signal's number; the plant
 #: stops joint_limit, singular, collision and slip exit 1).
@@ -68,63 +67,8 @@ def summary_table(result: RunResult):
     return tab
 
 
-class _Outputs:
-    """Where a run writes, checked and locked before it starts."""
-
-    def __init__(self, out: str | None, rrd: str | None, report: str | None = None) -> None:
-        self.out = None if out is None else check_out_dir(out, "--out")
-        self.report = None if report is None else check_out_dir(report, "--report")
-        if rrd is None and self.report is not None:  # the report is drawn from a recording: keep it beside
-            rrd = str(self.report / "run.rrd")
-        self.rrd = None if rrd is None else check_file_path(rrd, "--rrd", suffix=".rrd")
-        self.lock = None if self.out is None else OutputLock(self.out, "--out")
-        self.rrd_tmp: Path | None = None
-
-    def begin(self) -> None:
-        """The run will start: drop a previous run's summary and trace, open the recording's temporary file."""
-        if self.out is not None:
-            remove_stale(self.out)
-        if self.rrd is not None:
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.rrd.stem}.", suffix=".rrd.part", dir=self.rrd.parent)
-            mask = os.umask(0)
-            os.umask(mask)
-            os.fchmod(fd, 0o666 & ~mask)  # mkstemp's 0600 would make the recording private
-            os.close(fd)
-            self.rrd_tmp = Path(tmp)
-
-    def finish(self, result: RunResult | None, recorder) -> None:
-        """Close the recording with the run's summary (renamed into place), write the summary and trace, and
-        draw the report from the finished recording."""
-        try:
-            if recorder is not None:
-                failed = None
-                try:
-                    recorder.close(None if result is None else result.summary)
-                except RecordingError as exc:  # the file is finished up to the failure: keep it, and say so
-                    failed = exc
-                try:
-                    os.replace(self.rrd_tmp, self.rrd)
-                except OSError as exc:
-                    raise OutputWriteError(f"--rrd: cannot write {self.rrd}: {exc.strerror or exc}") from exc
-                if failed is not None:
-                    raise OutputWriteError(f"--rrd: {self.rrd}: {failed}") from failed
-            elif self.rrd_tmp is not None:
-                self.rrd_tmp.unlink(missing_ok=True)
-        finally:
-            try:
-                if result is not None and self.out is not None:
-                    write_outputs(result, self.out)
-            finally:
-                if self.lock is not None:
-                    self.lock.release()
-        if result is not None and recorder is not None and self.report is not None:
-            from ..report import write_report
-
-            write_report(self.rrd, self.report)
-
-
 def _recorder(sc, plant, path: Path, view_every: int | None):
-    from ..record import VIEW_EVERY, Recorder
+    from ...record import VIEW_EVERY, Recorder
 
     return Recorder(
         path, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
@@ -152,7 +96,7 @@ def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool
 
 
 def cmd_run(args) -> int:
-    """``vservo-sim run SCENARIO [--ideal] [--out DIR] [--rrd FILE] [--report DIR] [--max-iter N]
+    """``vservo-sim run SCENARIO [--ideal] [--out DIR [--overwrite]] [--rrd FILE] [--report DIR] [--max-iter N]
     [--view-every K] [--quiet]``."""
     if args.max_iter is not None and not 1 <= args.max_iter <= MAX_ITERATIONS:
         raise InputError(f"--max-iter: expected an integer in [1, {MAX_ITERATIONS}], got {args.max_iter}")
@@ -165,7 +109,7 @@ def cmd_run(args) -> int:
         plant = outputs = None
         try:
             sc = load_scenario(args.scenario)
-            outputs = _Outputs(args.out, args.rrd, args.report)
+            outputs = RunOutputs(args.out, args.rrd, args.report, overwrite=getattr(args, "overwrite", False))
             plant = make_plant(sc, ideal=args.ideal)
             check_phases(sc, plant)
             task = None if sc.phases is not None else make_task(sc)
@@ -217,29 +161,3 @@ def cmd_run(args) -> int:
     if sig.exit_status is not None:  # a signal arrived while the outputs were being written
         return sig.exit_status
     return EXIT_CODES[result.status]
-
-
-def cmd_list(args) -> int:
-    """``vservo-sim list``: one line per shipped scenario, ``name  description``."""
-    items = list_scenarios()
-    width = max((len(n) for n, _ in items), default=0)
-    for name, desc in items:
-        sys.stdout.write(f"{name:<{width}}  {desc}\n")
-    return 0
-
-
-def cmd_schema(args) -> int:
-    """``vservo-sim schema [--markdown | --update-docs FILE]``: the JSON Schema of scenario files, the docs' key
-    table, or that table rewritten in place in FILE (between its schema markers)."""
-    from ..scenario.schema import json_schema, markdown_keys, update_docs
-
-    if args.update_docs:
-        try:
-            changed = update_docs(args.update_docs)
-        except (OSError, ValueError) as exc:
-            raise InputError(f"--update-docs: {args.update_docs}: {exc}") from exc
-        sys.stdout.write(f"{args.update_docs}: {'updated' if changed else 'already up to date'}\n")
-        return 0
-    text: Any = markdown_keys() if args.markdown else json.dumps(json_schema(), indent=2) + "\n"
-    sys.stdout.write(text)
-    return 0

@@ -1,20 +1,19 @@
-"""Reading a recording back (:func:`summarize`, :func:`read_scalars`) and the ``vservo-sim replay`` command.
+"""Reading a recording back: :func:`summarize` (what it holds, whether it is complete), :func:`read_scalars`,
+and the checks every reader makes (:func:`open_recording`, :func:`check_writer`, :func:`check_ours`).
 
 A recording is *complete* when it has Rerun's footer (the writer finished the file) and the run summary that
 :meth:`~vservo_sim.record.Recorder.close` logs. A file cut short (a crash, a full disk, a copy interrupted)
 or closed without a summary is read up to its last whole message, and replay says up to which iteration
 it holds data. A file that is not a recording, or one written by a newer vservo-sim recording format or a
-newer Rerun, is a :class:`~vservo_sim.errors.UserError`.
+newer Rerun, is a :class:`~vservo_sim.errors.InputError`; so is a Rerun file that holds nothing of a
+vservo-sim run (another program's recording), whether it is summarised or drawn.
 """
 
 from __future__ import annotations
 
 import json
-import logging
 import os
-import shutil
-import subprocess
-import sys
+import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,10 +22,9 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from ..errors import UserError
-from .metadata import FORMAT, SUMMARY, WRITER
-
-log = logging.getLogger(__package__)
+from ..errors import InputError
+from .entities import ERROR_NORM, SCENARIO
+from .metadata import FORMAT, SUMMARY_ENTITY, WRITER_ENTITY
 
 
 @dataclass
@@ -91,14 +89,14 @@ def _version(text: str) -> tuple[int, int]:
 
 
 def _check_header(p: Path) -> None:
-    """A file that is not a Rerun recording, or one from a newer Rerun than this one reads: UserError."""
+    """A file that is not a Rerun recording, or one from a newer Rerun than this one reads: InputError."""
     with p.open("rb") as f:
         head = f.read(8)
     if len(head) < 8 or head[:4] != _RRD_MAGIC:
-        raise UserError(f"not a Rerun recording: {p} (it does not start with Rerun's file header)")
+        raise InputError(f"not a Rerun recording: {p} (it does not start with Rerun's file header)")
     written, installed = (head[4], head[5]), _version(rr.__version__)
     if written > installed:
-        raise UserError(
+        raise InputError(
             f"{p} was written by Rerun {head[4]}.{head[5]}.{head[6]}, newer than the installed rerun-sdk "
             f"{rr.__version__}: install a newer rerun-sdk to read it"
         )
@@ -108,11 +106,18 @@ def open_recording(path: str | os.PathLike):
     """The chunk store of a recording, and whether the file has its footer.
 
     Raises:
-        UserError: the file is missing, is not a Rerun recording, or comes from a newer Rerun.
+        InputError: the file is missing, is not a Rerun recording, or comes from a newer Rerun.
     """
     p = Path(path)
-    if not p.is_file():
-        raise UserError(f"recording not found: {p}")
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        raise InputError(f"recording not found: {p}") from None
+    except OSError as exc:
+        raise InputError(f"cannot read the recording {p} ({exc.strerror or exc})") from exc
+    if not stat.S_ISREG(mode):
+        kind = "a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else "a device or socket"
+        raise InputError(f"{p} is {kind}, not a recording file")
     _check_header(p)
     try:
         with warnings.catch_warnings():  # a file without a footer warns; we report it ourselves
@@ -125,7 +130,7 @@ def open_recording(path: str | os.PathLike):
                 footer = False
             return reader.stream().collect(), footer
     except (ValueError, OSError, RuntimeError) as exc:
-        raise UserError(f"not a readable Rerun recording: {p} ({exc})") from exc
+        raise InputError(f"not a readable Rerun recording: {p} ({exc})") from exc
 
 
 def _store(path: str | os.PathLike):
@@ -133,21 +138,31 @@ def _store(path: str | os.PathLike):
 
 
 def check_writer(p: Path, writer: dict[str, Any] | None) -> None:
-    """A recording whose format is newer than this vservo-sim reads: UserError."""
+    """A recording whose format is newer than this vservo-sim reads: InputError."""
     if writer is None:
         return
     from .. import __version__
 
     if int(writer.get("format", 0)) > FORMAT:
-        raise UserError(
+        raise InputError(
             f"{p} was written by vservo-sim {writer.get('vservo_sim', '?')} (recording format "
             f"{writer.get('format')}), newer than this vservo-sim {__version__} (format {FORMAT}): upgrade vservo-sim"
         )
     rerun = str(writer.get("rerun_sdk", "0.0"))
     if _version(rerun) > _version(rr.__version__):
-        raise UserError(
+        raise InputError(
             f"{p} was written with rerun-sdk {rerun}, newer than the installed {rr.__version__}: "
             "install a newer rerun-sdk to read it"
+        )
+
+
+def check_ours(p: Path, entities, writer: dict[str, Any] | None) -> None:
+    """A Rerun file that holds no ``writer`` document, no scenario and no ``||s - s_d||`` series is not a
+    recording of vservo-sim: InputError (one message for every reader)."""
+    if writer is None and f"/{SCENARIO}" not in entities and f"/{ERROR_NORM}" not in entities:
+        raise InputError(
+            f"{p}: a Rerun file that holds nothing of a vservo-sim run (no writer document, scenario or "
+            "||s - s_d|| series): another program's recording, or one cut before it began"
         )
 
 
@@ -155,9 +170,9 @@ def json_document(p: Path, entity: str, batch) -> dict[str, Any]:
     try:
         doc = json.loads(batch.column("TextDocument:text").to_pylist()[0][0])
     except (KeyError, IndexError, TypeError, ValueError) as exc:
-        raise UserError(f"{p}: the {entity} document is not JSON ({exc})") from exc
+        raise InputError(f"{p}: the {entity} document is not JSON ({exc})") from exc
     if not isinstance(doc, dict):
-        raise UserError(f"{p}: the {entity} document is not a JSON object")
+        raise InputError(f"{p}: the {entity} document is not a JSON object")
     return doc
 
 
@@ -182,7 +197,7 @@ def summarize(path: str | os.PathLike) -> RecordingSummary:
     is complete (footer and run summary) and up to which iteration it holds data.
 
     Raises:
-        UserError: the file is missing, is not a Rerun recording, or was written by a newer recording
+        InputError: the file is missing, is not a Rerun recording, or was written by a newer recording
             format or a newer Rerun than this one reads.
     """
     p = Path(path)
@@ -207,19 +222,20 @@ def summarize(path: str | os.PathLike) -> RecordingSummary:
         if "iteration" in b.schema.names:
             it = b.column("iteration").to_pylist()
             iterations |= set(it)
-            if ep == "/plots/error_norm" and "Scalars:scalars" in b.schema.names:
+            if ep == f"/{ERROR_NORM}" and "Scalars:scalars" in b.schema.names:
                 for i, v in zip(it, b.column("Scalars:scalars").to_pylist()):
                     if last_norm is None or i >= last_norm[0]:
                         last_norm = (i, v[0])
-        if ep == "/scenario" and "TextDocument:text" in b.schema.names:
+        if ep == f"/{SCENARIO}" and "TextDocument:text" in b.schema.names:
             scenario = b.column("TextDocument:text").to_pylist()[0][0].splitlines()[0].lstrip("# ")
-        if ep in (f"/{WRITER}", f"/{SUMMARY}") and ch.is_static:
+        if ep in (f"/{WRITER_ENTITY}", f"/{SUMMARY_ENTITY}") and ch.is_static:
             docs[ep[1:]] = json_document(p, ep[1:], b)
-    check_writer(p, docs.get(WRITER))
+    check_writer(p, docs.get(WRITER_ENTITY))
+    check_ours(p, entities, docs.get(WRITER_ENTITY))
     timelines = set().union(*(e.timelines for e in entities.values())) if entities else set()
     return RecordingSummary(
         p, entities, timelines, len(iterations), None if last_norm is None else last_norm[1], scenario,
-        footer=footer, run=docs.get(SUMMARY), writer=docs.get(WRITER),
+        footer=footer, run=docs.get(SUMMARY_ENTITY), writer=docs.get(WRITER_ENTITY),
         last_iteration=max(iterations) if iterations else None,
     )  # fmt: skip
 
@@ -256,35 +272,3 @@ def format_summary(s: RecordingSummary) -> str:
         rows = f"{e.rows:6d} rows" if e.rows else "".rjust(11)
         out.append(f"  {p:<{width}}  {rows}  {'static' if e.static else '      '}  {', '.join(kinds)}")
     return "\n".join(out)
-
-
-def cmd_replay(args) -> int:
-    """``vservo-sim replay FILE [--report DIR] [--viewer]``: summarise a recording (and write its report:
-    summary.json and figure.png, from the recording alone), or open it in the Rerun viewer.
-
-    Returns 0 for a complete recording (whatever the run's status, ``interrupted`` included) and 1 for an
-    incomplete one, after a line on stderr saying why and up to which iteration it holds data.
-
-    Raises:
-        UserError: see :func:`summarize`; ``--viewer`` without a display.
-    """
-    summary = summarize(args.rrd)
-    if not getattr(args, "viewer", False):
-        print(format_summary(summary))
-        if getattr(args, "report", None):
-            from ..report import write_report
-
-            figure = write_report(args.rrd, args.report)
-            print(f"report: {figure.parent / 'summary.json'}, {figure}")
-        if not summary.complete:
-            print(f"vservo-sim: {incomplete_message(summary)}", file=sys.stderr)
-            return 1
-        return 0
-    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise UserError(
-            f"the Rerun viewer needs a display (DISPLAY and WAYLAND_DISPLAY are unset); "
-            f"run `rerun {args.rrd}` on a machine with one, or drop --viewer for a summary"
-        )
-    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    log.info("opening %s in the Rerun viewer (needs a display)", args.rrd)
-    return subprocess.call([exe, str(args.rrd)])

@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..geometry import DOF_NAMES
-from ..linkage import canonical
-from ..linkage.kernel import Linkage, analyse
-from ..scenario.scenario import list_scenarios, load_scenario
+from ...errors import InputError
+from ...geometry import DOF_NAMES
+from ...linkage import canonical
+from ...linkage.kernel import Linkage, analyse
+from ...scenario.scenario import list_scenarios, load_scenario
 
 __all__ = ["cmd_linkage", "resolve", "Subject", "render_text", "report_dict"]
 
