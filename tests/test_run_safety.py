@@ -178,7 +178,7 @@ def test_a_refused_run_keeps_the_previous_runs_outputs(tmp_path, capsys):
     assert cli.main(["run", "rigid", "--quiet", "--out", str(out)]) == 0
     before = (out / "summary.json").read_text()
     p = edited(tmp_path, "cylinder", 'scene = "ur5_cylinder"', 'scene = "ur5_nowhere"')
-    assert cli.main(["run", str(p), "--quiet", "--out", str(out)]) == 2
+    assert cli.main(["run", str(p), "--quiet", "--out", str(out), "--overwrite"]) == 2
     assert (out / "summary.json").read_text() == before and (out / "trace.csv").is_file()
 
 
@@ -187,7 +187,7 @@ def test_a_failed_run_replaces_both_files(tmp_path):
     out = tmp_path / "o"
     assert cli.main(["run", "rigid", "--quiet", "--out", str(out)]) == 0
     lost = edited(tmp_path, "camera_retreat", '"current"', '"desired"')
-    assert cli.main(["run", str(lost), "--quiet", "--out", str(out)]) == 1
+    assert cli.main(["run", str(lost), "--quiet", "--out", str(out), "--overwrite"]) == 1
     s = strict(out / "summary.json")
     rows = (out / "trace.csv").read_text().strip().splitlines()
     assert s["scenario"] == "camera_retreat" and s["status"] == "lost" and len(rows) == s["iterations"] + 1
@@ -204,25 +204,25 @@ def test_summary_json_is_strict_and_says_why_a_number_is_missing(tmp_path):
     assert set(s["missing"]) == {"plant.cond_max", "plant.ratios[1]"} and "nan" in s["missing"]["plant.cond_max"]
 
 
-def test_a_full_disk_is_one_line_exit_2_and_never_leaves_the_previous_summary_beside_the_new_trace(
+def test_a_full_disk_is_one_line_exit_1_and_never_leaves_the_previous_summary_beside_the_new_trace(
     tmp_path, monkeypatch, capsys
 ):
-    """When the summary cannot be written after the trace was (a full disk): exit 2, one line naming the file
-    and the reason, and the folder holds no summary of an older run."""
-    from vservo_sim.app import outputs
+    """When the summary cannot be written after the trace was (a full disk): exit 1 (the run ran), one line
+    naming the file and the reason, and the folder holds no summary of an older run."""
+    from vservo_sim import files
 
     out = tmp_path / "o"
     assert cli.main(["run", "rigid", "--quiet", "--out", str(out)]) == 0
-    write = outputs._write_then_rename
+    temporary = files.temporary_beside
 
-    def full_disk(path, fill):
+    def full_disk(path, *args):
         if path.name == "summary.json":
             raise OSError(28, "No space left on device")
-        return write(path, fill)
+        return temporary(path, *args)
 
-    monkeypatch.setattr(outputs, "_write_then_rename", full_disk)
+    monkeypatch.setattr(files, "temporary_beside", full_disk)
     capsys.readouterr()
-    assert cli.main(["run", "prismatic", "--quiet", "--out", str(out)]) == 2
+    assert cli.main(["run", "prismatic", "--quiet", "--out", str(out), "--overwrite"]) == 1
     assert capsys.readouterr().err.splitlines() == [
         f"vservo-sim: cannot write {out / 'summary.json'}: No space left on device"
     ]
@@ -398,11 +398,12 @@ def test_an_interrupted_rendered_run_keeps_everything(tmp_path):
     assert verify.returncode == 0, verify.stderr
 
 
-def test_a_recording_that_fails_at_close_is_one_line_exit_2_and_the_other_outputs_are_written(
+def test_a_recording_that_fails_at_close_is_one_line_exit_1_and_the_other_outputs_are_written(
     tmp_path, monkeypatch, capsys
 ):
-    """The recording process gone when the run closes its recording: exit 2, one line naming --rrd and how
-    the recording ended; the summary and trace are written, and the recording is kept where it stopped."""
+    """The recording process gone when the run closes its recording: exit 1 (the run ran), one line naming
+    --rrd, how the recording ended and that it is lost; the summary and trace are written, and the cut
+    recording is not put in place."""
 
     from vservo_sim.app.commands import run as commands
 
@@ -422,8 +423,9 @@ def test_a_recording_that_fails_at_close_is_one_line_exit_2_and_the_other_output
     monkeypatch.setattr(commands, "_recorder", recorder)
     out, rrd = tmp_path / "o", tmp_path / "run.rrd"
     capsys.readouterr()
-    assert cli.main(["run", "rigid", "--quiet", "--max-iter", "20", "--out", str(out), "--rrd", str(rrd)]) == 2
+    assert cli.main(["run", "rigid", "--quiet", "--max-iter", "20", "--out", str(out), "--rrd", str(rrd)]) == 1
     (line,) = capsys.readouterr().err.splitlines()
-    assert line.startswith(f"vservo-sim: --rrd: {rrd}: recording failed at close: ") and "signal 9" in line
+    assert line.startswith(f"vservo-sim: --rrd: {rrd}: the recording of this run is lost (recording failed at close")
+    assert "signal 9" in line and line.endswith("; no recording was written")
     assert strict(out / "summary.json")["status"] == "max_iterations" and (out / "trace.csv").exists()
-    assert rrd.exists() and not list(tmp_path.glob(".run.*.rrd.part"))
+    assert not rrd.exists() and not list(tmp_path.glob(".run.*.rrd.part"))

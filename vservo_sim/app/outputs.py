@@ -241,6 +241,9 @@ class RunOutputs:
             except OSError as exc:
                 raise OutputPathError(f"--rrd: cannot write in {self.rrd.parent} ({exc.strerror or exc})") from exc
 
+    def _kept(self) -> str:
+        return "the previous file is kept" if os.path.lexists(self.rrd) else "no recording was written"
+
     def _close_recording(self, result: RunResult | None, recorder) -> str | None:
         """Close the recording with the run's summary and rename it into place when it is whole; else remove
         it (the previous file stays). Returns what went wrong, or None."""
@@ -252,8 +255,13 @@ class RunOutputs:
             recorder.close(None if result is None else result.summary)
         except RecordingError as exc:  # a recording that failed is cut: never put in place
             self.rrd_tmp.unlink(missing_ok=True)
-            kept = "the previous file is kept" if os.path.lexists(self.rrd) else "no recording was written"
-            return f"--rrd: {self.rrd}: the recording of this run is lost ({exc}); {kept}"
+            return f"--rrd: {self.rrd}: the recording of this run is lost ({exc}); {self._kept()}"
+        from ..record.reader import is_finished
+
+        if not is_finished(self.rrd_tmp):  # Rerun's writer failed (a full disk) and only logged it
+            self.rrd_tmp.unlink(missing_ok=True)
+            return (f"--rrd: {self.rrd}: the recording of this run is lost (the file was cut short: the writer "
+                    f"could not finish it, a full disk?); {self._kept()}")
         try:
             check_slot(self.rrd, "--rrd", OutputWriteError)
             os.replace(self.rrd_tmp, self.rrd)

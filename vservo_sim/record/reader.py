@@ -83,6 +83,20 @@ class RecordingSummary:
 _RRD_MAGIC = b"RRF2"
 
 
+#: What a finished Rerun file ends with: the end-of-stream marker, then a 4-byte version.
+_RRD_END = b"RRF2FOOT"
+
+
+def is_finished(path: str | os.PathLike) -> bool:
+    """Whether the file at ``path`` ends as a finished Rerun file does. A file cut short (a full disk, a killed
+    writer) does not, even when Rerun's writer only logged its failure."""
+    with open(path, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        f.seek(max(0, f.tell() - len(_RRD_END) - 4))
+        tail = f.read()
+    return tail[: len(_RRD_END)] == _RRD_END and len(tail) == len(_RRD_END) + 4
+
+
 def _version(text: str) -> tuple[int, int]:
     major, minor = (text.split(".") + ["0"])[:2]
     return int(major), int("".join(c for c in minor if c.isdigit()) or 0)
