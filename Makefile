@@ -20,7 +20,7 @@ setup-ray: setup
 	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
 
 run: setup
-	$(BIN)/vservo-sim run cylinder --out out/cylinder --rrd out/cylinder/cylinder.rrd --report out/cylinder/report
+	$(BIN)/vservo-sim run cylinder --out out/cylinder --overwrite --rrd out/cylinder/cylinder.rrd --report out/cylinder/report
 
 test: setup
 	$(BIN)/ruff check .

@@ -231,3 +231,32 @@ def test_a_fifo_as_a_recording_is_refused_without_blocking(tmp_path, capsys):
     os.mkfifo(fifo)
     assert cli.main(["replay", str(fifo)]) == 2
     assert capsys.readouterr().err.splitlines() == [f"vservo-sim: {fifo} is a FIFO, not a recording file"]
+
+
+def test_atomic_write_refuses_a_link_planted_after_the_checks_and_leaves_the_victim(tmp_path):
+    """A link planted at a file's place after the run's checks (a race): the write refuses it, one line naming
+    the path; the victim is untouched and no temporary file is left."""
+    from vservo_sim.errors import OutputWriteError
+    from vservo_sim.files import write_text
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    (tmp_path / "summary.json").symlink_to(victim)
+    with pytest.raises(OutputWriteError, match="summary.json is a symbolic link"):
+        write_text(tmp_path / "summary.json", "{}\n")
+    assert victim.read_text() == "precious\n" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "summary.json", "victim.txt"]
+
+
+def test_a_group_of_files_is_written_whole_or_not_at_all(tmp_path):
+    """atomic_write_all: when the second file's fill fails, the first is not left in place and no temporary
+    file remains."""
+    from vservo_sim.errors import OutputWriteError
+    from vservo_sim.files import atomic_write_all
+
+    def full(tmp: Path) -> None:
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OutputWriteError, match="cannot write .*b.png: No space left on device"):
+        atomic_write_all({tmp_path / "a.json": lambda t: t.write_text("{}"), tmp_path / "b.png": full})
+    assert list(tmp_path.iterdir()) == []

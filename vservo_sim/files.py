@@ -38,6 +38,7 @@ __all__ = [
     "check_file_path",
     "check_slot",
     "atomic_write",
+    "atomic_write_all",
     "write_text",
     "open_new",
     "temporary_beside",
@@ -199,28 +200,46 @@ def atomic_write(path: Path, write: Callable[[Path], None], what: str = "") -> P
         OutputWriteError: a link or anything but a regular file at ``path``, or an OSError (a full disk); the
             message names ``path`` and the reason. Nothing is left half written.
     """
-    where = f"{what}: " if what else ""
-    check_slot(path, what or str(path), OutputWriteError)
-    try:
-        tmp = temporary_beside(path)
-    except OSError as exc:
-        raise OutputWriteError(f"{where}cannot write {path}: {_why(exc)}") from exc
-    try:
-        write(tmp)
-        fd = os.open(tmp, os.O_RDONLY | os.O_NOFOLLOW)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        check_slot(path, what or str(path), OutputWriteError)
-        os.replace(tmp, path)  # a rename replaces a link planted meanwhile, never writes through it
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise OutputWriteError(f"{where}cannot write {path}: {_why(exc)}") from exc
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    atomic_write_all({path: write}, what)
     return path
+
+
+def atomic_write_all(writes: Mapping[Path, Callable[[Path], None]], what: str = "") -> None:
+    """:func:`atomic_write` of several files as one: every file is filled first, then all are renamed into
+    place in order; when a fill or a rename fails (or an interruption arrives), the files already renamed are
+    removed again, so that the group is whole or absent.
+
+    Raises:
+        OutputWriteError: see :func:`atomic_write` (the message names the file that failed).
+    """
+    where = f"{what}: " if what else ""
+    for path in writes:
+        check_slot(path, what or str(path), OutputWriteError)
+    tmps: dict[Path, Path] = {}
+    placed: list[Path] = []
+    path = next(iter(writes), None)
+    try:
+        for path, write in writes.items():
+            tmps[path] = temporary_beside(path)
+            write(tmps[path])
+            fd = os.open(tmps[path], os.O_RDONLY | os.O_NOFOLLOW)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        for path in writes:
+            check_slot(path, what or str(path), OutputWriteError)
+            os.replace(tmps.pop(path), path)  # a rename replaces a link planted meanwhile, never writes through it
+            placed.append(path)
+    except BaseException as exc:
+        for p in tmps.values():
+            p.unlink(missing_ok=True)
+        if len(writes) > 1:
+            for p in placed:
+                p.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise OutputWriteError(f"{where}cannot write {path}: {_why(exc)}") from exc
+        raise
 
 
 def write_text(path: Path, text: str, what: str = "", newline: str | None = None) -> Path:

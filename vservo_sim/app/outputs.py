@@ -28,7 +28,7 @@ import stat
 from pathlib import Path
 from typing import Any
 
-from ..errors import OutputPathError, OutputWriteError, RecordingError
+from ..errors import InputError, OutputPathError, OutputWriteError, RecordingError
 from ..files import (
     FIGURE_FILE,
     LOCK_FILE,
@@ -300,7 +300,7 @@ class RunOutputs:
 
                 try:
                     write_report(self.rrd, self.report)
-                except OutputWriteError as exc:
-                    failed.append(f"--report: {exc}")
+                except InputError as exc:  # a full disk, or a recording the report cannot read
+                    failed.append(str(exc) if str(exc).startswith("--report") else f"--report: {exc}")
         if failed:
             raise OutputWriteError("; ".join(failed))

@@ -1,8 +1,8 @@
 """``write_report``: summary.json and figure.png of a run, from its recording alone or from data in memory.
 
-A report is whole or absent: both files are written to new temporary files in the folder first (never
-through a link), then renamed into place, the figure last; an interruption (SIGINT) or a failure before the
-renames leaves the folder as it was, and a figure whose rename fails takes the new summary with it.
+A report is whole or absent (:func:`vservo_sim.files.atomic_write_all`): both files are written to new
+temporary files in the folder first (never through a link), then renamed into place; an interruption (SIGINT)
+or a failure leaves neither.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 from ..errors import OutputWriteError
-from ..files import FIGURE_FILE, SUMMARY_FILE, check_out_dir, check_slot, json_text, open_new, temporary_beside
+from ..files import FIGURE_FILE, SUMMARY_FILE, atomic_write_all, check_out_dir, check_slot, json_text
 from ..record.reader import summarize
 from .data import RunData
 from .figure import save_figure
@@ -38,38 +38,17 @@ def write_run_report(data: RunData, out_dir: str | os.PathLike, summary: dict | 
     out = _out_dir(out_dir)
     doc = summary if summary is not None else data.summary
     figure, js = out / FIGURE_FILE, out / SUMMARY_FILE
-    targets = [figure] + ([js] if doc is not None else [])
-    for path in targets:
-        check_slot(path, "--report")
-    tmps: dict[Path, Path] = {}
-    try:
+    writes = {}
+    if doc is not None:
         try:
-            for path in targets:
-                tmps[path] = temporary_beside(path)
-            if doc is not None:
-                try:
-                    text = json_text(doc) + "\n"
-                except TypeError as exc:
-                    raise OutputWriteError(f"cannot write {js}: {exc}") from exc
-                with open_new(tmps[js]) as fh:
-                    fh.write(text)
-            save_figure(data, tmps[figure])
-            for path in targets:
-                check_slot(path, "--report", OutputWriteError)
-            if doc is not None:
-                os.replace(tmps.pop(js), js)
-            try:
-                os.replace(tmps[figure], figure)
-                tmps.pop(figure)
-            except BaseException:
-                if doc is not None:
-                    js.unlink(missing_ok=True)
-                raise
-        except OSError as exc:
-            raise OutputWriteError(f"cannot write the report in {out}: {exc.strerror or exc}") from exc
-    finally:
-        for tmp in tmps.values():
-            tmp.unlink(missing_ok=True)
+            text = json_text(doc) + "\n"
+        except TypeError as exc:
+            raise OutputWriteError(f"cannot write {js}: {exc}") from exc
+        writes[js] = lambda tmp: tmp.write_text(text)
+    writes[figure] = lambda tmp: save_figure(data, tmp)
+    for path in writes:
+        check_slot(path, "--report")
+    atomic_write_all(writes)
     return figure
 
 
