@@ -218,7 +218,7 @@ def test_a_foreign_rrd_is_one_message_with_or_without_report(tmp_path, capsys, r
     assert not (tmp_path / "rep").exists()
 
 
-@pytest.mark.parametrize(("path", "what"), [("/dev/zero", "a device or socket"), ("/tmp", "a folder")])
+@pytest.mark.parametrize(("path", "what"), [("/dev/zero", "a device"), ("/tmp", "a folder")])
 def test_a_recording_path_that_is_not_a_file_says_what_it_is(capsys, path, what):
     """`replay /dev/zero` is one line saying it is a device (not "not found"), exit 2, without reading it."""
     assert cli.main(["replay", path]) == 2

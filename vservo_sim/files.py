@@ -37,6 +37,7 @@ __all__ = [
     "make_out_dir",
     "check_file_path",
     "check_slot",
+    "file_kind",
     "atomic_write",
     "atomic_write_all",
     "write_text",
@@ -66,7 +67,8 @@ def _umask() -> int:
     return mask
 
 
-def _kind(mode: int) -> str:
+def file_kind(mode: int) -> str:
+    """What an ``st_mode`` is, in words ('a symbolic link', 'a folder', 'a FIFO', ...)."""
     if stat.S_ISLNK(mode):
         return "a symbolic link"
     if stat.S_ISDIR(mode):
@@ -84,7 +86,7 @@ def check_slot(path: Path, what: str, error: type[OutputPathError] = OutputPathE
     """``path`` is absent or a regular file (not a link to one): vservo-sim may write it.
 
     Raises:
-        OutputPathError: a symbolic link, folder, FIFO, socket or device is there (``error`` names the class).
+        OutputPathError: a symbolic link, folder, FIFO, socket or device is there (raised as ``error``).
     """
     try:
         mode = os.lstat(path).st_mode
@@ -94,7 +96,7 @@ def check_slot(path: Path, what: str, error: type[OutputPathError] = OutputPathE
         raise error(f"{what}: cannot examine {path} ({_why(exc)})") from exc
     if not stat.S_ISREG(mode):
         raise error(
-            f"{what}: {path} is {_kind(mode)}, where vservo-sim writes a file of its own (it never writes through "
+            f"{what}: {path} is {file_kind(mode)}, where vservo-sim writes a file of its own (it never writes through "
             "a link): remove it or choose another place"
         )
 

@@ -23,6 +23,7 @@ import numpy as np
 import rerun as rr
 
 from ..errors import InputError
+from ..files import file_kind
 from .entities import ERROR_NORM, SCENARIO
 from .metadata import FORMAT, SUMMARY_ENTITY, WRITER_ENTITY
 
@@ -130,8 +131,7 @@ def open_recording(path: str | os.PathLike):
     except OSError as exc:
         raise InputError(f"cannot read the recording {p} ({exc.strerror or exc})") from exc
     if not stat.S_ISREG(mode):
-        kind = "a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else "a device or socket"
-        raise InputError(f"{p} is {kind}, not a recording file")
+        raise InputError(f"{p} is {file_kind(mode)}, not a recording file")
     _check_header(p)
     try:
         with warnings.catch_warnings():  # a file without a footer warns; we report it ourselves
