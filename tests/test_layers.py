@@ -145,3 +145,19 @@ def test_process_wide_settings_are_made_only_at_the_entry_point():
             if needle in text:
                 offenders.append(f"{p.relative_to(PKG)}: {needle}")
     assert offenders == []
+
+
+def test_the_file_primitives_sit_below_every_layer_that_writes():
+    """vservo_sim.files imports no vservo_sim module but the errors, so the app, the report, the recording and
+    the sweep can all write through it."""
+    assert GRAPH["vservo_sim.files"][0] <= {"vservo_sim.errors"}
+
+
+@pytest.mark.parametrize("layer", ["record", "report", "loop", "scenario", "sim", "vision"])
+def test_no_layer_below_the_app_imports_it(layer):
+    """The recording, the report, the loop, the scenario layer, the plants and the vision never import
+    vservo_sim.app (a command's library parts live in their own layer), but for app.process: the settings made
+    at an entry point, which the recording process is."""
+    up = {m: sorted(d for d in deps if d.startswith("vservo_sim.app") and d != "vservo_sim.app.process")
+          for m, (deps, _) in GRAPH.items() if m.startswith(f"vservo_sim.{layer}")}  # fmt: skip
+    assert {m: d for m, d in up.items() if d} == {}
