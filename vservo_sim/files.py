@@ -299,9 +299,10 @@ def strict_json(obj: Any, missing: dict[str, str] | None = None, where: str = ""
     raise TypeError(f"{where or 'the document'} is a {type(obj).__name__}, which has no JSON form")
 
 
-def json_text(doc: Mapping[str, Any], *, explain_missing: bool = False) -> str:
+def json_text(doc: Mapping[str, Any], *, explain_missing: bool = False, where: str = "") -> str:
     """``doc`` as strict JSON text, indented (:func:`strict_json`). With ``explain_missing``, a number that is
     not finite is also named, with why, under the document's ``missing`` key (merged with the one it has).
+    ``where`` prefixes the key paths that an error names.
 
     Raises:
         TypeError: ``doc`` is not a mapping, or holds a value with no JSON form.
@@ -309,9 +310,9 @@ def json_text(doc: Mapping[str, Any], *, explain_missing: bool = False) -> str:
     if not isinstance(doc, Mapping):
         raise TypeError(f"expected a mapping, got a {type(doc).__name__}")
     if not explain_missing:
-        return json.dumps(strict_json(doc), indent=2, allow_nan=False)
+        return json.dumps(strict_json(doc, where=where), indent=2, allow_nan=False)
     missing = dict(doc.get("missing") or {})
-    clean = strict_json({k: v for k, v in doc.items() if k != "missing"}, missing)
+    clean = strict_json({k: v for k, v in doc.items() if k != "missing"}, missing, where)
     if missing:
         clean["missing"] = missing
     return json.dumps(clean, indent=2, allow_nan=False)

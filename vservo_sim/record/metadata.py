@@ -39,7 +39,7 @@ def recording_json(doc: Mapping[str, Any]) -> str:
         RecordingError: not a mapping, or a value that has no JSON form (an object, a set).
     """
     try:
-        return json_text(doc)
+        return json_text(doc, where="summary")
     except TypeError as exc:
         raise RecordingError(f"summary: {exc}") from exc
 
