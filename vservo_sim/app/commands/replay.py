@@ -34,19 +34,25 @@ def cmd_replay(args) -> int:
     Raises:
         InputError: see :func:`~vservo_sim.record.reader.summarize`; ``--viewer`` without a display.
     """
-    summary = summarize(args.rrd)
     if getattr(args, "viewer", False):
+        summarize(args.rrd)
         return _viewer(args.rrd)
-    print(format_summary(summary))
-    if getattr(args, "report", None):
-        from ...report import write_report
+    report = getattr(args, "report", None)
+    stage = "reading the recording"
+    try:
+        with interruptible():
+            summary = summarize(args.rrd)
+            print(format_summary(summary))
+            if report:
+                from ...report import write_report
 
-        try:
-            with interruptible():
-                figure = write_report(args.rrd, args.report)
-        except RunInterrupted as exc:
-            sys.stderr.write(f"vservo-sim: {exc.signal_name} while drawing the report: no report was written\n")
-            return exc.exit_status
+                stage = "drawing the report"
+                figure = write_report(args.rrd, report)
+    except RunInterrupted as exc:
+        lost = ": no report was written" if report else ""
+        sys.stderr.write(f"vservo-sim: {exc.signal_name} while {stage}{lost}\n")
+        return exc.exit_status
+    if report:
         print(f"report: {figure.parent / SUMMARY_FILE}, {figure}")
     if not summary.complete:
         print(f"vservo-sim: {incomplete_message(summary)}", file=sys.stderr)
