@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 from vservo_sim.app import cli
-from vservo_sim.app.commands import EXIT_CODES
+from vservo_sim.app.commands.run import EXIT_CODES
 from vservo_sim.app.outputs import write_trace
 from vservo_sim.loop.run_result import STATUSES
 from vservo_sim.loop.runner import run
 from vservo_sim.loop.stop import arrived, diverged_message, error_stop
-from vservo_sim.record.replay import summarize
+from vservo_sim.record.reader import summarize
 from vservo_sim.scenario.plants import make_plant
 from vservo_sim.scenario.scenario import SCENARIO_DIR, build_scenario, load_scenario
 from vservo_sim.sim.ideal import IdealPlant
