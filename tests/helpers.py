@@ -1,6 +1,12 @@
-"""Shared test helpers: seeded random poses and the finite-difference comparison."""
+"""Shared test helpers: seeded random poses, the finite-difference comparison, and waits on an event that fail
+loudly at a deadline (a test never sleeps and hopes)."""
 
 from __future__ import annotations
+
+import select
+import subprocess
+import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -34,3 +40,28 @@ def assert_interaction_matches_fd(feature: Feature, cMo: np.ndarray, rtol=1e-6, 
     scale = max(1.0, np.abs(L_fd).max())
     err = np.abs(L - L_fd).max() / scale
     assert err < rtol, f"{feature.describe()}: max |L - L_fd| / scale = {err:.3g}\nL=\n{L}\nL_fd=\n{L_fd}"
+
+
+#: How often :func:`wait_until` looks again (s).
+POLL = 0.02
+
+
+def wait_until(condition: Callable[[], bool], timeout: float, what: str) -> None:
+    """Return once ``condition()`` holds; fail naming ``what`` when it does not within ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"still not {what} after {timeout:g} s")
+        time.sleep(POLL)
+
+
+def read_line(proc: subprocess.Popen, timeout: float) -> str:
+    """The next line (stripped) the child writes to its text-mode stdout pipe; fail, with its exit status and
+    stderr, when it ends first or says nothing within ``timeout`` s."""
+    if not select.select([proc.stdout], [], [], timeout)[0]:
+        raise AssertionError(f"the child {proc.args[:4]} said nothing within {timeout:g} s")
+    line = proc.stdout.readline()
+    if not line:
+        err = proc.stderr.read() if proc.stderr is not None else ""
+        raise AssertionError(f"the child {proc.args[:4]} ended (exit {proc.wait(30)}) before a line: {err}")
+    return line.strip()

@@ -10,6 +10,7 @@ import pytest
 from vservo_sim.loop import runner
 from vservo_sim.scenario.plants import make_plant, plant_factory
 from vservo_sim.scenario.scenario import ScenarioError, load_scenario
+from vservo_sim.sim import vision_plant
 from vservo_sim.sim.arm_plant import ArmConfigError, ArmPlant, arm_plant
 
 SMALL = {"robot": "ur5", "camera.width": 320, "camera.height": 240, "camera.fovy_deg": 45.0}
@@ -104,10 +105,22 @@ def test_each_observation_is_a_new_image_the_plant_never_writes_again(sphere_run
     assert np.array_equal(first, kept) and not np.array_equal(second, kept)
 
 
-def test_on_frame_is_called_once_between_the_render_and_the_extraction(sphere_runs):
+def test_on_frame_is_called_once_between_the_render_and_the_extraction(sphere_runs, monkeypatch):
     """observe(on_frame=...) calls it after the frame is rendered and before the tracker measures it, once per
-    observation (where the runner hands the recording its batch), and its time is neither stage's."""
+    observation (where the runner hands the recording its batch), and its time is neither stage's: an on_frame
+    that takes an hour on the plant's clock leaves both stages' timings under it."""
     _, plant, _, _ = sphere_runs
+    hour = 3600.0
+    clock = {"offset": 0.0}
+
+    class Clock:  # the plant's ``time``, whose perf_counter jumps an hour at each on_frame
+        def __getattr__(self, name):
+            return getattr(time, name)
+
+        def perf_counter(self) -> float:
+            return time.perf_counter() + clock["offset"]
+
+    monkeypatch.setattr(vision_plant, "time", Clock())
     plant.reset()
     order: list[str] = []
     render, tracker = plant.world.render, plant.tracker
@@ -118,7 +131,7 @@ def test_on_frame_is_called_once_between_the_render_and_the_extraction(sphere_ru
 
     def on_frame():
         order.append("frame")
-        time.sleep(0.25)
+        clock["offset"] += hour
 
     try:
         for _ in range(2):
@@ -126,7 +139,7 @@ def test_on_frame_is_called_once_between_the_render_and_the_extraction(sphere_ru
     finally:
         del plant.world.render, tracker.init, tracker.update
     assert order == ["render", "frame", "extract"] * 2
-    assert max(plant.timings["render"]) < 0.25 and max(plant.timings["extract"]) < 0.25
+    assert max(plant.timings["render"]) < hour and max(plant.timings["extract"]) < hour
 
 
 def test_unknown_arm_key_is_rejected_when_the_file_is_read():

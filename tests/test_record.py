@@ -4,117 +4,26 @@ from __future__ import annotations
 
 import argparse
 import threading
-import time
 
-import cv2
 import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
-from test_record_close import iterations
 
+from helpers import wait_until
+from record_support import SQUARE, STEPS, K, camera_at, columns, decode, frame, iterations, links_at, record_run, wMo
 from vservo_sim.errors import UserError
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.circle import Circle
 from vservo_sim.features.cylinder import Cylinder
 from vservo_sim.features.line import Line
 from vservo_sim.features.segment import Segment
-from vservo_sim.geometry import inverse, pose
+from vservo_sim.geometry import pose
 from vservo_sim.pinhole.draw import clip_line_to_image, draw_feature, draw_target, ellipse_polyline
 from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.record import DEFAULT_INTRINSICS, TWIST_LABELS, Recorder, RecordingError, cmd_replay, summarize
 from vservo_sim.record import writer as record_writer
 from vservo_sim.record.sinks import ThreadSink
-
-K = Intrinsics.from_fovy(60.0, 640, 480)
-STEPS = 12
-wMo = pose([0.3, -0.2, 0.1], [0.0, 0.0, 0.4])
-SQUARE = [Point(p) for p in ([-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0])]
-
-
-def camera_at(i: int) -> np.ndarray:
-    """cMo of step i: the camera approaching the object."""
-    return pose([0.05, 0.02, 1.2 - 0.03 * i], [0.1, -0.05, 0.2])
-
-
-def frame(i: int) -> np.ndarray:
-    """A distinct RGB image for step i (red disc on a blue background)."""
-    img = np.zeros((K.height, K.width, 3), np.uint8)
-    img[...] = (20, 40, 200)
-    cv2.circle(img, (200 + 10 * i, 240), 60, (230, 30, 30), -1)
-    return img
-
-
-def links_at(i: int) -> dict[str, np.ndarray]:
-    """World poses of three robot links at step i."""
-    return {"base": np.eye(4), "shoulder": pose([0.0, 0.0, 0.3 + 0.01 * i]), "camera": wMo @ inverse(camera_at(i))}
-
-
-def record_run(
-    path,
-    features: FeatureSet,
-    targets,
-    *,
-    images: bool,
-    intrinsics=K,
-    s_true: bool = False,
-    robot: bool = False,
-    scalars: bool = True,
-    deferred: bool = False,
-    **kw,
-) -> list[dict]:
-    """Record STEPS steps (with the robot's links when robot, qdot and cond(J) when scalars; when deferred, as
-    the runner does: each step logged deferred, hand_over() before the next); return what was logged at each
-    step."""
-    logged = []
-    kw.setdefault("view_every", 1)
-    with Recorder(
-        path, scenario_name="four-points", features=features, targets=targets, intrinsics=intrinsics, wMo=wMo, **kw
-    ) as rec:
-        for i in range(STEPS):
-            if deferred:
-                rec.hand_over()
-            cMo = camera_at(i)
-            s = features.project(cMo)
-            e = features.error(s)
-            step = dict(
-                iteration=i,
-                t=0.05 * i,
-                s=s,
-                s_d=features.s_d,
-                error=e,
-                error_norm=float(np.linalg.norm(e)),
-                T_S=0.01 * np.arange(1, 7) * (i + 1),
-                wMc=wMo @ inverse(cMo),
-                image=frame(i) if images and i % 2 == 0 else None,
-                scalars={"cond_J": 2.0 + i} | {f"qdot/{j}": -0.1 * i * (j + 1) for j in range(6)} if scalars else None,
-                s_true=s + 1e-3 if s_true else None,
-            )
-            rec.log_step(**step, deferred=deferred)
-            if robot:
-                rec.log_robot(links_at(i))
-            logged.append(step)
-        rec.close({"status": "max_iterations", "iterations": STEPS})  # the with block's close then does nothing
-    return logged
-
-
-def columns(path, entity: str, component: str) -> tuple[list[int], list]:
-    """The (iteration, value) rows of one component of one entity, straight from rr.chunk.RrdReader."""
-    its, vals = [], []
-    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
-        if ch.entity_path != entity or ch.is_static:
-            continue
-        b = ch.to_record_batch()
-        if component in b.schema.names:
-            its += b.column("iteration").to_pylist()
-            vals += b.column(component).to_pylist()
-    order = np.argsort(its)
-    return [its[k] for k in order], [vals[k] for k in order]
-
-
-def decode(blob) -> np.ndarray:
-    """The RGB image of one EncodedImage:blob cell read back."""
-    return cv2.cvtColor(cv2.imdecode(np.frombuffer(bytes(blob[0]), np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
 
 @pytest.fixture(scope="module")
@@ -757,10 +666,9 @@ def quiet_step(i: int) -> dict:
 def test_a_worker_failure_is_raised_by_a_later_log_step_naming_the_iteration(tmp_path, monkeypatch):
     """An exception on the worker comes back as RecordingError from a later log_step."""
     rec = _failing_recorder(tmp_path, monkeypatch)
+    wait_until(lambda: rec._failure is not None, 30, "failed on its worker")  # at the batch of iteration 0
     with pytest.raises(RecordingError, match="iteration 0: RuntimeError: encoder exploded"):
-        for i in range(1, 10_000):  # a batch per view step: the worker fails at the first, a later call says so
-            rec.log_step(**quiet_step(i))
-            time.sleep(0.001)
+        rec.log_step(**quiet_step(1))
     rec.close()  # already reported: close finishes the file without raising again
 
 

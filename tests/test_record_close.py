@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -10,69 +9,18 @@ import sys
 import textwrap
 import threading
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 import rerun as rr
 
-from vservo_sim.features import FeatureSet, Point
-from vservo_sim.geometry import pose
-from vservo_sim.pinhole.intrinsics import Intrinsics
-from vservo_sim.record import Recorder, RecordingError
+from helpers import read_line, wait_until
+from record_support import has_footer, iterations, kill_recording_process, recorder, static_json, step
+from vservo_sim.record import RecordingError
 from vservo_sim.record import sinks as record_sinks
 from vservo_sim.record import writer as record_writer
 from vservo_sim.record.metadata import FORMAT
-
-K = Intrinsics.from_fovy(60.0, 64, 48)
-SQUARE = [Point(p) for p in ([-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0])]
-
-
-def step(i: int) -> dict:
-    """log_step arguments of step i (four points, a small image)."""
-    z = np.full(8, 0.01 * i)
-    img = np.full((K.height, K.width, 3), i % 256, np.uint8)
-    return dict(iteration=i, t=0.04 * i, s=z, s_d=z, error=z, error_norm=0.1 / (i + 1), T_S=np.zeros(6),
-                wMc=pose([0.0, 0.0, -1.0 + 0.01 * i]), image=img)  # fmt: skip
-
-
-def recorder(path: Path, **kw) -> Recorder:
-    fs = FeatureSet(SQUARE)
-    fs.set_desired_pose(pose([0.0, 0.0, 0.6]))
-    return Recorder(path, scenario_name="close", features=fs, targets=SQUARE, intrinsics=K, wMo=np.eye(4), **kw)
-
-
-def has_footer(path: Path) -> bool:
-    """Whether the file ends with Rerun's footer (what `rerun rrd verify` asks of a finished file)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            rr.chunk.RrdReader(path).store()
-        except RuntimeError:
-            return False
-    return True
-
-
-def static_json(path: Path, entity: str):
-    """The JSON document logged statically at ``entity``, or None."""
-    for ch in rr.chunk.RrdReader(path).stream().collect().stream():
-        if ch.entity_path == "/" + entity and ch.is_static:
-            return json.loads(ch.to_record_batch().column("TextDocument:text").to_pylist()[0][0])
-    return None
-
-
-def iterations(path: Path, entity: str | None = "/plots/error_norm") -> list[int]:
-    """The iterations that ``entity`` (any entity when None) holds rows of, sorted, without repeats."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        chunks = list(rr.chunk.RrdReader(path).stream().collect().stream())
-    out: set[int] = set()
-    for ch in chunks:
-        if (entity is None or ch.entity_path == entity) and not ch.is_static:
-            names = ch.to_record_batch().schema.names
-            out |= set(ch.to_record_batch().column("iteration").to_pylist()) if "iteration" in names else set()
-    return sorted(out)
 
 
 def within(seconds: float, fn) -> None:
@@ -227,10 +175,10 @@ def test_a_hung_worker_delays_close_by_at_most_close_timeout(tmp_path, monkeypat
 
 DRIVER = textwrap.dedent(
     """
-    import signal, sys, time
-    import numpy as np
+    import signal, sys, threading
     sys.path.insert(0, {tests!r})
-    from test_record_close import recorder, step
+    from record_support import recorder, step
+    from vservo_sim.record import child
 
     class Stop(Exception):
         pass
@@ -241,14 +189,38 @@ DRIVER = textwrap.dedent(
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     rec = recorder({path!r}, worker={worker!r})
+    # count the batches handed over and, with the recording process, the frames its sender has written whole
+    sent = threading.Condition()
+    count = dict(handed=0, steps=0, written=0)
+    submit, write_all = rec._sink.submit, child._write_all
+
+    def counted_submit(batch, **kw):
+        handed = submit(batch, **kw)
+        with sent:
+            count["handed"] += 1
+            items = getattr(batch, "items", [])  # a _Batch; close submits its own end markers too
+            count["steps"] = max([count["steps"]] + [it.iteration + 1 for it in items if hasattr(it, "n")])
+        return handed
+
+    def counted_write_all(fd, buffers):
+        write_all(fd, buffers)
+        with sent:
+            count["written"] += 1
+            sent.notify_all()
+
+    rec._sink.submit, child._write_all = counted_submit, counted_write_all
     i = 0
     try:
         while True:
             rec.log_step(**step(i))
             i += 1
             if i == 20:
-                time.sleep(0.2)  # the sender thread writes the batches handed over so far (steps 0-16)
-                print("ready", getattr(rec._sink, "pid", 0), flush=True)
+                if {worker!r} == "process":  # the sender has written every batch handed over to the pipe
+                    with sent:
+                        if not sent.wait_for(lambda: count["written"] == count["handed"], timeout=60):
+                            print("timeout", count, flush=True)
+                            sys.exit(3)
+                print("ready", getattr(rec._sink, "pid", 0), count["steps"], flush=True)
     except Stop as exc:
         rec.close({{"status": "interrupted", "signal": exc.args[0], "iterations": i}})
         sys.exit(128 + exc.args[0])
@@ -256,9 +228,10 @@ DRIVER = textwrap.dedent(
 )
 
 
-def start_driver(path: Path, worker: str, **popen) -> tuple[subprocess.Popen, int]:
-    """The DRIVER logging steps to ``path`` until a signal; returns it and its recording process's pid (0 with
-    a thread), once 20 steps are logged."""
+def start_driver(path: Path, worker: str, **popen) -> tuple[subprocess.Popen, int, int]:
+    """The DRIVER logging steps to ``path`` until a signal, once 20 steps are logged: it, its recording
+    process's pid (0 with a thread) and the number of steps handed over (with the recording process: and
+    written whole to its pipe)."""
     code = DRIVER.format(tests=str(Path(__file__).parent), path=str(path), worker=worker)
 
     def default_signals() -> None:  # a shell's background job may have SIGINT ignored
@@ -266,9 +239,9 @@ def start_driver(path: Path, worker: str, **popen) -> tuple[subprocess.Popen, in
 
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=dict(os.environ, CI="true"),
                             text=True, preexec_fn=default_signals, **popen)  # fmt: skip
-    word, pid = proc.stdout.readline().split()
+    word, pid, handed = read_line(proc, 120).split()
     assert word == "ready"
-    return proc, int(pid)
+    return proc, int(pid), int(handed)
 
 
 def rerun_verifies(path: Path) -> None:
@@ -287,7 +260,7 @@ def test_a_signal_mid_run_leaves_a_finished_recording_that_rerun_verifies(tmp_pa
     `rerun rrd verify` accepts the file, and the summary holds the signal and the step count. With ``group``
     the signal goes to the whole process group, as a terminal's Ctrl-C does: the recording process too."""
     path = tmp_path / "sig.rrd"
-    proc, _ = start_driver(path, worker, start_new_session=group)
+    proc, _, _ = start_driver(path, worker, start_new_session=group)
     try:
         if group:
             os.killpg(proc.pid, sig)
@@ -307,23 +280,14 @@ def test_a_caller_killed_outright_still_leaves_a_finished_file_without_a_summary
     the file with the steps it got (the first ones, in order); it holds no summary, so replay calls it
     incomplete."""
     path = tmp_path / "killed.rrd"
-    proc, child = start_driver(path, "process")
+    proc, _, handed = start_driver(path, "process")
     proc.kill()
     proc.wait(30)
-    deadline = time.monotonic() + 60.0
-    while not has_footer(path) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert has_footer(path)
+    wait_until(lambda: has_footer(path), 60, "finished by the recording process")
     assert static_json(path, "summary") is None
-    its = iterations(path)  # the batches handed over before "ready" (steps 0-16), and maybe more, in order
-    assert its == list(range(len(its))) and len(its) >= 17
+    its = iterations(path)  # the steps written to the pipe before "ready", and maybe more, in order
+    assert handed > 0 and its == list(range(len(its))) and len(its) >= handed
     rerun_verifies(path)
-
-
-def kill_recording_process(rec: Recorder) -> None:
-    """SIGKILL the recording process of ``rec`` (worker="process") and reap it."""
-    os.kill(rec._sink.pid, signal.SIGKILL)
-    rec._sink._proc.wait(10)
 
 
 def test_a_killed_recording_process_is_an_error_that_names_it_and_close_does_not_wait(tmp_path):

@@ -8,28 +8,21 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
-from test_record_close import has_footer, iterations, recorder, step
 
+from helpers import read_line, wait_until
+from record_support import FLUSHED_STEPS, has_footer, iterations, record
 from vservo_sim.record import metadata
 
 VSERVO = str(Path(sys.executable).with_name("vservo-sim"))
 ENV = dict(os.environ, CI="true")
-STEPS = 450  # past two flushes of the buffered series (FLUSH_EVERY = 200)
+STEPS = FLUSHED_STEPS
 
 
 def replay(path: Path) -> subprocess.CompletedProcess:
     return subprocess.run([VSERVO, "replay", str(path)], env=ENV, capture_output=True, text=True, timeout=120)
-
-
-def record(path: Path, summary: dict | None, steps: int = STEPS, **kw) -> None:
-    rec = recorder(path, **kw)
-    for i in range(steps):
-        rec.log_step(**step(i))
-    rec.close(summary)
 
 
 def stderr_lines(r: subprocess.CompletedProcess) -> list[str]:
@@ -89,7 +82,7 @@ KILLED = textwrap.dedent(
     """
     import sys
     sys.path.insert(0, {tests!r})
-    from test_record_close import recorder, step
+    from record_support import recorder, step
     rec = recorder({path!r}, worker={worker!r})
     i = 0
     while True:
@@ -109,14 +102,12 @@ def test_the_recording_of_a_killed_process_is_incomplete(tmp_path, worker):
     code = KILLED.format(tests=str(Path(__file__).parent), path=str(path), steps=STEPS, worker=worker)
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=ENV, text=True)
     try:
-        assert proc.stdout.readline().strip() == "ready"
+        assert read_line(proc, 120) == "ready"
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(30)
     if worker == "process":  # the recording process finishes the file once it reads the end of its pipe
-        deadline = time.monotonic() + 60.0
-        while not has_footer(path) and time.monotonic() < deadline:
-            time.sleep(0.1)
+        wait_until(lambda: has_footer(path), 60, "finished by the recording process")
     r = replay(path)
     assert r.returncode == 1, r.stdout + r.stderr
     (line,) = stderr_lines(r)

@@ -10,9 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_record import SQUARE, STEPS, K, frame, record_run
-from test_replay import record
 
+from record_support import SQUARE, STEPS, K, frame, links_at, record, record_run, recorder, step
 from vservo_sim.errors import UserError
 from vservo_sim.features import FeatureSet
 from vservo_sim.geometry import pose
@@ -159,7 +158,6 @@ def test_the_report_of_a_cut_recording_says_incomplete_and_replay_exits_1(tmp_pa
 
 def test_phases_logged_by_the_recorder_are_the_figures_transitions(tmp_path):
     """Recorder.log_phase after the step of iteration 4 gives the transition (4, name) read back."""
-    from test_record_close import recorder, step
 
     path = tmp_path / "phases.rrd"
     rec = recorder(path)
@@ -176,7 +174,6 @@ def test_phases_logged_by_the_recorder_are_the_figures_transitions(tmp_path):
 def test_the_robot_is_drawn_at_the_start_and_the_end_with_its_base_path(robot_run):
     """read_run gives the robot's stick figure (its link origins in order) at the first and the last iteration
     and the path of its first link; the figure's two 3D panels draw them."""
-    from test_record import links_at
 
     path, _, _ = robot_run
     data = read_run(path)

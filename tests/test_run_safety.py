@@ -8,13 +8,14 @@ import os
 import signal
 import subprocess
 import sys
-import time
+import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
-from test_record_close import iterations, kill_recording_process
 
+from helpers import read_line
+from record_support import iterations, kill_recording_process
 from vservo_sim.app import cli, commands
 from vservo_sim.scenario.scenario import SCENARIO_DIR
 
@@ -281,22 +282,37 @@ def test_a_bug_shows_its_traceback_in_a_subprocess(tmp_path):
     assert strict(out / "summary.json")["status"] == "error"
 
 
-def _start(out: Path, args: list[str]) -> subprocess.Popen:
+#: ``vservo-sim`` that says ``ready`` on its stdout once its loop has computed READY twists.
+STARTED = textwrap.dedent(
+    """
+    import sys
+    from vservo_sim.control import task
+
+    calls, step = [0], task.TaskFunction.step
+
+    def counted(self, *a, **k):
+        calls[0] += 1
+        if calls[0] == {ready}:
+            print("ready", flush=True)
+        return step(self, *a, **k)
+
+    task.TaskFunction.step = counted
+    from vservo_sim.app.cli import main
+    sys.exit(main(sys.argv[1:]))
+    """
+)
+
+
+def _start(out: Path, args: list[str], ready: int = 20) -> subprocess.Popen:
     """``vservo-sim run ARGS --quiet --out OUT --rrd OUT/run.rrd`` with the default signal dispositions, returned
-    once its loop runs (the recording's temporary file holds the static scene, then a moment)."""
+    once its loop has computed ``ready`` twists (it says so on its stdout)."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "vservo_sim.app.cli", "run", *args, "--quiet", "--out", str(out), "--rrd",
+        [sys.executable, "-c", STARTED.format(ready=ready), "run", *args, "--quiet", "--out", str(out), "--rrd",
          str(out / "run.rrd")],
-        env=ENV, stderr=subprocess.PIPE, text=True,
+        env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         preexec_fn=lambda: [signal.signal(s, signal.SIG_DFL) for s in (signal.SIGINT, signal.SIGTERM)],
-    )
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        part = list(out.glob(".run.*.rrd.part"))
-        if part and part[0].stat().st_size > 0:  # the recorder has written its static part: the loop starts
-            break
-        time.sleep(0.02)
-    time.sleep(0.5)
+    )  # fmt: skip
+    assert read_line(proc, 300) == "ready"
     return proc
 
 
@@ -358,11 +374,11 @@ def test_exit_2_for_bad_input_in_one_line_without_traceback(tmp_path):
     assert r.stderr.strip().splitlines() == [f"vservo-sim: {p}: task.lamda: unknown key (did you mean task.lambda?)"]
 
 
-def _interrupt(tmp_path: Path, sig: signal.Signals, args: list[str], after: float) -> tuple[int, str, Path]:
-    """Start a recorded run, send ``sig`` ``after`` seconds into its loop; its exit status, stderr and folder."""
+def _interrupt(tmp_path: Path, sig: signal.Signals, args: list[str], ready: int) -> tuple[int, str, Path]:
+    """Start a recorded run, send ``sig`` once its loop has computed ``ready`` twists; its exit status, stderr
+    and folder."""
     out = tmp_path / "o"
-    proc = _start(out, args)
-    time.sleep(after)
+    proc = _start(out, args, ready)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     return proc.returncode, err, out
@@ -372,7 +388,7 @@ def _interrupt(tmp_path: Path, sig: signal.Signals, args: list[str], after: floa
 def test_an_interrupted_ideal_run_keeps_everything(tmp_path, sig, status):
     """SIGINT / SIGTERM mid-run: exit 130 / 143, status interrupted, the trace of every whole period, and a
     recording that `rerun rrd verify` accepts."""
-    code, err, out = _interrupt(tmp_path, sig, ["cylinder", "--ideal", "--max-iter", "300000"], after=1.0)
+    code, err, out = _interrupt(tmp_path, sig, ["cylinder", "--ideal", "--max-iter", "300000"], ready=20)
     assert code == status, err
     assert "Traceback" not in err and f"{sig.name} after" in err
     s = strict(out / "summary.json")
@@ -388,7 +404,7 @@ def test_an_interrupted_ideal_run_keeps_everything(tmp_path, sig, status):
 def test_an_interrupted_rendered_run_keeps_everything(tmp_path):
     """The same on the rendered UR5 (320x240): the plant is closed, the outputs are whole."""
     sc = edited(tmp_path, "cylinder", "width = 640\nheight = 480", "width = 320\nheight = 240")
-    code, err, out = _interrupt(tmp_path, signal.SIGINT, [str(sc), "--max-iter", "5000"], after=2.0)
+    code, err, out = _interrupt(tmp_path, signal.SIGINT, [str(sc), "--max-iter", "5000"], ready=3)
     assert code == 130, err
     s = strict(out / "summary.json")
     assert s["status"] == "interrupted" and s["robot"] == "ur5" and s["iterations"] > 0
