@@ -32,17 +32,17 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vservo_sim.app.process import configure  # noqa: E402
+from vservo_sim.app.process import configure  # noqa: E402 - after sys.path names the repository
 
 configure()  # as the vservo-sim command does: MUJOCO_GL=egl, OpenCV on one thread
 
-import numpy as np  # noqa: E402
-
-from vservo_sim.loop import runner  # noqa: E402
-from vservo_sim.scenario.scenario import load_scenario  # noqa: E402
-from vservo_sim.sim.arm_plant import arm_plant  # noqa: E402
+from vservo_sim.loop import runner  # noqa: E402 - after configure(): MUJOCO_GL first
+from vservo_sim.scenario.scenario import load_scenario  # noqa: E402 - after configure(): MUJOCO_GL first
+from vservo_sim.sim.arm_plant import arm_plant  # noqa: E402 - after configure(): MUJOCO_GL first
 
 CAMERA_HZ = 30.0
 

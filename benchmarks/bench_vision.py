@@ -1,7 +1,6 @@
-"""Extraction time per frame (ms) of FeatureTracker.update at 640x480, per feature kind, for both edge
-searches (``moving_edges``, the default, and ``whole_image``, Canny on the whole frame) on the same
-rendered frames, with the extraction error against the exact projection and the render time beside it,
-under each OpenCV thread count asked for.
+"""Extraction time per frame (ms) of FeatureTracker.update at 640x480, per feature kind, on rendered frames,
+with the extraction error against the exact projection and the render time beside it, under each OpenCV
+thread count asked for.
 
 Run: .venv/bin/python benchmarks/bench_vision.py [--frames 30] [--threads 1 2] [--json]
 """
@@ -20,55 +19,53 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from vservo_sim.features import FeatureSet
+from vservo_sim.geometry import inverse, pose
+from vservo_sim.vision import FeatureTracker, extraction_error
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_vision_accuracy import CASES, OBJECTS  # noqa: E402
-from test_vision_support import inverse, look_at, place_camera, scene  # noqa: E402
+from test_vision_accuracy import CASES, OBJECTS  # noqa: E402 - tests/ is on sys.path from the line above
 
-from vservo_sim.features import FeatureSet  # noqa: E402
-from vservo_sim.geometry import pose  # noqa: E402
-from vservo_sim.vision import SEARCHES, FeatureTracker, extraction_error  # noqa: E402
+from vision_support import look_at, place_camera, scene  # noqa: E402 - the same
 
 log = logging.getLogger("bench_vision")
 
 
 def run_case(model, data, cam, name: str, frames: int, threads: int) -> dict:
-    """Track one case over ``frames`` frames with each search in turn, each frame rendered just before its
-    update as in the closed loop (the same camera motion for every search)."""
+    """Track one case over ``frames`` frames, each frame rendered just before its update as in the closed
+    loop."""
     feats, target = CASES[name]
     fs, K = FeatureSet(feats), cam.intrinsics
     off = [0.3, -0.4, 0.15] if name == "segment" else [0.1, -0.35, 0.45]
-    result = {}
-    for m in SEARCHES:
-        wMc = look_at(np.asarray(target) + off, target)
+    wMc = look_at(np.asarray(target) + off, target)
+    place_camera(model, data, wMc)
+    cv2.setNumThreads(threads)
+    tracker = FeatureTracker(fs, K)
+    init_ms = tracker.init(cam.rgb(data), fs.project(inverse(wMc))).time_ms
+    render, update, meas, exact = [], [], [], []
+    for _ in range(frames):
+        wMc = wMc @ pose([0.001, 0.0, 0.001], [0.0, 0.001, 0.002])
         place_camera(model, data, wMc)
-        cv2.setNumThreads(threads)
-        tracker = FeatureTracker(fs, K, search=m)
-        init_ms = tracker.init(cam.rgb(data), fs.project(inverse(wMc))).time_ms
-        render, update, meas, exact = [], [], [], []
-        for _ in range(frames):
-            wMc = wMc @ pose([0.001, 0.0, 0.001], [0.0, 0.001, 0.002])
-            place_camera(model, data, wMc)
-            t0 = time.perf_counter()
-            img = cam.rgb(data)
-            render.append(1e3 * (time.perf_counter() - t0))
-            res = tracker.update(img)
-            if not res.ok:
-                log.warning("%s (%s): %s", name, m, res.message)
-            update.append(res.time_ms)
-            meas.append(res.s if res.ok else np.full(fs.size, np.nan))
-            exact.append(fs.project(inverse(wMc)))
-        err = extraction_error(fs, np.array(meas), np.array(exact), K)
-        kind = next(k for k in err if k != "frames")
-        result[m] = {
-            "init_ms": init_ms,
-            "update_ms": float(np.median(update)),
-            "update_ms_min": float(np.min(update)),
-            "render_ms": float(np.median(render)),
-            "frames_ok": err["frames"],
-            "error": err[kind],
-        }
-    return result
+        t0 = time.perf_counter()
+        img = cam.rgb(data)
+        render.append(1e3 * (time.perf_counter() - t0))
+        res = tracker.update(img)
+        if not res.ok:
+            log.warning("%s: %s", name, res.message)
+        update.append(res.time_ms)
+        meas.append(res.s if res.ok else np.full(fs.size, np.nan))
+        exact.append(fs.project(inverse(wMc)))
+    err = extraction_error(fs, np.array(meas), np.array(exact), K)
+    kind = next(k for k in err if k != "frames")
+    return {
+        "init_ms": init_ms,
+        "update_ms": float(np.median(update)),
+        "update_ms_min": float(np.min(update)),
+        "render_ms": float(np.median(render)),
+        "frames_ok": err["frames"],
+        "error": err[kind],
+    }
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -91,14 +88,11 @@ def main(argv: list[str] | None = None) -> None:
     for n, cases in report["runs"].items():
         print(f"\ncv2.setNumThreads({n})")
         for name, r in cases.items():
-            for m in SEARCHES:
-                e = r[m]["error"]
-                figures = ", ".join(f"{p} {v['median']:.3g}/{v['max']:.3g} {v['unit']}" for p, v in e.items())
-                print(
-                    f"  {name:15s} {m:12s} update {r[m]['update_ms']:6.2f} ms (min {r[m]['update_ms_min']:5.2f}), "
-                    f"init {r[m]['init_ms']:5.1f} ms, render {r[m]['render_ms']:5.1f} ms; "
-                    f"error median/max: {figures}"
-                )
+            figures = ", ".join(f"{p} {v['median']:.3g}/{v['max']:.3g} {v['unit']}" for p, v in r["error"].items())
+            print(
+                f"  {name:15s} update {r['update_ms']:6.2f} ms (min {r['update_ms_min']:5.2f}), "
+                f"init {r['init_ms']:5.1f} ms, render {r['render_ms']:5.1f} ms; error median/max: {figures}"
+            )
 
 
 if __name__ == "__main__":

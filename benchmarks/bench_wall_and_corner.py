@@ -17,9 +17,9 @@ from vservo_sim.app.process import configure
 
 configure()
 
-from vservo_sim.loop.runner import run  # noqa: E402
-from vservo_sim.scenario.plants import make_plant  # noqa: E402
-from vservo_sim.scenario.scenario import load_scenario  # noqa: E402
+from vservo_sim.loop.runner import run  # noqa: E402 - after configure(): MUJOCO_GL first
+from vservo_sim.scenario.plants import make_plant  # noqa: E402 - after configure(): MUJOCO_GL first
+from vservo_sim.scenario.scenario import load_scenario  # noqa: E402 - after configure(): MUJOCO_GL first
 
 KEYS = {
     "wall": ("wall_distance_range_m", "height_range_m", "travel_m"),

@@ -175,14 +175,13 @@ class _Dot(Feature):
 def test_a_new_type_needs_only_its_class_and_one_extractor_entry(monkeypatch):
     """With its class and one line in EXTRACTORS, a new type is tracked in a rendered image, drawn in 2D and
     3D, checked in view and perturbed by the ideal camera's noise, selections included: no other edit."""
-    from test_vision_support import inverse, look_at, place_camera, scene
-    from test_vision_tracking import OBJECTS
-
+    from vision_support import TRACKING_OBJECTS, look_at, place_camera, scene
+    from vservo_sim.geometry import inverse
     from vservo_sim.vision.extractors import PointExtractor
 
     monkeypatch.setitem(EXTRACTORS, _Dot, PointExtractor())
-    dot = _Dot([1.2, 0.0, -0.0198])  # the dark dot of test_vision_tracking's scene
-    model, data, cam = scene(OBJECTS, 320, 240)
+    dot = _Dot([1.2, 0.0, -0.0198])  # the dark dot of the tracking scene
+    model, data, cam = scene(TRACKING_OBJECTS, 320, 240)
     try:
         wMc = look_at([1.2, -0.2, 0.4], [1.2, 0.0, -0.02])
         place_camera(model, data, wMc)

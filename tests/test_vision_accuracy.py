@@ -3,14 +3,14 @@ the same frame (vservo_sim.features), over a few seeded camera poses."""
 
 import numpy as np
 import pytest
-from test_vision_support import inverse, look_at, place_camera, scene
 
+from vision_support import look_at, place_camera, scene
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.circle import Circle
 from vservo_sim.features.cylinder import Cylinder
 from vservo_sim.features.segment import Segment
 from vservo_sim.features.sphere import Sphere
-from vservo_sim.geometry import pose
+from vservo_sim.geometry import inverse, pose
 from vservo_sim.vision import FeatureTracker, extraction_error
 
 DOTS = [(-1.25, -0.05), (-1.15, -0.05), (-1.15, 0.05), (-1.25, 0.05)]
@@ -40,9 +40,9 @@ def world():
     cam.close()
 
 
-def measure(world, name: str, n_poses: int = 3, seed: int = 2, search: str = "moving_edges") -> dict:
+def measure(world, name: str, n_poses: int = 3, seed: int = 2) -> dict:
     """Init the tracker from a perturbed exact s at a few poses, then track one frame after a small camera
-    motion (with the given edge search); return extraction_error over all frames."""
+    motion; return extraction_error over all frames."""
     model, data, cam = world
     feats, target = CASES[name]
     fs = FeatureSet(feats)
@@ -55,7 +55,7 @@ def measure(world, name: str, n_poses: int = 3, seed: int = 2, search: str = "mo
             off = [rng.uniform(-0.25, 0.25), rng.uniform(-0.45, -0.25), rng.uniform(0.35, 0.55)]
         aim = np.asarray(target) + rng.uniform(-0.04, 0.04, 3)
         wMc = look_at(np.asarray(target) + off, aim, up=(rng.uniform(-0.3, 0.3), 0.3, 1.0))
-        tracker = FeatureTracker(fs, cam.intrinsics, search=search)
+        tracker = FeatureTracker(fs, cam.intrinsics)
         for step in range(2):
             if step:
                 wMc = wMc @ pose([0.002, -0.001, 0.003], [0.002, 0.001, 0.004])  # about 2 px
@@ -83,7 +83,7 @@ def measure(world, name: str, n_poses: int = 3, seed: int = 2, search: str = "mo
 #: cylinder rho 0.039 px [0.039], theta 0.0006 deg [0.0011]; sphere centre 0.008 px [0.019], moments 0.0008
 #: [0.0014]; reduced sphere centre 0.022 px [0.022], mu 0.0009 [0.0009]; disc centre 0.053 px [0.056], moments
 #: 0.0010 [0.0017]; dots 0.087 px [0.129]; segment centre 1.02 px [1.06], length 0.72 px [1.30], alpha 0.004
-#: deg [0.0064]. The whole-image search measures the same within 10 %.
+#: deg [0.0064].
 BOUNDS = {
     "cylinder": {"rho_px": 0.08, "theta_deg": 0.003},
     "sphere": {"centre_px": 0.04, "mu20_rel": 0.003, "mu11_rel": 0.003, "mu02_rel": 0.003},
@@ -131,10 +131,3 @@ def test_box_corner_edge_as_a_segment(world):
     """A vertical box edge: direction within 0.013 deg, centre within 1.2 px, length within 3 px (medians): the
     end points are only as sharp as the corners, where the adjacent faces' edges pull them (1.5-2 px)."""
     assert_within_bounds(measure(world, "segment"), "segment")
-
-
-@pytest.mark.parametrize("name", ["cylinder", "sphere"])
-def test_whole_image_search_kept_for_comparison_is_as_accurate(world, name):
-    """update() with search="whole_image" (Canny on the whole frame) meets the same bounds as the default
-    moving edges."""
-    assert_within_bounds(measure(world, name, search="whole_image"), name)

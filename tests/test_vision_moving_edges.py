@@ -202,10 +202,8 @@ def test_an_edge_in_an_rgb_frame_is_found_within_a_tenth_of_a_pixel():
 LINE = Line([0, 0, 1], [0, 1, 0])
 
 
-def test_tracker_rejects_an_unknown_search_and_non_positive_steps():
-    """FeatureTracker names the known searches, and refuses a zero step or band."""
-    with pytest.raises(ValueError, match="moving_edges"):
-        FeatureTracker([LINE], K, search="hough")
+def test_tracker_rejects_non_positive_steps():
+    """FeatureTracker refuses a zero step or band."""
     with pytest.raises(ValueError, match="positive"):
         FeatureTracker([LINE], K, step_px=0.0)
     with pytest.raises(ValueError, match="positive"):

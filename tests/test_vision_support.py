@@ -1,69 +1,12 @@
-"""Support for the vision tests: small MuJoCo scenes and the exact image of their primitives.
-
-The exact projections here are written from the geometry (tangent cones and planes, homographies), not
-from the paper's formulas, so that the vision tests do not depend on the feature classes; the tests at the
-bottom check them against elementary cases.
-"""
+"""The exact image of the vision scenes' primitives, written from the geometry (tangent cones and planes,
+homographies), not from the paper's formulas, so that a check of them does not depend on the feature classes;
+the tests at the bottom check them against elementary cases."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from vservo_sim.geometry import inverse, pose
-from vservo_sim.sim.camera import R_MJ_CV, OffscreenCamera, mujoco
-
-BACKGROUND = """
-    <geom name="wall" type="plane" size="5 5 0.01" pos="0 0 -0.02" rgba="0.85 0.85 0.85 1"/>
-"""
-
-
-def scene(objects_xml: str, width: int = 640, height: int = 480, fovy: float = 50.0):
-    """A free (mocap) camera ``cam`` above a bright floor ``z = -0.02`` with the given objects.
-
-    Spheres and cylinders are tessellated finely (128 slices): with MuJoCo's default 28 their outline is
-    a polygon whose mean radius is about 0.6 % short, which the accuracy tests would measure.
-    """
-    xml = f"""
-    <mujoco>
-      <visual>
-        <global offwidth="{width}" offheight="{height}"/>
-        <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
-        <quality shadowsize="0" numslices="128" numstacks="64"/>
-      </visual>
-      <worldbody>
-        <light pos="0.3 -0.4 2" dir="-0.15 0.2 -1" diffuse="0.3 0.3 0.3" castshadow="false"/>
-        {BACKGROUND}
-        {objects_xml}
-        <body name="rig" mocap="true"><camera name="cam" fovy="{fovy}"/></body>
-      </worldbody>
-    </mujoco>
-    """
-    model = mujoco.MjModel.from_xml_string(xml)
-    data = mujoco.MjData(model)
-    return model, data, OffscreenCamera(model, "cam", width, height)
-
-
-def place_camera(model, data, wMc: np.ndarray) -> None:
-    """Put the camera at ``wMc`` (vision frame) and run ``mj_forward``."""
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, (wMc[:3, :3] @ R_MJ_CV).ravel())
-    i = int(model.body("rig").mocapid[0])
-    data.mocap_pos[i] = wMc[:3, 3]
-    data.mocap_quat[i] = q
-    mujoco.mj_forward(model, data)
-
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """``wMc`` of a camera at ``eye`` looking at ``target`` (vision frame: z forward, y down)."""
-    eye, target = np.asarray(eye, float), np.asarray(target, float)
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, float))
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    M = pose(eye)
-    M[:3, :3] = np.column_stack([x, y, z])
-    return M
+from vservo_sim.geometry import inverse
 
 
 def to_cam(wMc: np.ndarray, p_w) -> np.ndarray:

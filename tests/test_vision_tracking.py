@@ -3,28 +3,22 @@
 
 import numpy as np
 import pytest
-from test_vision_support import inverse, look_at, place_camera, scene
 
+from vision_support import TRACKING_OBJECTS, look_at, place_camera, scene
 from vservo_sim.features import Feature, FeatureSet, Line, Point
 from vservo_sim.features.cylinder import Cylinder
 from vservo_sim.features.sphere import Sphere
-from vservo_sim.geometry import pose
+from vservo_sim.geometry import inverse, pose
 from vservo_sim.vision import FeatureTracker, UnknownFeatureKind, extraction_error
 from vservo_sim.vision.ellipses import ellipse_to_pixels
 
 W, H = 320, 240
-OBJECTS = (
-    '<geom type="sphere" size="0.05" pos="0 0 0.1" rgba="0.15 0.2 0.5 1"/>'
-    '<geom type="cylinder" size="0.03 3" pos="0 1.5 0.1" euler="0 90 0" rgba="0.15 0.2 0.5 1"/>'
-    '<geom type="cylinder" size="0.01 0.001" pos="1.2 0 -0.0208" rgba="0.1 0.1 0.1 1"/>'
-    '<body name="occluder" mocap="true" pos="0 0 -5"><geom type="box" size="0.1 0.1 0.01" rgba="0.9 0.4 0.1 1"/></body>'
-)
 SPHERE = Sphere([0, 0, 0.1], 0.05)
 
 
 @pytest.fixture(scope="module")
 def world():
-    model, data, cam = scene(OBJECTS, W, H)
+    model, data, cam = scene(TRACKING_OBJECTS, W, H)
     yield model, data, cam
     cam.close()
 

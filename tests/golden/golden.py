@@ -28,13 +28,13 @@ ROOT = HERE.parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from vservo_sim.app.process import configure  # noqa: E402
+from vservo_sim.app.process import configure  # noqa: E402 - after sys.path names the repository
 
 configure()  # an entry point (make golden): MUJOCO_GL=egl before MuJoCo is imported
 
-from vservo_sim.loop.runner import RunResult, run  # noqa: E402
-from vservo_sim.scenario.plants import make_plant  # noqa: E402
-from vservo_sim.scenario.scenario import SCENARIO_DIR, load_scenario  # noqa: E402
+from vservo_sim.loop.runner import RunResult, run  # noqa: E402 - after configure(): MUJOCO_GL first
+from vservo_sim.scenario.plants import make_plant  # noqa: E402 - after configure(): MUJOCO_GL first
+from vservo_sim.scenario.scenario import SCENARIO_DIR, load_scenario  # noqa: E402 - after configure(): MUJOCO_GL first
 
 #: The most periods of an ideal case (the shipped runs are all shorter but the cylinder's 5,000).
 IDEAL_MAX = 5000

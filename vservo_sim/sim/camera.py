@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import os
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from ..pinhole.intrinsics import Intrinsics  # noqa: E402
+from ..pinhole.intrinsics import Intrinsics
 
 __all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV", "RendererUnavailable"]
 

@@ -7,9 +7,11 @@ Each control period (the scenario's ``task.dt``):
   mode); ``cMo_true`` and ``s_true`` come from the simulator's poses (labelled ground truth);
 - ``apply(T_S)`` maps the camera twist to the inputs ``u = (v, omega, q1dot, q2dot, q3dot)`` through the
   Pinocchio camera Jacobian ``J_c = J_local S`` (:class:`vservo_sim.robots.cart.Cart`) and holds them for
-  one period of physics. The base is kinematic: at each physics step the reference configuration moves by
-  ``S(q_ref) u h`` (the differential-drive constraint, exactly), and per joint a position actuator tracks it
-  while a velocity actuator tracks ``S(q_ref) u``.
+  one period of physics. On its wheels (``[cart] base = "wheels"``, the default) the wheel speeds follow from
+  ``(v, omega)`` and the chassis rolls on the floor, so it can slip (:mod:`.cart_wheels`); on the kinematic base
+  (``base = "kinematic"``) the reference configuration moves by ``S(q_ref) u h`` at each physics step (the
+  differential-drive constraint, exactly), and per joint a position actuator tracks it while a velocity
+  actuator tracks ``S(q_ref) u``. The arm joints track their reference on either base.
 
 Scenario keys read here (all optional)::
 
@@ -33,19 +35,19 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import mujoco
+import numpy as np
+import pinocchio as pin
 
-from ..errors import InputError  # noqa: E402
-from ..geometry import as_se3, inverse  # noqa: E402
-from ..robots._dls import limit_reached, scale_to_limits  # noqa: E402
-from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map  # noqa: E402
-from .cart_scene import CartScene  # noqa: E402
-from .contacts import CollisionWatch  # noqa: E402
-from .plant import StepInfo  # noqa: E402
-from .scene import SceneError, image_settings  # noqa: E402
-from .vision_plant import VisionPlant  # noqa: E402
+from ..errors import InputError
+from ..geometry import as_se3, inverse
+from ..robots._dls import limit_reached, scale_to_limits
+from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map
+from .cart_scene import CartScene
+from .contacts import CollisionWatch
+from .plant import StepInfo
+from .scene import SceneError, image_settings
+from .vision_plant import VisionPlant
 
 __all__ = [
     "CartConfigError", "CartWorld", "CartPlant", "cart_plant", "cart_world", "BASES", "DEFAULT_CAMERA", "SLIP_STOP",

@@ -17,11 +17,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import ClassVar
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from ..geometry import inverse  # noqa: E402
-from .camera import OffscreenCamera  # noqa: E402
+from ..geometry import inverse
+from .camera import OffscreenCamera
 
 __all__ = ["SceneError", "EyeInHandScene", "SCENES_DIR", "scene_path"]
 

@@ -19,14 +19,14 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from ..features.base import Feature  # noqa: E402
-from ..features.shapes import SolidCylinder, SolidSphere  # noqa: E402
-from ..geometry import inverse  # noqa: E402
-from ..robots.arm import UR5_HOME, UR5_MJCF, Arm  # noqa: E402
-from .scene import SCENES_DIR, EyeInHandScene, SceneError, scene_path  # noqa: E402
+from ..features.base import Feature
+from ..features.shapes import SolidCylinder, SolidSphere
+from ..geometry import inverse
+from ..robots.arm import UR5_HOME, UR5_MJCF, Arm
+from .scene import SCENES_DIR, EyeInHandScene, SceneError, scene_path
 
 __all__ = ["SceneError", "TargetMismatchError", "World", "SCENES_DIR", "scene_path"]
 

@@ -25,7 +25,7 @@ frame). A lost feature is reported with ``status == "lost"``, the frame index an
 Edges: :meth:`FeatureTracker.init` works on the whole frame (LSD segments, Canny edge points refined to
 sub-pixel), since its guess may be rough; :meth:`FeatureTracker.update` only searches along the normals of
 the predicted lines and outlines (moving edges, :mod:`.moving_edges`), so that its cost follows the
-features' length, not the image size (``search="whole_image"`` keeps the Canny path, for comparison).
+features' length, not the image size.
 
 Modules: :mod:`.moving_edges` (grey-level profiles along normals), :mod:`.lines` (sub-pixel edges, line
 fits, LSD initialisation), :mod:`.ellipses`, :mod:`.segments`, :mod:`.points` (blob centroids),
@@ -39,7 +39,6 @@ from .moving_edges import EdgeSamples, GreyImage, MovingEdges, search_normals
 from .points import BlobFit, fit_blob
 from .segments import SegmentFit, fit_segment, track_segment
 from .tracker import (
-    SEARCHES,
     FeatureReport,
     FeatureTracker,
     TrackResult,
@@ -49,7 +48,6 @@ from .tracker import (
 
 __all__ = [
     "EXTRACTORS",
-    "SEARCHES",
     "BlobFit",
     "EdgeMap",
     "EdgeSamples",

@@ -31,7 +31,6 @@ from .lines import EdgeMap, edge_map, lsd_segments
 from .moving_edges import SOBEL_PER_GREY_LEVEL, GreyImage, MovingEdges
 
 __all__ = [
-    "SEARCHES",
     "FeatureReport",
     "FeatureTracker",
     "TrackResult",
@@ -42,8 +41,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: The edge searches of :meth:`FeatureTracker.update`.
-SEARCHES = ("moving_edges", "whole_image")
 
 
 def parse_spec(spec: Any) -> list[Feature]:
@@ -126,9 +123,6 @@ class FeatureTracker:
         intrinsics: the camera's intrinsics (normalized <-> pixels).
         band_px: half-width of the search band around each predicted line / ellipse while tracking.
         step_px: spacing of the moving-edge sites along a predicted line / outline while tracking.
-        search: how :meth:`update` looks for edges: ``"moving_edges"`` (along the predictions' normals
-            only) or ``"whole_image"`` (Canny on the whole frame, the initialisation's path: slower, kept
-            for comparison).
         init_band_px: the same for :meth:`init`, whose guess may be rough.
         min_support: the smallest fraction of the predicted primitive (visible line length, ellipse
             perimeter, segment length) that edge points must cover.
@@ -148,7 +142,6 @@ class FeatureTracker:
         *,
         band_px: float = 4.0,
         step_px: float = 3.0,
-        search: str = "moving_edges",
         init_band_px: float = 20.0,
         min_support: float = 0.6,
         max_residual_px: float = 0.75,
@@ -167,9 +160,6 @@ class FeatureTracker:
                 f"band_px, init_band_px and step_px must be positive, got {band_px}, {init_band_px}, {step_px}"
             )
         self.step_px = float(step_px)
-        if search not in SEARCHES:
-            raise ValueError(f"unknown edge search {search!r}: expected one of {SEARCHES}")
-        self.search = search
         self.min_support, self.max_residual_px = float(min_support), float(max_residual_px)
         self.use_velocity, self.canny = bool(use_velocity), canny
         stacked = FeatureSet(self.features)
@@ -262,7 +252,7 @@ class FeatureTracker:
     def _measure(self, image: np.ndarray, preds: list[np.ndarray | None], band: float, snap: bool) -> TrackResult:
         t0 = time.perf_counter()
         frame = _Frame(image, self.canny)
-        whole = snap or self.search == "whole_image"
+        whole = snap  # init searches the whole frame (Canny, LSD); update only along the moving edges
         moving = self._searches.get(band)
         if moving is None:
             moving = self._searches[band] = MovingEdges(band, self.step_px, self.canny[1] / SOBEL_PER_GREY_LEVEL)
