@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from vservo_sim.robots._dls import damped_solve, limit_reached, scale_to_limits
+from vservo_sim.control.limits import scale_to_limits
+from vservo_sim.robots._dls import damped_solve, limit_reached
 
 
 def test_well_conditioned_jacobian_is_solved_exactly():

@@ -12,7 +12,7 @@ import rerun.blueprint as rrb
 
 from helpers import wait_until
 from record_support import SQUARE, STEPS, K, camera_at, columns, decode, frame, iterations, links_at, record_run, wMo
-from vservo_sim.errors import UserError
+from vservo_sim.errors import InputError
 from vservo_sim.features import FeatureSet, Point
 from vservo_sim.features.circle import Circle
 from vservo_sim.features.cylinder import Cylinder
@@ -336,26 +336,26 @@ def test_replay_prints_iterations_final_error_and_entities(square_run, capsys):
 
 
 def test_replay_of_a_missing_file_is_a_user_error(tmp_path):
-    """A path that does not exist raises UserError naming it."""
+    """A path that does not exist raises InputError naming it."""
     missing = tmp_path / "nope.rrd"
-    with pytest.raises(UserError, match="nope.rrd"):
+    with pytest.raises(InputError, match="nope.rrd"):
         cmd_replay(argparse.Namespace(rrd=str(missing), viewer=False))
 
 
 def test_replay_of_a_file_that_is_not_a_recording_is_a_user_error(tmp_path):
-    """A file that is not an .rrd raises UserError naming it."""
+    """A file that is not an .rrd raises InputError naming it."""
     bad = tmp_path / "bad.rrd"
     bad.write_text("not a recording\n")
-    with pytest.raises(UserError, match="bad.rrd"):
+    with pytest.raises(InputError, match="bad.rrd"):
         cmd_replay(argparse.Namespace(rrd=str(bad), viewer=False))
 
 
 def test_viewer_without_a_display_is_a_user_error_that_says_so(square_run, monkeypatch):
-    """--viewer with neither DISPLAY nor WAYLAND_DISPLAY raises UserError saying a display is needed."""
+    """--viewer with neither DISPLAY nor WAYLAND_DISPLAY raises InputError saying a display is needed."""
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     path, _, _ = square_run
-    with pytest.raises(UserError, match="needs a display"):
+    with pytest.raises(InputError, match="needs a display"):
         cmd_replay(argparse.Namespace(rrd=str(path), viewer=True))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from record_support import SQUARE, STEPS, K, frame, links_at, record, record_run, recorder, step
-from vservo_sim.errors import UserError
+from vservo_sim.errors import InputError
 from vservo_sim.features import FeatureSet
 from vservo_sim.geometry import pose
 from vservo_sim.pinhole.draw import Drawing2D, draw_feature
@@ -123,13 +123,13 @@ def test_transitions_are_marked_on_every_time_plot(robot_run):
 def test_a_report_of_a_file_that_is_not_a_recording_is_a_user_error(tmp_path):
     bad = tmp_path / "x.rrd"
     bad.write_bytes(b"hello world")
-    with pytest.raises(UserError, match="not a Rerun recording"):
+    with pytest.raises(InputError, match="not a Rerun recording"):
         write_report(bad, tmp_path / "out")
 
 
 def test_a_report_into_a_path_that_is_a_file_is_a_user_error(robot_run, tmp_path):
     (tmp_path / "taken").write_text("")
-    with pytest.raises(UserError, match="is not a folder"):
+    with pytest.raises(InputError, match="is not a folder"):
         write_report(robot_run[0], tmp_path / "taken")
 
 

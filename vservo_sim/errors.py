@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["VservoError", "InputError", "OutputPathError", "OutputWriteError", "RecordingError", "UserError"]
+__all__ = ["VservoError", "InputError", "OutputPathError", "OutputWriteError", "RecordingError"]
 
 
 class VservoError(Exception):
@@ -28,7 +28,3 @@ class RecordingError(VservoError, ValueError):
     """Input that cannot be recorded (wrong sizes, an image of the wrong shape, a closed recorder), or a
     failure of the recording worker (:mod:`vservo_sim.record`). A run whose recorder fails ends with status
     ``error`` and says so."""
-
-
-#: The former name of :class:`InputError`.
-UserError = InputError

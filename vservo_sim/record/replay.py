@@ -4,7 +4,7 @@ A recording is *complete* when it has Rerun's footer (the writer finished the fi
 :meth:`~vservo_sim.record.Recorder.close` logs. A file cut short (a crash, a full disk, a copy interrupted)
 or closed without a summary is read up to its last whole message, and replay says up to which iteration
 it holds data. A file that is not a recording, or one written by a newer vservo-sim recording format or a
-newer Rerun, is a :class:`~vservo_sim.errors.UserError`.
+newer Rerun, is a :class:`~vservo_sim.errors.InputError`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from ..errors import UserError
+from ..errors import InputError
 from .metadata import FORMAT, SUMMARY, WRITER
 
 log = logging.getLogger(__package__)
@@ -91,14 +91,14 @@ def _version(text: str) -> tuple[int, int]:
 
 
 def _check_header(p: Path) -> None:
-    """A file that is not a Rerun recording, or one from a newer Rerun than this one reads: UserError."""
+    """A file that is not a Rerun recording, or one from a newer Rerun than this one reads: InputError."""
     with p.open("rb") as f:
         head = f.read(8)
     if len(head) < 8 or head[:4] != _RRD_MAGIC:
-        raise UserError(f"not a Rerun recording: {p} (it does not start with Rerun's file header)")
+        raise InputError(f"not a Rerun recording: {p} (it does not start with Rerun's file header)")
     written, installed = (head[4], head[5]), _version(rr.__version__)
     if written > installed:
-        raise UserError(
+        raise InputError(
             f"{p} was written by Rerun {head[4]}.{head[5]}.{head[6]}, newer than the installed rerun-sdk "
             f"{rr.__version__}: install a newer rerun-sdk to read it"
         )
@@ -108,11 +108,11 @@ def open_recording(path: str | os.PathLike):
     """The chunk store of a recording, and whether the file has its footer.
 
     Raises:
-        UserError: the file is missing, is not a Rerun recording, or comes from a newer Rerun.
+        InputError: the file is missing, is not a Rerun recording, or comes from a newer Rerun.
     """
     p = Path(path)
     if not p.is_file():
-        raise UserError(f"recording not found: {p}")
+        raise InputError(f"recording not found: {p}")
     _check_header(p)
     try:
         with warnings.catch_warnings():  # a file without a footer warns; we report it ourselves
@@ -125,7 +125,7 @@ def open_recording(path: str | os.PathLike):
                 footer = False
             return reader.stream().collect(), footer
     except (ValueError, OSError, RuntimeError) as exc:
-        raise UserError(f"not a readable Rerun recording: {p} ({exc})") from exc
+        raise InputError(f"not a readable Rerun recording: {p} ({exc})") from exc
 
 
 def _store(path: str | os.PathLike):
@@ -133,19 +133,19 @@ def _store(path: str | os.PathLike):
 
 
 def check_writer(p: Path, writer: dict[str, Any] | None) -> None:
-    """A recording whose format is newer than this vservo-sim reads: UserError."""
+    """A recording whose format is newer than this vservo-sim reads: InputError."""
     if writer is None:
         return
     from .. import __version__
 
     if int(writer.get("format", 0)) > FORMAT:
-        raise UserError(
+        raise InputError(
             f"{p} was written by vservo-sim {writer.get('vservo_sim', '?')} (recording format "
             f"{writer.get('format')}), newer than this vservo-sim {__version__} (format {FORMAT}): upgrade vservo-sim"
         )
     rerun = str(writer.get("rerun_sdk", "0.0"))
     if _version(rerun) > _version(rr.__version__):
-        raise UserError(
+        raise InputError(
             f"{p} was written with rerun-sdk {rerun}, newer than the installed {rr.__version__}: "
             "install a newer rerun-sdk to read it"
         )
@@ -155,9 +155,9 @@ def json_document(p: Path, entity: str, batch) -> dict[str, Any]:
     try:
         doc = json.loads(batch.column("TextDocument:text").to_pylist()[0][0])
     except (KeyError, IndexError, TypeError, ValueError) as exc:
-        raise UserError(f"{p}: the {entity} document is not JSON ({exc})") from exc
+        raise InputError(f"{p}: the {entity} document is not JSON ({exc})") from exc
     if not isinstance(doc, dict):
-        raise UserError(f"{p}: the {entity} document is not a JSON object")
+        raise InputError(f"{p}: the {entity} document is not a JSON object")
     return doc
 
 
@@ -182,7 +182,7 @@ def summarize(path: str | os.PathLike) -> RecordingSummary:
     is complete (footer and run summary) and up to which iteration it holds data.
 
     Raises:
-        UserError: the file is missing, is not a Rerun recording, or was written by a newer recording
+        InputError: the file is missing, is not a Rerun recording, or was written by a newer recording
             format or a newer Rerun than this one reads.
     """
     p = Path(path)
@@ -266,7 +266,7 @@ def cmd_replay(args) -> int:
     incomplete one, after a line on stderr saying why and up to which iteration it holds data.
 
     Raises:
-        UserError: see :func:`summarize`; ``--viewer`` without a display.
+        InputError: see :func:`summarize`; ``--viewer`` without a display.
     """
     summary = summarize(args.rrd)
     if not getattr(args, "viewer", False):
@@ -281,7 +281,7 @@ def cmd_replay(args) -> int:
             return 1
         return 0
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise UserError(
+        raise InputError(
             f"the Rerun viewer needs a display (DISPLAY and WAYLAND_DISPLAY are unset); "
             f"run `rerun {args.rrd}` on a machine with one, or drop --viewer for a summary"
         )

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import UserError
+from ..errors import InputError
 from ..record.entities import IMAGE, TWIST_LABELS
 from ..record.metadata import SUMMARY, WRITER
 from ..record.replay import check_writer, json_document, open_recording
@@ -94,7 +94,7 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
             recording's ``phase`` entity (:meth:`~vservo_sim.record.Recorder.log_phase`).
 
     Raises:
-        UserError: the file is missing or not a recording, was written by a newer recording format or Rerun,
+        InputError: the file is missing or not a recording, was written by a newer recording format or Rerun,
             or holds no ``||s - s_d||`` series.
     """
     p = Path(path)
@@ -115,7 +115,7 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
     summary = json_document(p, SUMMARY, static[f"/{SUMMARY}"]) if f"/{SUMMARY}" in static else None
     its, t, en = rows["/plots/error_norm"].values("Scalars:scalars", 1)
     if not len(its):
-        raise UserError(f"{p}: no ||s - s_d|| series (plots/error_norm): not a recording of a vservo-sim run")
+        raise InputError(f"{p}: no ||s - s_d|| series (plots/error_norm): not a recording of a vservo-sim run")
     series = {}  # label -> entity of its s - s_d series (the label is the series' static name)
     for ep in sorted(e for e in rows if e.startswith(_ERROR)):
         b = static.get(ep)

@@ -38,7 +38,7 @@ def write_run_report(data: RunData, out_dir: str | os.PathLike, summary: dict | 
         The path of figure.png.
 
     Raises:
-        UserError: ``out_dir`` is a file or cannot be created.
+        InputError: ``out_dir`` is a file or cannot be created.
     """
     out = _out_dir(out_dir)
     doc = summary if summary is not None else data.summary
@@ -68,7 +68,7 @@ def write_report(
         The path of figure.png.
 
     Raises:
-        UserError: the recording is missing, not a recording or from a newer version, or ``out_dir`` is bad.
+        InputError: the recording is missing, not a recording or from a newer version, or ``out_dir`` is bad.
     """
     info = summarize(recording)
     data = read_run(recording, transitions)

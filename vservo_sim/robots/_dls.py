@@ -18,9 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.limits import scale_to_limits
-
-__all__ = ["DampedSolution", "ResolvedRate", "RobotCommand", "damped_solve", "scale_to_limits", "limit_reached"]
+__all__ = ["DampedSolution", "ResolvedRate", "RobotCommand", "damped_solve", "limit_reached"]
 
 
 @dataclass

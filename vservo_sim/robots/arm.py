@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..control.limits import scale_to_limits
 from ..geometry import as_matrix, as_se3
-from ._dls import ResolvedRate, RobotCommand, limit_reached, scale_to_limits
+from ._dls import ResolvedRate, RobotCommand, limit_reached
 from ._mjcf import custom_numeric
 
 __all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOME"]

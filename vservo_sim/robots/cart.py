@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ._dls import ResolvedRate, RobotCommand, limit_reached, scale_to_limits
+from ..control.limits import scale_to_limits
+from ._dls import ResolvedRate, RobotCommand, limit_reached
 from ._mjcf import custom_numeric
 
 __all__ = [

@@ -39,9 +39,10 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from ..control.limits import scale_to_limits
 from ..errors import InputError
 from ..geometry import as_se3, inverse
-from ..robots._dls import limit_reached, scale_to_limits
+from ..robots._dls import limit_reached
 from ..robots.cart import CART_MJCF, JOINTS, PAPER_ARM_Q, Cart, nonholonomic_map
 from .cart_scene import CartScene
 from .contacts import CollisionWatch
