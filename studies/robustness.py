@@ -122,6 +122,12 @@ class Case:
     mode: str  # "ideal" | "rendered"
     perturbation: str
     periods: int | None = None  # None: the scenario's max_iterations (ideal) or the task's rendered length
+    #: Its ``[perturbations]`` keys, a copy of its own: by default PERTURBATIONS[perturbation]'s.
+    keys: dict[str, Any] | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        own = PERTURBATIONS[self.perturbation] if self.keys is None else self.keys
+        object.__setattr__(self, "keys", dict(own))
 
     @property
     def name(self) -> str:
@@ -196,7 +202,7 @@ def scenario_of(case: Case):
 
     task = TASKS[case.task]
     edits = dict(task.ideal if case.mode == "ideal" else task.rendered)
-    edits |= PERTURBATIONS[case.perturbation] | {"task.stop.at_convergence": False}
+    edits |= case.keys | {"task.stop.at_convergence": False}
     return load_scenario(task.scenario, edits)
 
 
@@ -260,7 +266,7 @@ def run_case(case: Case) -> Outcome:
 
 
 def _has(case: Case, key: str) -> bool:
-    return any(k.startswith(key) for k in PERTURBATIONS[case.perturbation])
+    return any(k.startswith(key) for k in case.keys)
 
 
 def prediction(o: Outcome) -> str:

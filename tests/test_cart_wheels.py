@@ -4,6 +4,7 @@ slip, the joint-space command and the bad cases of the cart plant."""
 from __future__ import annotations
 
 import importlib.util
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -224,6 +225,32 @@ def test_on_a_slippery_floor_the_run_stops_with_slip_instead_of_drifting():
     assert result.status == "max_iterations"
     normal = result.summary["plant"]["wheel_slip_m_s"]
     assert normal["max"] < 0.5 * normal["slip_stop"] and normal["periods_over_stop"] == 0
+
+
+#: The rule of the slip stop: a period in which a wheel slips faster than 0.05 m/s ends the run (status slip).
+SLIP_STOP_M_S = 0.05
+
+
+@pytest.mark.parametrize(
+    "slip, status",
+    [
+        (math.nextafter(SLIP_STOP_M_S, 0.0), "ok"),
+        (SLIP_STOP_M_S, "ok"),
+        (math.nextafter(SLIP_STOP_M_S, 1.0), "slip"),
+    ],
+    ids=["just below", "at", "just above"],
+)
+def test_a_wheel_slipping_faster_than_0_05_m_s_stops_the_run_by_default(wheeled, monkeypatch, slip, status):
+    """The default slip stop, the plant's and the schema's alike: a period whose worst wheel slip is above
+    0.05 m/s ends with status slip, naming the slip; at 0.05 m/s or below it goes on."""
+    assert load_scenario("wall_and_corner").cart.slip_stop == SLIP_STOP_M_S
+    plant = CartPlant(wheeled, wall_features(), 0.04, MID_ROOM, rendered=False)
+    monkeypatch.setattr(wheeled, "wheel_slip", lambda: np.array([0.0, slip]))  # what each physics step measures
+    info = plant.apply(np.zeros(6))
+    assert info.status == status and info.scalars["wheel_slip_m_s"] == slip
+    assert (plant.stop_reason is None) == (status == "ok")
+    if status == "slip":
+        assert "a wheel slipped at 0.050 m/s (> slip_stop 0.05 m/s)" in info.message
 
 
 def test_slip_is_reported_every_period(wheeled):

@@ -2,6 +2,7 @@
 what the theory predicts, the predictions hold quantitatively where the theory gives a number, and the
 rendered plant applies each perturbation (one short UR5 run)."""
 
+import copy
 import math
 
 import numpy as np
@@ -37,13 +38,19 @@ def _floor(task: str, noise_px: float) -> float:
 
 
 def run_case_with(task: str, keys: dict):
-    """A case with perturbation keys of its own (a name added to the table for the run)."""
-    name = f"test {sorted(keys.items())}"
-    PERTURBATIONS[name] = keys
-    try:
-        return run_case(Case(task, "ideal", name))
-    finally:
-        del PERTURBATIONS[name]
+    """A case with perturbation keys of its own (the study's table is left as it is)."""
+    return run_case(Case(task, "ideal", f"test {sorted(keys.items())}", keys=keys))
+
+
+def test_a_case_holds_its_own_copy_of_its_perturbation_keys():
+    """A table case copies its entry of PERTURBATIONS and a case given keys keeps them: neither changes the
+    study's table."""
+    before = copy.deepcopy(PERTURBATIONS)
+    table_case = Case("points", "ideal", "noise 0.5 px")
+    table_case.keys["perturbations.noise_px"] = 9.0
+    own = Case("points", "ideal", "two frames late", keys={"perturbations.latency_frames": 2})
+    assert own.keys == {"perturbations.latency_frames": 2} and scenario_of(own).perturbations.latency_frames == 2
+    assert PERTURBATIONS == before and "two frames late" not in PERTURBATIONS
 
 
 def test_the_noise_floor_scales_with_sigma_and_the_camera_filters_it(ideal_outcomes):
