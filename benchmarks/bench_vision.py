@@ -25,9 +25,7 @@ from vservo_sim.vision import FeatureTracker, extraction_error
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_vision_accuracy import CASES, OBJECTS  # noqa: E402 - tests/ is on sys.path from the line above
-
-from vision_support import look_at, place_camera, scene  # noqa: E402 - the same
+from vision_support import ACCURACY_CASES, ACCURACY_OBJECTS, look_at, place_camera, scene  # noqa: E402 - tests/ first
 
 log = logging.getLogger("bench_vision")
 
@@ -35,7 +33,7 @@ log = logging.getLogger("bench_vision")
 def run_case(model, data, cam, name: str, frames: int, threads: int) -> dict:
     """Track one case over ``frames`` frames, each frame rendered just before its update as in the closed
     loop."""
-    feats, target = CASES[name]
+    feats, target = ACCURACY_CASES[name]
     fs, K = FeatureSet(feats), cam.intrinsics
     off = [0.3, -0.4, 0.15] if name == "segment" else [0.1, -0.35, 0.45]
     wMc = look_at(np.asarray(target) + off, target)
@@ -74,11 +72,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="FeatureTracker cv_threads to compare")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args(argv)
-    model, data, cam = scene(OBJECTS, 640, 480)
+    model, data, cam = scene(ACCURACY_OBJECTS, 640, 480)
     report = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "runs": {}}
     try:
         for n in args.threads:
-            report["runs"][n] = {name: run_case(model, data, cam, name, args.frames, n) for name in CASES}
+            report["runs"][n] = {name: run_case(model, data, cam, name, args.frames, n) for name in ACCURACY_CASES}
     finally:
         cam.close()
     if args.json:

@@ -4,38 +4,15 @@ the same frame (vservo_sim.features), over a few seeded camera poses."""
 import numpy as np
 import pytest
 
-from vision_support import look_at, place_camera, scene
-from vservo_sim.features import FeatureSet, Point
-from vservo_sim.features.circle import Circle
-from vservo_sim.features.cylinder import Cylinder
-from vservo_sim.features.segment import Segment
-from vservo_sim.features.sphere import Sphere
+from vision_support import ACCURACY_CASES, ACCURACY_OBJECTS, look_at, place_camera, scene
+from vservo_sim.features import FeatureSet
 from vservo_sim.geometry import inverse, pose
 from vservo_sim.vision import FeatureTracker, extraction_error
-
-DOTS = [(-1.25, -0.05), (-1.15, -0.05), (-1.15, 0.05), (-1.25, 0.05)]
-OBJECTS = (
-    '<geom type="cylinder" size="0.03 3" pos="0 1.5 0.1" euler="0 90 0" rgba="0.15 0.2 0.5 1"/>'
-    '<geom type="sphere" size="0.05" pos="0 0 0.1" rgba="0.15 0.2 0.5 1"/>'
-    '<geom type="cylinder" size="0.06 0.001" pos="1.2 0 -0.0208" rgba="0.1 0.1 0.1 1"/>'
-    + "".join(f'<geom type="cylinder" size="0.008 0.001" pos="{x} {y} -0.0208" rgba="0.1 0.1 0.1 1"/>' for x, y in DOTS)
-    + '<light directional="true" dir="-1 0.4 -0.3" diffuse="0.6 0.6 0.6" castshadow="false"/>'
-    '<geom type="box" size="0.05 0.05 0.1" pos="0 -1.5 0.1" rgba="0.7 0.7 0.7 1"/>'
-)
-#: name -> (features, the point the camera looks at, camera offset ranges)
-CASES = {
-    "cylinder": ([Cylinder([0, 1.5, 0.1], [1, 0, 0], 0.03)], [0, 1.5, 0.1]),
-    "sphere": ([Sphere([0, 0, 0.1], 0.05)], [0, 0, 0.1]),
-    "sphere_reduced": ([Sphere([0, 0, 0.1], 0.05, reduced=True)], [0, 0, 0.1]),
-    "circle": ([Circle([1.2, 0, -0.0198], [0, 0, 1], 0.06)], [1.2, 0, -0.02]),
-    "point": ([Point([x, y, -0.0198]) for x, y in DOTS], [-1.2, 0, -0.02]),
-    "segment": ([Segment([0.05, -1.55, 0.0], [0.05, -1.55, 0.2])], [0.05, -1.55, 0.1]),
-}
 
 
 @pytest.fixture(scope="module")
 def world():
-    model, data, cam = scene(OBJECTS, 640, 480)
+    model, data, cam = scene(ACCURACY_OBJECTS, 640, 480)
     yield model, data, cam
     cam.close()
 
@@ -44,7 +21,7 @@ def measure(world, name: str, n_poses: int = 3, seed: int = 2) -> dict:
     """Init the tracker from a perturbed exact s at a few poses, then track one frame after a small camera
     motion; return extraction_error over all frames."""
     model, data, cam = world
-    feats, target = CASES[name]
+    feats, target = ACCURACY_CASES[name]
     fs = FeatureSet(feats)
     rng = np.random.default_rng(seed)
     measured, exact = [], []

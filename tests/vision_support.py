@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from vservo_sim.features import Point
+from vservo_sim.features.circle import Circle
+from vservo_sim.features.cylinder import Cylinder
+from vservo_sim.features.segment import Segment
+from vservo_sim.features.sphere import Sphere
 from vservo_sim.geometry import pose
 from vservo_sim.sim.camera import R_MJ_CV, OffscreenCamera, mujoco
 
@@ -69,3 +74,24 @@ TRACKING_OBJECTS = (
     '<geom type="cylinder" size="0.01 0.001" pos="1.2 0 -0.0208" rgba="0.1 0.1 0.1 1"/>'
     '<body name="occluder" mocap="true" pos="0 0 -5"><geom type="box" size="0.1 0.1 0.01" rgba="0.9 0.4 0.1 1"/></body>'
 )
+
+
+#: The accuracy tests' scene (at 640x480, also bench_vision's): four dots, a disc, a sphere, a long cylinder, a box.
+DOTS = [(-1.25, -0.05), (-1.15, -0.05), (-1.15, 0.05), (-1.25, 0.05)]
+ACCURACY_OBJECTS = (
+    '<geom type="cylinder" size="0.03 3" pos="0 1.5 0.1" euler="0 90 0" rgba="0.15 0.2 0.5 1"/>'
+    '<geom type="sphere" size="0.05" pos="0 0 0.1" rgba="0.15 0.2 0.5 1"/>'
+    '<geom type="cylinder" size="0.06 0.001" pos="1.2 0 -0.0208" rgba="0.1 0.1 0.1 1"/>'
+    + "".join(f'<geom type="cylinder" size="0.008 0.001" pos="{x} {y} -0.0208" rgba="0.1 0.1 0.1 1"/>' for x, y in DOTS)
+    + '<light directional="true" dir="-1 0.4 -0.3" diffuse="0.6 0.6 0.6" castshadow="false"/>'
+    '<geom type="box" size="0.05 0.05 0.1" pos="0 -1.5 0.1" rgba="0.7 0.7 0.7 1"/>'
+)
+#: name -> (features, the point the camera looks at, camera offset ranges)
+ACCURACY_CASES = {
+    "cylinder": ([Cylinder([0, 1.5, 0.1], [1, 0, 0], 0.03)], [0, 1.5, 0.1]),
+    "sphere": ([Sphere([0, 0, 0.1], 0.05)], [0, 0, 0.1]),
+    "sphere_reduced": ([Sphere([0, 0, 0.1], 0.05, reduced=True)], [0, 0, 0.1]),
+    "circle": ([Circle([1.2, 0, -0.0198], [0, 0, 1], 0.06)], [1.2, 0, -0.02]),
+    "point": ([Point([x, y, -0.0198]) for x, y in DOTS], [-1.2, 0, -0.02]),
+    "segment": ([Segment([0.05, -1.55, 0.0], [0.05, -1.55, 0.2])], [0.05, -1.55, 0.1]),
+}
