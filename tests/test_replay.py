@@ -45,6 +45,7 @@ def test_a_complete_recording_replays_with_its_status_and_exit_0(complete):
     assert f"data up to iteration {STEPS - 1}" in r.stdout
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_closed_with_its_summary_replays_as_complete(tmp_path):
     """A run stopped by a signal and closed with status interrupted is complete: exit 0, status shown."""
     path = tmp_path / "interrupted.rrd"
@@ -94,6 +95,7 @@ KILLED = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("worker", ["thread", "process"])
 def test_the_recording_of_a_killed_process_is_incomplete(tmp_path, worker):
     """SIGKILL mid-run (no close): replay exits 1 and says why in one line. With a writer thread the file has no

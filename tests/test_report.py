@@ -133,6 +133,7 @@ def test_a_report_into_a_path_that_is_a_file_is_a_user_error(robot_run, tmp_path
         write_report(robot_run[0], tmp_path / "taken")
 
 
+@pytest.mark.slow
 def test_replay_report_writes_both_files_and_exits_0(robot_run, tmp_path):
     """`vservo-sim replay FILE --report DIR`, run as a user runs it."""
     r = subprocess.run([VSERVO, "replay", str(robot_run[0]), "--report", str(tmp_path / "rep")], env=ENV,
@@ -142,6 +143,7 @@ def test_replay_report_writes_both_files_and_exits_0(robot_run, tmp_path):
     assert json.loads((tmp_path / "rep" / "summary.json").read_text())["status"] == "max_iterations"
 
 
+@pytest.mark.slow
 def test_the_report_of_a_cut_recording_says_incomplete_and_replay_exits_1(tmp_path):
     """A recording cut to half its size still gets its figure; summary.json says status null and why; exit 1."""
     whole, cut = tmp_path / "whole.rrd", tmp_path / "cut.rrd"

@@ -22,6 +22,7 @@ def ideal_outcomes():
     return {c.name: run_case(c) for c in IDEAL}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", IDEAL, ids=[c.name for c in IDEAL])
 def test_each_ideal_case_does_what_the_theory_predicts(case, ideal_outcomes):
     """Noise: a floor of sqrt(sum sigma_i^2); an intrinsics error: ||s - s_d|| converges with the true features
@@ -53,6 +54,7 @@ def test_a_case_holds_its_own_copy_of_its_perturbation_keys():
     assert PERTURBATIONS == before and "two frames late" not in PERTURBATIONS
 
 
+@pytest.mark.slow
 def test_the_noise_floor_scales_with_sigma_and_the_camera_filters_it(ideal_outcomes):
     """Twice the noise, twice the floor of ||s - s_d||; the true error is a fraction ~ sqrt(a / (2 - a)) of it."""
     half, one = _floor("points", 0.5), _floor("points", 1.0)
@@ -62,6 +64,7 @@ def test_the_noise_floor_scales_with_sigma_and_the_camera_filters_it(ideal_outco
     assert o.true_floor / o.floor == pytest.approx(math.sqrt(a / (2 - a)), rel=0.5)
 
 
+@pytest.mark.slow
 def test_an_intrinsics_error_moves_the_equilibrium_to_the_predicted_pose(ideal_outcomes):
     """Four points seen fronto-parallel at 1 m with f believed 1.1 f and the principal point believed at
     (4, 3) px: the run converges in the features it reads, the camera at z = 1/1.1 m, shifted by

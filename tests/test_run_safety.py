@@ -384,6 +384,7 @@ def _interrupt(tmp_path: Path, sig: signal.Signals, args: list[str], ready: int)
     return proc.returncode, err, out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_an_interrupted_ideal_run_keeps_everything(tmp_path, sig, status):
     """SIGINT / SIGTERM mid-run: exit 130 / 143, status interrupted, the trace of every whole period, and a
