@@ -18,7 +18,7 @@ are shown, with recorded / unrecorded per round and each over its rendering alon
 Run: ``.venv/bin/python benchmarks/bench_loop.py [--scenario cylinder] [--iterations 150] [--rounds 3]``
 ``[--view-every K] [--paired-fraction F] [--no-record] [--workers process thread inline] [--json]``
 
-Targets (2-core machine, 640x480): total per period <= 1.25 x rendering alone, recorded (issue 8) and
+Targets (2-core machine, 640x480): total per period <= 1.25 x rendering alone, recorded and
 unrecorded; >= 2x real time with a 30 Hz camera (<= 16.7 ms per period); peak RSS <= 600 MB.
 """
 

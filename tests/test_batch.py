@@ -1,4 +1,4 @@
-"""Batched ideal runs (issue 10 §2): each run of a batch is the single-run loop's run, to 1e-12."""
+"""Batched ideal runs: each run of a batch is the single-run loop's run, to 1e-12."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""What a feature type is, said once (issue 8, §1): every layer outside ``features/`` reads a type's needs from
+"""What a feature type is, said once, in its class: every layer outside ``features/`` reads a type's needs from
 its class (sizes, angles, powers of length, image shapes, the feature the image measures), so a selection of
 components works wherever its base does."""
 
@@ -80,8 +80,8 @@ def test_a_selection_of_a_reduced_sphere_is_measured_as_the_full_sphere():
 
 
 def test_the_tracker_sizes_a_selection_as_itself_and_tracks_its_base():
-    """FeatureTracker stacks a selection by its own size and measures its base (the crash of issue 8: a
-    selection sized as its whole base)."""
+    """FeatureTracker stacks a selection by its own size and measures its base (a selection sized as its whole
+    base once crashed the tracker)."""
     seg = Segment([-0.1, 0.0, 0.0], [0.1, 0.05, 0.0])
     tracker = FeatureTracker([SelectedFeature(seg, ["l"]), Point([0.0, 0.0, 0.0])], K)
     assert tracker.size == 3 and tracker.measured[0] is seg

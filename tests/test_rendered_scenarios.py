@@ -1,4 +1,4 @@
-"""The shipped cylinder and sphere tasks closed on rendered 640x480 images on the UR5 (issue 4, §5).
+"""The shipped cylinder and sphere tasks closed on rendered 640x480 images on the UR5 (the paper's §5.1-5.2).
 
 Full runs, so they carry the ``slow`` marker (CI runs them too). Each rendered run is compared with the
 ideal run (free-flying camera, exact features) of the same scenario. The features used for control come

@@ -1,4 +1,4 @@
-"""A choice of components runs on the rendered UR5 wherever its base feature does (issue 8, §1): the image
+"""A choice of components runs on the rendered UR5 wherever its base feature does: the image
 measures the whole feature (the base), the controller uses the chosen components.
 
 Small and short: 320x240 images, a few dozen periods, the loop closed here on the plant itself

@@ -1,4 +1,5 @@
-"""The single-run fast paths (issue 10 §1) give the values of the general code they replace."""
+"""The single-run fast paths (points stacked, the reduced SVD, the pseudo-inverse and projector) give the values
+of the general code they replace."""
 
 from __future__ import annotations
 

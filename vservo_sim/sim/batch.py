@@ -1,4 +1,4 @@
-"""N ideal runs of one scenario at once (issue 10 §2): the loop of ``vservo_sim.loop.runner.run`` vectorised over N.
+"""N ideal runs of one scenario at once: the loop of ``vservo_sim.loop.runner.run`` vectorised over N.
 
 The runs share the scenario (features, desired pose, dt, stop rule, limits, secondary task, camera) and may
 differ in their initial pose ``start_cMo``, gain ``lam``, interaction-matrix choice (``desired``, ``current``,

@@ -1,4 +1,4 @@
-"""The ideal free-flying camera: moves exactly as commanded and sees the exact projection (issue 3 §2).
+"""The ideal free-flying camera: moves exactly as commanded and sees the exact projection (no image, no robot).
 
 Each period ``wMc <- wMc exp(T_S dt)`` (Pinocchio's ``exp6``). The world is the object frame at t = 0; a
 target may move with a known law (``wMo(t)``). Optional perturbations, all seeded by the scenario's seed:
