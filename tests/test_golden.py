@@ -13,7 +13,13 @@ from golden import golden as G
 CASES = G.cases()
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+#: The cases over about 5 s on a quiet 2-core machine (the rendered run of the whole sequence on wheels).
+SLOW = {"wall_and_corner-rendered"}
+
+
+@pytest.mark.parametrize(
+    "case", [pytest.param(c, id=c.name, marks=[pytest.mark.slow] if c.name in SLOW else []) for c in CASES]
+)
 def test_run_matches_its_reference(case):
     """Summary metrics exactly (status, iterations, ...) and the decimated trace within the case's tolerance."""
     ref = G.load(case)

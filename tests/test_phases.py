@@ -115,6 +115,7 @@ def test_trace_and_summary_of_a_phased_run(tmp_path):
     assert wall["e_0"] != "" and wall["e_4"] == "" and turn["error_norm"] == ""
 
 
+@pytest.mark.slow
 def test_the_rendered_sequence_on_wheels_tracks_every_feature(tmp_path):
     """On the wheeled cart at 320x240, rendered: every phase completes, nothing is lost."""
     sc = load_scenario("wall_and_corner", SMALL)

@@ -100,6 +100,7 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resume_finishes_it(tmp_path):
     assert pq.read_table(tmp_path / "cut" / "runs.parquet").equals(full)
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_table(tmp_path):
     """A local Ray instance with 2 CPUs runs the same chunks: the same table as the local backend."""
     pytest.importorskip("ray", reason="Ray is the optional extra vservo-sim[ray] (make setup-ray); not installed")
