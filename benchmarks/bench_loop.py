@@ -18,7 +18,7 @@ are shown, with recorded / unrecorded per round and each over its rendering alon
 Run: ``.venv/bin/python benchmarks/bench_loop.py [--scenario cylinder] [--iterations 150] [--rounds 3]``
 ``[--view-every K] [--paired-fraction F] [--no-record] [--workers process thread inline] [--json]``
 
-Targets (2-core machine, 640x480): total per period <= 1.25 x rendering alone, recorded (issue 8) and
+Targets (2-core machine, 640x480): total per period <= 1.25 x rendering alone, recorded and
 unrecorded; >= 2x real time with a 30 Hz camera (<= 16.7 ms per period); peak RSS <= 600 MB.
 """
 
@@ -32,17 +32,17 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vservo_sim.app.process import configure  # noqa: E402
+from vservo_sim.app.process import configure  # noqa: E402 - after sys.path names the repository
 
 configure()  # as the vservo-sim command does: MUJOCO_GL=egl, OpenCV on one thread
 
-import numpy as np  # noqa: E402
-
-from vservo_sim.loop import runner  # noqa: E402
-from vservo_sim.scenario.scenario import load_scenario  # noqa: E402
-from vservo_sim.sim.arm_plant import arm_plant  # noqa: E402
+from vservo_sim.loop import runner  # noqa: E402 - after configure(): MUJOCO_GL first
+from vservo_sim.scenario.scenario import load_scenario  # noqa: E402 - after configure(): MUJOCO_GL first
+from vservo_sim.sim.arm_plant import arm_plant  # noqa: E402 - after configure(): MUJOCO_GL first
 
 CAMERA_HZ = 30.0
 

@@ -1,4 +1,4 @@
-"""What a feature type is, said once: every layer outside ``features/`` reads a type's needs from
+"""What a feature type is, said once, in its class: every layer outside ``features/`` reads a type's needs from
 its class (sizes, angles, powers of length, image shapes, the feature the image measures), so a selection of
 components works wherever its base does."""
 
@@ -80,7 +80,8 @@ def test_a_selection_of_a_reduced_sphere_is_measured_as_the_full_sphere():
 
 
 def test_the_tracker_sizes_a_selection_as_itself_and_tracks_its_base():
-    """FeatureTracker stacks a selection by its own size (not its whole base's) and measures its base."""
+    """FeatureTracker stacks a selection by its own size and measures its base (a selection sized as its whole
+    base once crashed the tracker)."""
     seg = Segment([-0.1, 0.0, 0.0], [0.1, 0.05, 0.0])
     tracker = FeatureTracker([SelectedFeature(seg, ["l"]), Point([0.0, 0.0, 0.0])], K)
     assert tracker.size == 3 and tracker.measured[0] is seg
@@ -174,14 +175,13 @@ class _Dot(Feature):
 def test_a_new_type_needs_only_its_class_and_its_extractor(monkeypatch):
     """With its class and its entry in the extractor table, a new type is tracked in a rendered image, drawn in 2D and
     3D, checked in view and perturbed by the ideal camera's noise, selections included: no other edit."""
-    from test_vision_support import inverse, look_at, place_camera, scene
-    from test_vision_tracking import OBJECTS
-
+    from vision_support import TRACKING_OBJECTS, look_at, place_camera, scene
+    from vservo_sim.geometry import inverse
     from vservo_sim.vision.extractors import PointExtractor
 
     monkeypatch.setitem(extractors(), _Dot, PointExtractor())
-    dot = _Dot([1.2, 0.0, -0.0198])  # the dark dot of test_vision_tracking's scene
-    model, data, cam = scene(OBJECTS, 320, 240)
+    dot = _Dot([1.2, 0.0, -0.0198])  # the dark dot of the tracking scene
+    model, data, cam = scene(TRACKING_OBJECTS, 320, 240)
     try:
         wMc = look_at([1.2, -0.2, 0.4], [1.2, 0.0, -0.02])
         place_camera(model, data, wMc)

@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_record import SQUARE, STEPS, K, frame, record_run
-from test_replay import record
 
-from vservo_sim.errors import UserError
+from record_support import SQUARE, STEPS, K, frame, links_at, record, record_run, recorder, step
+from vservo_sim.errors import InputError
 from vservo_sim.features import FeatureSet
 from vservo_sim.geometry import pose
 from vservo_sim.pinhole.draw import Drawing2D, draw_feature
@@ -124,16 +123,17 @@ def test_transitions_are_marked_on_every_time_plot(robot_run):
 def test_a_report_of_a_file_that_is_not_a_recording_is_a_user_error(tmp_path):
     bad = tmp_path / "x.rrd"
     bad.write_bytes(b"hello world")
-    with pytest.raises(UserError, match="not a Rerun recording"):
+    with pytest.raises(InputError, match="not a Rerun recording"):
         write_report(bad, tmp_path / "out")
 
 
 def test_a_report_into_a_path_that_is_a_file_is_a_user_error(robot_run, tmp_path):
     (tmp_path / "taken").write_text("")
-    with pytest.raises(UserError, match="is not a folder"):
+    with pytest.raises(InputError, match="is not a folder"):
         write_report(robot_run[0], tmp_path / "taken")
 
 
+@pytest.mark.slow
 def test_replay_report_writes_both_files_and_exits_0(robot_run, tmp_path):
     """`vservo-sim replay FILE --report DIR`, run as a user runs it."""
     r = subprocess.run([VSERVO, "replay", str(robot_run[0]), "--report", str(tmp_path / "rep")], env=ENV,
@@ -143,6 +143,7 @@ def test_replay_report_writes_both_files_and_exits_0(robot_run, tmp_path):
     assert json.loads((tmp_path / "rep" / "summary.json").read_text())["status"] == "max_iterations"
 
 
+@pytest.mark.slow
 def test_the_report_of_a_cut_recording_says_incomplete_and_replay_exits_1(tmp_path):
     """A recording cut to half its size still gets its figure; summary.json says status null and why; exit 1."""
     whole, cut = tmp_path / "whole.rrd", tmp_path / "cut.rrd"
@@ -159,7 +160,6 @@ def test_the_report_of_a_cut_recording_says_incomplete_and_replay_exits_1(tmp_pa
 
 def test_phases_logged_by_the_recorder_are_the_figures_transitions(tmp_path):
     """Recorder.log_phase after the step of iteration 4 gives the transition (4, name) read back."""
-    from test_record_close import recorder, step
 
     path = tmp_path / "phases.rrd"
     rec = recorder(path)
@@ -176,7 +176,6 @@ def test_phases_logged_by_the_recorder_are_the_figures_transitions(tmp_path):
 def test_the_robot_is_drawn_at_the_start_and_the_end_with_its_base_path(robot_run):
     """read_run gives the robot's stick figure (its link origins in order) at the first and the last iteration
     and the path of its first link; the figure's two 3D panels draw them."""
-    from test_record import links_at
 
     path, _, _ = robot_run
     data = read_run(path)

@@ -2,6 +2,7 @@
 what the theory predicts, the predictions hold quantitatively where the theory gives a number, and the
 rendered plant applies each perturbation (one short UR5 run)."""
 
+import copy
 import math
 
 import numpy as np
@@ -21,6 +22,7 @@ def ideal_outcomes():
     return {c.name: run_case(c) for c in IDEAL}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", IDEAL, ids=[c.name for c in IDEAL])
 def test_each_ideal_case_does_what_the_theory_predicts(case, ideal_outcomes):
     """Noise: a floor of sqrt(sum sigma_i^2); an intrinsics error: ||s - s_d|| converges with the true features
@@ -37,15 +39,22 @@ def _floor(task: str, noise_px: float) -> float:
 
 
 def run_case_with(task: str, keys: dict):
-    """A case with perturbation keys of its own (a name added to the table for the run)."""
-    name = f"test {sorted(keys.items())}"
-    PERTURBATIONS[name] = keys
-    try:
-        return run_case(Case(task, "ideal", name))
-    finally:
-        del PERTURBATIONS[name]
+    """A case with perturbation keys of its own (the study's table is left as it is)."""
+    return run_case(Case(task, "ideal", f"test {sorted(keys.items())}", keys=keys))
 
 
+def test_a_case_holds_its_own_copy_of_its_perturbation_keys():
+    """A table case copies its entry of PERTURBATIONS and a case given keys keeps them: neither changes the
+    study's table."""
+    before = copy.deepcopy(PERTURBATIONS)
+    table_case = Case("points", "ideal", "noise 0.5 px")
+    table_case.keys["perturbations.noise_px"] = 9.0
+    own = Case("points", "ideal", "two frames late", keys={"perturbations.latency_frames": 2})
+    assert own.keys == {"perturbations.latency_frames": 2} and scenario_of(own).perturbations.latency_frames == 2
+    assert PERTURBATIONS == before and "two frames late" not in PERTURBATIONS
+
+
+@pytest.mark.slow
 def test_the_noise_floor_scales_with_sigma_and_the_camera_filters_it(ideal_outcomes):
     """Twice the noise, twice the floor of ||s - s_d||; the true error is a fraction ~ sqrt(a / (2 - a)) of it."""
     half, one = _floor("points", 0.5), _floor("points", 1.0)
@@ -55,6 +64,7 @@ def test_the_noise_floor_scales_with_sigma_and_the_camera_filters_it(ideal_outco
     assert o.true_floor / o.floor == pytest.approx(math.sqrt(a / (2 - a)), rel=0.5)
 
 
+@pytest.mark.slow
 def test_an_intrinsics_error_moves_the_equilibrium_to_the_predicted_pose(ideal_outcomes):
     """Four points seen fronto-parallel at 1 m with f believed 1.1 f and the principal point believed at
     (4, 3) px: the run converges in the features it reads, the camera at z = 1/1.1 m, shifted by

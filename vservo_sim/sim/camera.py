@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import os
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from ..errors import InputError  # noqa: E402
-from ..pinhole.intrinsics import Intrinsics  # noqa: E402
+from ..errors import InputError
+from ..pinhole.intrinsics import Intrinsics
 
 __all__ = ["CameraSizeError", "OffscreenCamera", "R_MJ_CV", "RendererUnavailable", "render_bytes", "check_size"]
 
