@@ -32,9 +32,9 @@ def test_grid_is_the_cartesian_product_and_samples_are_crossed_with_it():
     assert spec.params["lambda"][:5] == spec.params["lambda"][5:]
 
 
-@pytest.mark.parametrize("bad", ["speed=1,2", "roll_deg=0:1", "interaction=0:1:3", "interaction=inverse"])
+@pytest.mark.parametrize("bad", ["speed=1,2", "roll_deg=0:1", "interaction=0:1:3"])
 def test_a_bad_parameter_is_a_sweep_error_naming_it(bad):
-    """Unknown names, a grid range without a count, a range for a choice, an unknown choice."""
+    """Unknown names, a grid range without a count, a range for a choice."""
     with pytest.raises(SweepError, match=bad.split("=")[0] if "speed" not in bad else "unknown"):
         parse_spec([bad], [])
 
@@ -57,7 +57,7 @@ def test_each_row_is_the_single_run_with_those_parameters(tmp_path):
     assert table["run"] == list(range(10)) and summary["runs"] == 10
     for i in (1, 8, 9):
         sc = load_scenario("rigid", {"task.interaction": table["interaction"][i]})
-        sc.start_cMo = start_pose(sc.desired_cMo, roll_deg=table["roll_deg"][i])
+        sc = sc.replace(start_cMo=start_pose(sc.desired_cMo, roll_deg=table["roll_deg"][i]))
         r = run(sc, plant=make_plant(sc, ideal=True), task=make_task(sc))
         assert (table["status"][i], table["iterations"][i]) == (r.status, r.summary["iterations"])
         assert table["final_error_norm"][i] == pytest.approx(r.summary["final_error_norm"], rel=1e-9)

@@ -4,26 +4,77 @@ Both call the same chunk function (:func:`~vservo_sim.sweep.chunk.run_chunk`, ba
 :func:`~vservo_sim.sweep.chunk.run_rendered`, one rendered run at a time) on the same chunks and yield
 ``(chunk_id, columns)`` as chunks finish, in whatever order; the table is sorted by run afterwards, so both
 give the same table.
+
+The local pool's workers die with the sweep: closing the stream (an error, Ctrl-C, SIGTERM) terminates them,
+and each worker exits by itself when the sweep's process is gone (``PR_SET_PDEATHSIG`` on Linux, and a
+watchdog on the sweep's pid). A Ray cluster that does not answer within ``connect_timeout`` seconds is a
+:class:`SweepError`, not a wait.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
-from collections.abc import Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import os
+import signal
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from .chunk import run_chunk as _batched
 from .spec import SweepError
 
-__all__ = ["run_local", "run_ray"]
+__all__ = ["available_cpus", "run_local", "run_ray", "probe_address", "CONNECT_TIMEOUT_S"]
 
 Chunk = tuple[int, tuple]  # (chunk id, run_chunk arguments)
+
+#: Seconds to wait for a Ray cluster's address to answer.
+CONNECT_TIMEOUT_S = 10.0
+_PR_SET_PDEATHSIG = 1
+
+
+def available_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _watch(parent: int) -> None:
+    while True:
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:  # the pid was reused by another user's process: ours is gone
+            os._exit(1)
+        time.sleep(0.5)
+
+
+def _worker_init(parent: int) -> None:
+    """A worker dies with the sweep's process ``parent`` and leaves Ctrl-C to it (it terminates the pool)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL))  # the parent: forkserver
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:
+        threading.Thread(target=_watch, args=(parent,), daemon=True, name="vservo-sim-watchdog").start()
+
+
+def _call(job: tuple[Callable, int, tuple]) -> tuple[int, dict[str, list]]:
+    fn, cid, args = job
+    return cid, fn(*args)
 
 
 def run_local(chunks: list[Chunk], workers: int, fn=_batched) -> Iterator[tuple[int, dict[str, list]]]:
     """The chunks through ``fn`` (a chunk function of :mod:`.chunk`) on a pool of ``workers`` processes (in this
-    process when ``workers == 1``)."""
+    process when ``workers == 1``). Closing the iterator terminates the workers."""
     if workers <= 1:
         for cid, args in chunks:
             yield cid, fn(*args)
@@ -31,20 +82,32 @@ def run_local(chunks: list[Chunk], workers: int, fn=_batched) -> Iterator[tuple[
     # workers start from a fresh server process, not forked from this one: a process that already holds a
     # renderer (EGL) or other threads can deadlock its forked children
     ctx = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = {pool.submit(fn, *args): cid for cid, args in chunks}
-        try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield pending.pop(fut), fut.result()
-        finally:
-            for fut in pending:
-                fut.cancel()
+    pool = ctx.Pool(workers, initializer=_worker_init, initargs=(os.getpid(),))
+    try:
+        yield from pool.imap_unordered(_call, [(fn, cid, args) for cid, args in chunks], chunksize=1)
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def probe_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Raise :class:`SweepError` unless something accepts a connection at ``address`` (``[ray://]HOST:PORT``)
+    within ``timeout`` seconds; ``auto`` and ``local`` are Ray's own look-ups, not probed."""
+    if address in ("auto", "local"):
+        return
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+        raise SweepError(f"--address: expected HOST:PORT (or ray://HOST:PORT, auto), got {address!r}")
+    try:
+        socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)), timeout=timeout).close()
+    except OSError as exc:
+        why = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise SweepError(f"--address {address}: no Ray cluster there ({why} within {timeout:g} s)") from None
 
 
 def run_ray(
-    chunks: list[Chunk], workers: int, address: str | None, fn=_batched
+    chunks: list[Chunk], workers: int, address: str | None, fn=_batched, connect_timeout: float = CONNECT_TIMEOUT_S
 ) -> Iterator[tuple[int, dict[str, list]]]:
     """The chunks through ``fn`` as Ray tasks, on the cluster at ``address`` or a local instance of ``workers`` CPUs."""
     try:
@@ -53,8 +116,14 @@ def run_ray(
         raise SweepError("--backend ray needs Ray: pip install 'vservo-sim[ray]' (or make setup-ray)") from exc
     started = not ray.is_initialized()
     if started:
+        if address:
+            probe_address(address, connect_timeout)
         kwargs: dict[str, Any] = {"address": address} if address else {"num_cpus": max(workers, 1)}
-        ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
+        try:
+            ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
+        except ConnectionError as exc:
+            raise SweepError(f"--address {address}: cannot connect to Ray ({exc})".splitlines()[0]) from None
+    refs: dict = {}
     try:
         task = ray.remote(fn)
         refs = {task.remote(*args): cid for cid, args in chunks}
@@ -63,5 +132,8 @@ def run_ray(
             for ref in done:
                 yield refs.pop(ref), ray.get(ref)
     finally:
+        for ref in refs:
+            with contextlib.suppress(Exception):  # a task that ended meanwhile
+                ray.cancel(ref, force=True)
         if started:
             ray.shutdown()

@@ -14,17 +14,22 @@ from ..loop.runner import run
 from ..scenario.scenario import load_scenario
 from ..scenario.task import make_task
 from ..sim.batch import run_batch
-from .spec import POSE_PARAMS, SweepError, start_pose
+from .spec import PARAMS, POSE_PARAMS, SweepError, start_pose
 
 __all__ = ["run_chunk", "run_rendered", "COLUMNS"]
-
-_POSE_DEFAULTS = (0.0, 0.0, None, 0.0, 0.0, 0.0)  # no turn, the desired distance, no roll, no shift
 
 #: Result columns, after the parameter columns.
 COLUMNS = (
     "status", "iterations", "converged_at", "final_error_norm", "cond_min", "cond_max", "max_distance", "limit_hits",
     "failure",
 )
+
+
+def _start(sc, params: dict[str, list], i: int) -> np.ndarray:
+    """Run ``i``'s start pose from its start-pose parameters (the others keep :func:`start_pose`'s defaults)."""
+    if sc.desired_cMo is None:
+        raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
+    return start_pose(sc.desired_cMo, **{p: params[p][i] for p in POSE_PARAMS if p in params})
 
 
 def run_chunk(
@@ -37,24 +42,9 @@ def run_chunk(
     """
     sc = load_scenario(scenario, overrides)
     n = len(run_ids)
-    starts = None
-    if any(p in params for p in POSE_PARAMS):
-        if sc.desired_cMo is None:
-            raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
-        starts = np.stack([
-            start_pose(sc.desired_cMo, *(params.get(p, [d] * n)[i] for p, d in zip(POSE_PARAMS, _POSE_DEFAULTS)))
-            for i in range(n)
-        ])
-    b = run_batch(
-        sc,
-        start_cMo=starts,
-        lam=params.get("lambda"),
-        interaction=params.get("interaction"),
-        seed=params.get("seed"),
-        noise_px=params.get("noise_px"),
-        task=make_task(sc),
-        max_iterations=max_iterations,
-    )
+    starts = None if not any(p in params for p in POSE_PARAMS) else np.stack([_start(sc, params, i) for i in range(n)])
+    per_run = {PARAMS[k].batch: v for k, v in params.items() if PARAMS[k].batch is not None}
+    b = run_batch(sc, start_cMo=starts, task=make_task(sc), max_iterations=max_iterations, **per_run)
     out: dict[str, list] = {"run": list(run_ids)}
     out.update({k: list(v) for k, v in params.items()})
     out["status"] = list(b.status)
@@ -78,16 +68,10 @@ def run_rendered(
     cols.update({c: [] for c in COLUMNS})
     for i in range(len(run_ids)):
         o = dict(overrides)
-        for key, name in (("task.lambda", "lambda"), ("task.interaction", "interaction"), ("seed", "seed"),
-                          ("perturbations.noise_px", "noise_px")):
-            if name in params:
-                o[key] = params[name][i]
+        o.update({PARAMS[k].key: v[i] for k, v in params.items() if PARAMS[k].key is not None})
         sc = load_scenario(scenario, o)
         if any(p in params for p in POSE_PARAMS):
-            if sc.desired_cMo is None:
-                raise SweepError(f"{sc.name}: start-pose parameters need a desired pose (task.desired.cMo)")
-            sc.start_cMo = start_pose(sc.desired_cMo, *(params.get(p, [d] * len(run_ids))[i]
-                                                         for p, d in zip(POSE_PARAMS, _POSE_DEFAULTS)))
+            sc = sc.replace(start_cMo=_start(sc, params, i))
         try:
             r = run(sc, max_iterations=max_iterations)
         except ValueError as exc:  # the plant cannot start there (an IK or model error): that run's row says why

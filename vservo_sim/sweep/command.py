@@ -1,13 +1,18 @@
 """``vservo-sim sweep SCENARIO --grid/--samples ... [--backend local|ray] [--address ADDR] [--workers K]
 [--out DIR] [--resume]``: a convergence-domain sweep (batched ideal runs), see :mod:`vservo_sim.sweep`.
 
-The runs are cut into chunks of ``--chunk`` runs; each chunk is one batched loop, run on the backend; each
-finished chunk is written at once to ``DIR/parts``. Ctrl-C keeps the parts written; ``--resume`` runs the
-chunks still missing (the sweep's settings must be the same: they are kept in ``DIR/sweep.json``).
+Everything is checked before anything is written: the sweep's parameters, its size, and the scenario with each
+override, ``--max-iter`` and each distinct value of a swept scenario key, through the scenario's own loader (so
+the sweep refuses what ``run`` refuses). ``--out`` is then locked as ``run --out`` is. The runs are cut into
+chunks of ``--chunk`` runs; each chunk is one batched loop, run on the backend; each finished chunk is written
+at once to ``DIR/parts``. Ctrl-C or SIGTERM keeps the parts written (and ends the workers); ``--resume`` runs
+the chunks still missing: the sweep's settings must be the same (they are kept in ``DIR/sweep.json``) and each
+kept part must be this sweep's, of its chunk, whole and unaltered. The table has each run exactly once.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -29,12 +34,54 @@ def add_arguments(p) -> None:
     p.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--address", help="Ray cluster address (default: a local Ray instance)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (local) or CPUs (local Ray)")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds to wait for the Ray cluster at --address (default 10)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="processes (local) or CPUs (local Ray); at most the CPUs this process may use")
     p.add_argument("--chunk", type=int, default=500, help="runs per batched chunk (default 500)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default out/sweep-SCENARIO)")
     p.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
     p.add_argument("--rendered", action="store_true", help="each run alone on the scenario's robot (rendered)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _validate(scenario: str, overrides: dict[str, Any], checks: dict[str, list], max_iterations: int | None):
+    """The scenario with ``overrides``, loaded (and so validated); then with ``--max-iter`` and with each value
+    in ``checks`` of a parameter that sets a scenario key, each through the scenario's own loader."""
+    from ..errors import InputError
+    from ..scenario.scenario import load_scenario
+    from .spec import PARAMS, SweepError
+
+    sc = load_scenario(scenario, overrides)  # names the scenario's (or an override's) problem
+    trials: list[tuple[str, dict[str, Any]]] = []
+    if max_iterations is not None:
+        trials.append((f"--max-iter {max_iterations}", {"task.stop.max_iterations": max_iterations}))
+    for name, values in checks.items():
+        key = PARAMS[name].key
+        if key is not None:
+            trials += [(f"{name}={v}", {key: v}) for v in values]
+    for what, change in trials:
+        try:
+            load_scenario(scenario, {**overrides, **change})
+        except InputError as exc:
+            raise SweepError(f"{what}: {exc}") from None
+    return sc
+
+
+def _read_settings(meta: Path, out: Path) -> dict[str, Any]:
+    from . import output
+    from .spec import SweepError
+
+    output.refuse_link(meta)
+    if not meta.is_file():
+        raise SweepError(f"--resume: {out} holds no sweep (no sweep.json)")
+    try:
+        old = json.loads(meta.read_bytes().decode("utf-8"))
+    except (OSError, ValueError) as exc:
+        raise SweepError(f"--resume: {meta} is damaged ({type(exc).__name__}): not a sweep's settings") from None
+    if not isinstance(old, dict):
+        raise SweepError(f"--resume: {meta} is damaged (not a JSON object): not a sweep's settings")
+    return old
 
 
 def sweep(
@@ -50,85 +97,104 @@ def sweep(
     backend: str = "local",
     workers: int = 1,
     address: str | None = None,
+    connect_timeout: float = 10.0,
     chunk: int = 500,
     resume: bool = False,
     rendered: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run a sweep into ``out``; returns its summary. ``progress(runs_done, failures, runs_total)`` per chunk.
+    """Run a sweep into ``out``; returns its summary. ``progress(runs_done, failures, runs_total)`` per chunk;
+    ``note(line)`` for what the sweep changed of what was asked (``workers`` capped at the CPUs there are).
 
     ``rendered``: each run alone on the scenario's own plant (one run per chunk and task) instead of batched
     ideal runs; the summary's ``runs_per_s`` is then the rendered throughput.
 
     Raises:
-        SweepError: a bad sweep (or a ``--resume`` whose settings differ from the folder's).
+        SweepError: a bad sweep, or a ``--resume`` whose settings differ from the folder's or whose parts do not
+            belong to it (the message names the file).
+        OutputPathError: ``out`` cannot be written or is in use by another run.
     """
-    from ..app.outputs import check_out_dir
-    from ..scenario.scenario import load_scenario
+    from ..app.outputs import LOCK, OutputLock, check_out_dir
     from . import output
-    from .backends import run_local, run_ray
+    from .backends import available_cpus, run_local, run_ray
     from .chunk import run_chunk, run_rendered
     from .spec import SweepError, parse_spec
 
     overrides = dict(overrides or {})
-    sc = load_scenario(scenario, overrides)  # fails early, naming the scenario's problem
-    spec = parse_spec(list(grid), list(samples), count, sample_seed)
+    spec = parse_spec(list(grid), list(samples), count, sample_seed)  # sizes refused before anything is drawn
     if chunk < 1:
         raise SweepError(f"--chunk: expected a positive number of runs, got {chunk}")
+    if workers < 1:
+        raise SweepError(f"--workers: expected a positive number of processes, got {workers}")
+    if not connect_timeout > 0:
+        raise SweepError(f"--connect-timeout: expected a positive number of seconds, got {connect_timeout}")
+    sc = _validate(str(scenario), overrides, spec.checks, max_iterations)
     if rendered:
         chunk = 1
     out = Path(out)
     settings = {"scenario": str(scenario), "overrides": overrides, "grid": list(grid), "samples": list(samples),
                 "count": count, "sample_seed": sample_seed, "max_iterations": max_iterations, "chunk": chunk,
                 "runs": spec.size, "rendered": rendered}
+    sweep_id = output.settings_hash(settings)
+    ranges = [range(lo, min(lo + chunk, spec.size)) for lo in range(0, spec.size, chunk)]
     meta = out / "sweep.json"
-    if resume:
-        if not meta.is_file():
-            raise SweepError(f"--resume: {out} holds no sweep (no sweep.json)")
-        old = json.loads(meta.read_text())
-        if old != settings:
-            diff = sorted(k for k in settings if old.get(k) != settings[k])
-            raise SweepError(f"--resume: the sweep in {out} was made with other settings ({', '.join(diff)})")
-        done = output.done_chunks(out)
-    else:
-        if (out / "parts").exists() and any((out / "parts").iterdir()):
-            raise SweepError(f"{out} already holds a sweep: use --resume to finish it, or another --out")
-        check_out_dir(out, "--out")
-        meta.write_text(json.dumps(settings, indent=2) + "\n")
-        done = set()
-    names = list(spec.params)
-    chunks = []
-    for cid, lo in enumerate(range(0, spec.size, chunk)):
-        if cid in done:
-            continue
-        ids = list(range(lo, min(lo + chunk, spec.size)))
-        params = {k: spec.params[k][lo : ids[-1] + 1] for k in names}
-        chunks.append((cid, (str(scenario), overrides, ids, params, max_iterations)))
-    n_done = spec.size - sum(len(c[1][2]) for c in chunks)
-    failures = 0
-    if done:
-        failures = sum(s != "converged" for s in output.read_table(out).column("status").to_pylist())
-    if progress is not None:
-        progress(n_done, failures, spec.size)
-    t0 = time.perf_counter()
-    ran = 0
-    fn = run_rendered if rendered else run_chunk
-    stream = run_local(chunks, workers, fn) if backend == "local" else run_ray(chunks, workers, address, fn)
-    for cid, cols in stream:
-        output.write_part(out, cid, cols)
-        n_done += len(cols["run"])
-        ran += len(cols["run"])
-        failures += sum(s != "converged" for s in cols["status"])
+    check_out_dir(out, "--out")
+    output.refuse_link(out / LOCK)
+    with OutputLock(out, "--out"):
+        tables: dict[int, Any] = {}
+        if resume:
+            old = _read_settings(meta, out)
+            if old != settings:
+                diff = sorted(k for k in settings if old.get(k) != settings[k])
+                raise SweepError(f"--resume: the sweep in {out} was made with other settings ({', '.join(diff)})")
+            for cid, path in output.done_chunks(out).items():
+                if cid >= len(ranges):
+                    raise SweepError(f"{path}: chunk {cid}, but this sweep has {len(ranges)} chunks: refused")
+                tables[cid] = output.read_part(path, sweep_id, cid, ranges[cid])
+        else:
+            parts = out / "parts"
+            if os.path.lexists(parts) and (parts.is_symlink() or not parts.is_dir() or any(parts.iterdir())):
+                raise SweepError(f"{out} already holds a sweep: use --resume to finish it, or another --out")
+            output.write_file(meta, lambda fh: fh.write((json.dumps(settings, indent=2) + "\n").encode()))
+        names = list(spec.params)
+        chunks = [(cid, (str(scenario), overrides, list(r), {k: spec.params[k][r.start : r.stop] for k in names},
+                         max_iterations))
+                  for cid, r in enumerate(ranges) if cid not in tables]
+        cpus = available_cpus()
+        if workers > cpus and not (backend == "ray" and address):
+            if note is not None:
+                note(f"--workers {workers}: capped at {cpus}, the CPUs this process may use")
+            workers = cpus
+        n_done = sum(t.num_rows for t in tables.values())
+        failures = sum(sum(s != "converged" for s in t.column("status").to_pylist()) for t in tables.values())
         if progress is not None:
             progress(n_done, failures, spec.size)
-    wall = time.perf_counter() - t0
-    table = output.read_table(out)
-    output.write_table(out, table)
-    info = {"scenario": sc.name, "backend": backend, "workers": workers, "rendered": rendered,
-            "grid": list(grid), "samples": list(samples),
-            "wall_time_s": wall, "runs_per_s": ran / wall if wall > 0 else None}
-    summary = output.write_summary(out, table, info)
-    output.plot_domain(out, table, names, f"{sc.name}: convergence domain ({spec.size} runs)")
+        t0 = time.perf_counter()
+        ran = 0
+        fn = run_rendered if rendered else run_chunk
+        used = max(1, min(workers, len(chunks)))
+        stream = (run_local(chunks, used, fn) if backend == "local"
+                  else run_ray(chunks, workers, address, fn, connect_timeout))
+        with contextlib.closing(stream):
+            for cid, cols in stream:
+                path = output.write_part(out, cid, cols, sweep_id)
+                tables[cid] = output.read_part(path, sweep_id, cid, ranges[cid])
+                n_done += len(cols["run"])
+                ran += len(cols["run"])
+                failures += sum(s != "converged" for s in cols["status"])
+                if progress is not None:
+                    progress(n_done, failures, spec.size)
+        wall = time.perf_counter() - t0
+        table = output.read_table([tables[c] for c in sorted(tables)])
+        if table.column("run").to_pylist() != list(range(spec.size)):
+            raise SweepError(f"{out}: the parts do not hold each of the {spec.size} runs exactly once: refused")
+        output.write_table(out, table)
+        info = {"scenario": sc.name, "backend": backend, "workers": workers, "rendered": rendered,
+                "grid": list(grid), "samples": list(samples),
+                "wall_time_s": wall, "runs_per_s": ran / wall if wall > 0 else None}
+        summary = output.write_summary(out, table, info)
+        output.plot_domain(out, table, names, f"{sc.name}: convergence domain ({spec.size} runs)")
     return summary
 
 
@@ -148,35 +214,49 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 
 
 def cmd_sweep(args) -> int:
-    """The CLI handler: a rich progress display (runs done, failures, rate), then the summary line."""
+    """The CLI handler: a rich progress display (runs done, failures, rate), then the summary line.
+
+    SIGINT and SIGTERM end the sweep alike (the workers with it), keeping the finished chunks: exit 130 / 143."""
+    import sys
+
+    from ..loop.interrupt import RunInterrupted, interruptible
+
     out = args.out or f"out/sweep-{Path(args.scenario).stem}"
+
+    def note(line: str) -> None:
+        print(f"vservo-sim sweep: {line}", file=sys.stderr)
+
     kwargs = dict(grid=args.grid, samples=args.samples, count=args.count, sample_seed=args.sample_seed,
                   overrides=_overrides(args.set), max_iterations=args.max_iter, out=out, backend=args.backend,
-                  workers=args.workers, address=args.address, chunk=args.chunk, resume=args.resume,
-                  rendered=args.rendered)
-    try:
-        if args.quiet:
-            summary = sweep(args.scenario, **kwargs)
-        else:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+                  workers=args.workers, address=args.address, connect_timeout=args.connect_timeout,
+                  chunk=args.chunk, resume=args.resume, rendered=args.rendered, note=note)
+    with interruptible() as state:
+        try:
+            if args.quiet:
+                summary = sweep(args.scenario, **kwargs)
+            else:
+                from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-            t0 = time.perf_counter()
-            with Progress(
-                TextColumn("[bold]sweep {task.description}"), BarColumn(),
-                TextColumn("{task.completed}/{task.total} runs, {task.fields[fail]} not converged,"
-                           " {task.fields[rate]}"),
-                TimeElapsedColumn(),
-            ) as prog:
-                bar = prog.add_task(Path(args.scenario).stem, total=None, fail=0, rate="")
+                t0 = time.perf_counter()
+                with Progress(
+                    TextColumn("[bold]sweep {task.description}"), BarColumn(),
+                    TextColumn("{task.completed}/{task.total} runs, {task.fields[fail]} not converged,"
+                               " {task.fields[rate]}"),
+                    TimeElapsedColumn(),
+                ) as prog:
+                    bar = prog.add_task(Path(args.scenario).stem, total=None, fail=0, rate="")
 
-                def show(done: int, fail: int, total: int) -> None:
-                    rate = done / max(time.perf_counter() - t0, 1e-9)
-                    prog.update(bar, completed=done, total=total, fail=fail, rate=f"{rate:,.0f} runs/s")
+                    def show(done: int, fail: int, total: int) -> None:
+                        rate = done / max(time.perf_counter() - t0, 1e-9)
+                        prog.update(bar, completed=done, total=total, fail=fail, rate=f"{rate:,.0f} runs/s")
 
-                summary = sweep(args.scenario, progress=show, **kwargs)
-    except KeyboardInterrupt:
-        print(f"vservo-sim sweep: interrupted; the finished chunks are kept in {out}: --resume finishes the sweep")
-        return 130
+                    summary = sweep(args.scenario, progress=show, **kwargs)
+        except (KeyboardInterrupt, RunInterrupted) as exc:
+            state.shield()
+            name = getattr(exc, "signal_name", "SIGINT")
+            print(f"vservo-sim sweep: {name}: interrupted; the finished chunks are kept in {out}: --resume finishes "
+                  "the sweep", file=sys.stderr)
+            return state.exit_status or 130
     if not args.quiet:
         counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
         print(f"{summary['runs']} runs ({counts}) in {summary['wall_time_s']:.1f} s -> {out}")

@@ -4,21 +4,41 @@
 ``--resume`` runs only the missing chunks); ``DIR/runs.parquet`` is all parts sorted by run; ``summary.json``
 counts the statuses (strict JSON: no NaN); ``domain.png`` shows the status of each run over the swept
 parameters (matplotlib, Agg backend).
+
+Every file is created new (``mkstemp`` in its folder, ``O_EXCL``: a link is never followed) and renamed into
+place, whole or not at all; a link (or anything but a plain file) where a file of ours should be is refused.
+Each part says in its Parquet schema metadata which sweep it belongs to (a hash of the settings), which chunk
+and runs it holds, and a digest of its rows: :func:`read_part` checks all of it, so a part copied under another
+name, from another sweep, truncated or altered is refused, naming the file.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
+import re
+import stat
+import tempfile
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-__all__ = ["write_part", "done_chunks", "read_table", "write_table", "write_summary", "plot_domain", "STATUS_COLORS"]
+from .spec import SweepError
+
+__all__ = [
+    "write_part", "read_part", "done_chunks", "read_table", "write_table", "write_summary", "plot_domain",
+    "write_file", "settings_hash", "STATUS_COLORS",
+]
 
 STATUS_COLORS = {
     "converged": "#2ca02c", "max_iterations": "#ff7f0e", "lost": "#d62728", "diverged": "#9467bd", "error": "#000000",
 }
+_META = b"vservo_sim.sweep"
+_PART = re.compile(r"chunk-(\d{5,})\.parquet")
+_TEMP = re.compile(r"\.chunk-\d{5,}\.parquet\.[^/]*\.tmp")
 
 
 def _pa():
@@ -28,32 +48,133 @@ def _pa():
     return pa, pq
 
 
-def write_part(out: Path, chunk_id: int, columns: dict[str, list]) -> None:
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def refuse_link(path: Path) -> None:
+    """Raise unless ``path`` is absent or a plain file (not a link, a folder, a FIFO, ...)."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if stat.S_ISLNK(st.st_mode):
+        raise SweepError(f"{path} is a symbolic link where a file of the sweep should be: refused (remove it)")
+    if not stat.S_ISREG(st.st_mode):
+        raise SweepError(f"{path} is not a plain file where a file of the sweep should be: refused (remove it)")
+
+
+def safe_folder(path: Path) -> Path:
+    """``path`` as a folder of ours (created): refused when it is a link or not a folder."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        path.mkdir(parents=False, exist_ok=True)
+        return path
+    if stat.S_ISLNK(st.st_mode) or not stat.S_ISDIR(st.st_mode):
+        raise SweepError(f"{path} is a link or not a folder where the sweep's folder should be: refused")
+    return path
+
+
+def write_file(path: Path, write: Callable[[IO[bytes]], Any]) -> Path:
+    """``write(fh)`` into a new temporary file beside ``path`` (never through a link), then renamed onto
+    ``path``: it is its old self or whole. A link or a non-file at ``path`` is refused."""
+    refuse_link(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would make the outputs private
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        refuse_link(path)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def settings_hash(settings: dict[str, Any]) -> str:
+    """The sweep's identity: a SHA-256 of its settings (canonical JSON)."""
+    return hashlib.sha256(json.dumps(settings, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
+def _digest(columns: dict[str, list]) -> str:
+    return hashlib.sha256(json.dumps(columns, sort_keys=True).encode()).hexdigest()
+
+
+def write_part(out: Path, chunk_id: int, columns: dict[str, list], sweep_id: str) -> Path:
+    """``parts/chunk-NNNNN.parquet`` with its identity in the schema metadata (sweep, chunk, runs, rows' digest)."""
     pa, pq = _pa()
+    parts = safe_folder(out / "parts")
+    runs = columns["run"]
+    table = pa.table(columns)
+    meta = {"sweep": sweep_id, "chunk": chunk_id, "runs": [runs[0], runs[-1] + 1] if runs else [0, 0],
+            "digest": _digest(table.to_pydict())}
+    table = table.replace_schema_metadata({_META: json.dumps(meta).encode()})
+    return write_file(parts / f"chunk-{chunk_id:05d}.parquet", lambda fh: pq.write_table(table, fh))
+
+
+def _part_files(out: Path) -> dict[int, Path]:
+    """The parts in ``DIR/parts`` by chunk id; a stale temporary file of ours is removed, anything else refused."""
     parts = out / "parts"
-    parts.mkdir(parents=True, exist_ok=True)
-    tmp = parts / f"chunk-{chunk_id:05d}.parquet.tmp"
-    pq.write_table(pa.table(columns), tmp)
-    tmp.replace(parts / f"chunk-{chunk_id:05d}.parquet")  # a part is there whole or not at all
+    if not os.path.lexists(parts):
+        return {}
+    safe_folder(parts)
+    found: dict[int, Path] = {}
+    for p in sorted(parts.iterdir()):
+        m = _PART.fullmatch(p.name)
+        if m is None and _TEMP.fullmatch(p.name) and p.is_file() and not p.is_symlink():
+            p.unlink()  # a chunk cut by a kill while it was written
+            continue
+        if m is None:
+            raise SweepError(f"{p}: not a part of a sweep (expected parts/chunk-NNNNN.parquet): refused")
+        refuse_link(p)
+        found[int(m.group(1))] = p
+    return found
 
 
-def done_chunks(out: Path) -> set[int]:
-    return {int(p.stem.split("-")[1]) for p in (out / "parts").glob("chunk-*.parquet")}
+def done_chunks(out: Path) -> dict[int, Path]:
+    """The chunk ids that have a part, with its file (names checked, see :func:`read_part` for the content)."""
+    return _part_files(out)
 
 
-def read_table(out: Path):
-    """All finished parts as one pyarrow table sorted by run."""
+def read_part(path: Path, sweep_id: str, chunk_id: int, runs: range):
+    """A part as a pyarrow table, checked: readable, of this sweep, of this chunk, holding exactly ``runs``, rows
+    unaltered. Raises SweepError naming the file otherwise."""
     pa, pq = _pa()
-    files = sorted((out / "parts").glob("chunk-*.parquet"))
-    table = pa.concat_tables([pq.read_table(f) for f in files])
-    return table.sort_by("run")
+    refuse_link(path)
+    try:
+        table = pq.read_table(path)
+        meta = json.loads((table.schema.metadata or {})[_META])
+    except (OSError, KeyError, ValueError, pa.ArrowException) as exc:
+        raise SweepError(f"{path}: not a readable part of a sweep ({type(exc).__name__}): refused") from None
+    if not isinstance(meta, dict) or meta.get("sweep") != sweep_id:
+        raise SweepError(f"{path}: a part of another sweep (other settings): refused")
+    if meta.get("chunk") != chunk_id or meta.get("runs") != [runs.start, runs.stop]:
+        raise SweepError(f"{path}: holds chunk {meta.get('chunk')} (runs {meta.get('runs')}), not chunk {chunk_id}: "
+                         "refused")
+    cols = table.replace_schema_metadata(None).to_pydict()
+    if cols.get("run") != list(runs) or _digest(cols) != meta.get("digest"):
+        raise SweepError(f"{path}: its rows were altered (they do not match its digest): refused")
+    return table.replace_schema_metadata(None)
+
+
+def read_table(tables: list):
+    """The checked parts as one pyarrow table sorted by run."""
+    pa, _ = _pa()
+    return pa.concat_tables(tables).sort_by("run")
 
 
 def write_table(out: Path, table) -> Path:
     _, pq = _pa()
-    path = out / "runs.parquet"
-    pq.write_table(table, path)
-    return path
+    return write_file(out / "runs.parquet", lambda fh: pq.write_table(table, fh))
 
 
 def _finite(x: Any) -> Any:
@@ -85,8 +206,8 @@ def write_summary(out: Path, table, info: dict[str, Any]) -> dict[str, Any]:
         for m, s in zip(cols["interaction"], status):
             by.setdefault(m, Counter())[s] += 1
         summary["status_by_interaction"] = {m: dict(sorted(c.items())) for m, c in sorted(by.items())}
-    text = json.dumps(summary, indent=2, allow_nan=False, default=_finite)
-    (out / "summary.json").write_text(text + "\n")
+    text = json.dumps(summary, indent=2, allow_nan=False, default=_finite) + "\n"
+    write_file(out / "summary.json", lambda fh: fh.write(text.encode()))
     return summary
 
 
@@ -124,7 +245,7 @@ def plot_domain(out: Path, table, params: list[str], title: str) -> Path:
     ax.set_title(title)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    path = out / "domain.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    try:
+        return write_file(out / "domain.png", lambda fh: fig.savefig(fh, format="png"))
+    finally:
+        plt.close(fig)
