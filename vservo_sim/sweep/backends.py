@@ -14,6 +14,7 @@ watchdog on the sweep's pid). A Ray cluster that does not answer within ``connec
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing
 import os
 import signal
@@ -21,12 +22,11 @@ import socket
 import threading
 import time
 from collections.abc import Callable, Iterator
-from typing import Any
 
 from .chunk import run_chunk as _batched
 from .spec import SweepError
 
-__all__ = ["available_cpus", "run_local", "run_ray", "probe_address", "CONNECT_TIMEOUT_S"]
+__all__ = ["available_cpus", "run_local", "run_ray", "connect", "probe_address", "CONNECT_TIMEOUT_S"]
 
 Chunk = tuple[int, tuple]  # (chunk id, run_chunk arguments)
 
@@ -106,23 +106,65 @@ def probe_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
         raise SweepError(f"--address {address}: no Ray cluster there ({why} within {timeout:g} s)") from None
 
 
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """File descriptor 2 on /dev/null within the block (the logs of compiled code do not pass through Python)."""
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
+def connect(ray, address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """``ray.init(address)`` within ``timeout`` seconds, else a one-line :class:`SweepError`.
+
+    Ray retries an address that does not answer as a Ray cluster for minutes; here the attempt runs in a
+    daemon thread that is abandoned after ``timeout`` (the process can still exit, and a signal still reaches
+    the main thread, which only waits)."""
+    probe_address(address, timeout)
+    box: dict[str, BaseException] = {}
+
+    def init() -> None:
+        try:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
+        except Exception as exc:  # noqa: BLE001 - reported below, as one line
+            box["error"] = exc
+
+    th = threading.Thread(target=init, daemon=True, name="vservo-sim-ray-connect")
+    with _quiet_stderr():  # Ray's core logs each failed retry there, one line a second
+        th.start()
+        th.join(timeout)
+    if th.is_alive():
+        raise SweepError(f"--address {address}: no Ray cluster answered within {timeout:g} s (--connect-timeout)")
+    if "error" in box:
+        why = (str(box["error"]).strip().splitlines() or [type(box["error"]).__name__])[0][:200]
+        raise SweepError(f"--address {address}: cannot connect to Ray ({why})")
+
+
 def run_ray(
     chunks: list[Chunk], workers: int, address: str | None, fn=_batched, connect_timeout: float = CONNECT_TIMEOUT_S
 ) -> Iterator[tuple[int, dict[str, list]]]:
     """The chunks through ``fn`` as Ray tasks, on the cluster at ``address`` or a local instance of ``workers`` CPUs."""
+    if address:
+        os.environ.setdefault("RAY_BACKEND_LOG_LEVEL", "fatal")  # else its retries print a line per second
     try:
         import ray
     except ImportError as exc:
         raise SweepError("--backend ray needs Ray: pip install 'vservo-sim[ray]' (or make setup-ray)") from exc
     started = not ray.is_initialized()
-    if started:
-        if address:
-            probe_address(address, connect_timeout)
-        kwargs: dict[str, Any] = {"address": address} if address else {"num_cpus": max(workers, 1)}
-        try:
-            ray.init(include_dashboard=False, log_to_driver=False, **kwargs)
-        except ConnectionError as exc:
-            raise SweepError(f"--address {address}: cannot connect to Ray ({exc})".splitlines()[0]) from None
+    if started and address:
+        connect(ray, address, connect_timeout)
+    elif started:
+        ray.init(include_dashboard=False, log_to_driver=False, num_cpus=max(workers, 1))
     refs: dict = {}
     try:
         task = ray.remote(fn)

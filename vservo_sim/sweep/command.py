@@ -140,7 +140,8 @@ def sweep(
     ranges = [range(lo, min(lo + chunk, spec.size)) for lo in range(0, spec.size, chunk)]
     meta = out / "sweep.json"
     check_out_dir(out, "--out")
-    output.refuse_link(out / LOCK)
+    for name in (LOCK, *output.FILES):
+        output.refuse_link(out / name)
     with OutputLock(out, "--out"):
         tables: dict[int, Any] = {}
         if resume:

@@ -30,12 +30,14 @@ from .spec import SweepError
 
 __all__ = [
     "write_part", "read_part", "done_chunks", "read_table", "write_table", "write_summary", "plot_domain",
-    "write_file", "settings_hash", "STATUS_COLORS",
+    "write_file", "refuse_link", "safe_folder", "settings_hash", "FILES", "STATUS_COLORS",
 ]
 
 STATUS_COLORS = {
     "converged": "#2ca02c", "max_iterations": "#ff7f0e", "lost": "#d62728", "diverged": "#9467bd", "error": "#000000",
 }
+#: The files of a sweep folder beside ``parts/`` (checked before the sweep starts: no link may stand there).
+FILES = ("sweep.json", "runs.parquet", "summary.json", "domain.png")
 _META = b"vservo_sim.sweep"
 _PART = re.compile(r"chunk-(\d{5,})\.parquet")
 _TEMP = re.compile(r"\.chunk-\d{5,}\.parquet\.[^/]*\.tmp")

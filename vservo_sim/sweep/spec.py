@@ -198,7 +198,7 @@ def parse_spec(grid: list[str], samples: list[str], count: int = 1000, sample_se
     if not gridded and not sampled:
         raise SweepError("nothing to sweep: give --grid NAME=SPEC and/or --samples NAME=SPEC")
     if sampled and not 1 <= count <= MAX_RUNS:
-        raise SweepError(f"--count: expected a number of samples in [1, {MAX_RUNS:,}], got {count}")
+        raise SweepError(f"--count: expected a number of samples from 1 to at most {MAX_RUNS:,}, got {count}")
     if not 0 <= sample_seed <= MAX_SEED:
         raise SweepError(f"--sample-seed: expected an integer in [0, 2**63 - 1], got {sample_seed}")
     n_s = count if sampled else 1
