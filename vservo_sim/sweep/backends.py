@@ -98,7 +98,7 @@ def probe_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
         return
     host, sep, port = address.removeprefix("ray://").rpartition(":")
     if not sep or not port.isdigit() or not 0 < int(port) < 65536:
-        raise SweepError(f"--address: expected HOST:PORT (or ray://HOST:PORT, auto), got {address!r}")
+        raise SweepError(f"--address {address}: expected HOST:PORT (or ray://HOST:PORT, auto)")
     try:
         socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)), timeout=timeout).close()
     except OSError as exc:
