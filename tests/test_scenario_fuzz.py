@@ -1,5 +1,6 @@
 """Fuzzing the scenario files: any edit of a shipped scenario either runs or is one line naming the file and the
-key, with exit status 2. Never a traceback.
+key, with exit status 2. Never a traceback. The same for ``sweep``'s arguments and for a sweep folder tampered
+with before ``--resume`` (which must then give the untouched table or refuse).
 
 Mutations (hypothesis): a key renamed or deleted at any depth, a value replaced by another type, an extreme or
 non-finite number, a whole file of random bytes. Each mutated file runs for three periods on the ideal camera
@@ -101,3 +102,169 @@ def test_a_mutated_scenario_runs_or_is_refused_in_one_line_naming_the_file(case,
         assert f"{name}_mutated.toml" in lines[0], err
     else:
         assert (folder / "out" / "summary.json").is_file()
+
+
+# --- sweep arguments and tampered --resume folders ----------------------------------------------------------------
+
+SWEEP_EXAMPLES = max(EXAMPLES // 3, 10)
+_NUMBERS = st.one_of(
+    st.sampled_from(["0", "1", "-1", "0.5", "10", "160", "nan", "inf", "-inf", "1e10", "-1e308", "abc", "", "2.5"]),
+    st.integers(-3, 3).map(str),
+)
+_CHOICES = st.sampled_from(["desired", "current", "mean", "inverse", "", "0"])
+
+
+@st.composite
+def sweep_entry(draw) -> tuple[str, str]:
+    """One ``--grid`` or ``--samples`` entry: a known parameter (mostly) with a range or a list, good or bad."""
+    from vservo_sim.sweep.spec import PARAMS
+
+    flag = draw(st.sampled_from(["--grid", "--samples"]))
+    name = draw(st.sampled_from([*PARAMS, *PARAMS, "speed", ""]))
+    vals = _CHOICES if name == "interaction" else _NUMBERS
+    form = draw(st.sampled_from(["range", "list", "list"]))
+    if form == "range":
+        parts = [draw(vals), draw(vals)]
+        if flag == "--grid" or draw(st.booleans()):
+            parts.append(draw(st.sampled_from(["1", "2", "3", "0", "-1", "2.5", "1e10", "x"])))
+        spec = ":".join(parts)
+    else:
+        spec = ",".join(draw(st.lists(vals, min_size=0, max_size=3)))
+    return flag, f"{name}={spec}"
+
+
+@st.composite
+def sweep_argv(draw) -> list[str]:
+    argv: list[str] = []
+    for flag, entry in draw(st.lists(sweep_entry(), min_size=0, max_size=2)):
+        argv += [flag, entry]
+    for flag, choices in (("--count", ["1", "3", "0", "-1", "2000000000"]),
+                          ("--sample-seed", ["0", "7", "-1", str(2**64)]),
+                          ("--max-iter", ["3", "0", "-5", "10000000"]),
+                          ("--chunk", ["1", "2", "0", "-3"])):
+        if flag == "--max-iter" or draw(st.booleans()):
+            argv += [flag, draw(st.sampled_from(choices))]
+    return argv
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@settings(max_examples=SWEEP_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(argv=sweep_argv())
+def test_sweep_arguments_run_or_are_refused_in_one_line(argv, tmp_path_factory, capsys):
+    """Any mix of sweep entries and counts: a whole table with each run once (exit 0), or one line and exit 2
+    that leaves no --out behind. Never a traceback."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    out = tmp_path_factory.mktemp("sweepfuzz") / "out"
+    capsys.readouterr()
+    rc = cli.main(["sweep", "rigid", *argv, "--workers", "1", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc in (0, 2), (rc, err)
+    if rc == 2:
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("vservo-sim: "), err
+        assert not out.exists(), argv
+    else:
+        summary = json.loads((out / "summary.json").read_text())
+        assert pq.read_table(out / "runs.parquet")["run"].to_pylist() == list(range(summary["runs"]))
+
+
+_RESUME = ["sweep", "rigid", "--grid", "roll_deg=0:160:5", "--grid", "interaction=desired,current", "--chunk", "2",
+           "--max-iter", "40", "--workers", "1", "--quiet"]
+_PART_NAMES = [f"parts/chunk-{i:05d}.parquet" for i in range(5)]
+_NAMES = [*_PART_NAMES, "parts/chunk-00001.parquet.tmp", "parts/.chunk-00002.parquet.x.tmp",
+          "parts/chunk-00009.parquet", "parts/chunk-7.parquet", "parts/notes.txt", "sweep.json", "runs.parquet",
+          "summary.json", "domain.png", ".vservo-sim.lock"]
+
+
+@pytest.fixture(scope="module")
+def finished_sweep(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("resumefuzz") / "done"
+    assert cli.main([*_RESUME, "--out", str(out)]) == 0
+    return out
+
+
+@st.composite
+def tampering(draw) -> list[tuple]:
+    """1 to 3 edits of a finished sweep folder: a part cut, flipped, copied over another, deleted, renamed; a
+    link or a stray file planted; sweep.json rewritten."""
+    ops = []
+    for _ in range(draw(st.integers(1, 3))):
+        op = draw(st.sampled_from(["cut", "flip", "copy", "delete", "rename", "link", "stray", "settings"]))
+        part = draw(st.sampled_from(_PART_NAMES))
+        if op == "cut":
+            ops.append((op, part, draw(st.floats(0.0, 0.99))))
+        elif op == "flip":
+            ops.append((op, part, draw(st.floats(0.0, 0.999)), draw(st.integers(0, 7))))
+        elif op in ("copy", "rename", "link", "stray"):
+            ops.append((op, part, draw(st.sampled_from(_NAMES))))
+        elif op == "delete":
+            ops.append((op, part))
+        else:
+            ops.append((op, draw(st.one_of(st.binary(max_size=40),
+                                           st.sampled_from([b"{}", b"[]", b'{"runs": 11}', b"null"])))))
+    return ops
+
+
+def _tamper(folder: Path, ops: list[tuple], victim: Path) -> None:
+    import shutil
+
+    for op, *a in ops:
+        src = folder / a[0] if op != "settings" else folder / "sweep.json"
+        if op in ("cut", "flip", "copy", "rename") and (src.is_symlink() or not src.is_file()):
+            continue
+        if op == "cut":
+            data = src.read_bytes()
+            src.write_bytes(data[: int(a[1] * len(data))])
+        elif op == "flip":
+            data = bytearray(src.read_bytes())
+            if data:
+                data[int(a[1] * len(data))] ^= 1 << a[2]
+                src.write_bytes(bytes(data))
+        elif op == "delete":
+            src.unlink(missing_ok=True)
+        elif op in ("copy", "rename", "link", "stray"):
+            dst = folder / a[1]
+            if dst.is_dir() and not dst.is_symlink():
+                continue
+            dst.unlink(missing_ok=True)
+            if op == "copy" and src != dst:
+                shutil.copy(src, dst)
+            elif op == "rename" and src != dst:
+                src.rename(dst)
+            elif op == "link":
+                dst.symlink_to(victim)
+            elif op == "stray":
+                dst.write_bytes(b"not ours\n")
+        else:
+            src.write_bytes(a[0])
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@settings(max_examples=SWEEP_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ops=tampering())
+def test_a_tampered_sweep_folder_resumes_to_the_same_table_or_is_refused(ops, finished_sweep, tmp_path_factory,
+                                                                          capsys):
+    """After any edits of its folder, --resume gives the untouched sweep's table (missing chunks run again) or
+    exits 2 in one line; a planted link's target is never written."""
+    import shutil
+
+    import pyarrow.parquet as pq
+
+    base = tmp_path_factory.mktemp("tampered")
+    folder = Path(shutil.copytree(finished_sweep, base / "out", symlinks=True))
+    victim = base / "victim.txt"
+    victim.write_bytes(b"precious\n")
+    _tamper(folder, ops, victim)
+    capsys.readouterr()
+    rc = cli.main([*_RESUME, "--out", str(folder), "--resume"])
+    err = capsys.readouterr().err
+    assert victim.read_bytes() == b"precious\n", ops
+    assert rc in (0, 2), (rc, err)
+    if rc == 2:
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("vservo-sim: "), err
+    else:
+        assert pq.read_table(folder / "runs.parquet").equals(pq.read_table(finished_sweep / "runs.parquet")), ops

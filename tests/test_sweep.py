@@ -136,3 +136,19 @@ def test_an_unwritable_out_folder_is_one_line_and_exit_2(capsys):
     rc = cli.main(argv)
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.startswith("vservo-sim: --out:") and len(err.splitlines()) == 1
+
+
+def test_a_sweep_parameter_is_one_entry_of_the_table(tmp_path, monkeypatch):
+    """A new entry in spec.PARAMS (the gain under another name) is parsed, validated and run as its scenario key:
+    the rows of ``lambda``; a value its key refuses is refused naming it."""
+    from vservo_sim.sweep import spec
+
+    monkeypatch.setitem(spec.PARAMS, "gain", spec.Param("gain", key="task.lambda", batch="lam"))
+    sweep("rigid", grid=["lambda=0.5,1.5"], out=tmp_path / "a")
+    sweep("rigid", grid=["gain=0.5,1.5"], out=tmp_path / "b")
+    a, b = (pq.read_table(tmp_path / d / "runs.parquet").to_pydict() for d in "ab")
+    assert b["gain"] == a["lambda"] == [0.5, 1.5] and a["iterations"][0] != a["iterations"][1]
+    for col in ("status", "iterations", "final_error_norm"):
+        assert b[col] == a[col]
+    with pytest.raises(SweepError, match="gain=-1.0: .*task.lambda"):
+        sweep("rigid", grid=["gain=-1,1"], out=tmp_path / "c")
