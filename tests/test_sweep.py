@@ -1,4 +1,4 @@
-"""``vservo-sim sweep`` (issue 10 §3): the runs asked, one row each, the same table on every backend, resumable."""
+"""``vservo-sim sweep``: the runs asked, one row each, the same table on every backend, resumable."""
 
 from __future__ import annotations
 

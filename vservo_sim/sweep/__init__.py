@@ -1,4 +1,4 @@
-"""Convergence-domain sweeps (issue 10 §3): many batched ideal runs of one scenario, a table, a figure, a summary.
+"""Convergence-domain sweeps: many batched ideal runs of one scenario, a table, a figure, a summary.
 
 - :mod:`.spec`: which runs (``--grid`` / ``--samples`` of start pose, gain, noise, L choice) and their start poses;
 - :mod:`.chunk`: one chunk of runs through :func:`vservo_sim.sim.batch.run_batch`, as table rows;
