@@ -36,8 +36,8 @@ def add_arguments(p) -> None:
     p.add_argument("--address", help="Ray cluster address (default: a local Ray instance)")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                    help="seconds to wait for the Ray cluster at --address (default 10)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="processes (local) or CPUs (local Ray); at most the CPUs this process may use")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes (local) or CPUs (local Ray); default and at most: the CPUs this process may use")
     p.add_argument("--chunk", type=int, default=500, help="runs per batched chunk (default 500)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default out/sweep-SCENARIO)")
     p.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
@@ -221,6 +221,7 @@ def cmd_sweep(args) -> int:
     import sys
 
     from ..loop.interrupt import RunInterrupted, interruptible
+    from .backends import available_cpus
 
     out = args.out or f"out/sweep-{Path(args.scenario).stem}"
 
@@ -229,7 +230,8 @@ def cmd_sweep(args) -> int:
 
     kwargs = dict(grid=args.grid, samples=args.samples, count=args.count, sample_seed=args.sample_seed,
                   overrides=_overrides(args.set), max_iterations=args.max_iter, out=out, backend=args.backend,
-                  workers=args.workers, address=args.address, connect_timeout=args.connect_timeout,
+                  workers=available_cpus() if args.workers is None else args.workers, address=args.address,
+                  connect_timeout=args.connect_timeout,
                   chunk=args.chunk, resume=args.resume, rendered=args.rendered, note=note)
     with interruptible() as state:
         try:
