@@ -9,6 +9,7 @@ import shutil
 import tracemalloc
 from pathlib import Path
 
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
@@ -47,6 +48,10 @@ def finished(tmp_path_factory) -> Path:
 def folder(finished, tmp_path) -> Path:
     """A copy of the finished sweep, to tamper with."""
     return Path(shutil.copytree(finished, tmp_path / "copy", symlinks=True))
+
+
+def _sweep_id(folder: Path) -> str:
+    return sweep_output.settings_hash(json.loads((folder / "sweep.json").read_text()))
 
 
 def _resume(folder: Path, capsys) -> tuple[int, str]:
@@ -141,6 +146,36 @@ def test_a_bit_flipped_part_is_refused_or_changes_nothing(finished, folder, caps
         else:
             assert rc == 0 and pq.read_table(folder / "runs.parquet").equals(want), (at, err)
     assert refused >= 3  # the flips in the rows' bytes
+
+
+def test_no_bit_flip_of_a_part_gives_other_rows(finished, tmp_path):
+    """One bit flipped at every 7th byte of a part: read_part refuses it or reads the very rows it held (a flip
+    in a literal of the compressed rows decodes without an error: the digest catches it)."""
+    src = finished / "parts" / "chunk-00002.parquet"
+    data = src.read_bytes()
+    want = sweep_output.read_part(src, _sweep_id(finished), 2, range(4, 6))
+    part, refused = tmp_path / "chunk-00002.parquet", 0
+    for at in range(0, len(data), 7):
+        part.write_bytes(data[:at] + bytes([data[at] ^ 0x04]) + data[at + 1 :])
+        try:
+            got = sweep_output.read_part(part, _sweep_id(finished), 2, range(4, 6))
+        except SweepError:
+            refused += 1
+        else:
+            assert got.equals(want), at
+    assert refused > len(data) // 14
+
+
+def test_a_part_whose_rows_were_rewritten_under_its_own_metadata_is_refused(folder, capsys):
+    """A run's status changed from lost to converged, the part's metadata kept: the digest refuses it."""
+    part = folder / "parts" / "chunk-00004.parquet"
+    table = pq.read_table(part)
+    status = ["converged" for _ in table["status"].to_pylist()]
+    assert status != table["status"].to_pylist()  # the 160-degree runs are not all converged
+    forged = table.set_column(table.schema.get_field_index("status"), "status", pa.array(status))
+    pq.write_table(forged.replace_schema_metadata(table.schema.metadata), part)
+    rc, err = _resume(folder, capsys)
+    _refused(rc, err, "chunk-00004.parquet", "altered")
 
 
 @pytest.mark.parametrize("name", ["chunk-abc.parquet", "notes.txt", "chunk-99999.parquet", "chunk-1.parquet"])

@@ -155,17 +155,19 @@ def read_part(path: Path, sweep_id: str, chunk_id: int, runs: range):
     try:
         table = pq.read_table(path)
         meta = json.loads((table.schema.metadata or {})[_META])
-    except (OSError, KeyError, ValueError, pa.ArrowException) as exc:
+        table = table.replace_schema_metadata(None)
+        cols = table.to_pydict()
+        digest = _digest(cols)
+    except (OSError, KeyError, ValueError, TypeError, OverflowError, pa.ArrowException) as exc:
         raise SweepError(f"{path}: not a readable part of a sweep ({type(exc).__name__}): refused") from None
     if not isinstance(meta, dict) or meta.get("sweep") != sweep_id:
         raise SweepError(f"{path}: a part of another sweep (other settings): refused")
     if meta.get("chunk") != chunk_id or meta.get("runs") != [runs.start, runs.stop]:
         raise SweepError(f"{path}: holds chunk {meta.get('chunk')} (runs {meta.get('runs')}), not chunk {chunk_id}: "
                          "refused")
-    cols = table.replace_schema_metadata(None).to_pydict()
-    if cols.get("run") != list(runs) or _digest(cols) != meta.get("digest"):
+    if cols.get("run") != list(runs) or digest != meta.get("digest"):
         raise SweepError(f"{path}: its rows were altered (they do not match its digest): refused")
-    return table.replace_schema_metadata(None)
+    return table
 
 
 def read_table(tables: list):
