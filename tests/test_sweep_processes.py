@@ -22,43 +22,56 @@ from vservo_sim.sweep import SweepError, backends
 from vservo_sim.sweep.command import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
-LONG = ["--grid", "roll_deg=0:160:2000", "--grid", "interaction=desired,current,mean", "--chunk", "5"]
+LONG = ["--grid", "roll_deg=0:160:1000", "--grid", "interaction=desired,current,mean", "--chunk", "1500"]
 
 
-def _started_sweep(out: Path) -> tuple[subprocess.Popen, list[psutil.Process]]:
-    """A long sweep on 2 workers in a child process, once its first part is written; with its descendants."""
+def _started_sweep(tmp_path: Path) -> tuple[subprocess.Popen, list[psutil.Process]]:
+    """A sweep on 2 workers in a child process (its stderr in ``tmp_path/err.txt``: a pipe would be held open by
+    the descendants), once a worker is into its chunk (2 s of CPU time, of the 10 s or more that its 1,500 runs
+    take); with its descendants."""
     cmd = [sys.executable, "-m", "vservo_sim.app.cli", "sweep", "rigid", *LONG, "--workers", "2", "--quiet",
-           "--out", str(out)]
+           "--out", str(tmp_path / "out")]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    with open(tmp_path / "err.txt", "w") as err:
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err)
     deadline = time.monotonic() + 180
-    while not list((out / "parts").glob("chunk-*.parquet")):  # the workers are at work
+    kids: list[psutil.Process] = []
+    while not any(_cpu_s(k) >= 2.0 for k in kids):
         if proc.poll() is not None or time.monotonic() > deadline:
             proc.kill()
-            pytest.fail(f"the sweep did not start: {proc.communicate()}")
+            pytest.fail(f"the sweep did not start its workers: {(tmp_path / 'err.txt').read_text()}")
         time.sleep(0.05)
-    kids = psutil.Process(proc.pid).children(recursive=True)
+        kids = psutil.Process(proc.pid).children(recursive=True)
     assert len(kids) >= 3, kids  # the forkserver and two workers (and the resource tracker)
     return proc, kids
 
 
+def _cpu_s(p: psutil.Process) -> float:
+    try:
+        return p.cpu_times().user
+    except psutil.Error:
+        return 0.0
+
+
 def test_sigterm_ends_the_sweep_and_every_process_it_started(tmp_path):
     """SIGTERM: exit 143, one line saying the finished chunks are kept; no descendant left."""
-    proc, kids = _started_sweep(tmp_path / "out")
+    proc, kids = _started_sweep(tmp_path)
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143, err
+    rc = proc.wait(timeout=30)
+    err = (tmp_path / "err.txt").read_text()
+    assert rc == 143, err
     assert "SIGTERM" in err and "--resume" in err
-    _, alive = psutil.wait_procs(kids, timeout=60)
+    _, alive = psutil.wait_procs(kids, timeout=5)
     assert not alive, alive
 
 
 def test_the_workers_die_with_a_killed_sweep(tmp_path):
-    """SIGKILL of the sweep's process (no handler runs): its workers and helpers exit by themselves."""
-    proc, kids = _started_sweep(tmp_path / "out")
+    """SIGKILL of the sweep's process (no handler runs): its workers and helpers exit by themselves, long before
+    the workers' chunks would end."""
+    proc, kids = _started_sweep(tmp_path)
     proc.kill()
-    proc.communicate(timeout=60)
-    _, alive = psutil.wait_procs(kids, timeout=60)
+    proc.wait(timeout=30)
+    _, alive = psutil.wait_procs(kids, timeout=5)
     assert not alive, alive
 
 
