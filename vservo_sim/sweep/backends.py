@@ -154,8 +154,6 @@ def run_ray(
     chunks: list[Chunk], workers: int, address: str | None, fn=_batched, connect_timeout: float = CONNECT_TIMEOUT_S
 ) -> Iterator[tuple[int, dict[str, list]]]:
     """The chunks through ``fn`` as Ray tasks, on the cluster at ``address`` or a local instance of ``workers`` CPUs."""
-    if address:
-        os.environ.setdefault("RAY_BACKEND_LOG_LEVEL", "fatal")  # else its retries print a line per second
     try:
         import ray
     except ImportError as exc:
