@@ -103,6 +103,52 @@ def hanging_ray(monkeypatch):
     release.set()
 
 
+class _Ref:
+    def __init__(self, value) -> None:
+        self.value = value
+
+
+class _FakeRay:
+    """A stand-in for a Ray cluster of 3 CPUs that runs each task at once, in this process."""
+
+    def __init__(self) -> None:
+        self.up = False
+
+    def is_initialized(self) -> bool:
+        return self.up
+
+    def init(self, **kw) -> None:
+        self.up = True
+
+    def shutdown(self) -> None:
+        self.up = False
+
+    def cluster_resources(self) -> dict:
+        return {"CPU": 3.0}
+
+    def remote(self, fn):
+        return types.SimpleNamespace(remote=lambda *args: _Ref(fn(*args)))
+
+    def wait(self, refs, num_returns=1):
+        return refs[:num_returns], refs[num_returns:]
+
+    def get(self, ref):
+        return ref.value
+
+    def cancel(self, ref, force=False) -> None:
+        pass
+
+
+def test_workers_beyond_the_clusters_cpus_are_noted(listening, tmp_path, monkeypatch):
+    """On a cluster of 3 CPUs, --workers 8 runs and says that at most 3 chunks run at once."""
+    monkeypatch.setitem(sys.modules, "ray", _FakeRay())
+    notes: list[str] = []
+    summary = sweep("rigid", grid=["roll_deg=0:10:2"], out=tmp_path, backend="ray", address=listening, workers=8,
+                    note=notes.append)
+    assert summary["runs"] == 2
+    assert notes == [f"--workers 8: the cluster at {listening} has 3 CPUs: at most 3 chunks run at once"]
+
+
 @pytest.fixture
 def listening():
     """An address that accepts connections (into the backlog) and never answers."""

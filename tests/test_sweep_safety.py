@@ -196,9 +196,9 @@ def test_a_stale_temporary_part_of_ours_is_removed_by_resume(folder, capsys):
     assert not stale.exists() and (folder / "parts" / "chunk-00003.parquet").is_file()
 
 
-@pytest.mark.parametrize("text", [b"", b"{", b"\xff\xfe\x00", b"[]", b'"a"'])
+@pytest.mark.parametrize("text", [b"", b"{", b"\xff\xfe\x00", b"[]", b'"a"', b"[" * 100_000, b" " * (2 << 20)])
 def test_a_damaged_settings_file_is_refused_naming_it(folder, text, capsys):
-    """sweep.json empty, cut, not UTF-8, not an object: one line naming sweep.json."""
+    """sweep.json empty, cut, not UTF-8, not an object, nested too deep, too large: one line naming sweep.json."""
     (folder / "sweep.json").write_bytes(text)
     rc, err = _resume(folder, capsys)
     _refused(rc, err, "sweep.json")

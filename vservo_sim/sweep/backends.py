@@ -151,9 +151,17 @@ def connect(ray, address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
 
 
 def run_ray(
-    chunks: list[Chunk], workers: int, address: str | None, fn=_batched, connect_timeout: float = CONNECT_TIMEOUT_S
+    chunks: list[Chunk],
+    workers: int,
+    address: str | None,
+    fn=_batched,
+    connect_timeout: float = CONNECT_TIMEOUT_S,
+    note: Callable[[str], None] | None = None,
 ) -> Iterator[tuple[int, dict[str, list]]]:
-    """The chunks through ``fn`` as Ray tasks, on the cluster at ``address`` or a local instance of ``workers`` CPUs."""
+    """The chunks through ``fn`` as Ray tasks, on the cluster at ``address`` or a local instance of ``workers`` CPUs.
+
+    On a cluster, ``note`` is told when ``workers`` is more than the cluster's CPUs (Ray runs at most that many
+    chunks at once)."""
     try:
         import ray
     except ImportError as exc:
@@ -165,6 +173,11 @@ def run_ray(
         ray.init(include_dashboard=False, log_to_driver=False, num_cpus=max(workers, 1))
     refs: dict = {}
     try:
+        if address and note is not None:
+            cpus = int(ray.cluster_resources().get("CPU", 0))
+            if workers > cpus:
+                note(f"--workers {workers}: the cluster at {address} has {cpus} CPUs: at most {cpus} chunks run "
+                     "at once")
         task = ray.remote(fn)
         refs = {task.remote(*args): cid for cid, args in chunks}
         while refs:

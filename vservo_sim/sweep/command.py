@@ -22,6 +22,8 @@ from typing import Any
 
 __all__ = ["add_arguments", "cmd_sweep", "sweep"]
 
+_MAX_SETTINGS_BYTES = 1 << 20  # a sweep.json is a few hundred bytes
+
 
 def add_arguments(p) -> None:
     """The sweep subcommand's arguments (called by vservo_sim.app.cli)."""
@@ -76,8 +78,12 @@ def _read_settings(meta: Path, out: Path) -> dict[str, Any]:
     if not meta.is_file():
         raise SweepError(f"--resume: {out} holds no sweep (no sweep.json)")
     try:
-        old = json.loads(meta.read_bytes().decode("utf-8"))
-    except (OSError, ValueError) as exc:
+        with open(meta, "rb") as fh:
+            data = fh.read(_MAX_SETTINGS_BYTES + 1)
+        if len(data) > _MAX_SETTINGS_BYTES:
+            raise ValueError("too large")
+        old = json.loads(data.decode("utf-8"))
+    except (OSError, ValueError, RecursionError) as exc:
         raise SweepError(f"--resume: {meta} is damaged ({type(exc).__name__}): not a sweep's settings") from None
     if not isinstance(old, dict):
         raise SweepError(f"--resume: {meta} is damaged (not a JSON object): not a sweep's settings")
@@ -176,7 +182,7 @@ def sweep(
         fn = run_rendered if rendered else run_chunk
         used = max(1, min(workers, len(chunks)))
         stream = (run_local(chunks, used, fn) if backend == "local"
-                  else run_ray(chunks, workers, address, fn, connect_timeout))
+                  else run_ray(chunks, workers, address, fn, connect_timeout, note))
         with contextlib.closing(stream):
             for cid, cols in stream:
                 path = output.write_part(out, cid, cols, sweep_id)
