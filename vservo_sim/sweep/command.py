@@ -185,8 +185,7 @@ def sweep(
                   else run_ray(chunks, workers, address, fn, connect_timeout, note))
         with contextlib.closing(stream):
             for cid, cols in stream:
-                path = output.write_part(out, cid, cols, sweep_id)
-                tables[cid] = output.read_part(path, sweep_id, cid, ranges[cid])
+                tables[cid] = output.write_part(out, cid, cols, sweep_id)
                 n_done += len(cols["run"])
                 ran += len(cols["run"])
                 failures += sum(s != "converged" for s in cols["status"])

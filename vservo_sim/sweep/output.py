@@ -111,16 +111,18 @@ def _digest(columns: dict[str, list]) -> str:
     return hashlib.sha256(json.dumps(columns, sort_keys=True).encode()).hexdigest()
 
 
-def write_part(out: Path, chunk_id: int, columns: dict[str, list], sweep_id: str) -> Path:
-    """``parts/chunk-NNNNN.parquet`` with its identity in the schema metadata (sweep, chunk, runs, rows' digest)."""
+def write_part(out: Path, chunk_id: int, columns: dict[str, list], sweep_id: str):
+    """``parts/chunk-NNNNN.parquet`` with its identity in the schema metadata (sweep, chunk, runs, rows' digest);
+    returns the rows as a pyarrow table (as :func:`read_part` reads them back)."""
     pa, pq = _pa()
     parts = safe_folder(out / "parts")
     runs = columns["run"]
     table = pa.table(columns)
     meta = {"sweep": sweep_id, "chunk": chunk_id, "runs": [runs[0], runs[-1] + 1] if runs else [0, 0],
             "digest": _digest(table.to_pydict())}
-    table = table.replace_schema_metadata({_META: json.dumps(meta).encode()})
-    return write_file(parts / f"chunk-{chunk_id:05d}.parquet", lambda fh: pq.write_table(table, fh))
+    tagged = table.replace_schema_metadata({_META: json.dumps(meta).encode()})
+    write_file(parts / f"chunk-{chunk_id:05d}.parquet", lambda fh: pq.write_table(tagged, fh))
+    return table
 
 
 def _part_files(out: Path) -> dict[int, Path]:
