@@ -142,7 +142,10 @@ def sweep(
     settings = {"scenario": str(scenario), "overrides": overrides, "grid": list(grid), "samples": list(samples),
                 "count": count, "sample_seed": sample_seed, "max_iterations": max_iterations, "chunk": chunk,
                 "runs": spec.size, "rendered": rendered}
-    sweep_id = output.settings_hash(settings)
+    try:
+        sweep_id = output.settings_hash(settings)
+    except ValueError:  # a non-finite number among the overrides that the schema let through
+        raise SweepError("--set: the overrides hold a number that is not finite (NaN or inf)") from None
     ranges = [range(lo, min(lo + chunk, spec.size)) for lo in range(0, spec.size, chunk)]
     meta = out / "sweep.json"
     check_out_dir(out, "--out")
@@ -196,7 +199,8 @@ def sweep(
         if table.column("run").to_pylist() != list(range(spec.size)):
             raise SweepError(f"{out}: the parts do not hold each of the {spec.size} runs exactly once: refused")
         output.write_table(out, table)
-        info = {"scenario": sc.name, "backend": backend, "workers": workers, "rendered": rendered,
+        info = {"scenario": sc.name, "backend": backend, "workers": used if backend == "local" else workers,
+                "rendered": rendered,
                 "grid": list(grid), "samples": list(samples),
                 "wall_time_s": wall, "runs_per_s": ran / wall if wall > 0 else None}
         summary = output.write_summary(out, table, info)
