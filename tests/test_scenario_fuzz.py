@@ -238,7 +238,7 @@ def _tamper(folder: Path, ops: list[tuple], victim: Path) -> None:
                 dst.symlink_to(victim)
             elif op == "stray":
                 dst.write_bytes(b"not ours\n")
-        else:
+        elif not src.is_symlink():  # a link planted by an earlier edit is not written through by this one
             src.write_bytes(a[0])
 
 

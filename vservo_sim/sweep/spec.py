@@ -42,7 +42,8 @@ class Param:
 
     ``key`` is the scenario key it sets (a single run, the validation) and ``batch`` the keyword of
     :func:`vservo_sim.sim.batch.run_batch`; a start-pose parameter has neither (it is a keyword of
-    :func:`start_pose`). ``positive``: values must be > 0.
+    :func:`start_pose`); its values must lie in ``bounds`` (a scenario key's are the schema's). ``positive``:
+    values must be > 0.
     """
 
     name: str
@@ -50,18 +51,19 @@ class Param:
     key: str | None = None
     batch: str | None = None
     positive: bool = False
+    bounds: tuple[float, float] | None = None
 
 
 #: Every sweep parameter, in the order of the table's columns. Adding one is one entry here.
 PARAMS: dict[str, Param] = {
     p.name: p
     for p in (
-        Param("azimuth_deg"),
-        Param("elevation_deg"),
-        Param("distance", positive=True),
-        Param("roll_deg"),
-        Param("tx"),
-        Param("ty"),
+        Param("azimuth_deg", bounds=(-360.0, 360.0)),
+        Param("elevation_deg", bounds=(-360.0, 360.0)),
+        Param("distance", positive=True, bounds=(0.0, 100.0)),
+        Param("roll_deg", bounds=(-360.0, 360.0)),
+        Param("tx", bounds=(-100.0, 100.0)),
+        Param("ty", bounds=(-100.0, 100.0)),
         Param("lambda", key="task.lambda", batch="lam"),
         Param("noise_px", key="perturbations.noise_px", batch="noise_px"),
         Param("seed", "int", key="seed", batch="seed"),
@@ -156,6 +158,8 @@ def _entry(text: str, *, grid: bool) -> _Entry:
             entry = _Entry(name, spec, [_number(name, spec, v, p.kind) for v in items])
     if p.positive and any(v <= 0 for v in entry.checks):
         raise SweepError(f"{name}={spec}: expected values > 0")
+    if p.bounds is not None and any(not p.bounds[0] <= v <= p.bounds[1] for v in entry.checks):
+        raise SweepError(f"{name}={spec}: expected values in [{p.bounds[0]:g}, {p.bounds[1]:g}]")
     return entry
 
 
