@@ -20,7 +20,7 @@ import json
 import shutil
 from pathlib import Path
 
-from vservo_sim.sweep.command import sweep
+from vservo_sim.sweep.run import sweep
 
 STUDIES = {
     "cylinder_domain": dict(

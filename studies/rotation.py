@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
-from vservo_sim.sweep.command import sweep
 from vservo_sim.sweep.output import STATUS_COLORS
+from vservo_sim.sweep.run import sweep
 
 MODES = ("desired", "current", "mean")
 

@@ -15,7 +15,7 @@ from vservo_sim.scenario.plants import make_plant
 from vservo_sim.scenario.scenario import load_scenario
 from vservo_sim.scenario.task import make_task
 from vservo_sim.sweep import SweepError, parse_spec
-from vservo_sim.sweep.command import sweep
+from vservo_sim.sweep.run import sweep
 from vservo_sim.sweep.spec import start_pose
 
 #: 5 rolls x 2 choices. Not exactly pi: there the current L turns singular on the retreat, the rank decision

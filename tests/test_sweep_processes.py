@@ -19,7 +19,7 @@ import pytest
 
 from vservo_sim.app.cli import main
 from vservo_sim.sweep import SweepError, backends
-from vservo_sim.sweep.command import sweep
+from vservo_sim.sweep.run import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 LONG = ["--grid", "roll_deg=0:160:1000", "--grid", "interaction=desired,current,mean", "--chunk", "1500"]

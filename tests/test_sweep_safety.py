@@ -16,7 +16,7 @@ import pytest
 from vservo_sim.app.cli import main
 from vservo_sim.sweep import SweepError, parse_spec
 from vservo_sim.sweep import output as sweep_output
-from vservo_sim.sweep.command import sweep
+from vservo_sim.sweep.run import sweep
 from vservo_sim.sweep.spec import MAX_RUNS
 
 GRID = ["roll_deg=0:160:5", "interaction=desired,current"]  # 10 runs, 5 chunks of 2

@@ -17,6 +17,8 @@ The lowest module of the package beside :mod:`.errors` (the run's outputs in :mo
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import math
 import os
@@ -33,6 +35,7 @@ __all__ = [
     "TRACE_FILE",
     "FIGURE_FILE",
     "LOCK_FILE",
+    "OutputLock",
     "check_out_dir",
     "make_out_dir",
     "check_file_path",
@@ -316,3 +319,72 @@ def json_text(doc: Mapping[str, Any], *, explain_missing: bool = False, where: s
     if missing:
         clean["missing"] = missing
     return json.dumps(clean, indent=2, allow_nan=False)
+
+
+class OutputLock:
+    """An exclusive lock on a folder's ``.vservo-sim.lock`` while a run writes there.
+
+    Raises:
+        OutputPathError: another process holds it (the message gives its pid), or the lock's place holds a
+            link or anything but a regular file.
+    """
+
+    def __init__(self, folder: Path, what: str = "--out") -> None:
+        self.path = Path(folder) / LOCK_FILE
+        self._fd: int | None = None
+        fd = self._open(self.path, what, os.O_RDWR | os.O_CREAT)
+        self._take(fd, folder, what)
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+
+    @staticmethod
+    def _open(path: Path, what: str, flags: int) -> int:
+        check_slot(path, what)
+        try:
+            fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise OutputPathError(f"{what}: {path} is a symbolic link; vservo-sim never writes through one: "
+                                      "remove it") from exc
+            raise OutputPathError(f"{what}: cannot open the lock {path} ({exc.strerror or exc})") from exc
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            check_slot(path, what)
+            raise OutputPathError(f"{what}: {path} is not a regular file: remove it")
+        return fd
+
+    @staticmethod
+    def _take(fd: int, folder: Path, what: str) -> None:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise OutputPathError(
+                f"{what}: {folder} is in use by another vservo-sim run (pid {owner}); wait for it or choose "
+                "another folder"
+            ) from None
+
+    @classmethod
+    def check(cls, folder: Path, what: str = "--out") -> None:
+        """Refuse at once a folder another run holds, without creating anything (the lock is taken later)."""
+        path = Path(folder) / LOCK_FILE
+        check_slot(path, what)
+        if not path.is_file():
+            return
+        fd = cls._open(path, what, os.O_RDONLY)
+        cls._take(fd, folder, what)
+        os.close(fd)
+
+    def release(self) -> None:
+        if self._fd is not None:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> OutputLock:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()

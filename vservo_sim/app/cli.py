@@ -1,7 +1,7 @@
 """The ``vservo-sim`` command: ``run``, ``list``, ``schema``, ``linkage``, ``replay``, ``sweep``.
 
-Each subcommand's work lives in its own module (:mod:`vservo_sim.app.commands`, and
-:mod:`vservo_sim.sweep.command`); this file parses arguments and maps the library's errors to exit statuses:
+Each subcommand lives in its own module of :mod:`vservo_sim.app.commands`; this file parses arguments and maps
+the library's errors to exit statuses:
 :class:`vservo_sim.errors.OutputWriteError` (an output lost after the run ran: a full disk) prints one line
 and exits 1; :class:`vservo_sim.errors.InputError` (bad input: a scenario file, a name, a path) prints one
 line naming the problem and exits 2. Anything else is a bug and shows its traceback.
@@ -79,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
     y.add_argument("--report", metavar="DIR", help="write summary.json and figure.png (the paper's Fig. 6) here")
 
-    from ..sweep.command import add_arguments
+    from .commands.sweep import add_arguments
 
     add_arguments(sub.add_parser("sweep", help="convergence-domain sweep: many batched ideal runs of a scenario"))
     return p
@@ -129,7 +129,7 @@ def _command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> Calla
 
         return cmd_linkage
     if args.command == "sweep":
-        from ..sweep.command import cmd_sweep
+        from .commands.sweep import cmd_sweep
 
         return cmd_sweep
     if args.command == "replay":

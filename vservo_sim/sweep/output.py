@@ -20,12 +20,12 @@ import math
 import os
 import re
 import stat
-import tempfile
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
+from ..files import atomic_write, check_slot, open_new
 from .spec import SweepError
 
 __all__ = [
@@ -50,22 +50,9 @@ def _pa():
     return pa, pq
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def refuse_link(path: Path) -> None:
     """Raise unless ``path`` is absent or a plain file (not a link, a folder, a FIFO, ...)."""
-    try:
-        st = os.lstat(path)
-    except FileNotFoundError:
-        return
-    if stat.S_ISLNK(st.st_mode):
-        raise SweepError(f"{path} is a symbolic link where a file of the sweep should be: refused (remove it)")
-    if not stat.S_ISREG(st.st_mode):
-        raise SweepError(f"{path} is not a plain file where a file of the sweep should be: refused (remove it)")
+    check_slot(path, "sweep", SweepError)
 
 
 def safe_folder(path: Path) -> Path:
@@ -82,24 +69,15 @@ def safe_folder(path: Path) -> Path:
 
 def write_file(path: Path, write: Callable[[IO[bytes]], Any]) -> Path:
     """``write(fh)`` into a new temporary file beside ``path`` (never through a link), then renamed onto
-    ``path``: it is its old self or whole. A link or a non-file at ``path`` is refused."""
+    ``path`` (:func:`vservo_sim.files.atomic_write`): it is its old self or whole. A link or a non-file at
+    ``path`` is refused."""
     refuse_link(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would make the outputs private
-        with os.fdopen(fd, "wb") as fh:
+
+    def fill(tmp: Path) -> None:
+        with open_new(tmp, "wb") as fh:
             write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        refuse_link(path)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+
+    return atomic_write(path, fill, "sweep")
 
 
 def settings_hash(settings: dict[str, Any]) -> str:
