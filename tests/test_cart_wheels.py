@@ -243,7 +243,7 @@ SLIP_STOP_M_S = 0.05
 def test_a_wheel_slipping_faster_than_0_05_m_s_stops_the_run_by_default(wheeled, monkeypatch, slip, status):
     """The default slip stop, the plant's and the schema's alike: a period whose worst wheel slip is above
     0.05 m/s ends with status slip, naming the slip; at 0.05 m/s or below it goes on."""
-    assert load_scenario("wall_and_corner").cart.slip_stop == SLIP_STOP_M_S
+    assert load_scenario("wall_and_corner").section("cart").slip_stop == SLIP_STOP_M_S
     plant = CartPlant(wheeled, wall_features(), 0.04, MID_ROOM, rendered=False)
     monkeypatch.setattr(wheeled, "wheel_slip", lambda: np.array([0.0, slip]))  # what each physics step measures
     info = plant.apply(np.zeros(6))
