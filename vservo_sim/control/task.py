@@ -20,13 +20,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import wrap_angle
-from .limits import scale_to_limits
 
 __all__ = [
     "TaskError",
     "Decomposition",
     "decompose",
     "pinv_and_projector",
+    "pinv_and_projector_stack",
+    "control_law",
+    "limit_twists",
     "svd_reduced",
     "kernel_basis",
     "SecondaryTask",
@@ -84,6 +86,96 @@ def pinv_and_projector(
     K = (Vr.T / sv[:rank]) @ U[:, :rank].T
     P = np.eye(L.shape[1]) - Vr.T @ Vr if projector else None
     return K, P, rank
+
+
+def pinv_and_projector_stack(
+    L: np.ndarray, rtol: float = RANK_RTOL, *, projector: bool = True
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+    """:func:`pinv_and_projector` for a stack of M matrices (M x k x n), from one batched SVD: ``L+``
+    (M x n x k), ``I - L+ L`` (M x n x n, None unless ``projector``), the ranks (M) and the singular values
+    (M x min(k, n)). A zero ``L`` has rank 0 (and ``L+ = 0``): the caller says so, as the scalar form raises."""
+    U, sv, Vt = svd_reduced(L)
+    keep = sv > rtol * np.maximum(sv[:, 0], 1e-300)[:, None]
+    rank = keep.sum(axis=1)
+    Vk = np.where(keep[:, :, None], Vt, 0.0)
+    Vt_T = np.swapaxes(Vk, 1, 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        K = np.where(keep[:, None, :], Vt_T / sv[:, None, :], 0.0) @ np.swapaxes(U, 1, 2)
+    P = np.eye(L.shape[2]) - Vt_T @ Vk if projector else None
+    return K, P, rank, sv
+
+
+def _times(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``A x`` for one matrix (n x k) or M of them (M x n x k), and one vector (k) or M stacked (M x k)."""
+    if A.ndim == 2:
+        return A @ x if x.ndim == 1 else x @ A.T
+    return (A @ x[..., None])[..., 0]
+
+
+def limit_twists(T: np.ndarray, vmax: np.ndarray, mode: str) -> tuple[np.ndarray, np.ndarray]:
+    """Twists ``T`` (6, or M x 6) within ``|T_i| <= vmax_i``: scaled as a whole (``scale``, the direction kept)
+    or clipped per component (``clip``), and which had to be (a bool, or M)."""
+    r = np.max(np.abs(T) / vmax, axis=-1)
+    limited = r > 1.0
+    if T.ndim == 1:
+        if not limited:
+            return T, limited
+        return (T / r if mode == "scale" else np.clip(T, -vmax, vmax)), limited
+    if limited.any():
+        T = T.copy()
+        if mode == "scale":
+            T[limited] = T[limited] / r[limited, None]
+        else:
+            T[limited] = np.clip(T[limited], -vmax, vmax)
+    return T, limited
+
+
+def control_law(
+    e_s: np.ndarray,
+    K: np.ndarray,
+    lam: float | np.ndarray,
+    *,
+    P: np.ndarray | None = None,
+    secondary: SecondaryTask | None = None,
+    t: float = 0.0,
+    x: np.ndarray | None = None,
+    ds_hat: np.ndarray | None = None,
+    S: np.ndarray | None = None,
+    limits: VelocityLimits | None = None,
+) -> tuple[np.ndarray, np.ndarray | bool]:
+    """The camera twist of Eq. 46 for one error or M stacked ones, and whether the limits changed it.
+
+    ``T_S = S (-lambda (L+ e_s + P S^T g_s) - (L+ ds/dt_hat + P S^T dg_s/dt))``, then ``limits``, with
+
+    Args:
+        e_s: ``s - s_d`` (k), or M of them (M x k).
+        K: ``L+`` (n x k: the task's reduced L, or M of them, M x n x k; :func:`pinv_and_projector`).
+        lam: the gain (one, or one per row).
+        P: ``I - L+ L`` (n x n, or M x n x n), needed with a secondary task.
+        secondary, t, x: the secondary task, the time and the integrated displacement (6, or M x 6): ``g_s`` and
+            ``dg_s/dt`` are its :meth:`SecondaryTask.g` (one row) or :meth:`SecondaryTask.g_stack` (M rows).
+        ds_hat: the estimated ``ds/dt`` of a moving target (k, or M x k), or None.
+        S: the 6 x n basis of the allowed camera motions (fixed DOFs removed), or None.
+        limits: velocity bounds (their ``vmax`` and ``mode``; :meth:`VelocityLimits.apply` counts the hits).
+    """
+    e = _times(K, e_s)
+    dedt = None if ds_hat is None else _times(K, ds_hat)
+    if secondary is not None:
+        if e_s.ndim == 1:
+            gs, dg = secondary.g(t, x), secondary.dg_dt(t, x)
+        else:
+            gs, dg = secondary.g_stack(t, x), secondary.dg_dt_stack(t, x)
+        if S is not None:
+            gs, dg = _times(S.T, gs), _times(S.T, dg)
+        e = e + _times(P, gs)
+        dedt = _times(P, dg) if dedt is None else dedt + _times(P, dg)
+    neg = -lam if isinstance(lam, float) else -np.asarray(lam)[..., None]
+    T = neg * e if dedt is None else neg * e - dedt
+    if S is not None:
+        T = _times(S, T)
+    if limits is None:
+        return T, False
+    return limit_twists(T, limits.vmax, limits.mode)
 
 
 class TaskError(ValueError):
@@ -159,6 +251,14 @@ class SecondaryTask(ABC):
     def dg_dt(self, t: float, x: np.ndarray) -> np.ndarray:
         """Its partial derivative in time ``dg_s/dt`` (6-vector)."""
 
+    def g_stack(self, t: float, X: np.ndarray) -> np.ndarray:
+        """:meth:`g` for M displacements ``X`` (M x 6) at the same ``t``: M x 6 (row by row by default)."""
+        return np.array([self.g(t, x) for x in X]).reshape(len(X), 6)
+
+    def dg_dt_stack(self, t: float, X: np.ndarray) -> np.ndarray:
+        """:meth:`dg_dt` for M displacements ``X`` (M x 6): M x 6 (row by row by default)."""
+        return np.array([self.dg_dt(t, x) for x in X]).reshape(len(X), 6)
+
 
 class TrajectoryTracking(SecondaryTask):
     """Constant velocities ``V`` along the camera axes (Eqs. 52-53): ``g_s = beta (x - V t)``, ``dg_s/dt = -beta V``.
@@ -192,6 +292,12 @@ class TrajectoryTracking(SecondaryTask):
     def dg_dt(self, t: float, x: np.ndarray) -> np.ndarray:
         return -self._bV
 
+    def g_stack(self, t: float, X: np.ndarray) -> np.ndarray:
+        return self.beta * (X - self.V * t)
+
+    def dg_dt_stack(self, t: float, X: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(-self._bV, X.shape)
+
 
 class ScrewMotion(SecondaryTask):
     """Drive the camera along a screw ``(V, omega)`` given at ``point`` (camera frame): ``g_s = 0``,
@@ -221,6 +327,12 @@ class ScrewMotion(SecondaryTask):
             return self._dg * (max(t, 0.0) / self.ramp)
         return self._dg
 
+    def g_stack(self, t: float, X: np.ndarray) -> np.ndarray:
+        return np.zeros(X.shape)
+
+    def dg_dt_stack(self, t: float, X: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.dg_dt(t, X[0] if len(X) else self._zero), X.shape)
+
 
 class GeneralCost(SecondaryTask):
     """Any secondary cost, given by the callables ``g_s(t, x)`` and ``dg_s/dt(t, x)`` (6-vectors)."""
@@ -249,13 +361,10 @@ class VelocityLimits:
         self.hits = 0
 
     def apply(self, T_S: np.ndarray) -> tuple[np.ndarray, bool]:
-        scaled, limited = scale_to_limits(T_S, self.vmax)
-        if not limited:
-            return T_S, False
-        self.hits += 1
-        if self.mode == "scale":
-            return scaled, True
-        return np.clip(T_S, -self.vmax, self.vmax), True
+        """``T_S`` within the bounds (:func:`limit_twists`), and whether it had to be (counted in ``hits``)."""
+        T, limited = limit_twists(T_S, self.vmax, self.mode)
+        self.hits += bool(limited)
+        return T, bool(limited)
 
 
 class TaskFunction:
@@ -350,8 +459,7 @@ class TaskFunction:
         if self._uncommitted:
             raise TaskError("step() twice without commit(): call commit(T_S_applied) after each step")
         K, P, L = self._matrices(L_c)
-        e = K @ e_s
-        dedt = None
+        ds_hat = None
         if self.estimator is not None:
             if self._prev_e is not None:
                 de = e_s - self._prev_e
@@ -359,19 +467,12 @@ class TaskFunction:
                     de[self.angle_mask] = wrap_angle(de[self.angle_mask])
                 self.ds_hat = self.estimator.update(de / self.dt - self._prev_move)
             self._prev_e = e_s.copy()
-            dedt = K @ self.ds_hat
-        sec = self.secondary
-        if sec is not None:
-            gs, dg = sec.g(self.t, self.x), sec.dg_dt(self.t, self.x)
-            if self.S is not None:
-                gs, dg = self.S.T @ gs, self.S.T @ dg
-            e = e + P @ gs
-            dedt = P @ dg if dedt is None else dedt + P @ dg
-        T = -self.lam * e if dedt is None else -self.lam * e - dedt
-        if self.S is not None:
-            T = self.S @ T
+            ds_hat = self.ds_hat
+        T, limited = control_law(e_s, K, self.lam, P=P, secondary=self.secondary, t=self.t, x=self.x, ds_hat=ds_hat,
+                                 S=self.S, limits=self.limits)
         if self.limits is not None:
-            T, self.limited = self.limits.apply(T)
+            self.limits.hits += bool(limited)
+            self.limited = bool(limited)
         if self.estimator is not None:
             self._L_last = L
         self._uncommitted = True

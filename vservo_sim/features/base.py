@@ -32,7 +32,7 @@ import numpy as np
 from ..geometry import as_matrix, wrap_angle
 from .shapes import ImageShape, Solid
 
-__all__ = ["DegenerateGeometryError", "Feature", "wrap_angle", "to_camera", "unit_vector"]
+__all__ = ["DegenerateGeometryError", "Feature", "wrap_angle", "to_camera", "unit_vector", "pose_of_rows"]
 
 
 class DegenerateGeometryError(ValueError):
@@ -52,6 +52,13 @@ def to_camera(cMo: np.ndarray, p: np.ndarray) -> np.ndarray:
     """A point of the object frame, in the camera frame."""
     M = as_matrix(cMo)
     return M[:3, :3] @ p + M[:3, 3]
+
+
+def pose_of_rows(P: np.ndarray, i: int) -> np.ndarray:
+    """Pose ``i`` (4 x 4) of N poses given as the rows of their top three lines, ``P[r, c, i] = cMo_i[r, c]``."""
+    M = np.eye(4)
+    M[:3] = P[:, :, i]
+    return M
 
 
 class Feature(ABC):
@@ -148,11 +155,77 @@ class Feature(ABC):
         To first order: ``sigma`` on positions and lengths, ``sigma`` radians on angles (exact for points);
         a second moment ``mu ~ R^2`` gets ``2 R sigma`` (a radius error of ``sigma``), ``R^2`` the mean of the
         feature's first and last second moments (``mu20`` and ``mu02``, or the reduced ``mu``).
+        ``s`` may be N stacked values (N x size) with ``sigma`` one per row (N x 1): then N x size.
         """
         dims = np.array(self.dims)
-        out = np.full(dims.size, float(sigma))
-        mom = dims == 2
-        if mom.any():
-            R2 = float(np.mean(np.abs(np.asarray(s, dtype=float)[mom][[0, -1]])))
-            out[mom] = 2.0 * np.sqrt(R2) * sigma
+        s = np.asarray(s, dtype=float)
+        out = np.empty(s.shape)
+        out[...] = sigma
+        mom = np.flatnonzero(dims == 2)
+        if mom.size:
+            R2 = 0.5 * (np.abs(s[..., mom[0]]) + np.abs(s[..., mom[-1]]))
+            out[..., mom] = (2.0 * np.sqrt(R2))[..., None] * sigma
         return out
+
+    # ---- batched forms: N poses at once, given as rows P (3 x 4 x N, ``P[r, c, i] = cMo_i[r, c]``) -----------
+    # The defaults loop over the poses with the scalar methods above (exact for every type); a type may
+    # vectorise them with the same arithmetic and the same degenerate cases.
+
+    def project_batch(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        """``s`` by rows (size x N) for N poses, and ``{pose: message}`` where it has no image (the message of
+        the :class:`DegenerateGeometryError` that :meth:`project` raises there; those columns are NaN)."""
+        s = np.full((P.shape[2], self.size), np.nan)
+        lost: dict[int, str] = {}
+        for i in range(P.shape[2]):
+            try:
+                s[i] = self.project(pose_of_rows(P, i))
+            except DegenerateGeometryError as exc:
+                lost[i] = str(exc)
+        return s.T, lost
+
+    def terms_batch(self, P: np.ndarray) -> tuple[Any, dict[int, str]]:
+        """The 3D terms of :meth:`terms` for N poses (for :meth:`interaction_from_batch`), and where they fail."""
+        out: list[dict[str, Any]] = []
+        lost: dict[int, str] = {}
+        for i in range(P.shape[2]):
+            try:
+                out.append(self.terms(pose_of_rows(P, i)))
+            except DegenerateGeometryError as exc:
+                out.append({})
+                lost[i] = str(exc)
+        return out, lost
+
+    @staticmethod
+    def select_terms(terms: Any, idx: np.ndarray) -> Any:
+        """The terms of the poses ``idx`` among those of :meth:`terms_batch`."""
+        return [terms[i] for i in idx] if isinstance(terms, list) else terms[idx]
+
+    def interaction_from_batch(self, s: np.ndarray, terms: Any) -> tuple[np.ndarray, dict[int, str]]:
+        """``L`` (N x size x 6) from N observed ``s`` (N x size) and their terms, and ``{pose: message}`` where
+        :meth:`interaction_from` raises (those rows are NaN)."""
+        L = np.full((s.shape[0], self.size, 6), np.nan)
+        errors: dict[int, str] = {}
+        for i, tm in enumerate(terms):
+            try:
+                L[i] = self.interaction_from(s[i], **tm)
+            except DegenerateGeometryError as exc:
+                errors[i] = str(exc)
+        return L, errors
+
+    def outside_batch(self, view, s: np.ndarray) -> np.ndarray | None:
+        """Which of N observed ``s`` (N x size) are not in ``view`` (a bool per pose), or None when only
+        :meth:`out_of_view_batch`'s per-pose test can tell. A type vectorises its shapes' tests here."""
+        return None
+
+    def out_of_view_batch(self, view, s: np.ndarray, P: np.ndarray) -> dict[int, tuple[int, str]]:
+        """``{pose: (0, why)}`` for the poses where this feature is not in ``view`` (a
+        :class:`vservo_sim.pinhole.visibility.FieldOfView`), ``why`` as ``view.why_out`` says; a derived feature
+        is checked as the feature the image measures for it (:meth:`measured`), at the pose in ``P``."""
+        m = self.measured()
+        if m is self:
+            out = self.outside_batch(view, s)
+            rows = range(s.shape[0]) if out is None else np.flatnonzero(out).tolist()
+            why = {i: view.why_out(self, s[i]) for i in rows}
+        else:
+            why = {i: view.why_out(m, m.project(pose_of_rows(P, i))) for i in range(s.shape[0])}
+        return {i: (0, w) for i, w in why.items() if w is not None}

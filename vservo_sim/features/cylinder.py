@@ -24,7 +24,19 @@ import numpy as np
 
 from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature, unit_vector
-from .line import MIN_DISTANCE, MIN_IMAGE_SLOPE, line_from_normal, line_interaction, line_lambdas, shift_line
+from .line import (
+    MIN_DISTANCE,
+    MIN_IMAGE_SLOPE,
+    line_from_normal,
+    line_interaction,
+    line_lambdas,
+    lines_cross,
+    lines_from_normals,
+    lines_interaction,
+    lines_lambdas,
+    point_and_direction,
+    shift_line,
+)
 from .shapes import ImageLine, ImageShape, Solid, SolidCylinder, xyz
 
 __all__ = ["Cylinder", "cylinder_interaction"]
@@ -34,13 +46,34 @@ def _limb_depth2(x0: Sequence[float], radius: float) -> float:
     """``A^2 = |x0|^2 - r^2`` (Eq. 21), checked positive."""
     d2 = float(x0[0]) ** 2 + float(x0[1]) ** 2 + float(x0[2]) ** 2
     if d2 < MIN_DISTANCE**2:
-        raise DegenerateGeometryError("the cylinder axis passes through the optical centre: it has no limb lines")
+        raise DegenerateGeometryError(_THROUGH_CENTRE)
     A2 = d2 - radius * radius
     if not A2 > 0.0:
-        raise DegenerateGeometryError(
-            f"the camera is inside or on the cylinder (axis at {math.sqrt(d2):g} m, radius {radius:g} m): no limb lines"
-        )
+        raise DegenerateGeometryError(_inside(d2, radius))
     return A2
+
+
+_THROUGH_CENTRE = "the cylinder axis passes through the optical centre: it has no limb lines"
+
+
+def _inside(d2: float, radius: float) -> str:
+    return f"the camera is inside or on the cylinder (axis at {math.sqrt(d2):g} m, radius {radius:g} m): no limb lines"
+
+
+def _behind(z: float) -> str:
+    return f"the cylinder is parallel to the image plane at depth z={z:g} m: it is behind the camera"
+
+
+def _limb_depth2_batch(x0: np.ndarray, radius: float) -> tuple[np.ndarray, dict[int, str]]:
+    """:func:`_limb_depth2` for N axis points (N x 3), and ``{pose: message}`` where it raises."""
+    d2 = np.einsum("ij,ij->i", x0, x0)
+    A2 = d2 - radius * radius
+    lost: dict[int, str] = {}
+    for i in np.flatnonzero(d2 < MIN_DISTANCE**2):
+        lost[int(i)] = _THROUGH_CENTRE
+    for i in np.flatnonzero(~(A2 > 0.0)):
+        lost.setdefault(int(i), _inside(float(d2[i]), radius))
+    return A2, lost
 
 
 def cylinder_interaction(s: Sequence[float], x0: Sequence[float], radius: float) -> np.ndarray:
@@ -88,6 +121,7 @@ class Cylinder(Feature):
         self.radius = float(radius)
         if not (self.radius > 0.0 and math.isfinite(self.radius)):
             raise DegenerateGeometryError(f"cylinder radius {radius!r} must be positive and finite")
+        self._hT = np.array([[*self.point, 1.0], [*self.direction, 0.0]])
 
     def axis(self, cMo: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """``(x0, u)`` in the camera frame: the axis point nearest the optical centre and the unit direction."""
@@ -103,9 +137,7 @@ class Cylinder(Feature):
         (x, y, z), (a, b, c) = self.axis(cMo)
         A2 = _limb_depth2((x, y, z), self.radius)
         if abs(c) < MIN_IMAGE_SLOPE and z < 0.0:
-            raise DegenerateGeometryError(
-                f"the cylinder is parallel to the image plane at depth z={z:g} m: it is behind the camera"
-            )
+            raise DegenerateGeometryError(_behind(z))
         k = self.radius / math.sqrt(A2)
         al, be, ga = y * c - z * b, z * a - x * c, x * b - y * a
         return np.array([[k * x - al, k * y - be, k * z - ga], [k * x + al, k * y + be, k * z + ga]])
@@ -138,3 +170,43 @@ class Cylinder(Feature):
             f"cylinder r={self.radius:g} through {np.round(self.point, 4).tolist()} "
             f"along {np.round(self.direction, 4).tolist()}"
         )
+
+    # batched forms (:class:`Feature`), vectorised over the poses; terms: the axis points x0 (N x 3)
+    def _axis_batch(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p, u = point_and_direction(self._hT, P)
+        k = np.einsum("ij,ij->i", p, u)
+        return p - k[:, None] * u, u
+
+    def project_batch(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        x0, u = self._axis_batch(P)
+        A2, lost = _limb_depth2_batch(x0, self.radius)
+        for i in np.flatnonzero((np.abs(u[:, 2]) < MIN_IMAGE_SLOPE) & (x0[:, 2] < 0.0)):
+            lost.setdefault(int(i), _behind(float(x0[i, 2])))
+        with np.errstate(invalid="ignore"):
+            k = self.radius / np.sqrt(A2)
+        abg = np.cross(x0, u)
+        s = np.empty((4, x0.shape[0]))
+        for j, n in ((0, k[:, None] * x0 - abg), (2, k[:, None] * x0 + abg)):
+            s[j], s[j + 1], bad = lines_from_normals(n)
+            for i in np.flatnonzero(bad):
+                if i not in lost:
+                    try:
+                        line_from_normal(*n[i].tolist())
+                    except DegenerateGeometryError as exc:
+                        lost[int(i)] = str(exc)
+        return s, lost
+
+    def terms_batch(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return self._axis_batch(P)[0], {}
+
+    def interaction_from_batch(self, s: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        A2, errors = _limb_depth2_batch(x0, self.radius)
+        plane = np.concatenate([x0, -A2[:, None]], axis=1)
+        L = np.empty((s.shape[0], 4, 6))
+        for j in (0, 2):
+            lr, lt = lines_lambdas(s[:, j], s[:, j + 1], plane)
+            L[:, j : j + 2] = lines_interaction(s[:, j], s[:, j + 1], lr, lt)
+        return L, errors
+
+    def outside_batch(self, view, s: np.ndarray) -> np.ndarray:
+        return ~(lines_cross(view, s[:, 0], s[:, 1]) & lines_cross(view, s[:, 2], s[:, 3]))

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from ..geometry import as_matrix, wrap_angle
-from .base import DegenerateGeometryError, Feature
-from .point import MIN_DEPTH, Point
+from .base import Feature
+from .point import Point, PointGroup, points_interaction
 
 __all__ = ["FeatureSet"]
 
@@ -38,7 +38,9 @@ class FeatureSet:
             self.labels += [f"{f.kind}{k}.{lab}" for lab in f.labels]
         # a set made only of points gets its terms and L in one vectorised step (same values as per point)
         only_points = all(type(f) is Point for f in self.features)
-        self._xyz = np.stack([f.xyz for f in self.features], axis=1) if only_points else None
+        self._points = PointGroup(self.features) if only_points else None
+        self._xyz = self._points.xyz if only_points else None
+        self._parts: list[tuple[Any, slice, int]] | None = None
         self.s_d: np.ndarray | None = None
         if s_d is not None:
             self.set_desired(s_d)
@@ -57,6 +59,18 @@ class FeatureSet:
         cMo = as_matrix(cMo)
         return np.concatenate([f.project(cMo) for f in self.features])
 
+    def observe(self, cMo: np.ndarray, terms: bool = False) -> tuple[np.ndarray, list[dict[str, Any]] | None]:
+        """``s`` and, if asked, the terms at ``cMo`` (4 x 4): for a set of points one product for both (the
+        depths of the projection), else :meth:`project` and :meth:`terms`.
+
+        Raises:
+            DegenerateGeometryError: a feature has no image (the first in stacking order).
+        """
+        if self._points is None:
+            return self.project(cMo), (self.terms(cMo) if terms else None)
+        s, z = self._points.project_one(cMo)
+        return s, ([{"z": zi} for zi in z.tolist()] if terms else None)
+
     def terms(self, cMo: np.ndarray) -> list[dict[str, Any]]:
         cMo = as_matrix(cMo)
         if self._xyz is not None:
@@ -66,7 +80,7 @@ class FeatureSet:
 
     def interaction_from(self, s: np.ndarray, terms: Sequence[dict[str, Any]]) -> np.ndarray:
         if self._xyz is not None:
-            return _points_interaction(s, terms)
+            return points_interaction(s, [t["z"] for t in terms])
         return np.vstack([f.interaction_from(s[sl], **t) for f, sl, t in zip(self.features, self.slices, terms)])
 
     def interaction(self, cMo: np.ndarray) -> np.ndarray:
@@ -88,23 +102,24 @@ class FeatureSet:
     def __len__(self) -> int:
         return self.size
 
-
-def _points_interaction(s: np.ndarray, terms: Sequence[dict[str, Any]]) -> np.ndarray:
-    """Eq. 5 for n points at once: ``s = (X_1, Y_1, ..., X_n, Y_n)`` and each point's depth ``z`` in ``terms``.
-
-    The same values as stacking :func:`point_interaction` per point, in scalar arithmetic (for 4 points the
-    per-point calls cost more than the algebra).
-
-    Raises:
-        DegenerateGeometryError: a depth is not beyond ``MIN_DEPTH`` (as :func:`point_interaction` does).
-    """
-    v = s.tolist() if isinstance(s, np.ndarray) else [float(x) for x in s]
-    flat: list[float] = []  # the two rows of each point, one flat list (one conversion, no nested shapes)
-    for i, t in enumerate(terms):
-        X, Y, z = v[2 * i], v[2 * i + 1], t["z"]
-        if not z > MIN_DEPTH:
-            raise DegenerateGeometryError(f"point depth z={z:g} m: the point is on or behind the image plane")
-        iz = 1.0 / z
-        XY = X * Y
-        flat += (-iz, 0.0, X * iz, XY, -1.0 - X * X, Y, 0.0, -iz, Y * iz, 1.0 + Y * Y, -XY, -X)
-    return np.array(flat).reshape(-1, 6)
+    def batch_parts(self) -> list[tuple[Any, slice, int]]:
+        """The evaluators of the batched forms (:class:`Feature`'s ``project_batch``, ``terms_batch``,
+        ``interaction_from_batch``, ``out_of_view_batch``), with the slice of ``s`` each covers and the index of
+        its first feature: consecutive points as one :class:`PointGroup` (one product for all), any other
+        feature itself."""
+        if self._parts is None:
+            parts: list[tuple[Any, slice, int]] = []
+            k = 0
+            while k < len(self.features):
+                sl = self.slices[k]
+                if type(self.features[k]) is Point:
+                    j = k
+                    while j < len(self.features) and type(self.features[j]) is Point:
+                        j += 1
+                    parts.append((PointGroup(self.features[k:j]), slice(sl.start, self.slices[j - 1].stop), k))
+                    k = j
+                    continue
+                parts.append((self.features[k], sl, k))
+                k += 1
+            self._parts = parts
+        return self._parts

@@ -28,7 +28,17 @@ from ..geometry import as_matrix
 from .base import DegenerateGeometryError, Feature, unit_vector
 from .shapes import ImageLine, ImageShape, Solid, SolidLine, xyz
 
-__all__ = ["Line", "line_from_normal", "line_interaction", "line_lambdas", "shift_line"]
+__all__ = [
+    "Line",
+    "line_from_normal",
+    "line_interaction",
+    "line_lambdas",
+    "shift_line",
+    "lines_from_normals",
+    "lines_interaction",
+    "lines_lambdas",
+    "lines_cross",
+]
 
 #: Smallest distance (m) between the line and the optical centre that is accepted.
 MIN_DISTANCE = 1e-9
@@ -45,14 +55,18 @@ def line_from_normal(a1: float, b1: float, c1: float) -> tuple[float, float]:
     """
     k = math.hypot(a1, b1)
     if not k > MIN_IMAGE_SLOPE * math.sqrt(k * k + c1 * c1):
-        raise DegenerateGeometryError(
-            f"interpretation plane normal ({a1:g}, {b1:g}, {c1:g}) is along the optical axis: the line lies in "
-            "the focal plane z = 0 and has no finite image"
-        )
+        raise _axial(a1, b1, c1)
     theta = math.atan2(b1, a1)
     if theta == -math.pi:
         theta = math.pi
     return -c1 / k, theta
+
+
+def _axial(a1: float, b1: float, c1: float) -> DegenerateGeometryError:
+    return DegenerateGeometryError(
+        f"interpretation plane normal ({a1:g}, {b1:g}, {c1:g}) is along the optical axis: the line lies in "
+        "the focal plane z = 0 and has no finite image"
+    )
 
 
 def shift_line(rho: float, theta: float, dX: float, dY: float) -> tuple[float, float]:
@@ -102,6 +116,54 @@ def line_interaction(s: Sequence[float], lambda_rho: float, lambda_theta: float)
     )
 
 
+# ---- the same for N lines at once (the batched forms; same formulas and degenerate cases) ---------------------
+
+
+def lines_from_normals(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`line_from_normal` for N normals (N x 3): ``rho``, ``theta`` and where they are degenerate."""
+    a, b, c = n[:, 0], n[:, 1], n[:, 2]
+    k = np.hypot(a, b)
+    bad = ~(k > MIN_IMAGE_SLOPE * np.sqrt(k * k + c * c))
+    theta = np.arctan2(b, a)
+    theta[theta == -np.pi] = np.pi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho = -c / k
+    return rho, theta, bad
+
+
+def lines_lambdas(rho: np.ndarray, theta: np.ndarray, plane: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`line_lambdas` for N lines and their second planes (N x 4)."""
+    a2, b2, c2, d2 = plane[:, 0], plane[:, 1], plane[:, 2], plane[:, 3]
+    ct, st = np.cos(theta), np.sin(theta)
+    return (a2 * rho * ct + b2 * rho * st + c2) / d2, (a2 * st - b2 * ct) / d2
+
+
+def lines_interaction(rho: np.ndarray, theta: np.ndarray, lr: np.ndarray, lt: np.ndarray) -> np.ndarray:
+    """:func:`line_interaction` (Eq. 9) for N lines: (N x 2 x 6)."""
+    ct, st = np.cos(theta), np.sin(theta)
+    r2 = 1.0 + rho * rho
+    L = np.empty((rho.size, 2, 6))
+    L[:, 0, 0], L[:, 0, 1], L[:, 0, 2] = lr * ct, lr * st, -lr * rho
+    L[:, 0, 3], L[:, 0, 4], L[:, 0, 5] = r2 * st, -r2 * ct, 0.0
+    L[:, 1, 0], L[:, 1, 1], L[:, 1, 2] = lt * ct, lt * st, -lt * rho
+    L[:, 1, 3], L[:, 1, 4], L[:, 1, 5] = -rho * ct, -rho * st, -1.0
+    return L
+
+
+def lines_cross(view, rho: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``view.line_crosses`` (a :class:`vservo_sim.pinhole.visibility.FieldOfView`) for N lines."""
+    c, s = np.cos(theta), np.sin(theta)
+    sides = np.stack([X * c + Y * s - rho for X, Y in view.corners])
+    return (sides.min(axis=0) <= 0.0) & (sides.max(axis=0) >= 0.0)
+
+
+def point_and_direction(hT: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A point ``R p + t`` and a direction ``R u`` in the camera frame for N poses given as rows (3 x 4 x N),
+    N x 3 each, with ``hT = [[p, 1], [u, 0]]``."""
+    pu = hT @ P
+    return pu[:, 0].T, pu[:, 1].T
+
+
 class Line(Feature):
     """A 3D straight line through ``point`` along ``direction`` (object frame), seen as ``s = (rho, theta)``.
 
@@ -121,6 +183,7 @@ class Line(Feature):
     def __init__(self, point, direction) -> None:
         self.point = np.asarray(point, dtype=float).reshape(3)
         self.direction = unit_vector(direction, "line direction")
+        self._hT = np.array([[*self.point, 1.0], [*self.direction, 0.0]])
 
     def _camera_normal(self, cMo: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Plane 1 normal ``n = P x u`` and the direction ``u``, in the camera frame."""
@@ -173,3 +236,37 @@ class Line(Feature):
 
     def describe(self) -> str:
         return f"line through {np.round(self.point, 4).tolist()} along {np.round(self.direction, 4).tolist()}"
+
+    # batched forms (:class:`Feature`), vectorised over the poses
+    def _normals_batch(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
+        p, u = point_and_direction(self._hT, P)
+        n = np.cross(p, u)
+        lost: dict[int, str] = {}
+        for i in np.flatnonzero(~(np.sqrt(np.einsum("ij,ij->i", n, n)) > MIN_DISTANCE)):
+            lost[int(i)] = "the line passes through the optical centre: its image is a point, (rho, theta) is undefined"
+        for i in np.flatnonzero((np.abs(u[:, 2]) < MIN_IMAGE_SLOPE) & (p[:, 2] < 0.0)):
+            lost.setdefault(int(i), f"the line is parallel to the image plane at depth z={p[i, 2]:g} m: it is behind"
+                            " the camera")
+        return n, u, lost
+
+    def project_batch(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        n, _, lost = self._normals_batch(P)
+        rho, theta, bad = lines_from_normals(n)
+        for i in np.flatnonzero(bad):
+            lost.setdefault(int(i), str(_axial(*n[i].tolist())))
+        return np.stack([rho, theta]), lost
+
+    def terms_batch(self, P: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        """The lambdas (N x 2) of Eq. 9 for the second plane of :meth:`second_plane`."""
+        n, u, _ = self._normals_batch(P)
+        rho, theta, _ = lines_from_normals(n)
+        plane = np.concatenate([np.cross(u, n), -np.einsum("ij,ij->i", n, n)[:, None]], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lr, lt = lines_lambdas(rho, theta, plane)
+        return np.stack([lr, lt], axis=1), {}
+
+    def interaction_from_batch(self, s: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:
+        return lines_interaction(s[:, 0], s[:, 1], lam[:, 0], lam[:, 1]), {}
+
+    def outside_batch(self, view, s: np.ndarray) -> np.ndarray:
+        return ~lines_cross(view, s[:, 0], s[:, 1])

@@ -1,21 +1,24 @@
-"""N ideal runs of one scenario at once (issue 10 §2): the loop of ``vservo_sim.loop.runner.run`` vectorised over N.
+"""N ideal runs of one scenario at once: the loop of ``vservo_sim.loop.runner.run`` vectorised over N.
 
 The runs share the scenario (features, desired pose, dt, stop rule, limits, secondary task, camera) and may
 differ in their initial pose ``start_cMo``, gain ``lam``, interaction-matrix choice (``desired``, ``current``,
 ``mean``), noise seed and noise level. Each period, for the runs still going: the pose ``cMo``; the exact
-projection and, where L is rebuilt, the true 3D terms (:mod:`.batch_features`); lost when a feature has no
-image or leaves the image; the perturbed ``s``; ``e_s = s - s_d`` (angles wrapped); the stop tests; ``L+`` (and
-``I - L+ L``) from one batched SVD; ``T_S = -lambda L+ e_s`` plus the secondary task (Eqs. 42-47); the velocity
-limits; ``cMo <- exp(-T_S dt) cMo`` (:mod:`.batch_lie`; the single run integrates ``wMc <- wMc exp(T_S dt)``
-and inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more. The state
-is kept by rows, runs along the last axis (poses 3 x 4 x N, features and errors k x N, twists 6 x N): each
+projection and, where L is rebuilt, the true 3D terms (each feature's batched forms,
+:meth:`vservo_sim.features.FeatureSet.batch_parts`); lost when a feature has no image or leaves the image; the
+perceived ``s`` (:mod:`.perception`, as the ideal camera); ``e_s = s - s_d`` (angles wrapped); the stop tests;
+``L+`` (and ``I - L+ L``) from one batched SVD; the twist of the task's control law on the stacked errors
+(:func:`vservo_sim.control.task.control_law`, Eqs. 42-47, with its limits and fixed DOFs);
+``cMo <- exp(-T_S dt) cMo`` (:mod:`.batch_lie`; the single run integrates ``wMc <- wMc exp(T_S dt)`` and
+inverts it, the same pose to rounding). A run that ends leaves the arrays: it costs nothing more. The state
+is kept by rows, runs along the last axis (poses 3 x 4 x N, features and errors k x N; the twists of the
+control law M x 6, one row per run, as it stacks them): each
 entry is one contiguous vector over the runs, and one stacked product (n x 4 by 4 x N, one per coordinate)
 projects n grouped points for all runs. More than ``BLOCK_RUNS`` runs are looped in blocks, one after another.
 
 Each run's trace equals the single-run loop's (same statuses, iterations, errors, twists, poses; the floating
-values to rounding, tested to 1e-12). Options the batch cannot reproduce exactly are refused with a
-:class:`BatchError`: a feedforward estimator (``task.feedforward``), latency (``perturbations.latency_frames``)
-and a moving target (``[target_motion]``).
+values to rounding, tested to 1e-12; the messages word for word). Options the batch cannot reproduce exactly
+are refused with a :class:`BatchError`: a feedforward estimator (``task.feedforward``, or a task function with
+an ``estimator``), latency (``perturbations.latency_frames``) and a moving target (``[target_motion]``).
 """
 
 from __future__ import annotations
@@ -26,13 +29,14 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..control.task import RANK_RTOL, TaskFunction, svd_reduced
+from ..control.task import RANK_RTOL, TaskFunction, control_law, pinv_and_projector_stack
 from ..errors import InputError
+from ..pinhole.calibration import CameraBelief
 from ..pinhole.intrinsics import Intrinsics
 from ..pinhole.visibility import FieldOfView
 from ..scenario.scenario import Scenario
 from . import batch_lie
-from .batch_features import evaluators
+from .perception import belief_scale, believed_features_batch, noise_sigma
 
 __all__ = ["BatchError", "BatchResult", "run_batch", "MODES"]
 
@@ -44,11 +48,6 @@ _NOISE_BLOCK = 64
 #: the temporaries stay a few MB (about 1 kB per run) whatever N. Measured on 2 cores: the cost of a
 #: run-iteration is flat from 4,096 to 16,384 runs per block, and 4x higher with 50,000 runs in one block.
 BLOCK_RUNS = 8192
-
-
-def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``A_m @ x_m`` for each m (a stacked matmul: the same bits as the 2-D products of the single run)."""
-    return (A @ x[:, :, None])[:, :, 0]
 
 
 class BatchError(InputError):
@@ -125,9 +124,11 @@ def run_batch(
     Args:
         sc: the scenario (its robot is ignored: the free-flying camera, as ``run --ideal``).
         start_cMo: (N, 4, 4) initial poses, default the scenario's.
-        lam, interaction, seed, noise_px: per-run gain, L choice, noise seed and noise sigma (pixels).
-        task: the scenario's task function (``runner.make_task(sc)``): its L at s_d, L+ there, projector and
-            bound secondary task are shared by the runs. Required (the batch does not build tasks itself).
+        lam, interaction, seed, noise_px: per-run gain, L choice, noise seed and noise sigma (pixels); the gain
+            and the L choice default to the task's ``lam`` and ``mode``, the others to the scenario's.
+        task: the scenario's task function (``runner.make_task(sc)``): its L at s_d, L+ there, projector, limits,
+            fixed DOFs and bound secondary task are shared by the runs. Required (the batch does not build tasks
+            itself); one with an ``estimator`` is refused.
         max_iterations: overrides ``task.stop.max_iterations``.
         trace: keep each run's per-iteration trace (memory N x iterations x k).
 
@@ -137,6 +138,11 @@ def run_batch(
     _refuse(sc)
     if task is None:
         raise BatchError("run_batch needs the scenario's task function (vservo_sim.scenario.task.make_task(sc))")
+    if task.estimator is not None:
+        raise BatchError(f"{sc.name}: a task function with an estimator (ds/dt hat, Eq. 47) is not supported by the"
+                         " batch")
+    if task.dt != sc.dt:
+        raise BatchError(f"{sc.name}: the task function's dt ({task.dt:g} s) is not the scenario's ({sc.dt:g} s)")
     lens = [len(np.asarray(x)) for x in (lam, seed, noise_px) if x is not None and np.ndim(x) == 1]
     if start_cMo is not None and np.ndim(start_cMo) == 3:
         lens.append(len(start_cMo))
@@ -144,10 +150,10 @@ def run_batch(
         lens.append(len(interaction))
     N = max(lens, default=1)
     starts = np.broadcast_to(sc.start_cMo if start_cMo is None else np.asarray(start_cMo, float), (N, 4, 4)).copy()
-    lam_ = _param(sc.lam if lam is None else lam, N, "lam", float)
+    lam_ = _param(task.lam if lam is None else lam, N, "lam", float)
     if not (lam_ > 0).all():
         raise BatchError("lam: every gain must be positive")
-    modes_in = [sc.interaction] * N if interaction is None else [interaction] * N if isinstance(interaction, str) \
+    modes_in = [task.mode] * N if interaction is None else [interaction] * N if isinstance(interaction, str) \
         else list(interaction)
     if len(modes_in) != N or any(m not in MODES for m in modes_in):
         raise BatchError(f"interaction: expected {N} of {', '.join(MODES)}, got {modes_in[:5]}...")
@@ -157,6 +163,8 @@ def run_batch(
     K_cam = _camera(sc)
     if (noise_ > 0).any() and K_cam is None:
         raise BatchError(f"{sc.name}: image noise in pixels needs the camera intrinsics ([camera])")
+    if CameraBelief.of(sc.perturbations).shifted and K_cam is None:
+        raise BatchError(f"{sc.name}: a principal-point error in pixels needs the camera intrinsics ([camera])")
     if N <= BLOCK_RUNS:
         return _Loop(sc, task, starts, lam_, mode, seed_, noise_, K_cam, max_iterations, trace).run()
     wall0 = time.perf_counter()
@@ -190,18 +198,17 @@ class _Loop:
 
     def __init__(self, sc, task, starts, lam, mode, seed, noise, K_cam, max_iterations, trace) -> None:
         self.sc, self.task, self.trace = sc, task, trace
-        feats = sc.features
-        self.parts = evaluators(feats.features)
+        feats = self.feats = sc.features
+        self.parts = feats.batch_parts()
         self.N, self.k = len(starts), feats.size
         self.n_max = sc.stop.max_iterations if max_iterations is None else int(max_iterations)
         self.s_d, self.mask = feats.s_d, feats.angle_mask
         self.has_angles = bool(self.mask.any())
         self.fov = FieldOfView(K_cam) if K_cam is not None and sc.camera.check_fov else None
-        fs = sc.perturbations.focal_scale
-        dims = np.concatenate([np.array(f.dims, dtype=float) for f in feats.features])  # as IdealPlant._bind
-        self.mom = dims == 2
-        self.scale = fs**-dims
-        self.focal_scaled = fs != 1.0
+        self.K_cam = K_cam
+        self.belief = CameraBelief.of(sc.perturbations)
+        self.scale = belief_scale(self.belief, feats)
+        self.perceived = not self.belief.exact
         self.noise_n = np.zeros(self.N) if K_cam is None else noise / K_cam.fx
         self.starts, self.lam, self.mode, self.seed, self.noise = starts, lam, mode, seed, noise
         # results
@@ -229,6 +236,7 @@ class _Loop:
         sv = np.linalg.svd(Ld_red, compute_uv=False)
         self.cond_d = sv[0] / sv[-1] if sv[-1] > RANK_RTOL * sv[0] else np.inf
         self.sec, self.limits = task.secondary, task.limits
+        self.law = dict(secondary=self.sec, S=self.S, limits=self.limits)
 
     # ---- per-run results -------------------------------------------------------------------------------
     def _end(self, rows: np.ndarray, status: str, it: int, messages: list[str] | None = None) -> None:
@@ -246,7 +254,7 @@ class _Loop:
             return
         self.idx, self.P, self.X = self.idx[keep], self.P[..., keep], self.X[keep]
         self.r_en, self.r_P, self.r_maxd2 = self.r_en[keep], self.r_P[..., keep], self.r_maxd2[keep]
-        self.r_neglam = self.r_neglam[keep]
+        self.r_lam = self.r_lam[keep]
         self._prev = tuple(a[..., keep] for a in self._prev)
         if self.noise_buf is not None:
             self.noise_buf = self.noise_buf[keep]
@@ -259,17 +267,9 @@ class _Loop:
         b = it % _NOISE_BLOCK
         if b == 0:
             self.noise_buf = np.stack([g.standard_normal((_NOISE_BLOCK, self.k)) for g in self.rngs])
-        sigma = np.broadcast_to(self.noise_n[self.idx][:, None], s_true.shape).copy()
-        for _, sl in self.parts:  # second moments: the noise of a radius error (IdealPlant._noise_sigma)
-            m = np.flatnonzero(self.mom[sl])
-            if m.size:
-                cols = np.arange(sl.start, sl.stop)[m]
-                R2 = 0.5 * (np.abs(s_true[:, cols[0]]) + np.abs(s_true[:, cols[-1]]))
-                sigma[:, cols] = (2.0 * np.sqrt(R2) * self.noise_n[self.idx])[:, None]
+        sigma = noise_sigma(self.feats, s_true, self.noise_n[self.idx][:, None])
         return (sigma * self.noise_buf[:, b]).T
 
-    def _lost(self, rows_msgs: dict[int, str], t: float) -> dict[int, str]:
-        return {i: f"t={t:.3f}s: {m}" for i, m in rows_msgs.items()}
 
     # ---- the loop ----------------------------------------------------------------------------------------
     def run(self) -> BatchResult:
@@ -281,12 +281,13 @@ class _Loop:
         self.X = np.zeros((self.N, 6))
         self.r_en, self.r_P, self.r_maxd2 = np.full(self.N, np.nan), self.P, np.zeros(self.N)
         self._prev = (self.r_en, self.r_P, self.r_maxd2)
-        self.r_neglam = -self.lam
+        self.r_lam = self.lam
         noisy = (self.noise_n > 0).any()
         self.rngs = [np.random.default_rng(int(s)) for s in self.seed] if noisy else []
         self.noise_buf = np.zeros((self.N, _NOISE_BLOCK, self.k)) if noisy else None
         own_L = bool((self.mode != 0).any())  # some runs rebuild L (current, mean): else none ever does
         one_part = len(self.parts) == 1
+        features = self.feats.features
         t_plant = t_task = 0.0
         for it in range(self.n_max + 1):
             if self.idx.size == 0:
@@ -296,27 +297,30 @@ class _Loop:
             M = self.idx.size
             lost: dict[int, str] = {}
             if one_part:
-                s_true, lost = self.parts[0][0].project(P)
+                s_true, lost = self.parts[0][0].project_batch(P)
             else:
                 s_true = np.empty((self.k, M))
-                for ev, sl in self.parts:
-                    s_true[sl], bad = ev.project(P)
+                for ev, sl, _ in self.parts:
+                    s_true[sl], bad = ev.project_batch(P)
                     for i, m in bad.items():
                         lost.setdefault(i, m)
             needL = self.mode[self.idx] != 0 if own_L else None
             terms = []
             if needL is not None and needL.any():
                 rows = np.flatnonzero(needL)
-                for ev, _ in self.parts:
-                    tm, bad = ev.terms(P[..., rows])
+                for ev, _, _ in self.parts:
+                    tm, bad = ev.terms_batch(P[..., rows])
                     terms.append(tm)
                     for j, m in bad.items():
                         lost.setdefault(int(rows[j]), m)
-            if self.fov is not None:
-                for ev, sl in self.parts:
-                    for i, m in ev.out_of_view(self.fov, s_true[sl].T).items():
-                        lost.setdefault(i, m)
-            s = s_true * self.scale[:, None] if self.focal_scaled else s_true
+            if self.fov is not None:  # (as FieldOfView.out_of_view: the first feature out of view)
+                for ev, sl, k0 in self.parts:
+                    for i, (j, why) in ev.out_of_view_batch(self.fov, s_true[sl].T, P).items():
+                        if i not in lost:
+                            lost[i] = f"feature {k0 + j} ({features[k0 + j].kind}) left the field of view: {why}"
+            s = s_true
+            if self.perceived:
+                s = believed_features_batch(self.belief, self.feats, P, s_true, self.K_cam, self.scale)
             if self.noise_buf is not None:
                 s = s + self._noise(it, s_true)
             e = s - self.s_d[:, None]
@@ -326,7 +330,7 @@ class _Loop:
             going = np.ones(M, dtype=bool)
             if lost:  # lost at this observation: nothing recorded, the pose where it was lost is kept
                 rows = np.fromiter(lost, dtype=np.int64)
-                self._end(rows, "lost", it, list(self._lost(lost, t_plant).values()))
+                self._end(rows, "lost", it, [f"t={t_plant:.3f}s: {m}" for m in lost.values()])
                 self.final_cMo[self.idx[rows]] = batch_lie.pose(P[..., rows])  # where it was lost
                 going[rows] = False
             self._record(going, not lost, e, en, P)
@@ -360,16 +364,17 @@ class _Loop:
                 break
             if not going.all():
                 if needL is not None:
-                    terms = [ev.select(tm, np.flatnonzero(going[needL])) for (ev, _), tm in zip(self.parts, terms)]
+                    keep = np.flatnonzero(going[needL])
+                    terms = [ev.select_terms(tm, keep) for (ev, _, _), tm in zip(self.parts, terms)]
                     needL = needL[going]
                 e, s = e[:, going], s[:, going]
             self._drop(going)
             T = self._control(e, s, terms, needL, t_task, it)
             if self.idx.size == 0:
                 break
-            mTdt = T * -dt  # -T dt (6 x M): exp(T dt)^-1 = exp(-T dt)
             if self.sec is not None:
-                self.X -= mTdt.T  # X + T dt, the integral the secondary task reads
+                self.X += T * dt  # the integral the secondary task reads (as TaskFunction.commit)
+            mTdt = np.ascontiguousarray(T.T) * -dt  # -T dt (6 x M): exp(T dt)^-1 = exp(-T dt)
             self.P = batch_lie.compose(batch_lie.exp_rows(mTdt), self.P)
             t_plant += dt
             t_task += dt
@@ -408,20 +413,21 @@ class _Loop:
         self._end(rows, "error", it, messages)
 
     def _control(self, e, s, terms, needL, t_task, it) -> np.ndarray:
-        """``T_S`` (6 x M) for the rows still going (Eqs. 42-47), from their errors and features (k x M). Rows
-        whose L fails end in ``error`` and are dropped."""
+        """``T_S`` (M x 6) for the rows still going: the task's control law on their stacked errors, with L at
+        s_d or each row's own L (``current``, ``mean``) from their features (k x M). Rows whose L fails end in
+        ``error`` and are dropped."""
         M = e.shape[1]
-        n = self.K_d.shape[0]
-        E = self.K_d @ e  # desired L: one product for all rows; rows with their own L are redone below
-        P = None
+        E = e.T
         rows = np.flatnonzero(needL) if needL is not None else np.zeros(0, dtype=np.int64)
         errors: dict[int, str] = {}
-        if rows.size:
-            cond = np.full(M, self.cond_d)
+        runs = self.idx
+        if not rows.size:
+            T, limited = control_law(E, self.K_d, self.r_lam, P=self.P_d, t=t_task, x=self.X, **self.law)
+        else:
             L = np.empty((rows.size, self.k, 6))
             s_rows = s[:, rows].T
-            for (ev, sl), tm in zip(self.parts, terms):
-                L[:, sl], bad = ev.interaction(s_rows[:, sl], tm)
+            for (ev, sl, _), tm in zip(self.parts, terms):
+                L[:, sl], bad = ev.interaction_from_batch(s_rows[:, sl], tm)
                 for j, m in bad.items():
                     errors.setdefault(int(rows[j]), f"DegenerateGeometryError: {m}")
             mean = self.mode[self.idx[rows]] == 2
@@ -429,55 +435,30 @@ class _Loop:
                 L[mean] = 0.5 * (self.task.L_d + L[mean])
             Lr = L if self.S is None else L @ self.S
             finite = np.isfinite(Lr).all(axis=(1, 2))
-            U, sv, Vt = svd_reduced(np.where(finite[:, None, None], Lr, 1.0))
-            s0 = sv[:, 0]
-            keep = sv > RANK_RTOL * np.maximum(s0, 1e-300)[:, None]
-            rank = keep.sum(axis=1)
+            K, P, rank, sv = pinv_and_projector_stack(np.where(finite[:, None, None], Lr, 1.0),
+                                                      projector=self.sec is not None)
             for j in np.flatnonzero(finite & (rank == 0)):
                 errors.setdefault(int(rows[j]), "TaskError: interaction matrix is zero: the features do not"
                                   " constrain the camera")
-            Vk = np.where(keep[:, :, None], Vt, 0.0)
-            Vt_T = np.swapaxes(Vk, 1, 2)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                K = np.where(keep[:, None, :], Vt_T / sv[:, None, :], 0.0) @ np.swapaxes(U, 1, 2)
-            E[:, rows] = _mv(K, e[:, rows].T).T
-            if self.sec is not None:
-                P = np.eye(n) - Vt_T @ Vk
-            cond[rows] = np.where(rank == sv.shape[1], s0 / sv[:, -1], np.inf)
-        runs = self.idx
-        if rows.size:  # (rows with the desired L get cond(L_d) when the run ends, see _result)
+            cond = np.where(rank == sv.shape[1], sv[:, 0] / sv[:, -1], np.inf)
             own = runs[rows]
-            self.cond_min[own] = np.minimum(self.cond_min[own], cond[rows])
-            self.cond_max[own] = np.maximum(self.cond_max[own], cond[rows])
-        dedt = None
-        if self.sec is not None:
-            gs = np.broadcast_to(self.sec.g(t_task, self.X), (M, 6))
-            dg = np.broadcast_to(self.sec.dg_dt(t_task, self.X), (M, 6))
-            if self.S is not None:
-                gs, dg = gs @ self.S, dg @ self.S
-            Pg, dedt = gs @ self.P_d.T, dg @ self.P_d.T
-            if P is not None:
-                Pg[rows], dedt[rows] = _mv(P, gs[rows]), _mv(P, dg[rows])
-            E, dedt = E + Pg.T, dedt.T
-        neglam = self.r_neglam
-        T = neglam * E if dedt is None else neglam * E - dedt
-        if self.S is not None:
-            T = self.S @ T
-        limited = None
-        if self.limits is not None:
-            vmax = self.limits.vmax[:, None]
-            r = np.max(np.abs(T) / vmax, axis=0)
-            limited = r > 1.0
-            if limited.any():
-                if self.limits.mode == "scale":
-                    T[:, limited] = T[:, limited] / r[limited]
-                else:
-                    T[:, limited] = np.clip(T[:, limited], -vmax, vmax)
+            self.cond_min[own] = np.minimum(self.cond_min[own], cond)
+            self.cond_max[own] = np.maximum(self.cond_max[own], cond)
+            T = np.empty((M, 6))
+            limited = np.zeros(M, dtype=bool)
+            T[rows], limited[rows] = control_law(E[rows], K, self.r_lam[rows], P=P, t=t_task, x=self.X[rows],
+                                                 **self.law)
+            d = np.flatnonzero(~needL)
+            if d.size:
+                T[d], limited[d] = control_law(E[d], self.K_d, self.r_lam[d], P=self.P_d, t=t_task, x=self.X[d],
+                                               **self.law)
+        if self.limits is None:
+            limited = None
         if not errors:  # the usual case: every row steps
             if limited is not None:
                 self.hits[runs[limited]] += 1
             if self.trace:
-                self.TS[runs, self.n[runs]] = T.T
+                self.TS[runs, self.n[runs]] = T
                 if limited is not None:
                     self.LIM[runs, self.n[runs]] = limited
                 self.n[runs] += 1
@@ -490,12 +471,12 @@ class _Loop:
             self.hits[runs[ok & limited]] += 1
         if self.trace:
             g = runs[ok]
-            self.TS[g, self.n[g]] = T[:, ok].T
+            self.TS[g, self.n[g]] = T[ok]
             if limited is not None:
                 self.LIM[g, self.n[g]] = limited[ok]
             self.n[g] += 1
         self._drop(ok)
-        return T[:, ok]
+        return T[ok]
 
     def _result(self, wall: float) -> BatchResult:
         stepped = (self.mode == 0) & (self.iterations > 0)  # the desired L drove at least one step

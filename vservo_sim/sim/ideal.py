@@ -18,18 +18,17 @@ target may move with a known law (``wMo(t)``). Optional perturbations, all seede
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
 
-from ..features import DegenerateGeometryError, FeatureSet, Point
-from ..features.point import MIN_DEPTH
+from ..features import DegenerateGeometryError, FeatureSet
 from ..geometry import inverse
 from ..pinhole.calibration import CameraBelief
 from ..pinhole.intrinsics import Intrinsics
 from ..pinhole.visibility import FieldOfView
+from .perception import Delay, belief_scale, believed_features, noise_sigma
 from .plant import Observation, StepInfo
 
 __all__ = ["IdealPlant", "ideal_plant", "target_motion_law"]
@@ -112,19 +111,11 @@ class IdealPlant:
         if supply_terms is not None:
             self.supply_terms = bool(supply_terms)
         self._bind(features)
-        self._buffer.clear()
+        self._delay.clear()
 
     def _bind(self, features: FeatureSet) -> None:
         self.features = features
-        self._measured = [f.measured() for f in features.features]
-        dims = np.concatenate([np.array(f.dims, dtype=float) for f in features.features])
-        self._mom = dims == 2
-        self._scale = self.focal_scale**-dims
-        # fast path: a set made only of points is projected in one vectorised step
-        self._points = None
-        self._z = np.empty(0)
-        if all(type(f) is Point for f in features.features):
-            self._points = np.stack([f.xyz for f in features.features], axis=1)
+        self._scale = belief_scale(self.belief, features)
 
     def reset(self) -> None:
         self.t = 0.0
@@ -132,7 +123,7 @@ class IdealPlant:
         wMo0 = np.eye(4) if self.wMo_law is None else self.wMo_law(0.0)
         self._wMo = wMo0
         self._wMc = wMo0 @ inverse(self.start_cMo)
-        self._buffer: deque = deque(maxlen=self.latency_frames + 1)
+        self._delay = Delay(self.latency_frames)
 
     @property
     def wMc(self) -> np.ndarray:
@@ -170,46 +161,13 @@ class IdealPlant:
         cMo[3] = _LAST_ROW
         return cMo if self.wMo_law is None else cMo @ self._wMo
 
-    def _project(self, cMo: np.ndarray) -> np.ndarray:
-        if self._points is None:
-            return self.features.project(cMo)
-        c = cMo[:3, :3] @ self._points + cMo[:3, 3:4]
-        z = c[2]
-        if not z.min() > MIN_DEPTH:
-            i = int(np.argmin(z))
-            raise DegenerateGeometryError(f"point {i} has depth z={z[i]:g} m: it is on or behind the image plane")
-        self._z = z  # the depths: the points' 3D terms at this pose (see observe)
-        return (c[:2] / z).T.reshape(-1)
-
-    def _noise_sigma(self, s_true: np.ndarray) -> np.ndarray | float:
-        """Per-component standard deviation of the image noise (normalized units): each feature's
-        :meth:`vservo_sim.features.Feature.noise_sigma`."""
-        if not self._mom.any():
-            return self.noise_n
-        return np.concatenate(
-            [f.noise_sigma(s_true[sl], self.noise_n) for f, sl in zip(self.features.features, self.features.slices)]
-        )
-
-    def _shifted(self, cMo: np.ndarray, s_true: np.ndarray) -> np.ndarray:
-        """The features read from the believed principal point (before the focal scale): each measured
-        feature's :meth:`~vservo_sim.features.Feature.shift_principal_point`, reduced to the feature."""
-        dX, dY = self.belief.shift(self.intrinsics)
-        parts = []
-        for f, m, sl in zip(self.features.features, self._measured, self.features.slices):
-            s_m = s_true[sl] if m is f else m.project(cMo)
-            parts.append(f.from_measured(m.shift_principal_point(s_m, dX, dY)))
-        return np.concatenate(parts)
-
     def observe(self, on_frame: Callable[[], None] | None = None) -> Observation:
         """The exact features now (the ideal camera takes no image: ``on_frame()`` is called first)."""
         if on_frame is not None:
             on_frame()
         cMo = self.cMo()
         try:
-            s_true = self._project(cMo)
-            terms = None
-            if self.supply_terms:  # points only: the depths of the projection just made, else each feature's
-                terms = self.features.terms(cMo) if self._points is None else [{"z": z} for z in self._z.tolist()]
+            s_true, terms = self.features.observe(cMo, self.supply_terms)
         except DegenerateGeometryError as exc:
             return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {exc}")
         if self._fov is not None:
@@ -218,12 +176,10 @@ class IdealPlant:
                 return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {why}")
         s = s_true
         if self._perturbed:
-            s = (self._shifted(cMo, s_true) if self.belief.shifted else s_true) * self._scale
+            s = believed_features(self.belief, self.features, cMo, s_true, self.intrinsics, self._scale)
             if self.noise_n > 0:
-                s = s + self._noise_sigma(s_true) * self.rng.standard_normal(s.size)
-        if self.latency_frames:
-            self._buffer.append((s, terms))
-            s, terms = self._buffer[0]
+                s = s + noise_sigma(self.features, s_true, self.noise_n) * self.rng.standard_normal(s.size)
+        s, terms = self._delay.push(s, terms)
         return Observation(
             s=s,
             cMo_true=cMo,

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -38,6 +37,7 @@ import numpy as np
 from ..features.base import DegenerateGeometryError
 from ..pinhole.calibration import CameraBelief
 from ..scenario.schema import Perturbations
+from .perception import Delay, believed_features, noise_sigma
 from .plant import Observation
 from .scene import EyeInHandScene
 
@@ -120,7 +120,7 @@ class VisionPlant:
         records, frame 0."""
         self.tracker = self._make_tracker(self.features, self.believed_intrinsics) if self.rendered else None
         self._rng = np.random.default_rng(self.seed)
-        self._buffer: deque = deque(maxlen=self.latency_frames + 1)
+        self._delay = Delay(self.latency_frames)
         self._tracker_fresh = True
         self.timings: dict[str, list[float]] = {k: [] for k in TIMED_STAGES}
         self._s_meas: list[np.ndarray] = []
@@ -138,7 +138,7 @@ class VisionPlant:
         self.tracker = self._make_tracker(features, self.believed_intrinsics) if self.rendered else None
         self._tracker_fresh = True
         self._s_meas, self._s_true = [], []
-        self._buffer.clear()
+        self._delay.clear()
 
     def observe(self, on_frame: Callable[[], None] | None = None) -> Observation:
         """The features now: measured in the rendered image (or exact), with the ground truth beside them;
@@ -173,7 +173,7 @@ class VisionPlant:
                 on_frame()
             s, msg = s_true, "" if s_true is not None else f"frame {frame}: the exact projection degenerates"
             if s is not None and not self.belief.exact:
-                s = self._perceived(cMo)
+                s = believed_features(self.belief, self.features, cMo, s_true, self.world.camera.intrinsics)
         if s is None:
             msg = msg or f"frame {frame}: feature lost"
             logging.getLogger(type(self).__module__).warning(self._lost_log, msg)
@@ -189,10 +189,9 @@ class VisionPlant:
             ]))  # fmt: skip
         terms = self.features.terms(cMo) if self.supply_terms else None
         if self.noise_px > 0:
-            s = s + self._noise_sigma(s) * self._rng.standard_normal(s.size)
-        if self.latency_frames:
-            self._buffer.append((s, terms))
-            s, terms = self._buffer[0]
+            sigma = self.noise_px / self.world.camera.intrinsics.fx
+            s = s + noise_sigma(self.features, s, sigma) * self._rng.standard_normal(s.size)
+        s, terms = self._delay.push(s, terms)
         return Observation(
             s,
             cMo,
@@ -205,20 +204,6 @@ class VisionPlant:
     def _perceive(self, feature, s: np.ndarray) -> np.ndarray:
         """True values ``s`` of ``feature`` as the controller's intrinsics read them."""
         return self.belief.perceive(feature, s, self.world.camera.intrinsics)
-
-    def _perceived(self, cMo: np.ndarray) -> np.ndarray:
-        """The exact features as the controller's intrinsics read them (each from the feature the image measures
-        for it, :meth:`~vservo_sim.pinhole.calibration.CameraBelief.perceive_measured`)."""
-        K = self.world.camera.intrinsics
-        feats = self.features.features
-        return np.concatenate([self.belief.perceive_measured(f, f.measured().project(cMo), K) for f in feats])
-
-    def _noise_sigma(self, s: np.ndarray) -> np.ndarray:
-        """Per-component standard deviation of ``noise_px`` pixels (``sigma / fx`` normalized) on ``s``."""
-        sigma = self.noise_px / self.world.camera.intrinsics.fx
-        return np.concatenate(
-            [f.noise_sigma(s[sl], sigma) for f, sl in zip(self.features.features, self.features.slices)]
-        )
 
     def _drive(self, robot, T_S: np.ndarray, inputs: str):
         """``robot.velocity(q, T_S, dt)`` held for one period (``world.step(cmd.<inputs>, dt)``); the command.
