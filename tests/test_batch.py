@@ -1,10 +1,13 @@
-"""Batched ideal runs (issue 10 §2): each run of a batch is the single-run loop's run, to 1e-12."""
+"""Batched ideal runs: each run of a batch is the single-run loop's run, to 1e-12, with the same messages."""
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pytest
 
+from vservo_sim.control.task import GeneralCost, TaskFunction
 from vservo_sim.geometry import pose, thetau
 from vservo_sim.loop.runner import run
 from vservo_sim.scenario.plants import make_plant
@@ -25,28 +28,31 @@ def near_starts(name: str, overrides: dict, k: int = 3, seed: int = 1) -> list[t
     return [((t0 + rng.uniform(-0.05, 0.05, 3)).tolist(), (tu0 + rng.uniform(-5, 5, 3)).tolist()) for _ in range(k)]
 
 
-def assert_batch_equals_single_runs(name, overrides, starts, modes, lams, seeds=None, noise=None):
-    """Run each configuration alone with runner.run, then all in one batch; compare run by run."""
+def assert_batch_equals_single_runs(name, overrides, starts, modes, lams, seeds=None, noise=None, make=make_task):
+    """Run each configuration alone with runner.run, then all in one batch; compare run by run (``make``: the
+    task function of a scenario)."""
     singles = []
     for i, ((t, tu), mode, lam) in enumerate(zip(starts, modes, lams)):
         o = {**overrides, "task.interaction": mode, "task.lambda": lam, "start.cMo": {"t": t, "thetau_deg": tu}}
         if seeds is not None:
             o["seed"], o["perturbations.noise_px"] = int(seeds[i]), float(noise[i])
         sc = load_scenario(name, o)
-        singles.append(run(sc, plant=make_plant(sc, ideal=True), task=make_task(sc)))
+        singles.append(run(sc, plant=make_plant(sc, ideal=True), task=make(sc)))
     sc = load_scenario(name, overrides)
     S = np.stack([pose(t, tu, degrees=True) for t, tu in starts])
-    b = run_batch(sc, start_cMo=S, lam=lams, interaction=modes, seed=seeds, noise_px=noise, task=make_task(sc),
+    b = run_batch(sc, start_cMo=S, lam=lams, interaction=modes, seed=seeds, noise_px=noise, task=make(sc),
                   trace=True)
     for i, r in enumerate(singles):
         tr = b.traces[i]
         assert (b.status[i], int(b.iterations[i])) == (r.status, r.summary["iterations"]), f"run {i}"
+        assert b.message[i] == r.summary["message"], f"run {i}: message"
         assert len(tr["error"]) == len(r.iters), f"run {i}: trace length"
         for key, want in (("error", r.error), ("error_norm", r.error_norm), ("T_S", r.T_S), ("cMo", r.cMo)):
             scale = max(1.0, float(np.abs(want).max(initial=0.0)))
             np.testing.assert_allclose(tr[key], want, rtol=0, atol=1e-12 * scale, err_msg=f"run {i} {key}")
         np.testing.assert_array_equal(tr["limited"], r.limited)
-        assert b.final_error_norm[i] == pytest.approx(r.summary["final_error_norm"], abs=1e-12, nan_ok=True)
+        fen = r.summary["final_error_norm"]  # None when no observation was made: NaN in a BatchResult
+        assert b.final_error_norm[i] == pytest.approx(np.nan if fen is None else fen, abs=1e-12, nan_ok=True)
         farthest = np.sqrt((r.cMo[:, :3, 3] ** 2).sum(axis=1)).max(initial=0.0)  # as a rendered sweep row
         assert b.max_distance[i] == pytest.approx(farthest, rel=1e-12), f"run {i}: max_distance"
     return b
@@ -154,3 +160,107 @@ def test_batched_exponential_is_pinocchios():
     xi = np.concatenate([rng.normal(size=(20, 6)), 1e-7 * rng.normal(size=(20, 6)), np.zeros((1, 6))])
     want = np.stack([pin.exp6(x).homogeneous for x in xi])
     np.testing.assert_allclose(exp6(xi), want, rtol=0, atol=1e-15)
+
+
+def random_starts(rng, k: int, *, behind: int = 0) -> list[tuple[list, list]]:
+    """k start poses drawn over a wide range (t in m, theta-u in degrees), the first ``behind`` of them with
+    the object behind the camera or across the image plane."""
+    out = []
+    for j in range(k):
+        t = [*rng.uniform(-0.3, 0.3, 2), rng.uniform(0.6, 2.0)]
+        tu = rng.uniform(-40, 40, 3)
+        if j < behind:
+            t[2], tu[0] = rng.uniform(-0.5, 0.05), rng.uniform(150, 180)
+        out.append((t, tu.tolist()))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides", "modes"),
+    [
+        ("rigid", CAMERA, ["desired", "current", "mean"]),
+        ("prismatic", CAMERA, ["desired", "current", "desired"]),
+        ("cylinder", {}, ["desired", "current", "mean"]),
+        ("revolute", {}, ["desired", "current", "desired"]),
+        ("sphere", CAMERA, ["desired", "current", "mean"]),
+    ],
+    ids=["point", "line", "cylinder", "circle+point", "sphere-reduced"],
+)
+def test_random_and_degenerate_starts_end_as_the_single_runs_with_the_same_message(name, overrides, modes):
+    """Random starts, some behind the camera or across the image plane, and high gains that lose features
+    mid-run: the same status, iterations, trace and message word for word (which feature, which depth).
+
+    (Segment lengths alone leave the camera free along several axes: from random starts it wanders where the
+    loop amplifies rounding, so that scenario keeps its starts near its own, above.)"""
+    rng = np.random.default_rng(sum(map(ord, name)))
+    o = {**overrides, "task.stop.max_iterations": 60}
+    starts = random_starts(rng, 9, behind=3)
+    lams = [1.0, 0.6, 1.4, 1.0, 0.6, 1.4, 30.0, 60.0, 200.0]
+    b = assert_batch_equals_single_runs(name, o, starts, (modes * 3)[:9], lams)
+    assert "lost" in b.status
+
+
+def test_rigid_at_unstable_gains_is_lost_at_the_same_time_and_point_as_the_single_run():
+    """``rigid`` at lambda = 60 and 200 (a sweep's grid; lambda dt = 2.4 and 8, an unstable loop whose twists
+    reach 1e4 m/s, so that rounding grows by orders of magnitude each period): lost at the same iteration, the
+    same point named in the same words; the depth agrees to the rounding that such a run amplifies."""
+    sc = load_scenario("rigid")
+    b = run_batch(sc, lam=[60.0, 200.0], task=make_task(sc))
+    pattern = re.compile(r"(t=[0-9.]+s: point \[[^]]+\] has depth z=)(\S+)( m: it is on or behind the image plane)")
+    for i, lam in enumerate((60.0, 200.0)):
+        one = load_scenario("rigid", {"task.lambda": lam})
+        r = run(one, plant=make_plant(one, ideal=True), task=make_task(one))
+        assert (b.status[i], int(b.iterations[i])) == (r.status, r.summary["iterations"]) == ("lost", b.iterations[i])
+        got, want = pattern.fullmatch(b.message[i]), pattern.fullmatch(r.summary["message"])
+        assert got and want, (b.message[i], r.summary["message"])
+        assert (got[1], got[3]) == (want[1], want[3])
+        assert float(got[2]) == pytest.approx(float(want[2]), rel=1e-2)
+
+
+@pytest.mark.parametrize("mode", ["scale", "clip"])
+def test_velocity_limits_in_both_modes_give_the_single_runs(mode):
+    """Limits in ``scale`` and ``clip`` mode, tight enough that most twists hit them: batch == single, hits
+    and the per-iteration ``limited`` flags included."""
+    o = {"task.stop.max_iterations": 150, "task.limits": {"mode": mode, "max": [0.05] * 3 + [0.2] * 3}}
+    starts = near_starts("rigid", o, k=3) + [([0.05, -0.04, 1.3], [8, -6, 25])]
+    b = assert_batch_equals_single_runs("rigid", o, starts, ["desired", "current", "mean", "desired"],
+                                        [1.0, 2.0, 0.7, 3.0])
+    assert (b.limit_hits > 0).all() and (b.limit_hits < b.iterations).any()
+
+
+def test_a_general_cost_secondary_task_is_evaluated_per_run():
+    """A ``GeneralCost`` secondary task (callables of one 6-vector x) drives each run as in the single run."""
+
+    def with_general_cost(sc):
+        t = make_task(sc)
+        g = GeneralCost(lambda t, x: 0.3 * x + np.array([0, 0, 0.01, 0, 0, 0]), lambda t, x: np.full(6, 0.002))
+        return TaskFunction(t.L_d, t.lam, t.dt, mode=t.mode, secondary=g, limits=t.limits, allowed=t.S,
+                            angle_mask=t.angle_mask)
+
+    o = {"task.stop.max_iterations": 80}
+    assert_batch_equals_single_runs("prismatic", o, near_starts("prismatic", o), ["desired", "current", "desired"],
+                                    [0.5, 1.0, 0.8], make=with_general_cost)
+
+
+def test_the_task_functions_gain_and_mode_are_the_defaults_and_an_estimator_is_refused():
+    """Without per-run ``lam`` and ``interaction`` the batch runs the task's, not the scenario's; a task with
+    an estimator is refused by name."""
+    o = {"task.stop.max_iterations": 80}
+    sc = load_scenario("rigid", o)
+    base = make_task(sc)
+    task = TaskFunction(base.L_d, 2.5, base.dt, mode="current", angle_mask=base.angle_mask)
+    b = run_batch(sc, task=task, trace=True)
+    r = run(sc, plant=make_plant(load_scenario("rigid", {**o, "task.interaction": "current"}), ideal=True), task=task)
+    assert (b.lam[0], b.interaction[0], b.status[0], int(b.iterations[0])) == (2.5, "current", r.status,
+                                                                              r.summary["iterations"])
+    np.testing.assert_allclose(b.traces[0]["T_S"], r.T_S, rtol=0, atol=1e-12)
+    with pytest.raises(BatchError, match="estimator"):
+        run_batch(load_scenario("rigid"), task=make_task(load_scenario("tracking")))
+
+
+def test_a_believed_principal_point_and_focal_length_act_on_the_batch_as_on_the_ideal_camera():
+    """An intrinsics error (focal scale and principal point) perturbs each batched run as the single run."""
+    o = {**CAMERA, "task.stop.max_iterations": 100, "perturbations.focal_scale": 1.2,
+         "perturbations.principal_point_px": [6.0, -4.0]}
+    for name, modes in (("rigid", ["desired", "current", "mean"]), ("cylinder", ["desired", "current", "desired"])):
+        assert_batch_equals_single_runs(name, o, near_starts(name, o), modes, [0.5, 1.0, 0.8])

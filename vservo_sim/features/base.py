@@ -227,5 +227,10 @@ class Feature(ABC):
             rows = range(s.shape[0]) if out is None else np.flatnonzero(out).tolist()
             why = {i: view.why_out(self, s[i]) for i in rows}
         else:
-            why = {i: view.why_out(m, m.project(pose_of_rows(P, i))) for i in range(s.shape[0])}
+            why = {}
+            for i in range(s.shape[0]):
+                try:
+                    why[i] = view.why_out(m, m.project(pose_of_rows(P, i)))
+                except DegenerateGeometryError:  # no image at all: lost by the projection, not by the view
+                    continue
         return {i: (0, w) for i, w in why.items() if w is not None}
