@@ -264,3 +264,66 @@ def test_a_believed_principal_point_and_focal_length_act_on_the_batch_as_on_the_
          "perturbations.principal_point_px": [6.0, -4.0]}
     for name, modes in (("rigid", ["desired", "current", "mean"]), ("cylinder", ["desired", "current", "desired"])):
         assert_batch_equals_single_runs(name, o, near_starts(name, o), modes, [0.5, 1.0, 0.8])
+
+
+def poses_rows(rng, n: int) -> np.ndarray:
+    """n camera poses as rows (3 x 4 x n): random ones in front, some behind, some through the features."""
+    from vservo_sim.sim.batch_lie import rows
+
+    M = []
+    for j in range(n):
+        t = [*rng.uniform(-0.3, 0.3, 2), rng.uniform(0.4, 2.0) if j % 4 else rng.uniform(-1.0, 0.1)]
+        M.append(pose(t, rng.uniform(-60, 60, 3), degrees=True))
+    M += [pose([0.0, 0.0, 0.0], [0, 0, 0]), pose([0.0, 0.0, 1.0], [90, 0, 0], degrees=True),
+          pose([0.1, 0.0, 0.0], [0, 90, 0], degrees=True)]  # on the features, along them, edge-on
+    return rows(np.stack(M))
+
+
+@pytest.mark.parametrize(
+    "feature",
+    [
+        "Point([0.1, -0.1, 0.02])",
+        "Line([0.0, 0.1, 0.0], [1.0, 0.2, 0.0])",
+        "Cylinder([0.0, 0.0, 0.0], [0.0, 1.0, 0.1], 0.05)",
+    ],
+)
+def test_a_features_vectorised_batched_forms_are_its_per_pose_forms(feature):
+    """Point, Line and Cylinder vectorise the base class's per-pose loop: the same s, the same lost poses with
+    the same messages, the same L (to rounding) and the same view test, on random and degenerate poses."""
+    from vservo_sim.features import Cylinder, Feature, Line, Point  # noqa: F401 (named by the parameters)
+    from vservo_sim.pinhole.intrinsics import Intrinsics
+    from vservo_sim.pinhole.visibility import FieldOfView
+
+    f = eval(feature)
+    P = poses_rows(np.random.default_rng(11), 40)
+    s, lost = f.project_batch(P)
+    s0, lost0 = Feature.project_batch(f, P)
+    assert lost == lost0 and lost
+    ok = np.setdiff1d(np.arange(P.shape[2]), list(lost))
+    np.testing.assert_allclose(s[:, ok], s0[:, ok], rtol=0, atol=1e-12)
+    tm, _ = f.terms_batch(P[..., ok])
+    tm0, _ = Feature.terms_batch(f, P[..., ok])
+    L, err = f.interaction_from_batch(s0[:, ok].T, tm)
+    L0, err0 = Feature.interaction_from_batch(f, s0[:, ok].T, tm0)
+    assert err == err0
+    good = np.setdiff1d(np.arange(ok.size), list(err))
+    np.testing.assert_allclose(L[good], L0[good], rtol=0, atol=1e-9)
+    view = FieldOfView(Intrinsics.from_fovy(45.0, 640, 480))
+    out = f.out_of_view_batch(view, s0[:, ok].T, P[..., ok])
+    assert out == Feature.out_of_view_batch(f, view, s0[:, ok].T, P[..., ok]) and out
+
+
+def test_a_group_of_points_names_the_first_point_with_no_image_as_the_single_run():
+    """Consecutive points batched as one group: a pose where several are behind the camera names the first in
+    stacking order, in the words and with the depth of FeatureSet.observe and Point.project."""
+    from vservo_sim.features import DegenerateGeometryError, FeatureSet, Point
+
+    fs = FeatureSet([Point(p) for p in ([-0.1, -0.1, 0.0], [0.1, -0.1, 0.3], [0.1, 0.1, 0.6])])
+    cMo = pose([0.0, 0.0, -0.4], [0, 0, 0])  # depths -0.4, -0.1, 0.2: the first two have no image
+    (group, _, _), = fs.batch_parts()
+    _, lost = group.project_batch(cMo[:3, :, None])
+    for call in (lambda: fs.observe(cMo), lambda: fs.project(cMo)):
+        with pytest.raises(DegenerateGeometryError) as exc:
+            call()
+        assert lost == {0: str(exc.value)}
+    assert lost[0] == "point [-0.1, -0.1, 0.0] has depth z=-0.4 m: it is on or behind the image plane"

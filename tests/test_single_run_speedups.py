@@ -1,4 +1,4 @@
-"""The single-run fast paths (issue 10 §1) give the values of the general code they replace."""
+"""The single-run fast paths give the values of the general code they replace."""
 
 from __future__ import annotations
 
@@ -62,3 +62,29 @@ def test_pinv_and_projector_refuses_a_zero_matrix():
     """A zero L is a TaskError, as in decompose."""
     with pytest.raises(TaskError, match="zero"):
         pinv_and_projector(np.zeros((4, 6)))
+
+
+def test_svd_reduced_falls_back_to_the_public_svd_when_numpys_private_gufunc_is_gone(monkeypatch):
+    """Without ``numpy.linalg._umath_linalg`` (another numpy layout) no gufunc is found, and svd_reduced then
+    gives np.linalg.svd's values, for one matrix and a stack."""
+    import sys
+
+    import numpy.linalg
+
+    from vservo_sim.control import task
+
+    monkeypatch.delattr(numpy.linalg, "_umath_linalg", raising=False)
+    monkeypatch.setitem(sys.modules, "numpy.linalg._umath_linalg", None)  # import now raises ImportError
+    assert task._private_svd() is None
+    monkeypatch.setattr(task, "_SVD_REDUCED", None)
+    L = np.random.default_rng(5).normal(size=(3, 8, 6))
+    for A in (L, L[0]):
+        for got, want in zip(svd_reduced(A), np.linalg.svd(A, full_matrices=False)):
+            np.testing.assert_array_equal(got, want)
+
+
+def test_svd_reduced_uses_the_private_gufunc_where_numpy_has_it():
+    """With this numpy the gufunc is found (else the measured gain written beside it is gone unnoticed)."""
+    from vservo_sim.control import task
+
+    assert task._SVD_REDUCED is not None

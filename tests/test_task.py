@@ -13,8 +13,12 @@ from vservo_sim.control.task import (
     TaskFunction,
     TrajectoryTracking,
     VelocityLimits,
+    control_law,
     decompose,
     kernel_basis,
+    limit_twists,
+    pinv_and_projector,
+    pinv_and_projector_stack,
 )
 
 
@@ -292,3 +296,95 @@ def test_an_angle_mask_of_the_wrong_length_is_rejected():
     L = np.array([[-1.0, 0, 0.1, 0, -1.0, 0], [0, -1.0, 0.1, 1.0, 0, 0]])
     with pytest.raises(TaskError, match="angle_mask"):
         TaskFunction(L, 1.0, 0.04, angle_mask=[True])
+
+
+VMAX = np.array([0.1, 0.1, 0.1, 0.5, 0.5, 0.5])
+#: twists whose largest ratio |T_i| / vmax_i is exactly 1 (at), just below and just above
+AT = np.array([0.05, -0.1, 0.02, 0.2, -0.3, 0.1])
+BELOW, ABOVE = AT * (1.0 - 1e-12), AT * (1.0 + 1e-9)
+FAR = np.array([0.4, -0.05, 0.0, 0.1, 0.9, -0.2])
+
+
+@pytest.mark.parametrize("mode", ["scale", "clip"])
+def test_a_twist_at_or_just_below_its_limits_is_untouched_and_just_above_is_limited(mode):
+    """The rule of both modes at the threshold ``max |T_i| / vmax_i = 1``: at it and just below, unchanged and
+    not flagged; just above, flagged, and ``scale`` divides the whole twist by that ratio (direction kept) while
+    ``clip`` clips each component to its bound."""
+    for T in (AT, BELOW):
+        out, limited = limit_twists(T, VMAX, mode)
+        assert not limited and out is T
+    for T in (ABOVE, FAR):
+        out, limited = limit_twists(T, VMAX, mode)
+        r = np.max(np.abs(T) / VMAX)
+        want = T / r if mode == "scale" else np.clip(T, -VMAX, VMAX)
+        assert limited
+        np.testing.assert_array_equal(out, want)
+        assert np.all(np.abs(out) <= VMAX)
+    assert limit_twists(FAR, VMAX, "clip")[0][1] == FAR[1]  # a component within its bound stays
+    assert limit_twists(FAR, VMAX, "scale")[0][1] != FAR[1]  # scaled with the rest
+
+
+@pytest.mark.parametrize("mode", ["scale", "clip"])
+def test_stacked_twists_are_limited_row_by_row_as_each_alone(mode):
+    """The batch's form (M x 6): each row, at, below or above its limits, gets exactly what it gets alone."""
+    rows = np.stack([AT, BELOW, ABOVE, FAR, -FAR, np.zeros(6)])
+    out, limited = limit_twists(rows, VMAX, mode)
+    for i, T in enumerate(rows):
+        one, lim = limit_twists(T, VMAX, mode)
+        assert limited[i] == lim
+        np.testing.assert_array_equal(out[i], one)
+    np.testing.assert_array_equal(limited, [False, False, True, True, True, False])
+
+
+def test_task_steps_are_the_control_law_on_stacked_errors_row_by_row():
+    """With a secondary task, a fixed DOF and clipping limits, M steps of TaskFunction (each from its own
+    displacement x) equal control_law on the M errors stacked (one L+ for all, or one per row)."""
+    rng = np.random.default_rng(7)
+    L_d = rng.normal(size=(4, 6))
+    S = np.eye(6)[:, :5]  # wz fixed
+    M = 5
+    E, X = rng.normal(size=(M, 4)) * 0.3, rng.normal(size=(M, 6)) * 0.1
+    L_c = rng.normal(size=(M, 4, 6))
+    for mode in ("desired", "current"):
+        sec = TrajectoryTracking([0.0, 0.0, 0.05, 0.0, 0.0, 0.0], beta=[0, 0, 1.0, 0, 0, 0])
+        task = TaskFunction(L_d, 0.7, 0.04, mode=mode, secondary=sec, limits=VelocityLimits(VMAX * 0.5, "clip"),
+                            allowed=S)
+        singles = []
+        for i in range(M):
+            task.reset()
+            task.x = X[i].copy()
+            singles.append(task.step(E[i], L_c[i]))
+        if mode == "desired":
+            K, P = task.desired.K, task.desired.P
+        else:
+            K, P, _, _ = pinv_and_projector_stack(L_c @ S)
+        T, limited = control_law(E, K, np.full(M, 0.7), P=P, secondary=sec, t=0.0, x=X, S=S, limits=task.limits)
+        np.testing.assert_allclose(T, np.array(singles), rtol=0, atol=1e-14)
+        assert limited.any() and (T[:, 5] == 0).all()
+
+
+def test_the_stacked_pseudo_inverse_is_each_matrix_own_full_rank_or_not():
+    """pinv_and_projector_stack gives each matrix's L+, I - L+ L and rank, as pinv_and_projector alone; a zero
+    matrix has rank 0."""
+    rng = np.random.default_rng(8)
+    A = rng.normal(size=(3, 6))
+    Ls = np.stack([rng.normal(size=(4, 6)), np.vstack([A, A[0] - A[2]]), np.zeros((4, 6))])
+    K, P, rank, _ = pinv_and_projector_stack(Ls)
+    for i in range(2):
+        K1, P1, r1 = pinv_and_projector(Ls[i])
+        assert rank[i] == r1
+        np.testing.assert_allclose(K[i], K1, atol=1e-12)
+        np.testing.assert_allclose(P[i], P1, atol=1e-12)
+    assert rank[2] == 0
+
+
+def test_every_secondary_task_gives_stacked_gradients_row_by_row():
+    """g_stack and dg_dt_stack (M x 6) of each kind of secondary task are its g and dg_dt per row."""
+    X = np.random.default_rng(9).normal(size=(4, 6))
+    tasks = [TrajectoryTracking([0.1, 0, 0, 0, 0.2, 0], beta=[1, 0, 0, 0, 2, 0]),
+             ScrewMotion([0, 0, 1, 0, 0, 0.5], speed=0.3, ramp=1.0),
+             GeneralCost(lambda t, x: np.sin(x) * t, lambda t, x: np.cos(x))]
+    for sec in tasks:
+        for t in (0.0, 0.4, 2.0):
+            np.testing.assert_array_equal(sec.g_stack(t, X), np.array([sec.g(t, x) for x in X]))
+            np.testing.assert_array_equal(sec.dg_dt_stack(t, X), np.array([sec.dg_dt(t, x) for x in X]))

@@ -42,13 +42,23 @@ __all__ = [
 #: Singular values below ``RANK_RTOL * sigma_max`` count as zero (rank and kernel of L).
 RANK_RTOL = 1e-9
 
-try:  # the gufunc behind np.linalg.svd(full_matrices=False) for real doubles: same LAPACK call, same bits,
-    # without its ~5 us of Python wrapping (a third of a current-mode step for four points)
-    from numpy.linalg import _umath_linalg
+def _private_svd():
+    """The gufunc behind ``np.linalg.svd(full_matrices=False)`` for real doubles (numpy's private
+    ``numpy.linalg._umath_linalg.svd_s``: the same LAPACK call, the same bits, without the Python wrapping), or
+    None where this numpy has no such name; :func:`svd_reduced` then calls the public ``np.linalg.svd``.
 
-    _SVD_REDUCED = _umath_linalg.svd_s
-except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
-    _SVD_REDUCED = None
+    Measured (``benchmarks/bench_svd.py``, numpy 2.4, 2 loaded cores): an 8 x 6 L costs about 2-3 us less a
+    step (``current`` L of four points, a step of ~15 us), a stack of 1,000 about the same per matrix; the
+    public call gives the same bits (tests/test_single_run_speedups.py)."""
+    try:
+        from numpy.linalg import _umath_linalg
+
+        return _umath_linalg.svd_s
+    except (ImportError, AttributeError):
+        return None
+
+
+_SVD_REDUCED = _private_svd()
 
 
 def svd_reduced(L: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
