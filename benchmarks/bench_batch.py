@@ -6,7 +6,7 @@ task), N runs start from poses drawn around the scenario's start and run K itera
 disabled, so every run costs K + 1 observations); the figure is wall time / run-iterations. The single-run loop
 (``runner.run`` on the ideal camera) is timed in the same process over SINGLE_ITERATIONS iterations, so that its
 per-run setup is amortised (its best case). Figures are printed, never asserted.
-Target (issue 10): at N >= 1,000 a run-iteration costs at most 1/50 of a single-run iteration.
+Target: at N >= 1,000 a run-iteration costs at most 1/50 of a single-run iteration.
 """
 
 from __future__ import annotations

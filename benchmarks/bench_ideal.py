@@ -7,7 +7,7 @@ with exact features, once with ``task.interaction = "desired"`` and once with ``
 
 ``--toolbox PYTHON``: also time Corke's machinevision-toolbox-python IBVS step (``benchmarks/toolbox_ibvs.py``
 run by that interpreter, which must have the toolbox) in the same rounds as the four-point loop, interleaved so
-that both see the same load, and print the ratio. Target (issue 10): four points, ``current``, 6x faster.
+that both see the same load, and print the ratio. Target: four points, ``current``, 6x faster.
 """
 
 from __future__ import annotations

@@ -32,15 +32,7 @@ def point_interaction(X: float, Y: float, z: float) -> np.ndarray:
     Raises:
         DegenerateGeometryError: ``z <= 0`` (the point is on or behind the image plane).
     """
-    if not z > MIN_DEPTH:
-        raise _depth_error(z)
-    iz = 1.0 / z
-    return np.array(
-        [
-            [-iz, 0.0, X * iz, X * Y, -(1.0 + X * X), Y],
-            [0.0, -iz, Y * iz, 1.0 + Y * Y, -X * Y, -X],
-        ]
-    )
+    return points_interaction((X, Y), (z,))
 
 
 class Point(Feature):

@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..features import Feature
+from ..features import Feature, FeatureSet
+from ..features.base import pose_of_rows
 from .intrinsics import Intrinsics
 
 __all__ = ["CameraBelief"]
@@ -78,8 +79,36 @@ class CameraBelief:
             s = feature.shift_principal_point(s, -dX, -dY)
         return s
 
-    def perceive_measured(self, feature: Feature, s_measured: np.ndarray, K: Intrinsics) -> np.ndarray:
-        """``feature``'s values read from the true values of the feature the image measures for it
-        (:meth:`vservo_sim.features.Feature.measured`: a selection's full base, a reduced sphere's moments),
-        which always determine the shift of every component."""
-        return feature.from_measured(self.perceive(feature.measured(), s_measured, K))
+    def scale_of(self, features: FeatureSet) -> np.ndarray:
+        """``focal_scale^-dim`` per component of a feature set's ``s`` (:attr:`vservo_sim.features.Feature.dims`)."""
+        dims = np.concatenate([np.array(f.dims, dtype=float) for f in features.features])
+        return self.focal_scale**-dims
+
+    def perceive_features(
+        self, features: FeatureSet, cMo: np.ndarray, s_true: np.ndarray, K: Intrinsics | None,
+        scale: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The values of a feature set that this belief reads for its exact values ``s_true`` at ``cMo``: the
+        shift acts on the feature the image measures for each feature (a selection shifts with its base),
+        reduced to the feature; then each component scales by ``focal_scale^-dim`` (``scale``: a precomputed
+        :meth:`scale_of`). What the ideal camera, the exact-feature mode of the rendered plants and the batch
+        read."""
+        scale = self.scale_of(features) if scale is None else scale
+        if not self.shifted:
+            return s_true * scale
+        dX, dY = self.shift(K)
+        parts = []
+        for f, sl in zip(features.features, features.slices):
+            m = f.measured()
+            s_m = s_true[sl] if m is f else m.project(cMo)
+            parts.append(f.from_measured(m.shift_principal_point(s_m, dX, dY)))
+        return np.concatenate(parts) * scale
+
+    def perceive_features_batch(
+        self, features: FeatureSet, P: np.ndarray, s_true: np.ndarray, K: Intrinsics | None, scale: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`perceive_features` for N poses given as rows (3 x 4 x N), ``s_true`` by rows (k x N)."""
+        if not self.shifted:
+            return s_true * scale[:, None]
+        return np.stack([self.perceive_features(features, pose_of_rows(P, i), s_true[:, i], K, scale)
+                         for i in range(P.shape[2])], axis=1)

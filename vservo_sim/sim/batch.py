@@ -36,7 +36,7 @@ from ..pinhole.intrinsics import Intrinsics
 from ..pinhole.visibility import FieldOfView
 from ..scenario.scenario import Scenario
 from . import batch_lie
-from .perception import belief_scale, believed_features_batch, noise_sigma
+from .perception import noise_sigma
 
 __all__ = ["BatchError", "BatchResult", "run_batch", "MODES"]
 
@@ -207,7 +207,7 @@ class _Loop:
         self.fov = FieldOfView(K_cam) if K_cam is not None and sc.camera.check_fov else None
         self.K_cam = K_cam
         self.belief = CameraBelief.of(sc.perturbations)
-        self.scale = belief_scale(self.belief, feats)
+        self.scale = self.belief.scale_of(feats)
         self.perceived = not self.belief.exact
         self.noise_n = np.zeros(self.N) if K_cam is None else noise / K_cam.fx
         self.starts, self.lam, self.mode, self.seed, self.noise = starts, lam, mode, seed, noise
@@ -320,7 +320,7 @@ class _Loop:
                             lost[i] = f"feature {k0 + j} ({features[k0 + j].kind}) left the field of view: {why}"
             s = s_true
             if self.perceived:
-                s = believed_features_batch(self.belief, self.feats, P, s_true, self.K_cam, self.scale)
+                s = self.belief.perceive_features_batch(self.feats, P, s_true, self.K_cam, self.scale)
             if self.noise_buf is not None:
                 s = s + self._noise(it, s_true)
             e = s - self.s_d[:, None]

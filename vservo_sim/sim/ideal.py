@@ -1,4 +1,4 @@
-"""The ideal free-flying camera: moves exactly as commanded and sees the exact projection (issue 3 §2).
+"""The ideal free-flying camera: moves exactly as commanded and sees the exact projection.
 
 Each period ``wMc <- wMc exp(T_S dt)`` (Pinocchio's ``exp6``). The world is the object frame at t = 0; a
 target may move with a known law (``wMo(t)``). Optional perturbations, all seeded by the scenario's seed:
@@ -14,6 +14,8 @@ target may move with a known law (``wMo(t)``). Optional perturbations, all seede
   normalized length (:attr:`vservo_sim.features.Feature.dims`: 1 for positions, 2 for second moments, 0 for
   angles) scales by ``focal_scale^-dim`` (exact for ``fx = fy``);
 - latency: the features observed are those of ``latency_frames`` periods earlier.
+
+All three are applied by :mod:`.perception`, as on the rendered plants and in the batch.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from ..geometry import inverse
 from ..pinhole.calibration import CameraBelief
 from ..pinhole.intrinsics import Intrinsics
 from ..pinhole.visibility import FieldOfView
-from .perception import Delay, belief_scale, believed_features, noise_sigma
+from .perception import Delay, noise_sigma
 from .plant import Observation, StepInfo
 
 __all__ = ["IdealPlant", "ideal_plant", "target_motion_law"]
@@ -115,7 +117,7 @@ class IdealPlant:
 
     def _bind(self, features: FeatureSet) -> None:
         self.features = features
-        self._scale = belief_scale(self.belief, features)
+        self._scale = self.belief.scale_of(features)
 
     def reset(self) -> None:
         self.t = 0.0
@@ -176,7 +178,7 @@ class IdealPlant:
                 return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {why}")
         s = s_true
         if self._perturbed:
-            s = believed_features(self.belief, self.features, cMo, s_true, self.intrinsics, self._scale)
+            s = self.belief.perceive_features(self.features, cMo, s_true, self.intrinsics, self._scale)
             if self.noise_n > 0:
                 s = s + noise_sigma(self.features, s_true, self.noise_n) * self.rng.standard_normal(s.size)
         s, terms = self._delay.push(s, terms)

@@ -2,8 +2,9 @@
 the ideal camera, the rendered plants and the batch (docs/robustness.md).
 
 - belief: the controller converts pixels with the intrinsics it believes
-  (:class:`vservo_sim.pinhole.calibration.CameraBelief`): each feature moves as its class says
-  (``shift_principal_point`` on the feature the image measures for it, then ``dims`` for the focal scale);
+  (:meth:`vservo_sim.pinhole.calibration.CameraBelief.perceive_features`, and its batched form): each feature
+  moves as its class says (``shift_principal_point`` on the feature the image measures for it, then ``dims``
+  for the focal scale);
 - noise: Gaussian, ``sigma`` pixels (``sigma / fx`` normalized), per component as each class's
   :meth:`vservo_sim.features.Feature.noise_sigma` says, drawn from the run's seeded generator;
 - latency: the features (and their 3D terms) observed are those of ``latency_frames`` periods earlier.
@@ -17,49 +18,8 @@ from typing import Any
 import numpy as np
 
 from ..features import FeatureSet
-from ..features.base import pose_of_rows
-from ..pinhole.calibration import CameraBelief
-from ..pinhole.intrinsics import Intrinsics
 
-__all__ = ["believed_features", "believed_features_batch", "belief_scale", "noise_sigma", "Delay"]
-
-
-def belief_scale(belief: CameraBelief, features: FeatureSet) -> np.ndarray:
-    """``focal_scale^-dim`` per component of ``s`` (:attr:`vservo_sim.features.Feature.dims`)."""
-    dims = np.concatenate([np.array(f.dims, dtype=float) for f in features.features])
-    return belief.focal_scale**-dims
-
-
-def believed_features(
-    belief: CameraBelief, features: FeatureSet, cMo: np.ndarray, s_true: np.ndarray, K: Intrinsics | None,
-    scale: np.ndarray | None = None,
-) -> np.ndarray:
-    """The values a controller with ``belief`` reads for the exact features ``s_true`` at ``cMo``.
-
-    The principal-point shift acts on the feature the image measures for each feature (a selection shifts with
-    its base), reduced to the feature; then each component scales by ``focal_scale^-dim``. ``scale``: a
-    precomputed :func:`belief_scale`."""
-    scale = belief_scale(belief, features) if scale is None else scale
-    if not belief.shifted:
-        return s_true * scale
-    dX, dY = belief.shift(K)
-    parts = []
-    for f, sl in zip(features.features, features.slices):
-        m = f.measured()
-        s_m = s_true[sl] if m is f else m.project(cMo)
-        parts.append(f.from_measured(m.shift_principal_point(s_m, dX, dY)))
-    return np.concatenate(parts) * scale
-
-
-def believed_features_batch(
-    belief: CameraBelief, features: FeatureSet, P: np.ndarray, s_true: np.ndarray, K: Intrinsics | None,
-    scale: np.ndarray,
-) -> np.ndarray:
-    """:func:`believed_features` for N poses given as rows (3 x 4 x N), ``s_true`` by rows (k x N)."""
-    if not belief.shifted:
-        return s_true * scale[:, None]
-    return np.stack([believed_features(belief, features, pose_of_rows(P, i), s_true[:, i], K, scale)
-                     for i in range(P.shape[2])], axis=1)
+__all__ = ["noise_sigma", "Delay"]
 
 
 def noise_sigma(features: FeatureSet, s: np.ndarray, sigma: float | np.ndarray) -> np.ndarray | float:

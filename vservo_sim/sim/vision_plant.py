@@ -37,7 +37,7 @@ import numpy as np
 from ..features.base import DegenerateGeometryError
 from ..pinhole.calibration import CameraBelief
 from ..scenario.schema import Perturbations
-from .perception import Delay, believed_features, noise_sigma
+from .perception import Delay, noise_sigma
 from .plant import Observation
 from .scene import EyeInHandScene
 
@@ -173,7 +173,7 @@ class VisionPlant:
                 on_frame()
             s, msg = s_true, "" if s_true is not None else f"frame {frame}: the exact projection degenerates"
             if s is not None and not self.belief.exact:
-                s = believed_features(self.belief, self.features, cMo, s_true, self.world.camera.intrinsics)
+                s = self.belief.perceive_features(self.features, cMo, s_true, self.world.camera.intrinsics)
         if s is None:
             msg = msg or f"frame {frame}: feature lost"
             logging.getLogger(type(self).__module__).warning(self._lost_log, msg)
