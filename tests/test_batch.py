@@ -318,12 +318,12 @@ def test_a_group_of_points_names_the_first_point_with_no_image_as_the_single_run
     stacking order, in the words and with the depth of FeatureSet.observe and Point.project."""
     from vservo_sim.features import DegenerateGeometryError, FeatureSet, Point
 
-    fs = FeatureSet([Point(p) for p in ([-0.1, -0.1, 0.0], [0.1, -0.1, 0.3], [0.1, 0.1, 0.6])])
-    cMo = pose([0.0, 0.0, -0.4], [0, 0, 0])  # depths -0.4, -0.1, 0.2: the first two have no image
+    fs = FeatureSet([Point(p) for p in ([-0.1, -0.1, 0.3], [0.1, -0.1, 0.0], [0.1, 0.1, 0.6])])
+    cMo = pose([0.0, 0.0, -0.4], [0, 0, 0])  # depths -0.1, -0.4, 0.2: the first two have no image, the second deeper
     (group, _, _), = fs.batch_parts()
     _, lost = group.project_batch(cMo[:3, :, None])
     for call in (lambda: fs.observe(cMo), lambda: fs.project(cMo)):
         with pytest.raises(DegenerateGeometryError) as exc:
             call()
         assert lost == {0: str(exc.value)}
-    assert lost[0] == "point [-0.1, -0.1, 0.0] has depth z=-0.4 m: it is on or behind the image plane"
+    assert lost[0] == "point [-0.1, -0.1, 0.3] has depth z=-0.1 m: it is on or behind the image plane"
