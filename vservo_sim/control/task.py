@@ -155,7 +155,9 @@ def control_law(
 ) -> tuple[np.ndarray, np.ndarray | bool]:
     """The camera twist of Eq. 46 for one error or M stacked ones, and whether the limits changed it.
 
-    ``T_S = S (-lambda (L+ e_s + P S^T g_s) - (L+ ds/dt_hat + P S^T dg_s/dt))``, then ``limits``, with
+    ``T_S = S (-lambda (L+ e_s + P S^T g_s) - (L+ ds/dt_hat + P S^T dg_s/dt))`` (Eqs. 42, 46-47, with
+    ``W+ C = L+`` and ``I - W+ W = P``), then bounded by ``limits`` (:func:`limit_twists`). ``TaskFunction.step``
+    calls it with one error, the batch with the errors of its runs stacked.
 
     Args:
         e_s: ``s - s_d`` (k), or M of them (M x k).
@@ -421,13 +423,19 @@ class TaskFunction:
         if self.angle_mask.shape != (k,):
             raise TaskError(f"angle_mask must have one entry per feature component ({k}), got {self.angle_mask.shape}")
         self._has_angles = bool(self.angle_mask.any())
-        self.desired = decompose(self._reduce(self.L_d))
+        self.desired = decompose(self.reduced(self.L_d))
         if secondary is not None:
             secondary.bind(self._full_projector(self.desired.P))
         self.reset()
 
-    def _reduce(self, L: np.ndarray) -> np.ndarray:
+    def reduced(self, L: np.ndarray) -> np.ndarray:
+        """``L S``: L (k x 6, or a stack M x k x 6) on the allowed camera motions (itself with all six)."""
         return L if self.S is None else L @ self.S
+
+    def driving_L(self, L_c: np.ndarray, mode: str | None = None) -> np.ndarray:
+        """The L whose pseudo-inverse drives a step in ``mode`` (default the task's) from the current ``L_c``
+        (one, or a stack M x k x 6): ``L_c`` itself (``current``) or ``(L_d + L_c) / 2`` (``mean``)."""
+        return L_c if (mode or self.mode) == "current" else 0.5 * (self.L_d + L_c)
 
     def _full_projector(self, P: np.ndarray) -> np.ndarray:
         return P if self.S is None else self.S @ P @ self.S.T
@@ -456,8 +464,8 @@ class TaskFunction:
             return self.desired.K, self.desired.P, self.L_d
         if L_c is None:
             raise TaskError(f"interaction mode {self.mode!r} needs the current L (features and 3D terms)")
-        L = L_c if self.mode == "current" else 0.5 * (self.L_d + L_c)
-        K, P, _ = pinv_and_projector(self._reduce(L), projector=self.secondary is not None)
+        L = self.driving_L(L_c)
+        K, P, _ = pinv_and_projector(self.reduced(L), projector=self.secondary is not None)
         return K, P, L
 
     def step(self, e_s: np.ndarray, L_c: np.ndarray | None = None) -> np.ndarray:

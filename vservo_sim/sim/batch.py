@@ -232,8 +232,7 @@ class _Loop:
         # the shared task: L at s_d, its pseudo-inverse and projector (reduced to the allowed motions)
         self.S = task.S
         self.K_d, self.P_d = task.desired.K, task.desired.P
-        Ld_red = task.L_d if self.S is None else task.L_d @ self.S
-        sv = np.linalg.svd(Ld_red, compute_uv=False)
+        sv = np.linalg.svd(task.reduced(task.L_d), compute_uv=False)
         self.cond_d = sv[0] / sv[-1] if sv[-1] > RANK_RTOL * sv[0] else np.inf
         self.sec, self.limits = task.secondary, task.limits
         self.law = dict(secondary=self.sec, S=self.S, limits=self.limits)
@@ -432,8 +431,8 @@ class _Loop:
                     errors.setdefault(int(rows[j]), f"DegenerateGeometryError: {m}")
             mean = self.mode[self.idx[rows]] == 2
             if mean.any():
-                L[mean] = 0.5 * (self.task.L_d + L[mean])
-            Lr = L if self.S is None else L @ self.S
+                L[mean] = self.task.driving_L(L[mean], "mean")
+            Lr = self.task.reduced(L)
             finite = np.isfinite(Lr).all(axis=(1, 2))
             K, P, rank, sv = pinv_and_projector_stack(np.where(finite[:, None, None], Lr, 1.0),
                                                       projector=self.sec is not None)
