@@ -117,8 +117,8 @@ def pinv_and_projector_stack(
 
 def _times(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``A x`` for one matrix (n x k) or M of them (M x n x k), and one vector (k) or M stacked (M x k)."""
-    if A.ndim == 2:
-        return A @ x if x.ndim == 1 else x @ A.T
+    if A.ndim == 2:  # (stacked rows: the product with x^T, so that errors kept by columns need no copy)
+        return A @ x if x.ndim == 1 else (A @ x.T).T
     return (A @ x[..., None])[..., 0]
 
 
