@@ -47,9 +47,11 @@ def _private_svd():
     ``numpy.linalg._umath_linalg.svd_s``: the same LAPACK call, the same bits, without the Python wrapping), or
     None where this numpy has no such name; :func:`svd_reduced` then calls the public ``np.linalg.svd``.
 
-    Measured (``benchmarks/bench_svd.py``, numpy 2.4, 2 loaded cores): an 8 x 6 L costs about 2-3 us less a
-    step (``current`` L of four points, a step of ~15 us), a stack of 1,000 about the same per matrix; the
-    public call gives the same bits (tests/test_single_run_speedups.py)."""
+    Measured (``benchmarks/bench_svd.py``, numpy 2.4.6, 2 shared cores, two runs): an 8 x 6 L (four points'
+    ``current`` step) 13.3 / 17.9 us against 19.5 / 26.0 us for ``np.linalg.svd``, about 6-8 us (a third)
+    saved per step; a stack of 1,000 (the batch) 9.4 / 12.2 ms against 11.0 / 12.1 ms, within the spread. The
+    public call gives the same bits, and is what runs where the name is gone
+    (tests/test_single_run_speedups.py)."""
     try:
         from numpy.linalg import _umath_linalg
 
