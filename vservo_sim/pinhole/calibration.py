@@ -79,6 +79,12 @@ class CameraBelief:
             s = feature.shift_principal_point(s, -dX, -dY)
         return s
 
+    def perceive_measured(self, feature: Feature, s_measured: np.ndarray, K: Intrinsics) -> np.ndarray:
+        """``feature``'s values read from the true values of the feature the image measures for it
+        (:meth:`vservo_sim.features.Feature.measured`: a selection's full base, a reduced sphere's moments),
+        which always determine the shift of every component."""
+        return feature.from_measured(self.perceive(feature.measured(), s_measured, K))
+
     def scale_of(self, features: FeatureSet) -> np.ndarray:
         """``focal_scale^-dim`` per component of a feature set's ``s`` (:attr:`vservo_sim.features.Feature.dims`)."""
         dims = np.concatenate([np.array(f.dims, dtype=float) for f in features.features])
