@@ -31,6 +31,7 @@ import numpy as np
 
 from ..control.task import RANK_RTOL, TaskFunction, control_law, pinv_and_projector_stack
 from ..errors import InputError
+from ..loop.stop import diverged_message
 from ..pinhole.calibration import CameraBelief
 from ..pinhole.intrinsics import Intrinsics
 from ..pinhole.visibility import FieldOfView
@@ -338,7 +339,7 @@ class _Loop:
                 diverged = going & ~(en < div)
                 if diverged.any():
                     rows = np.flatnonzero(diverged)
-                    why = [f"||s - s_d|| = {en[j]:.3g} >= {div:g} at iteration {it}" for j in rows]
+                    why = [diverged_message(float(en[j]), div, it) for j in rows]
                     self._end(rows, "diverged", it, why)
                     going &= ~diverged
                     ended |= diverged
