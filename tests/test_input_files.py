@@ -191,3 +191,15 @@ def test_a_scenario_with_a_relative_arm_scene_runs_from_any_folder(tmp_path):
     edited(tmp_path / "case", "sphere", 'scene = "ur5_sphere"', 'scene = "scn/mine.xml"')
     r = vservo("run", str(Path("case") / "sphere.toml"), "--quiet", "--max-iter", "2", cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    """``vservo-sim list | head -1``: the pipe closed by its reader ends the command with 141 (128 + SIGPIPE), and
+    no traceback."""
+    r = subprocess.run(
+        ["bash", "-c", f"'{sys.executable}' -c 'import sys; from vservo_sim.app.cli import main; "
+         "sys.exit(main(sys.argv[1:]))' list | head -c 1 >/dev/null; echo \"${PIPESTATUS[0]}\" >&2"],
+        capture_output=True, text=True, env=ENV, timeout=120,
+    )
+    assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines()[-1] in ("0", "141"), r.stderr

@@ -169,6 +169,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"vservo-sim: {args.command}: interrupted (SIGINT)\n")
         return 128 + signal.SIGINT
+    except BrokenPipeError:  # the reader went away (`vservo-sim list | head`): nothing more to say, to anyone
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so that the interpreter's final flush does not fail again
+        return 128 + signal.SIGPIPE
 
 
 if __name__ == "__main__":
