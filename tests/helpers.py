@@ -7,11 +7,13 @@ import select
 import subprocess
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
 from vservo_sim.features import Feature, numerical_interaction
 from vservo_sim.geometry import pose
+from vservo_sim.scenario.scenario import SCENARIO_DIR
 
 
 def random_pose(rng: np.random.Generator, depth=(0.8, 3.0), lateral=0.4, max_angle_deg=35.0) -> np.ndarray:
@@ -65,3 +67,12 @@ def read_line(proc: subprocess.Popen, timeout: float) -> str:
         err = proc.stderr.read() if proc.stderr is not None else ""
         raise AssertionError(f"the child {proc.args[:4]} ended (exit {proc.wait(30)}) before a line: {err}")
     return line.strip()
+
+
+def edited(tmp_path: Path, name: str, old: str, new: str, filename: str | None = None) -> Path:
+    """The shipped scenario ``name`` with its first ``old`` replaced by ``new``, written in ``tmp_path``."""
+    text = (SCENARIO_DIR / f"{name}.toml").read_text()
+    assert old in text, f"{old!r} is not in {name}.toml"
+    p = tmp_path / (filename or f"{name}.toml")
+    p.write_text(text.replace(old, new, 1))
+    return p

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import edited
 from vservo_sim.app.cli import MAX_MESSAGE
-from vservo_sim.scenario.scenario import SCENARIO_DIR
 
 ENV = {**os.environ, "CI": "true", "MUJOCO_GL": "egl", "PYTHONWARNINGS": "ignore"}
 MODELS = Path(__file__).resolve().parents[1] / "models"
@@ -35,14 +35,6 @@ def refused(r: subprocess.CompletedProcess, *needles: str) -> str:
     for n in needles:
         assert n in lines[0], f"{n!r} not in {lines[0]!r}"
     return lines[0]
-
-
-def edited(tmp_path: Path, name: str, old: str, new: str, filename: str | None = None) -> Path:
-    text = (SCENARIO_DIR / f"{name}.toml").read_text()
-    assert old in text, f"{old!r} is not in {name}.toml"
-    p = tmp_path / (filename or f"{name}.toml")
-    p.write_text(text.replace(old, new, 1))
-    return p
 
 
 RIGID_DESIRED = "desired = { cMo = { t = [0.0, 0.0, 1.0], thetau_deg = [0.0, 0.0, 0.0] } }"

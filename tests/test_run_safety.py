@@ -14,11 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import read_line
+from helpers import edited, read_line
 from record_support import iterations, kill_recording_process
 from vservo_sim.app import cli
 from vservo_sim.app.commands import run as commands
-from vservo_sim.scenario.scenario import SCENARIO_DIR
 
 ENV = {**os.environ, "CI": "true", "MUJOCO_GL": "egl", "PYTHONWARNINGS": "ignore"}
 RERUN = Path(sys.executable).with_name("rerun")
@@ -29,14 +28,6 @@ def vservo(*args: str, cwd: Path | None = None, **kw) -> subprocess.CompletedPro
         [sys.executable, "-m", "vservo_sim.app.cli", *args], capture_output=True, text=True, env=ENV, cwd=cwd,
         timeout=300, **kw,
     )
-
-
-def edited(tmp_path: Path, name: str, old: str, new: str, filename: str | None = None) -> Path:
-    text = (SCENARIO_DIR / f"{name}.toml").read_text()
-    assert old in text, f"{old!r} is not in {name}.toml"
-    p = tmp_path / (filename or f"{name}.toml")
-    p.write_text(text.replace(old, new, 1))
-    return p
 
 
 def strict(path: Path) -> dict:
