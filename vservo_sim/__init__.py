@@ -9,11 +9,19 @@ their tools: :mod:`vservo_sim.sim` and :mod:`vservo_sim.robots` (MuJoCo and Pino
 application: :mod:`vservo_sim.app` (the command line).
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("vservo-sim")
-except PackageNotFoundError:  # a source tree that was not installed
-    __version__ = "0.0.0+unknown"
-
 __all__ = ["__version__"]
+
+
+def __getattr__(name: str):
+    """``__version__``, read from the installed metadata on first use: importing the package stays cheap, so the
+    command's start-up (whose signals ``vservo_sim.app.cli.main`` holds) begins as early as it can."""
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("vservo-sim")
+        except PackageNotFoundError:  # a source tree that was not installed
+            value = "0.0.0+unknown"
+        globals()["__version__"] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
