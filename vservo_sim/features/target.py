@@ -13,6 +13,7 @@ import importlib
 import inspect
 import pkgutil
 import typing
+from abc import abstractmethod
 from functools import cache
 from typing import TYPE_CHECKING, ClassVar
 
@@ -39,13 +40,14 @@ class TargetModel(_Target):
     #: reduced sphere), and every component of what it builds is kept.
     presets: ClassVar[dict[str, tuple[str, ...]]] = {}
 
+    @abstractmethod
     def build(self) -> list[Feature]:
-        """The features of this table, before the selection (``points`` gives one Point per entry).
+        """The features of this table, before the selection (``points`` gives one Point per entry); every type's
+        model defines it (:func:`target_models` refuses one that does not).
 
         Raises:
             ValueError: the table describes no valid primitive (the message says why).
         """
-        raise NotImplementedError
 
     @classmethod
     def type_name(cls) -> str:
