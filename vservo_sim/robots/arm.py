@@ -20,6 +20,7 @@ import pinocchio as pin
 
 from ..control.limits import scale_to_limits
 from ..geometry import as_matrix, as_se3
+from ..resources import MODELS_DIR
 from ._dls import ResolvedRate, RobotCommand, limit_reached
 from ._mjcf import custom_numeric
 
@@ -28,7 +29,7 @@ __all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOM
 log = logging.getLogger(__name__)
 
 #: The generated UR5 model (models/make_ur5.py).
-UR5_MJCF = Path(__file__).resolve().parents[2] / "models" / "ur5" / "ur5.xml"
+UR5_MJCF = MODELS_DIR / "ur5" / "ur5.xml"
 #: A UR5 configuration with the camera looking straight down, elbow up, away from singularities.
 UR5_HOME = np.array([0.0, -1.9, 1.9, -1.57079632679, -1.57079632679, 0.0])
 

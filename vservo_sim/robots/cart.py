@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..control.limits import scale_to_limits
+from ..resources import MODELS_DIR
 from ._dls import ResolvedRate, RobotCommand, limit_reached
 from ._mjcf import custom_numeric
 
@@ -42,7 +43,7 @@ __all__ = [
 ]
 
 #: The generated cart model (models/make_cart.py).
-CART_MJCF = Path(__file__).resolve().parents[2] / "models" / "cart" / "cart.xml"
+CART_MJCF = MODELS_DIR / "cart" / "cart.xml"
 #: Joint names, in ``q`` order.
 JOINTS = ("base_x", "base_y", "base_yaw", "q1", "q2", "q3")
 #: Names of the controllable velocities, in ``u`` order.

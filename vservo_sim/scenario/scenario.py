@@ -26,6 +26,7 @@ from ..errors import InputError
 from ..features import Feature, FeatureSet, SelectedFeature
 from ..features.target import TargetModel
 from ..geometry import DOF_NAMES, pose
+from ..resources import SCENARIO_DIR
 from ..values import Section
 from .schema import (
     ROBOT_TABLE,
@@ -54,8 +55,6 @@ __all__ = [
     "list_scenarios",
 ]
 
-#: Where the shipped scenarios live (``scenarios/`` at the repository root).
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 #: The largest scenario file read (a TOML file of a few kB; anything this large is not a scenario).
 MAX_FILE_BYTES = 1 << 20
 #: The deepest nesting of tables and arrays read (a scenario nests five or six levels).

@@ -22,12 +22,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import inverse
+from ..resources import SCENES_DIR
 from .camera import OffscreenCamera
 
 __all__ = ["SceneError", "EyeInHandScene", "SCENES_DIR", "scene_path", "scene_from"]
-
-#: Where the scene files live.
-SCENES_DIR = Path(__file__).resolve().parents[2] / "models" / "scenes"
 
 
 class SceneError(InputError):
