@@ -32,7 +32,21 @@ def one_line(text: str, limit: int = MAX_MESSAGE) -> str:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, with its errors on one line (``vservo-sim run: error: ...; see vservo-sim run --help``), exit 2."""
+    """argparse, with its errors on one line (``vservo-sim run: error: ...; see vservo-sim run --help``), exit 2.
+
+    A subcommand's parser (``command``) has its purpose as description and :func:`vservo_sim.app.helptext.epilog`
+    (examples, exit statuses, docs page) after its arguments, made when the help is shown."""
+
+    def __init__(self, *args, command: str | None = None, **kwargs) -> None:
+        super().__init__(*args, formatter_class=argparse.RawDescriptionHelpFormatter, **kwargs)
+        self._command = command
+
+    def format_help(self) -> str:
+        if self._command is not None and self.epilog is None:
+            from .helptext import epilog
+
+            self.epilog = epilog(self._command)
+        return super().format_help()
 
     def error(self, message: str):  # type: ignore[override]
         sys.stderr.write(f"{one_line(f'{self.prog}: error: {message}; see {self.prog} --help')}\n")
@@ -40,49 +54,62 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .helptext import MAIN_EPILOG
+
     p = _Parser(
         prog="vservo-sim",
         description="Visual servoing after Chaumette, Rives and Espiau (1993).",
+        epilog=MAIN_EPILOG,
     )
     from .. import __version__
 
     p.add_argument("--version", action="version", version=f"vservo-sim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    r = sub.add_parser("run", help="run a scenario (a name from scenarios/ or a path)")
-    r.add_argument("scenario")
+    r = sub.add_parser("run", **_about("run"))
+    r.add_argument("scenario", help="a shipped scenario's name (vservo-sim list) or the path of a scenario file")
     r.add_argument("--ideal", action="store_true", help="free-flying camera with exact features (ground truth)")
-    r.add_argument("--out", metavar="DIR", help="write summary.json and trace.csv here")
+    r.add_argument("--out", metavar="DIR", help="write summary.json and trace.csv here (default: not written)")
     r.add_argument("--overwrite", action="store_true", help="replace an earlier run's outputs in --out")
-    r.add_argument("--rrd", metavar="FILE", help="record the run to this Rerun file (.rrd)")
-    r.add_argument("--report", metavar="DIR", help="write figure.png (the paper's Fig. 6) and summary.json here")
-    r.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
+    r.add_argument("--rrd", metavar="FILE", help="record the run to this Rerun file (.rrd) (default: no recording)")
+    r.add_argument("--report", metavar="DIR", help="write figure.png (the paper's Fig. 6) and summary.json here "
+                   "(default: no figure)")
+    r.add_argument("--max-iter", type=int, metavar="N",
+                   help="override task.stop.max_iterations (default: the scenario's)")
     r.add_argument(
         "--view-every", type=int, metavar="K",
         help="record the image and the drawn features at one period in K (default 8; the series at every period)",
     )  # fmt: skip
     r.add_argument("--quiet", action="store_true", help="no progress display, no summary table")
 
-    sub.add_parser("list", help="list the shipped scenarios")
+    sub.add_parser("list", **_about("list"))
 
-    s = sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
+    s = sub.add_parser("schema", **_about("schema"))
     s.add_argument("--markdown", action="store_true", help="print the key reference table of docs/scenarios.md")
     s.add_argument("--update-docs", metavar="FILE", help="rewrite that table in FILE, between its schema markers")
 
-    k = sub.add_parser("linkage", help="virtual-linkage report of a scenario's features or a canonical example")
+    k = sub.add_parser("linkage", **_about("linkage"))
     k.add_argument("what", nargs="?", help="a scenario name or path, or a canonical example (see --examples)")
     k.add_argument("--json", action="store_true", help="print the report as JSON")
     k.add_argument("--examples", action="store_true", help="list the canonical examples and exit")
 
-    y = sub.add_parser("replay", help="summarise (or open in the viewer) a recording")
+    y = sub.add_parser("replay", **_about("replay"))
     y.add_argument("rrd", help="a .rrd file written by `run --rrd`")
     y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
     y.add_argument("--report", metavar="DIR", help="write summary.json and figure.png (the paper's Fig. 6) here")
 
     from .commands.sweep import add_arguments
 
-    add_arguments(sub.add_parser("sweep", help="convergence-domain sweep: many batched ideal runs of a scenario"))
+    add_arguments(sub.add_parser("sweep", **_about("sweep")))
     return p
+
+
+def _about(command: str) -> dict:
+    """A subcommand parser's keywords: its purpose (the line in ``vservo-sim --help`` and its description)."""
+    from .helptext import COMMANDS
+
+    purpose = COMMANDS[command].purpose
+    return {"help": purpose, "description": purpose[0].upper() + purpose[1:] + ".", "command": command}
 
 
 #: The signals that end a command with the interrupted status (128 + the signal's number).

@@ -43,7 +43,7 @@ class Param:
     ``key`` is the scenario key it sets (a single run, the validation) and ``batch`` the keyword of
     :func:`vservo_sim.sim.batch.run_batch`; a start-pose parameter has neither (it is a keyword of
     :func:`start_pose`); its values must lie in ``bounds`` (a scenario key's are the schema's). ``positive``:
-    values must be > 0.
+    values must be > 0. ``unit`` and ``meaning`` are what ``sweep --help`` says of it.
     """
 
     name: str
@@ -52,22 +52,35 @@ class Param:
     batch: str | None = None
     positive: bool = False
     bounds: tuple[float, float] | None = None
+    unit: str = ""
+    meaning: str = ""
+
+    def describe(self) -> str:
+        """``name (unit): meaning`` (what ``sweep --help`` lists)."""
+        unit = f" ({self.unit})" if self.unit else ""
+        sets = f"; sets {self.key}" if self.key else ""
+        return f"{self.name}{unit}: {self.meaning}{sets}"
 
 
 #: Every sweep parameter, in the order of the table's columns. Adding one is one entry here.
 PARAMS: dict[str, Param] = {
     p.name: p
     for p in (
-        Param("azimuth_deg", bounds=(-360.0, 360.0)),
-        Param("elevation_deg", bounds=(-360.0, 360.0)),
-        Param("distance", positive=True, bounds=(0.0, 100.0)),
-        Param("roll_deg", bounds=(-360.0, 360.0)),
-        Param("tx", bounds=(-100.0, 100.0)),
-        Param("ty", bounds=(-100.0, 100.0)),
-        Param("lambda", key="task.lambda", batch="lam"),
-        Param("noise_px", key="perturbations.noise_px", batch="noise_px"),
-        Param("seed", "int", key="seed", batch="seed"),
-        Param("interaction", "choice", key="task.interaction", batch="interaction"),
+        Param("azimuth_deg", bounds=(-360.0, 360.0), unit="deg",
+              meaning="start turned about the object origin, about the desired camera's y axis"),
+        Param("elevation_deg", bounds=(-360.0, 360.0), unit="deg",
+              meaning="start turned about the object origin, about the desired camera's x axis"),
+        Param("distance", positive=True, bounds=(0.0, 100.0), unit="m",
+              meaning="start's distance from the object origin (default: the desired pose's)"),
+        Param("roll_deg", bounds=(-360.0, 360.0), unit="deg", meaning="start rotated about its own optical axis"),
+        Param("tx", bounds=(-100.0, 100.0), unit="m", meaning="start moved along its own x axis"),
+        Param("ty", bounds=(-100.0, 100.0), unit="m", meaning="start moved along its own y axis"),
+        Param("lambda", key="task.lambda", batch="lam", unit="1/s", meaning="the gain (Eq. 44)"),
+        Param("noise_px", key="perturbations.noise_px", batch="noise_px", unit="px",
+              meaning="Gaussian noise on the features, sigma"),
+        Param("seed", "int", key="seed", batch="seed", meaning="the noise seed (an integer)"),
+        Param("interaction", "choice", key="task.interaction", batch="interaction",
+              meaning="the L of the control law: desired, current or mean"),
     )
 }
 POSE_PARAMS = tuple(n for n, p in PARAMS.items() if p.key is None)

@@ -17,23 +17,35 @@ __all__ = ["add_arguments", "cmd_sweep"]
 
 def add_arguments(p) -> None:
     """The sweep subcommand's arguments (called by vservo_sim.app.cli)."""
-    p.add_argument("scenario")
-    p.add_argument("--grid", action="append", default=[], metavar="NAME=SPEC", help="a:b:n or v1,v2,... (product)")
-    p.add_argument("--samples", action="append", default=[], metavar="NAME=SPEC", help="a:b or v1,v2,... (random)")
-    p.add_argument("--count", type=int, default=1000, help="number of samples for --samples (default 1000)")
-    p.add_argument("--sample-seed", type=int, default=0)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="scenario override (dotted key)")
-    p.add_argument("--max-iter", type=int, metavar="N", help="override task.stop.max_iterations")
-    p.add_argument("--backend", choices=("local", "ray"), default="local")
-    p.add_argument("--address", help="Ray cluster address (default: a local Ray instance)")
+    p.add_argument("scenario", help="a shipped scenario's name (vservo-sim list) or the path of a scenario file")
+    p.add_argument("--grid", action="append", default=[], metavar="NAME=SPEC",
+                   help="NAME=a:b:n (n values from a to b) or NAME=v1,v2,...; repeated, the runs are the product")
+    p.add_argument("--samples", action="append", default=[], metavar="NAME=SPEC",
+                   help="NAME=a:b (uniform in [a, b]) or NAME=v1,v2,... (uniform among them), drawn --count "
+                   "times, crossed with the grid")
+    p.add_argument("--count", type=int, default=1000, metavar="N",
+                   help="the number of draws of --samples (default %(default)s)")
+    p.add_argument("--sample-seed", type=int, default=0, metavar="S",
+                   help="the seed of the --samples draws (default %(default)s)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=JSON",
+                   help="set a scenario key for every run (dotted: task.interaction=current; repeatable)")
+    p.add_argument("--max-iter", type=int, metavar="N",
+                   help="override task.stop.max_iterations (default: the scenario's)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="where the chunks run: local, a process pool, or ray, Ray tasks (pip install "
+                   "'vservo-sim[ray]') (default %(default)s)")
+    p.add_argument("--address", metavar="ADDR",
+                   help="the Ray cluster's address (default: a local Ray instance of --workers CPUs)")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                   help="seconds to wait for the Ray cluster at --address (default 10)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="processes (local) or CPUs (local Ray); default and at most: the CPUs this process may use")
-    p.add_argument("--chunk", type=int, default=500, help="runs per batched chunk (default 500)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default out/sweep-SCENARIO)")
-    p.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
-    p.add_argument("--rendered", action="store_true", help="each run alone on the scenario's robot (rendered)")
+                   help="seconds to wait for the Ray cluster at --address (default %(default)s)")
+    p.add_argument("--workers", type=int, default=None, metavar="K",
+                   help="processes (local) or CPUs (local Ray) (default, and at most: the CPUs this process may use)")
+    p.add_argument("--chunk", type=int, default=500, metavar="RUNS",
+                   help="runs per batched chunk (default %(default)s)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/sweep-SCENARIO)")
+    p.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out (its missing chunks)")
+    p.add_argument("--rendered", action="store_true",
+                   help="each run alone on the scenario's robot, rendered (default: batched on the ideal camera)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
