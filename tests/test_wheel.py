@@ -103,8 +103,10 @@ def test_installed_from_the_wheel_the_command_lists_and_runs_from_an_empty_folde
     ideal = json.loads((here / "ideal" / "summary.json").read_text())
     assert ideal["status"] == "converged" and Path(ideal["path"]).is_relative_to(venv)
 
-    _run(cmd, "run", "cylinder", "--max-iter", "5", "--quiet", "--out", "rendered", cwd=here, env=env)
+    _run(cmd, "run", "cylinder", "--max-iter", "5", "--quiet", "--out", "rendered", "--rrd", "rendered/c.rrd",
+         cwd=here, env=env)  # the recording too: its writer is a child process that imports the package
     rendered = json.loads((here / "rendered" / "summary.json").read_text())
     assert (rendered["robot"], rendered["iterations"], rendered["plant"]["scene"]) == ("ur5", 5, "ur5_cylinder")
     assert rendered["plant"]["extraction_error"]["frames"] == 6  # features from 6 rendered images
+    assert "complete: yes" in _run(cmd, "replay", "rendered/c.rrd", cwd=here, env=env).stdout
     assert sorted(p.name for p in here.iterdir()) == ["ideal", "rendered"]
