@@ -83,6 +83,7 @@ def test_the_wheel_holds_every_package_and_the_shipped_data(wheel):
             if p.suffix in (".toml", ".xml", ".stl") and "__pycache__" not in p.parts]
     assert {"scenarios/cylinder.toml", "models/scenes/ur5_cylinder.xml"} <= {str(p.relative_to(ROOT)) for p in data}
     assert [p for p in data if f"vservo_sim/_data/{p.relative_to(ROOT)}" not in names] == []
+    assert [n for n in names if n.startswith("vservo_sim/_data/") and n.endswith(".py")] == []  # data only
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
 
 

@@ -1,5 +1,5 @@
 """Where the shipped data lives: the scenarios and the MuJoCo models (robots, scenes, meshes). The one home of
-every data lookup: nothing else finds a file from ``__file__`` or the current folder.
+every data lookup: nothing else finds data from ``__file__`` or the current folder.
 
 Both are found through :mod:`importlib.resources` from the package. In an installed wheel they are package
 data, ``vservo_sim/_data/scenarios`` and ``vservo_sim/_data/models`` (pyproject.toml maps the repository's
