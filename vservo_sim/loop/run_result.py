@@ -34,23 +34,65 @@ STATUSES = (
 
 @dataclass
 class RunResult:
-    """What a run produced: the per-period trace (arrays) and the summary (JSON-ready)."""
+    """What a run produced: the per-period trace (arrays, one row per period, :mod:`vservo_sim.loop.trace`) and
+    the summary (JSON-ready).
+
+    The columns of ``s``, ``s_d`` and ``e`` are the feature components named in ``labels`` (``cylinder0.rho1``,
+    ...: :attr:`vservo_sim.features.FeatureSet.labels`); :meth:`named` gives them by name. A row holds NaN where
+    no observation was made (a joint-space move, the state after a lost feature) or where its phase does not use
+    a feature. ``T_S`` is zero on the final row (the state the run ended in: no twist was sent from it).
+    """
 
     summary: dict[str, Any]
+    #: the feature components, one per column of ``s``, ``s_d`` and ``e``
     labels: list[str]
+    #: (n,) the row's iteration
     iters: np.ndarray
+    #: (n,) time (s) of the row's observation
     t: np.ndarray
-    error: np.ndarray  #: (n, k) s - s_d, angles wrapped
+    #: (n, k) ``e = s - s_d``, angles wrapped to (-pi, pi]
+    error: np.ndarray
+    #: (n,) ``||s - s_d||``
     error_norm: np.ndarray
-    T_S: np.ndarray  #: (n, 6) the twist sent
-    cMo: np.ndarray  #: (n, 4, 4) before the twist
-    limited: np.ndarray  #: (n,) bool, a velocity limit scaled this twist
-    phase: np.ndarray | None = None  #: (n,) index of each row's phase (phased runs only)
+    #: (n, 6) the twist sent ``(v, omega)``, camera frame
+    T_S: np.ndarray
+    #: (n, 4, 4) the true pose of the target in the camera frame, before the twist (ground truth)
+    cMo: np.ndarray
+    #: (n,) whether a velocity limit scaled this twist
+    limited: np.ndarray
+    #: (n,) index of each row's phase (phased runs only)
+    phase: np.ndarray | None = None
     phase_names: list[str] | None = None
+    #: (n, k) the features ``s`` the controller measured (from the image on a rendered plant)
+    s: np.ndarray | None = None
+    #: (n, k) the desired features ``s_d`` the row's error was taken against
+    s_d: np.ndarray | None = None
+    #: (n, nq) a robot's joint values at the end of the row's period (``StepInfo.q``); None on the ideal camera
+    q: np.ndarray | None = None
+    #: (n, nqdot) the joint velocities the row's twist commanded (``StepInfo.qdot``: the UR5's six joints;
+    #: the cart's ``(v, omega, q1dot, q2dot, q3dot)``); None on the ideal camera
+    qdot: np.ndarray | None = None
 
     @property
     def status(self) -> str:
+        """How the run ended (one of :data:`STATUSES`)."""
         return self.summary["status"]
+
+    @property
+    def e(self) -> np.ndarray:
+        """(n, k) ``s - s_d`` (the same array as :attr:`error`)."""
+        return self.error
+
+    def named(self, array: str = "e") -> dict[str, np.ndarray]:
+        """The columns of ``"s"``, ``"s_d"`` or ``"e"`` by feature component: ``{"cylinder0.rho1": (n,), ...}``.
+
+        Raises:
+            ValueError: another name.
+        """
+        if array not in ("s", "s_d", "e"):
+            raise ValueError(f"named: expected 's', 's_d' or 'e', got {array!r}")
+        values = getattr(self, array)
+        return {label: values[:, j] for j, label in enumerate(self.labels)}
 
     def cMo_tu(self) -> np.ndarray:
         """(n, 6): translation and theta-u (radians) of each recorded cMo."""

@@ -179,7 +179,7 @@ class _Loop:
                 break
             self.terms_source = p.obs.terms_source
             norms.append(p.en)
-            trace.observed(step.index, p.cMo, sl, p.e, p.en)
+            trace.observed(step.index, p.cMo, sl, p.e, p.en, p.obs.s, vt.s_d)
             if p.converged and self.converged_at is None:
                 self.converged_at = row
             if p.T is None:  # an end on this observation
@@ -187,7 +187,7 @@ class _Loop:
                              message=p.message)
                 self.final = p
                 break
-            trace.sent(p.T, p.limited)
+            trace.sent(p.T, p.limited, p.info)
             self.sent += 1
             k += 1
             self.plant_limited += bool(p.info.limited)
@@ -237,7 +237,7 @@ class _Loop:
                                  message=f"the arm is {left:.4f} rad from its target after {spec.max_duration:g} s")
                 break
             row = trace.observed(step.index, p.cMo)
-            trace.sent(p.T, p.limited)
+            trace.sent(p.T, p.limited, p.info)
             self.sent += 1
             k += 1
             self.plant_limited += p.limited
@@ -343,6 +343,8 @@ class _Loop:
             trace.TS[:n], trace.CM[:n], trace.LIM[:n],
             phase=trace.PH[:n] if self.phased else None,
             phase_names=[s.name for s in self.steps] if self.phased else None,
+            s=trace.S[:n], s_d=trace.SD[:n],
+            q=None if trace.Q is None else trace.Q[:n], qdot=None if trace.QD is None else trace.QD[:n],
         )  # fmt: skip
         if bug is not None:
             bug.partial_result = result  # type: ignore[attr-defined]

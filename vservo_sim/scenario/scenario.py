@@ -1,20 +1,26 @@
 """Scenario files: a TOML description of a vision-based task, validated on load (docs/scenarios.md).
 
-``load_scenario(name_or_path)`` reads ``scenarios/<name>.toml`` (or a path), validates it against the schema
+``load_scenario(name_or_path)`` reads ``scenarios/<name>.toml`` (or a path), :func:`scenario_from_dict` takes the
+same tables as a Python dict; either validates it against the schema
 (:mod:`vservo_sim.scenario.schema`: every key declared once, unknown keys refused) and builds the primitives, the
 feature set with its desired value ``s_d`` and ``L`` at ``s_d``, and the start and desired poses. Any problem
 raises :class:`ScenarioError`, whose message names the file and the key, e.g.
 ``cylinder.toml: task.lamda: unknown key (did you mean task.lambda?)``.
+
+Changes are dotted keys (``{"task.lambda": 0.5}``, or the ``KEY=JSON`` strings of ``vservo-sim sweep --set``,
+:func:`parse_overrides`), applied to the parsed tables before validation (:func:`apply_overrides`), in
+:func:`load_scenario`, :func:`scenario_from_dict` and :meth:`Scenario.replace` alike.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 import os
 import stat
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,6 +56,10 @@ __all__ = [
     "SCENARIO_DIR",
     "DOF_NAMES",
     "load_scenario",
+    "scenario_from_dict",
+    "build_scenario",
+    "parse_overrides",
+    "apply_overrides",
     "scenario_path",
     "list_scenarios",
 ]
@@ -115,7 +125,8 @@ class Scenario:
     ``s_d`` / ``L_d``.
 
     A value: frozen (a field assigned raises ``dataclasses.FrozenInstanceError``), and a run does not write to it;
-    :meth:`replace` makes a changed copy.
+    :meth:`replace` makes a changed copy. ``raw`` keeps the tables it was built from (the file's, with any
+    overrides), so that a copy with other keys is validated and built again as a file would be.
     """
 
     name: str
@@ -127,10 +138,29 @@ class Scenario:
     desired_cMo: np.ndarray | None
     L_d: np.ndarray | None = field(repr=False)
     phases: list[VisualPhaseSpec | JointsPhaseSpec] | None = None
+    raw: dict[str, Any] | None = field(default=None, repr=False, compare=False)
 
-    def replace(self, **changes: Any) -> Scenario:
-        """A copy of this scenario with ``changes`` (field name -> value); this one is left as it was."""
-        return dataclasses.replace(self, **changes)
+    def replace(self, overrides: Mapping[str, Any] | Iterable[str] | None = None, /, **changes: Any) -> Scenario:
+        """A copy of this scenario; this one is left as it was.
+
+        Args:
+            overrides: dotted scenario keys and their values, ``{"task.lambda": 0.5, "target_motion": None}``
+                (None removes a key), or ``vservo-sim sweep --set`` strings ``["task.lambda=0.5"]``: the copy is
+                validated and built again from :attr:`raw` with them (:func:`apply_overrides`).
+            changes: fields of the built scenario (``start_cMo=...``, a 4 x 4 pose), set on the copy after the
+                overrides, without validation.
+
+        Raises:
+            ScenarioError: an override the schema refuses (the message names the key), or overrides for a
+                scenario built without its tables (``raw`` None).
+        """
+        sc = self
+        if overrides:
+            if self.raw is None:
+                raise ScenarioError(f"{_display(self.path)}: built without its tables: no dotted overrides")
+            sc = build_scenario(apply_overrides(self.raw, overrides), self.path)
+            sc = dataclasses.replace(sc, name=self.name)
+        return dataclasses.replace(sc, **changes) if changes else sc
 
     @property
     def plant_features(self) -> FeatureSet:
@@ -272,6 +302,56 @@ def list_scenarios() -> list[tuple[str, str]]:
     return out
 
 
+def parse_overrides(items: Iterable[str], what: str = "--set") -> dict[str, Any]:
+    """``KEY=JSON`` strings (``vservo-sim sweep --set``) as dotted overrides: ``"task.lambda=0.5"`` gives
+    ``{"task.lambda": 0.5}``; a value that is not JSON is a string (``task.interaction=mean``).
+
+    Raises:
+        InputError: an item without ``=``, or with an empty key (the message names ``what`` and the item).
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, val = str(item).partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"{what}: expected KEY=JSON, got {item!r}")
+        try:
+            out[key.strip()] = json.loads(val)
+        except json.JSONDecodeError:
+            out[key.strip()] = val
+    return out
+
+
+def _plain(value: Any) -> Any:
+    """A numpy array or scalar as the list or number a TOML file would give (the schema reads those)."""
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def apply_overrides(raw: Mapping[str, Any], overrides: Mapping[str, Any] | Iterable[str] | None) -> dict[str, Any]:
+    """A deep copy of the scenario tables ``raw`` with ``overrides`` set: dotted keys to values (None removes the
+    key; numpy values become lists), or ``KEY=JSON`` strings (:func:`parse_overrides`).
+
+    Raises:
+        ScenarioError: an override through a key that is not a table.
+        InputError: a ``KEY=JSON`` string without ``=``.
+    """
+    out = copy.deepcopy(dict(raw))
+    if overrides is None:
+        return out
+    if not isinstance(overrides, Mapping):
+        if isinstance(overrides, str):
+            overrides = [overrides]
+        overrides = parse_overrides(overrides, "overrides")
+    for k, v in overrides.items():
+        _set_dotted(out, str(k), _plain(v))
+    return out
+
+
 def _set_dotted(d: dict, key: str, value: Any) -> None:
     """Set ``d["a"]["b"] = value`` for ``key = "a.b"``; ``value = None`` removes the key."""
     parts = key.split(".")
@@ -388,14 +468,37 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
         if Path(str(name_or_path)).exists() and path.parent == SCENARIO_DIR:
             shadow = f"; ./{name_or_path} is not a scenario file"
         raise ScenarioError(f"{where}: no such scenario file (shipped: {names}){shadow}")
-    raw = copy.deepcopy(read_toml(path, where))
-    for k, v in (overrides or {}).items():
-        _set_dotted(raw, k, v)
-    return build_scenario(raw, path, where)
+    return build_scenario(apply_overrides(read_toml(path, where), overrides), path, where)
+
+
+def scenario_from_dict(
+    data: Mapping[str, Any],
+    name: str = "scenario",
+    *,
+    overrides: Mapping[str, Any] | Iterable[str] | None = None,
+    base: str | Path | None = None,
+) -> Scenario:
+    """Validate and build a scenario from its tables as a dict (what ``tomllib`` gives for a scenario file).
+
+    Args:
+        data: the tables, e.g. ``{"targets": [...], "start": {...}, "task": {...}}`` (docs/scenarios.md).
+        name: the scenario's name (``Scenario.name``, and the prefix of every error message: ``<name>: ...``).
+        overrides: dotted keys set first, as :func:`load_scenario`'s.
+        base: the folder that relative paths in the tables (a scene file) are read from; default the current one.
+
+    Raises:
+        ScenarioError: ``data`` is not a dict, or the schema refuses it (the message names the key).
+    """
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"<{name}>: expected the scenario's tables as a dict, got {type(data).__name__}")
+    path = Path(base if base is not None else ".") / f"<{name}>"
+    sc = build_scenario(apply_overrides(data, overrides), path, f"<{name}>")
+    return dataclasses.replace(sc, name=name) if sc.name != name else sc
 
 
 def build_scenario(raw: dict[str, Any], path: Path, where: str | None = None) -> Scenario:
-    """Validate parsed TOML against the schema and build the scenario (see :func:`load_scenario`)."""
+    """Validate parsed TOML against the schema and build the scenario (see :func:`load_scenario`); ``path``
+    names it (its stem) and is where relative paths are read from (:func:`scenario_from_dict` needs none)."""
     where = where or _display(path)
     try:
         spec = ScenarioFile.model_validate(raw)
@@ -403,13 +506,13 @@ def build_scenario(raw: dict[str, Any], path: Path, where: str | None = None) ->
         raise ScenarioError(f"{where}: {error_text(exc, raw)}") from None
     start_cMo = _pose(spec.start.cMo)
     if spec.phases is not None:
-        return _build_phases(spec, path, where, start_cMo)
+        return dataclasses.replace(_build_phases(spec, path, where, start_cMo), raw=copy.deepcopy(raw))
     targets: list[Feature] = []
     for i, entry in enumerate(spec.targets):
         targets += _features_of(entry, f"targets[{i}]", where)
     features = FeatureSet(targets)
     desired_cMo, L_d = _desired(features, spec.task.desired, start_cMo, "task.desired", where)
-    return Scenario(path.stem, path, spec, targets, features, start_cMo, desired_cMo, L_d)
+    return Scenario(path.stem, path, spec, targets, features, start_cMo, desired_cMo, L_d, raw=copy.deepcopy(raw))
 
 
 def _sound_terms(features: FeatureSet, cMo: np.ndarray, terms) -> bool:

@@ -58,8 +58,13 @@ def phase_secondary(ph: VisualPhaseSpec, L_d: np.ndarray, cdMo: np.ndarray) -> S
     return _secondary(ph.spec.secondary, L_d, ph.allowed, cdMo, f"phase {ph.name}: secondary")
 
 
-def make_task(sc: Scenario) -> TaskFunction:
-    """The task function of a scenario (Eqs. 42-47), with its secondary task, limits and estimator."""
+def make_task(sc: Scenario, secondary: SecondaryTask | None = None) -> TaskFunction:
+    """The task function of a scenario (Eqs. 42-47), with its secondary task, limits and estimator.
+
+    Args:
+        secondary: a secondary task of one's own (e.g. a :class:`~vservo_sim.control.task.GeneralCost` of two
+            Python functions) instead of the scenario's ``task.secondary``; it is bound to the projector at s_d.
+    """
     limits = None if sc.limits is None else VelocityLimits(sc.limits.max, sc.limits.mode)
     estimator = None
     if sc.feedforward is not None:
@@ -70,7 +75,7 @@ def make_task(sc: Scenario) -> TaskFunction:
         sc.lam,
         sc.dt,
         mode=sc.interaction,
-        secondary=make_secondary(sc),
+        secondary=make_secondary(sc) if secondary is None else secondary,
         limits=limits,
         estimator=estimator,
         allowed=sc.allowed,

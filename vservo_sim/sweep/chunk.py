@@ -16,7 +16,7 @@ from ..scenario.task import make_task
 from ..sim.batch import run_batch
 from .spec import PARAMS, POSE_PARAMS, SweepError, start_pose
 
-__all__ = ["run_chunk", "run_rendered", "COLUMNS"]
+__all__ = ["run_chunk", "chunk_columns", "batch_columns", "run_rendered", "COLUMNS"]
 
 #: Result columns, after the parameter columns.
 COLUMNS = (
@@ -40,23 +40,34 @@ def run_chunk(
     Returns the columns ``run``, each parameter, then :data:`COLUMNS` (``failure`` is the message of a run that
     did not converge, empty otherwise).
     """
-    sc = load_scenario(scenario, overrides)
+    return chunk_columns(load_scenario(scenario, overrides), run_ids, params, max_iterations)
+
+
+def chunk_columns(sc, run_ids: list[int], params: dict[str, list], max_iterations: int | None) -> dict[str, list]:
+    """:func:`run_chunk` on a scenario already built (a :class:`~vservo_sim.scenario.scenario.Scenario`)."""
     n = len(run_ids)
     starts = None if not any(p in params for p in POSE_PARAMS) else np.stack([_start(sc, params, i) for i in range(n)])
     per_run = {PARAMS[k].batch: v for k, v in params.items() if PARAMS[k].batch is not None}
     b = run_batch(sc, start_cMo=starts, task=make_task(sc), max_iterations=max_iterations, **per_run)
     out: dict[str, list] = {"run": list(run_ids)}
     out.update({k: list(v) for k, v in params.items()})
-    out["status"] = list(b.status)
-    out["iterations"] = b.iterations.tolist()
-    out["converged_at"] = b.converged_at.tolist()
-    out["final_error_norm"] = b.final_error_norm.tolist()
-    out["cond_min"] = b.cond_min.tolist()
-    out["cond_max"] = b.cond_max.tolist()
-    out["max_distance"] = b.max_distance.tolist()
-    out["limit_hits"] = b.limit_hits.tolist()
-    out["failure"] = [m if st != "converged" else "" for st, m in zip(b.status, b.message)]
+    out.update(batch_columns(b))
     return out
+
+
+def batch_columns(b) -> dict[str, list]:
+    """:data:`COLUMNS` of a :class:`~vservo_sim.sim.batch.BatchResult`, one entry per run."""
+    return {
+        "status": list(b.status),
+        "iterations": b.iterations.tolist(),
+        "converged_at": b.converged_at.tolist(),
+        "final_error_norm": b.final_error_norm.tolist(),
+        "cond_min": b.cond_min.tolist(),
+        "cond_max": b.cond_max.tolist(),
+        "max_distance": b.max_distance.tolist(),
+        "limit_hits": b.limit_hits.tolist(),
+        "failure": [m if st != "converged" else "" for st, m in zip(b.status, b.message)],
+    }
 
 
 def run_rendered(

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["sweep"]
+__all__ = ["sweep", "validate_runs"]
 
 _MAX_SETTINGS_BYTES = 1 << 20  # a sweep.json is a few hundred bytes
 
@@ -28,21 +28,33 @@ _MAX_SETTINGS_BYTES = 1 << 20  # a sweep.json is a few hundred bytes
 def _validate(scenario: str, overrides: dict[str, Any], checks: dict[str, list], max_iterations: int | None):
     """The scenario with ``overrides``, loaded (and so validated); then with ``--max-iter`` and with each value
     in ``checks`` of a parameter that sets a scenario key, each through the scenario's own loader."""
-    from ..errors import InputError
     from ..scenario.scenario import load_scenario
+
+    return validate_runs(lambda change: load_scenario(scenario, {**overrides, **change}), checks, max_iterations)
+
+
+def validate_runs(load: Callable[[dict[str, Any]], Any], checks: dict[str, list], max_iterations: int | None,
+                  max_iter_name: str = "--max-iter"):
+    """``load({})`` (the scenario, validated), then ``load(change)`` with ``task.stop.max_iterations`` and with
+    each value in ``checks`` of a parameter that sets a scenario key; returns ``load({})``.
+
+    Raises:
+        SweepError: a value the scenario refuses (the message names the parameter, the value and the key).
+    """
+    from ..errors import InputError
     from .spec import PARAMS, SweepError
 
-    sc = load_scenario(scenario, overrides)  # names the scenario's (or an override's) problem
+    sc = load({})  # names the scenario's (or an override's) problem
     trials: list[tuple[str, dict[str, Any]]] = []
     if max_iterations is not None:
-        trials.append((f"--max-iter {max_iterations}", {"task.stop.max_iterations": max_iterations}))
+        trials.append((f"{max_iter_name} {max_iterations}", {"task.stop.max_iterations": max_iterations}))
     for name, values in checks.items():
         key = PARAMS[name].key
         if key is not None:
             trials += [(f"{name}={v}", {key: v}) for v in values]
     for what, change in trials:
         try:
-            load_scenario(scenario, {**overrides, **change})
+            load(change)
         except InputError as exc:
             raise SweepError(f"{what}: {exc}") from None
     return sc

@@ -5,12 +5,8 @@ does the sweep), with a progress display.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
-from typing import Any
-
-from ...errors import InputError
 
 __all__ = ["add_arguments", "cmd_sweep"]
 
@@ -37,19 +33,6 @@ def add_arguments(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
-def _overrides(items: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, val = item.partition("=")
-        if not sep:
-            raise InputError(f"--set: expected KEY=JSON, got {item!r}")
-        try:
-            out[key.strip()] = json.loads(val)
-        except json.JSONDecodeError:
-            out[key.strip()] = val
-    return out
-
-
 def cmd_sweep(args) -> int:
     """The CLI handler: a rich progress display (runs done, failures, rate), then the summary line.
 
@@ -57,6 +40,7 @@ def cmd_sweep(args) -> int:
     import sys
 
     from ...loop.interrupt import RunInterrupted, interruptible
+    from ...scenario.scenario import parse_overrides
     from ...sweep.backends import available_cpus
     from ...sweep.run import sweep
 
@@ -66,7 +50,7 @@ def cmd_sweep(args) -> int:
         print(f"vservo-sim sweep: {line}", file=sys.stderr)
 
     kwargs = dict(grid=args.grid, samples=args.samples, count=args.count, sample_seed=args.sample_seed,
-                  overrides=_overrides(args.set), max_iterations=args.max_iter, out=out, backend=args.backend,
+                  overrides=parse_overrides(args.set), max_iterations=args.max_iter, out=out, backend=args.backend,
                   workers=available_cpus() if args.workers is None else args.workers, address=args.address,
                   connect_timeout=args.connect_timeout,
                   chunk=args.chunk, resume=args.resume, rendered=args.rendered, note=note)
