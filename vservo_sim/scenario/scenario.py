@@ -334,13 +334,13 @@ def _plain(value: Any) -> Any:
 
 def apply_overrides(raw: Mapping[str, Any], overrides: Mapping[str, Any] | Iterable[str] | None) -> dict[str, Any]:
     """A deep copy of the scenario tables ``raw`` with ``overrides`` set: dotted keys to values (None removes the
-    key; numpy values become lists), or ``KEY=JSON`` strings (:func:`parse_overrides`).
+    key), or ``KEY=JSON`` strings (:func:`parse_overrides`); numpy values, in either, become lists and numbers.
 
     Raises:
         ScenarioError: an override through a key that is not a table.
         InputError: a ``KEY=JSON`` string without ``=``.
     """
-    out = copy.deepcopy(dict(raw))
+    out = copy.deepcopy(_plain(raw))
     if overrides is None:
         return out
     if not isinstance(overrides, Mapping):
