@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: setup setup-ray run test test-fast bench lint studies clean golden docs robustness
+.PHONY: setup setup-ray run test test-fast bench lint studies clean golden docs api-docs robustness
 
 setup: $(STAMP)
 
@@ -35,8 +35,11 @@ golden: setup  ## re-run every shipped scenario, print what changed, rewrite tes
 robustness: setup  ## run the robustness matrix (a few minutes) and rewrite docs/robustness.md
 	nice -n 10 $(BIN)/python studies/robustness.py docs/robustness.md
 
-docs: setup  ## regenerate the key reference of docs/scenarios.md from the schema
+docs: setup api-docs  ## regenerate the key reference of docs/scenarios.md from the schema, and the API reference
 	$(BIN)/vservo-sim schema --update-docs docs/scenarios.md
+
+api-docs: setup  ## the API reference from the docstrings (pdoc) into out/api/index.html; a warning fails it
+	$(BIN)/python docs/api_reference.py out/api
 
 lint: setup
 	$(BIN)/ruff check .
