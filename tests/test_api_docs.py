@@ -18,6 +18,7 @@ def _builder():
     return mod
 
 
+@pytest.mark.slow
 def test_every_module_is_reached_once():
     """pdoc reaches a package's submodules unless its ``__all__`` leaves them out: those are named, no other."""
     names = _builder().modules()
