@@ -222,3 +222,18 @@ def test_a_sweep_of_a_changed_scenario_sweeps_the_change():
 def test_a_bad_sweep_is_one_input_error_naming_the_parameter(grid, message):
     with pytest.raises(vs.InputError, match=message):
         vs.sweep_table("rigid", grid)
+
+
+def test_the_python_page_s_snippets_run_in_order(tmp_path, monkeypatch):
+    """docs/python.md (the README's Python section) is code a reader can paste: its blocks run, in order."""
+    import re
+
+    text = (SCENARIO_DIR.parent / "docs" / "python.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 4
+    monkeypatch.chdir(tmp_path)
+    scope: dict = {}
+    for block in blocks:
+        exec(compile(block, "docs/python.md", "exec"), scope)  # noqa: S102 (the page's own code)
+    assert scope["d"].num_rows == 49 and scope["square"].name == "square"
+    assert scope["r"].summary["iterations"] == 200
