@@ -138,16 +138,18 @@ def test_a_run_by_name_with_overrides_is_the_loaded_scenario_s_run():
 
 
 def test_a_secondary_task_written_in_python_drives_the_loop_as_the_file_s_does():
-    """``GeneralCost`` of the trajectory-tracking gradient (Eqs. 52-53, beta as the file's task binds it) gives
-    the twists of the scenario's own secondary task; none at all gives others."""
+    """``GeneralCost`` of the trajectory-tracking gradient (Eqs. 52-53, beta as the file's task binds it), given
+    to the scenario without its ``task.secondary``, gives the twists of the file's secondary task; without
+    either, the twists differ."""
     sc = vs.load("cylinder")
     own = make_task(sc).secondary
     assert isinstance(own, TrajectoryTracking)
     beta, V = own.beta, own.V
     mine = GeneralCost(lambda t, x: beta * (x - V * t), lambda t, x: -beta * V)
+    bare = sc.replace({"task.secondary": None})
     a = vs.run(sc, ideal=True, max_iterations=60)
-    b = vs.run(sc, ideal=True, max_iterations=60, secondary=mine)
-    c = vs.run(sc.replace({"task.secondary": None}), ideal=True, max_iterations=60)
+    b = vs.run(bare, ideal=True, max_iterations=60, secondary=mine)
+    c = vs.run(bare, ideal=True, max_iterations=60)
     np.testing.assert_allclose(b.T_S, a.T_S, atol=1e-15)
     assert np.abs(c.T_S - a.T_S).max() > 1e-4
 
