@@ -239,3 +239,18 @@ def test_the_python_page_s_snippets_run_in_order(tmp_path, monkeypatch):
         exec(compile(block, "docs/python.md", "exec"), scope)  # noqa: S102 (the page's own code)
     assert scope["d"].num_rows == 49 and scope["square"].name == "square"
     assert scope["r"].summary["iterations"] == 200
+
+
+def test_a_phased_run_names_every_phase_s_features_and_leaves_the_others_empty():
+    """wall_and_corner without its joint move, on the ideal camera: the columns are both phases' features; the
+    wall phase's rows hold its lines only (NaN for the segment), with s_d its first image (``desired =
+    "start"``)."""
+    data = _tables("wall_and_corner")
+    del data["phases"][1]  # the joint-space half-turn: the ideal camera has no arm
+    r = vs.run(vs.from_dict(data, "wall_then_corner"), ideal=True)
+    assert r.phase_names == ["wall", "corner"]
+    assert r.labels == ["line0.rho", "line0.theta", "line1.rho", "line1.theta",
+                        "segment2.Xc", "segment2.Yc", "segment2.l", "segment2.alpha"]
+    wall = r.phase == 0
+    assert wall.sum() > 100 and np.isfinite(r.s[wall, :4]).all() and np.isnan(r.s[wall, 4:]).all()
+    np.testing.assert_array_equal(r.s_d[wall, :4], np.broadcast_to(r.s[0, :4], (wall.sum(), 4)))
