@@ -44,34 +44,36 @@ class RunResult:
     """
 
     summary: dict[str, Any]
-    #: the feature components, one per column of ``s``, ``s_d`` and ``e``
+    """What ``summary.json`` holds (JSON-ready): status, message, iterations, final error, the plant's part..."""
     labels: list[str]
-    #: (n,) the row's iteration
+    """The feature components, one per column of ``s``, ``s_d`` and ``e``."""
     iters: np.ndarray
-    #: (n,) time (s) of the row's observation
+    """(n,) the row's iteration."""
     t: np.ndarray
-    #: (n, k) ``e = s - s_d``, angles wrapped to (-pi, pi]
+    """(n,) time (s) of the row's observation."""
     error: np.ndarray
-    #: (n,) ``||s - s_d||``
+    """(n, k) ``e = s - s_d``, angles wrapped to (-pi, pi]."""
     error_norm: np.ndarray
-    #: (n, 6) the twist sent ``(v, omega)``, camera frame
+    """(n,) ``||s - s_d||``."""
     T_S: np.ndarray
-    #: (n, 4, 4) the true pose of the target in the camera frame, before the twist (ground truth)
+    """(n, 6) the twist sent ``(v, omega)``, camera frame."""
     cMo: np.ndarray
-    #: (n,) whether a velocity limit scaled this twist
+    """(n, 4, 4) the true pose of the target in the camera frame, before the twist (ground truth)."""
     limited: np.ndarray
-    #: (n,) index of each row's phase (phased runs only)
+    """(n,) whether a velocity limit scaled this twist."""
     phase: np.ndarray | None = None
+    """(n,) index of each row's phase (phased runs only)."""
     phase_names: list[str] | None = None
-    #: (n, k) the features ``s`` the controller measured (from the image on a rendered plant)
+    """The phases' names, by index (phased runs only)."""
     s: np.ndarray | None = None
-    #: (n, k) the desired features ``s_d`` the row's error was taken against
+    """(n, k) the features ``s`` the controller measured (from the image on a rendered plant)."""
     s_d: np.ndarray | None = None
-    #: (n, nq) a robot's joint values at the end of the row's period (``StepInfo.q``); None on the ideal camera
+    """(n, k) the desired features ``s_d`` the row's error was taken against."""
     q: np.ndarray | None = None
-    #: (n, nqdot) the joint velocities the row's twist commanded (``StepInfo.qdot``: the UR5's six joints;
-    #: the cart's ``(v, omega, q1dot, q2dot, q3dot)``); None on the ideal camera
+    """(n, nq) a robot's joint values at the end of the row's period (``StepInfo.q``); None on the ideal camera."""
     qdot: np.ndarray | None = None
+    """(n, nqdot) the joint velocities the row's twist commanded (``StepInfo.qdot``: the UR5's six joints; the
+    cart's ``(v, omega, q1dot, q2dot, q3dot)``); None on the ideal camera."""
 
     @property
     def status(self) -> str:
