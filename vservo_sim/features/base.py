@@ -74,6 +74,9 @@ class Feature(ABC):
     #: ``l``), 0 for angles, 2 for second moments (``mu..``). A focal length ``k f`` believed for ``f`` scales a
     #: component by ``k^-dim``; pixel noise acts on it as :meth:`noise_sigma` says.
     dims: ClassVar[tuple[int, ...]] = ()
+    #: The values are estimated from those of :meth:`measured` (a pose from the image points): a camera belief
+    #: and pixel noise act on the measured values, then :meth:`from_measured` (pinhole/calibration.py).
+    estimated: ClassVar[bool] = False
 
     @property
     def size(self) -> int:
@@ -100,6 +103,10 @@ class Feature(ABC):
         """The interaction matrix ``L`` (k x 6) at pose ``cMo``."""
         cMo = as_matrix(cMo)
         return self.interaction_from(self.project(cMo), **self.terms(cMo))
+
+    def at_desired_pose(self, cdMo: np.ndarray) -> None:
+        """Take the desired pose (:meth:`FeatureSet.set_desired_pose`): what a feature defined relative to it
+        needs (the pose features' ``c*Mc``); the image features ignore it."""
 
     def error(self, s: np.ndarray, s_d: np.ndarray) -> np.ndarray:
         """``s - s_d`` with angle components wrapped to (-pi, pi]."""

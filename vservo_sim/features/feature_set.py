@@ -52,7 +52,10 @@ class FeatureSet:
         self.s_d = s_d
 
     def set_desired_pose(self, cdMo: np.ndarray) -> None:
-        """Set ``s_d`` to the features seen from the desired pose ``cdMo``."""
+        """Set ``s_d`` to the features seen from the desired pose ``cdMo`` (which each feature takes first:
+        :meth:`Feature.at_desired_pose`)."""
+        for f in self.features:
+            f.at_desired_pose(as_matrix(cdMo))
         self.s_d = self.project(cdMo)
 
     def project(self, cMo: np.ndarray) -> np.ndarray:

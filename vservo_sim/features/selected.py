@@ -73,6 +73,13 @@ class SelectedFeature(Feature):
     def measured(self) -> Feature:
         return self.base.measured()
 
+    @property
+    def estimated(self) -> bool:  # type: ignore[override]
+        return self.base.estimated
+
+    def at_desired_pose(self, cdMo: np.ndarray) -> None:
+        self.base.at_desired_pose(cdMo)
+
     def from_measured(self, s_m: np.ndarray) -> np.ndarray:
         return self.base.from_measured(s_m)[self.index]
 

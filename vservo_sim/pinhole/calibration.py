@@ -98,23 +98,28 @@ class CameraBelief:
         shift acts on the feature the image measures for each feature (a selection shifts with its base),
         reduced to the feature; then each component scales by ``focal_scale^-dim`` (``scale``: a precomputed
         :meth:`scale_of`). What the ideal camera, the exact-feature mode of the rendered plants and the batch
-        read."""
+        read. An :attr:`~vservo_sim.features.Feature.estimated` feature (a pose from the image) is estimated from
+        its measured values as this belief reads them."""
         scale = self.scale_of(features) if scale is None else scale
-        if not self.shifted:
+        estimated = any(f.estimated for f in features.features)
+        if not self.shifted and not estimated:
             return s_true * scale
-        dX, dY = self.shift(K)
+        dX, dY = self.shift(K) if self.shifted else (0.0, 0.0)
         parts = []
         for f, sl in zip(features.features, features.slices):
             m = f.measured()
             s_m = s_true[sl] if m is f else m.project(cMo)
-            parts.append(f.from_measured(m.shift_principal_point(s_m, dX, dY)))
+            if f.estimated:  # a pose from the image: estimated from the points as this belief reads them
+                parts.append(f.from_measured(self.perceive(m, s_m, K)) / scale[sl])
+                continue
+            parts.append(f.from_measured(m.shift_principal_point(s_m, dX, dY) if self.shifted else s_m))
         return np.concatenate(parts) * scale
 
     def perceive_features_batch(
         self, features: FeatureSet, P: np.ndarray, s_true: np.ndarray, K: Intrinsics | None, scale: np.ndarray
     ) -> np.ndarray:
         """:meth:`perceive_features` for N poses given as rows (3 x 4 x N), ``s_true`` by rows (k x N)."""
-        if not self.shifted:
+        if not self.shifted and not any(f.estimated for f in features.features):
             return s_true * scale[:, None]
         return np.stack([self.perceive_features(features, pose_of_rows(P, i), s_true[:, i], K, scale)
                          for i in range(P.shape[2])], axis=1)

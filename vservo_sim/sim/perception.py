@@ -25,8 +25,8 @@ __all__ = ["noise_sigma", "Delay"]
 def noise_sigma(features: FeatureSet, s: np.ndarray, sigma: float | np.ndarray) -> np.ndarray | float:
     """Per-component standard deviation of ``sigma`` (normalized) pixel noise on ``s`` (k, or N x k with
     ``sigma`` N x 1): each feature's :meth:`~vservo_sim.features.Feature.noise_sigma`; ``sigma`` itself when
-    no feature has second moments (every component gets it)."""
-    if not any(2 in f.dims for f in features.features):
+    no feature has second moments or is estimated from others (every component gets it)."""
+    if not any(2 in f.dims or f.estimated for f in features.features):
         return sigma
     return np.concatenate(
         [f.noise_sigma(s[..., sl], sigma) for f, sl in zip(features.features, features.slices)], axis=-1
