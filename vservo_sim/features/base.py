@@ -107,6 +107,7 @@ class Feature(ABC):
     def at_desired_pose(self, cdMo: np.ndarray) -> None:
         """Take the desired pose (:meth:`FeatureSet.set_desired_pose`): what a feature defined relative to it
         needs (the pose features' ``c*Mc``); the image features ignore it."""
+        return None
 
     def error(self, s: np.ndarray, s_d: np.ndarray) -> np.ndarray:
         """``s - s_d`` with angle components wrapped to (-pi, pi]."""

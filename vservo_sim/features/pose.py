@@ -225,7 +225,7 @@ class PoseFeature(Feature):
 
     def _desired(self) -> np.ndarray:
         if self.cdMo is None:
-            raise DegenerateGeometryError("a pose feature is relative to the desired pose: give the desired value as cMo")
+            raise DegenerateGeometryError("a pose feature is relative to the desired pose: give it as cMo")
         return self.cdMo
 
     def project(self, cMo: np.ndarray) -> np.ndarray:

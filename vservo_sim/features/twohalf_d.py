@@ -66,7 +66,7 @@ class TwoHalfD(Feature):
 
     def _desired(self) -> np.ndarray:
         if self.cdMo is None:
-            raise DegenerateGeometryError("2½-D features are relative to the desired pose: give the desired value as cMo")
+            raise DegenerateGeometryError("2½-D features are relative to the desired pose: give it as cMo")
         return self.cdMo
 
     def project(self, cMo: np.ndarray) -> np.ndarray:

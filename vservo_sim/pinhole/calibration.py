@@ -102,7 +102,7 @@ class CameraBelief:
         its measured values as this belief reads them."""
         scale = self.scale_of(features) if scale is None else scale
         estimated = any(f.estimated for f in features.features)
-        if not self.shifted and not estimated:
+        if self.exact or (not self.shifted and not estimated):
             return s_true * scale
         dX, dY = self.shift(K) if self.shifted else (0.0, 0.0)
         parts = []
@@ -119,7 +119,7 @@ class CameraBelief:
         self, features: FeatureSet, P: np.ndarray, s_true: np.ndarray, K: Intrinsics | None, scale: np.ndarray
     ) -> np.ndarray:
         """:meth:`perceive_features` for N poses given as rows (3 x 4 x N), ``s_true`` by rows (k x N)."""
-        if not self.shifted and not any(f.estimated for f in features.features):
+        if self.exact or (not self.shifted and not any(f.estimated for f in features.features)):
             return s_true * scale[:, None]
         return np.stack([self.perceive_features(features, pose_of_rows(P, i), s_true[:, i], K, scale)
                          for i in range(P.shape[2])], axis=1)
