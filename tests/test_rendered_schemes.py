@@ -35,6 +35,7 @@ def test_pbvs_and_twohalf_d_converge_on_the_rendered_arm_with_the_pose_estimated
             estimate.append(np.abs(obs.s - obs.s_true))
             L = fs.interaction_from(obs.s, fs.terms(obs.cMo_true))
             assert plant.apply(-LAMBDA * np.linalg.pinv(L) @ e).status == "ok"
+        summary = plant.summary()
     finally:
         plant.close()
     assert errors[-1] < 0.25 * errors[0] and true_errors[-1] < 0.25 * true_errors[0], (errors, true_errors)
@@ -42,3 +43,8 @@ def test_pbvs_and_twohalf_d_converge_on_the_rendered_arm_with_the_pose_estimated
     assert est[:, 3:].max() < np.radians(2.0), est.max(axis=0)
     if name == "pbvs_ur5":
         assert est[:, :3].max() < 0.03, est.max(axis=0)
+    # the summary labels it an estimate and carries its error against the truth, per component
+    f = fs.features[0]
+    entry = summary["extraction_error"][f"{f.kind}0 (estimate)"]
+    assert entry["tz"]["max"] == pytest.approx(est[:, 2].max()) if name == "pbvs_ur5" else "logZ" in entry
+    assert entry["tuz_deg"]["max"] == pytest.approx(np.degrees(est[:, 5].max()))

@@ -125,6 +125,7 @@ class VisionPlant:
         self.timings: dict[str, list[float]] = {k: [] for k in TIMED_STAGES}
         self._s_meas: list[np.ndarray] = []
         self._s_true: list[np.ndarray] = []
+        self._estimates: list[tuple[np.ndarray, np.ndarray]] = []  # (s, s_true): features estimated from others
         self._frame = 0
 
     def set_features(self, features, *, supply_terms: bool | None = None) -> None:
@@ -137,7 +138,7 @@ class VisionPlant:
             self.supply_terms = bool(supply_terms)
         self.tracker = self._make_tracker(features, self.believed_intrinsics) if self.rendered else None
         self._tracker_fresh = True
-        self._s_meas, self._s_true = [], []
+        self._s_meas, self._s_true, self._estimates = [], [], []
         self._delay.clear()
 
     def observe(self, on_frame: Callable[[], None] | None = None) -> Observation:
@@ -187,6 +188,8 @@ class VisionPlant:
                 self._perceive(m, s_true[sl] if m is f else m.project(cMo))  # a feature the image measures itself
                 for m, f, sl in zip(self.tracker.measured, self.features.features, self.features.slices)
             ]))  # fmt: skip
+            if any(f.estimated for f in self.features.features):
+                self._estimates.append((s, s_true))
         terms = self.features.terms(cMo) if self.supply_terms else None
         if self.noise_px > 0:
             sigma = self.noise_px / self.world.camera.intrinsics.fx
@@ -234,9 +237,33 @@ class VisionPlant:
             return {}
         from ..vision import extraction_error
 
-        return extraction_error(
+        out = extraction_error(
             self.tracker.measured, np.array(self._s_meas), np.array(self._s_true), self.believed_intrinsics
         )
+        out.update(self.estimate_summary())
+        return out
+
+    def estimate_summary(self) -> dict[str, Any]:
+        """The error against the ground truth of each feature estimated from the image (a pose: labelled
+        ``"<kind> (estimate)"``), per component: median and max of ``|s - s_true|`` over the run, angles in
+        degrees, the others in the feature's own units (m for a translation)."""
+        if not self._estimates:
+            return {}
+        s = np.array([a for a, _ in self._estimates])
+        s_true = np.array([b for _, b in self._estimates])
+        out: dict[str, Any] = {}
+        for k, (f, sl) in enumerate(zip(self.features.features, self.features.slices)):
+            if not f.estimated:
+                continue
+            err = np.abs(s[:, sl] - s_true[:, sl])
+            entry = {}
+            for j, (label, angle) in enumerate(zip(f.labels, f.angles)):
+                v = np.degrees(err[:, j]) if angle else err[:, j]
+                entry[f"{label}_deg" if angle else label] = {
+                    "median": float(np.median(v)), "max": float(np.max(v)), "unit": "deg" if angle else "s"
+                }
+            out[f"{f.kind}{k} (estimate)"] = entry
+        return out
 
     def _mean_seconds(self) -> dict[str, float]:
         """Mean duration of each timed stage over the run (0 for a stage never run)."""
