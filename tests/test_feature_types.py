@@ -20,7 +20,9 @@ from vservo_sim.features import (
     Sphere,
     point_interaction,
 )
+from vservo_sim.features.pose import PoseFeature
 from vservo_sim.features.shapes import ImagePoint, SolidPoint
+from vservo_sim.features.twohalf_d import TwoHalfD
 from vservo_sim.geometry import pose
 from vservo_sim.pinhole.draw import draw_feature, draw_target
 from vservo_sim.pinhole.intrinsics import Intrinsics
@@ -38,14 +40,20 @@ TYPES = [
     Circle([0.0, 0.0, 0.0], [0.1, 0.0, 1.0], 0.08),
     Sphere([0.0, 0.0, 0.0], 0.05),
     Sphere([0.0, 0.0, 0.0], 0.05, reduced=True),
+    PoseFeature([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]]),
+    TwoHalfD([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]]),
 ]
+for _f in TYPES[-2:]:  # relative to a desired pose (PBVS, 2½-D)
+    _f.at_desired_pose(pose([0.0, 0.0, 1.0], [0.0, 0.0, 0.0]))
 
 
 @pytest.mark.parametrize("f", TYPES, ids=lambda f: f.describe())
 def test_a_type_declares_one_angle_flag_and_one_power_of_length_per_component(f):
-    """labels, angles and dims have one entry per component; the angles are exactly the components of power 0."""
+    """labels, angles and dims have one entry per component; the angles are components of power 0, and so are
+    all of them but a ratio's log (2½-D's log Z/Z*)."""
     assert len(f.labels) == len(f.angles) == len(f.dims) == f.project(CMO).size
-    assert list(f.angles) == [d == 0 for d in f.dims]
+    assert all(d == 0 for d, a in zip(f.dims, f.angles) if a)
+    assert [d == 0 for d in f.dims] == [a or label == "logZ" for a, label in zip(f.angles, f.labels)]
 
 
 @pytest.mark.parametrize("f", TYPES, ids=lambda f: f.describe())

@@ -99,9 +99,12 @@ def test_the_first_order_noise_of_the_pose_matches_monte_carlo():
 
 
 def test_a_scenario_chooses_its_scheme_by_its_targets():
-    """pbvs and twohalf_d name their type; a reference point that is not one of the points is refused."""
+    """pbvs and twohalf_d name their type; a desired value given as s (no desired pose to be relative to) and a
+    reference point that is not one of the points are refused, each in one message."""
     assert type(load_scenario("pbvs").features.features[0]) is PoseFeature
     assert type(load_scenario("twohalf_d").features.features[0]) is TwoHalfD
+    with pytest.raises(InputError, match="relative to the desired pose: give it as cMo"):
+        load_scenario("pbvs", {"task.desired": {"s": [0.0] * 6}})
     with pytest.raises(InputError, match="reference point 7"):
         load_scenario("twohalf_d", {"targets": [{"type": "twohalf_d", "points": SQUARE, "reference": 7}]})
 

@@ -19,8 +19,9 @@ DT, LAMBDA, PERIODS = 0.04, 1.0, 60
 @pytest.mark.parametrize("name", ["pbvs_ur5", "twohalf_d_ur5"])
 def test_pbvs_and_twohalf_d_converge_on_the_rendered_arm_with_the_pose_estimated_from_the_image(name):
     """Every frame is tracked; the error (on the estimated pose) falls below a quarter of its start, the true one
-    too (exp(-lambda dt k) gives 0.09 after 60 periods; the arm's one-period lag leaves more), and the estimate stays within about twice what is measured of the truth (s - s_true: at 320 x 240, up to
-    16 mm and 0.9 degree for PBVS, the tilt and the lateral translation of four coplanar dots trading off)."""
+    too (exp(-lambda dt k) gives 0.09 after 60 periods; the arm's one-period lag leaves more), and the estimate
+    stays within about twice what is measured of the truth (s - s_true: at 320 x 240, up to 16 mm and 0.9 degree
+    for PBVS, the tilt and the lateral translation of four coplanar dots trading off)."""
     sc = load_scenario(name)
     fs = sc.features
     plant = ArmPlant(World("ur5_points", width=W, height=H, fovy_deg=FOVY), fs, DT, start_cMo=sc.start_cMo)

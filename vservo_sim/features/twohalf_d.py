@@ -88,6 +88,8 @@ class TwoHalfD(Feature):
         return cMo
 
     def terms(self, cMo: np.ndarray) -> dict[str, Any]:
+        """None (``L`` is a function of ``s``); raises without a desired pose, as :meth:`project` would."""
+        self._desired()
         return {}
 
     def interaction_from(self, s: np.ndarray) -> np.ndarray:
