@@ -154,3 +154,19 @@ def test_twohalf_d_keeps_its_reference_point_on_a_straight_image_path():
     b04, b01 = _bend(_image(_path("twohalf_d", 0.04), SQUARE[0])), _bend(_image(_path("twohalf_d", 0.01), SQUARE[0]))
     assert b01 < 3e-3 and b01 < 0.4 * b04
     assert _bend(_image(_path("pbvs", 0.01), SQUARE[0])) > 0.1
+
+
+def test_a_focal_error_makes_pbvs_converge_to_a_wrong_pose_as_a_real_one_does():
+    """With a focal length believed 10 % long (the pose estimated from the points as the controller reads them),
+    PBVS still converges, on its estimate, to a camera 1/1.1 of the desired distance away in truth: where IBVS
+    with the same error ends too (the points' image read 1.1 times too small)."""
+    from vservo_sim.loop.runner import run
+
+    over = {"perturbations.focal_scale": 1.1, "camera.width": 640, "camera.height": 480, "camera.fovy_deg": 60.0,
+            "start.cMo": {"t": [0.05, -0.04, 1.3], "thetau_deg": [8.0, -6.0, 25.0]}}
+    pbvs = run(load_scenario("pbvs", over))
+    assert pbvs.status == "converged"
+    assert pbvs.cMo[-1][2, 3] == pytest.approx(1.0 / 1.1, rel=0.01)
+    ibvs = run(load_scenario("rigid", {k: v for k, v in over.items() if k != "start.cMo"}))
+    assert ibvs.status == "converged" and ibvs.cMo[-1][2, 3] == pytest.approx(1.0 / 1.1, rel=1e-6)
+    assert pbvs.cMo[-1][2, 3] == pytest.approx(ibvs.cMo[-1][2, 3], rel=1e-6)
