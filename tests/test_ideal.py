@@ -11,7 +11,8 @@ from vservo_sim.features.line import Line
 from vservo_sim.geometry import exp_twist, inverse, move_camera, pose
 from vservo_sim.pinhole.intrinsics import Intrinsics
 from vservo_sim.scenario.schema import ConstantMotion
-from vservo_sim.sim.ideal import IdealPlant, target_motion_law
+from vservo_sim.sim.ideal import IdealPlant
+from vservo_sim.sim.motion import target_motion_law
 
 SQUARE = [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]]
 K = Intrinsics.from_fovy(60.0, 640, 480)

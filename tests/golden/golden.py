@@ -202,10 +202,17 @@ def load(case: Case) -> dict[str, Any] | None:
     return json.loads(case.path.read_text()) if case.path.is_file() else None
 
 
-def regenerate() -> int:
-    """Re-run every case, print what changed, write the references. Returns the number of changed cases."""
+def regenerate(scenarios: list[str] | None = None) -> int:
+    """Re-run every case (or those of the named ``scenarios``), print what changed, write the references.
+    Returns the number of changed cases."""
+    known = {c.scenario for c in cases()}
+    unknown = sorted(set(scenarios or ()) - known)
+    if unknown:
+        raise SystemExit(f"golden.py: no shipped scenario {', '.join(unknown)} (scenarios: {', '.join(sorted(known))})")
     changed = 0
     for case in cases():
+        if scenarios and case.scenario not in scenarios:
+            continue
         new = record(run_case(case))
         ref = load(case)
         if ref is None:
@@ -226,5 +233,7 @@ def regenerate() -> int:
 
 
 if __name__ == "__main__":
-    n = regenerate()
+    import sys
+
+    n = regenerate(sys.argv[1:])  # `python tests/golden/golden.py [SCENARIO ...]`: only those scenarios' cases
     print(f"{n} reference(s) changed or new; written to {HERE}")

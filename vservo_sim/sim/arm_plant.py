@@ -10,7 +10,8 @@ Each control period (the scenario's ``task.dt``, the camera period):
 
 Scenario sections read here, as the schema validated them (``vservo_sim.scenario.schema.ArmSection``, all
 optional): ``[camera]`` width, height, fovy_deg; ``[arm]`` scene (models/scenes/<scene>.xml, default from the
-target), q0 (6 joint angles; default: IK of [start] cMo), physics_dt, joint_margin.
+target), q0 (6 joint angles; default: IK of [start] cMo), physics_dt, joint_margin; ``[target_motion]``: the
+scene's target body is made a mocap body that follows that path (:mod:`vservo_sim.sim.motion`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from ..errors import InputError
 from ..features import Cylinder, Feature, Sphere
 from ..robots.arm import IKError
 from .camera import CameraSizeError
+from .motion import target_motion_law
 from .plant import StepInfo
 from .scene import SceneError, image_settings, scene_from
 from .vision_plant import VisionPlant
@@ -57,6 +59,8 @@ class ArmPlant(VisionPlant):
         supply_terms: also return the 3D terms of the current pose (ground truth, labelled).
         perturbations: the scenario's ``[perturbations]`` (:class:`vservo_sim.sim.vision_plant.VisionPlant`).
         seed: seeds the feature noise.
+        target_law: ``t -> M(t)``: the target moves to ``wMo0 M(t)`` (the scenario's ``[target_motion]``,
+            :mod:`vservo_sim.sim.motion`; the world built with ``moving_target=True``), or None.
     """
 
     robot = "ur5"
@@ -74,6 +78,7 @@ class ArmPlant(VisionPlant):
         supply_terms: bool = False,
         perturbations=None,
         seed: int = 0,
+        target_law: Callable[[float], np.ndarray] | None = None,
     ) -> None:
         if not dt > 0:
             raise ArmConfigError(f"the control period must be positive, got {dt}")
@@ -88,6 +93,7 @@ class ArmPlant(VisionPlant):
             supply_terms=supply_terms,
             perturbations=perturbations,
             seed=seed,
+            target_law=target_law,
         )
         self._start_cMo = None if start_cMo is None else np.asarray(start_cMo, dtype=float)
         self._q0 = None if q0 is None else np.asarray(q0, dtype=float)
@@ -150,7 +156,12 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
         scene = DEFAULT_SCENES[type(primitive)]
     try:
         scene = scene_from(scene, sc.path.parent)
-        world = World(scene, **image_settings(sc.camera, DEFAULT_CAMERA), physics_dt=arm_cfg.physics_dt)
+        world = World(
+            scene,
+            **image_settings(sc.camera, DEFAULT_CAMERA),
+            physics_dt=arm_cfg.physics_dt,
+            moving_target=sc.target_motion is not None,
+        )
     except CameraSizeError as exc:
         raise ArmConfigError(f"{sc.path}: camera: {exc}") from exc
     except SceneError as exc:
@@ -177,6 +188,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             supply_terms=sc.interaction != "desired",
             perturbations=sc.perturbations,
             seed=sc.seed,
+            target_law=target_motion_law(sc.target_motion),
         )
     except IKError as exc:
         world.close()

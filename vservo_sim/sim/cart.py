@@ -404,10 +404,15 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
     """Build the cart plant of a scenario (the factory registered as ``robot = "cart"``).
 
     Raises:
-        CartConfigError: an unknown [cart] key, a bad ``base``, ``q0`` or ``features``, or a ``[start] cMo``
+        CartConfigError: a ``[target_motion]`` (not supported), an unknown [cart] key, a bad ``base``, ``q0`` or ``features``, or a ``[start] cMo``
             that is not the pose ``q0`` gives (the message gives the right one).
     """
     cfg = sc.section("cart")  # validated by vservo_sim.scenario.schema.CartSection
+    if sc.target_motion is not None:
+        raise CartConfigError(
+            f"{sc.path}: target_motion: the cart's scenes hold their walls still (a moving target runs on the ideal "
+            f"camera and on the arm)"
+        )
     mode, base = cfg.features, cfg.base
     q0 = np.asarray(cfg.q0 if cfg.q0 is not None else [0.0, 0.0, 0.0, *PAPER_ARM_Q], dtype=float)
     slip_stop = float(cfg.slip_stop)

@@ -30,25 +30,13 @@ from ..geometry import inverse
 from ..pinhole.calibration import CameraBelief
 from ..pinhole.intrinsics import Intrinsics
 from ..pinhole.visibility import FieldOfView
+from .motion import target_motion_law
 from .perception import Delay, noise_sigma
 from .plant import Observation, StepInfo
 
-__all__ = ["IdealPlant", "ideal_plant", "target_motion_law"]
+__all__ = ["IdealPlant", "ideal_plant"]
 
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
-
-
-def target_motion_law(spec) -> Callable[[float], np.ndarray] | None:
-    """``wMo(t)`` for a scenario's ``[target_motion]`` (``vservo_sim.scenario.schema.TargetMotion``): ``constant``
-    ``exp(V t)`` or ``sinusoid`` ``exp(A sin(2 pi f t))`` (V, A: 6-vector twists of the object in the world
-    frame); None when static."""
-    if spec is None:
-        return None
-    if spec.law == "constant":
-        V = np.asarray(spec.velocity, dtype=float)
-        return lambda t: np.array(pin.exp6(V * t).homogeneous)
-    A, f = np.asarray(spec.amplitude, dtype=float), float(spec.frequency)
-    return lambda t: np.array(pin.exp6(A * np.sin(2.0 * np.pi * f * t)).homogeneous)
 
 
 class IdealPlant:
@@ -58,7 +46,8 @@ class IdealPlant:
         features: the scenario's feature set.
         start_cMo: the initial pose of the object in the camera frame.
         dt: control period (s).
-        wMo_law: ``t -> wMo`` for a moving target, or None (``wMo = I``).
+        wMo_law: ``t -> wMo`` for a moving target (:func:`vservo_sim.sim.motion.target_motion_law`: the world
+            is the object frame at t = 0), or None (``wMo = I``).
         intrinsics: the true camera (needed for noise, optional otherwise).
         noise_px: standard deviation of the image noise, pixels.
         focal_scale: the controller's focal length over the true one (1 = exact intrinsics).

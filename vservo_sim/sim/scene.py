@@ -74,6 +74,8 @@ class EyeInHandScene(ABC):
         target_body: name of the body holding the target (its frame is the object frame).
         robot_mjcf: the robot's own MJCF, for its kinematic model (what the scene includes); default
             :attr:`ROBOT_MJCF`.
+        moving_target: make the target body a mocap body (loaded through ``mujoco.MjSpec``), so that
+            :meth:`place_target` can move it along a path (the scenario's ``[target_motion]``).
 
     The world starts at rest at :meth:`_home`.
 
@@ -99,6 +101,7 @@ class EyeInHandScene(ABC):
         camera: str = "camera",
         target_body: str = "target",
         robot_mjcf: str | Path | None = None,
+        moving_target: bool = False,
     ) -> None:
         scene = self.DEFAULT_SCENE if scene is None else scene
         if scene is None:
@@ -106,7 +109,7 @@ class EyeInHandScene(ABC):
         self._robot_mjcf = self.ROBOT_MJCF if robot_mjcf is None else robot_mjcf
         self.scene = scene_path(scene)
         try:
-            self.model = mujoco.MjModel.from_xml_path(str(self.scene))
+            self.model = self._load(target_body) if moving_target else mujoco.MjModel.from_xml_path(str(self.scene))
         except ValueError as exc:
             raise SceneError(f"MuJoCo cannot load {self.scene}: {exc}") from exc
         self.data = mujoco.MjData(self.model)
@@ -127,7 +130,22 @@ class EyeInHandScene(ABC):
         self.camera = OffscreenCamera(self.model, cam_id, width, height)
         self._site = self.model.site(camera).id
         self._links_named: tuple[tuple[str, ...], np.ndarray] | None = None  # link_poses' names and body ids
+        self._mocap = int(self.model.body_mocapid[self._target])
         self.reset(self._home())
+
+    def _load(self, target_body: str) -> mujoco.MjModel:
+        """The scene with ``target_body`` made a mocap body (it must be a child of the world body)."""
+        spec = mujoco.MjSpec.from_file(str(self.scene))
+        body = spec.body(target_body)
+        if body is None:
+            raise SceneError(f"scene {self.scene.name} has no body named {target_body!r} ({self._target_role})")
+        if body.parent.name != "world":
+            raise SceneError(
+                f"scene {self.scene.name}: the body {target_body!r} must be a child of the world body to move "
+                f"([target_motion]), not of {body.parent.name!r}"
+            )
+        body.mocap = True
+        return spec.compile()
 
     # -- what a robot world provides ---------------------------------------------------------------------
 
@@ -206,6 +224,21 @@ class EyeInHandScene(ABC):
     def cMo_true(self) -> np.ndarray:
         """Ground truth ``cMo`` at this instant: for exact features and metrics, never for vision-based control."""
         return inverse(self.wMc) @ self.wMo
+
+    @property
+    def moving_target(self) -> bool:
+        """Whether the target is a mocap body that :meth:`place_target` moves."""
+        return self._mocap >= 0
+
+    def place_target(self, wMo: np.ndarray) -> None:
+        """Move the target (a mocap body, ``moving_target=True``) to the world pose ``wMo``, kinematics updated."""
+        if self._mocap < 0:
+            raise ValueError(f"the target of scene {self.scene.name} does not move: build the world with moving_target")
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(wMo[:3, :3]).reshape(9))
+        self.data.mocap_pos[self._mocap] = wMo[:3, 3]
+        self.data.mocap_quat[self._mocap] = quat
+        mujoco.mj_forward(self.model, self.data)
 
     def link_poses(self) -> dict[str, np.ndarray]:
         """World poses (4x4) of the robot's bodies, base first, then the camera (for recording)."""

@@ -72,10 +72,17 @@ class VisionPlant:
         supply_terms: bool,
         perturbations: Perturbations | None = None,
         seed: int = 0,
+        target_law: Callable[[float], np.ndarray] | None = None,
     ) -> None:
         """Keep the world, the features and the perturbations (none by default); default tracker:
-        :class:`vservo_sim.vision.FeatureTracker`."""
+        :class:`vservo_sim.vision.FeatureTracker`. With ``target_law`` (``t -> M(t)``,
+        :func:`vservo_sim.sim.motion.target_motion_law`) the target moves: at the end of each period it is put at
+        ``wMo0 M(t)``, ``wMo0`` its pose in the scene (the world must be built with ``moving_target``)."""
+        if target_law is not None and not world.moving_target:
+            raise ValueError("a moving target needs a world built with moving_target=True")
         self.world, self.features, self.dt = world, features, float(dt)
+        self._target_law = target_law
+        self._wMo0 = world.wMo
         self.rendered, self.supply_terms = bool(rendered), bool(supply_terms)
         p = Perturbations() if perturbations is None else perturbations
         self.belief = CameraBelief.of(p)
@@ -214,6 +221,8 @@ class VisionPlant:
         cmd = robot.velocity(self.world.q, T_S, self.dt)
         t1 = time.perf_counter()
         self.world.step(getattr(cmd, inputs), self.dt)
+        if self._target_law is not None:
+            self.world.place_target(self._wMo0 @ self._target_law(self.world.time))
         t2 = time.perf_counter()
         self.timings["control"].append(t1 - t0)
         self.timings["physics"].append(t2 - t1)

@@ -166,18 +166,36 @@ class Task(Section):
 # -- the world around the task ----------------------------------------------------------------------------------
 
 
+# Every law moves the object frame from its pose at t = 0 (``wMo0``, the identity on the ideal camera, the
+# target body's pose in a rendered scene): wMo(t) = wMo0 M(t), the twists and axes given in that start frame
+# (vservo_sim.sim.motion).
+
+
 class ConstantMotion(Section):
     law: Literal["constant"] = Field(description="the object frame moves at a constant twist")
-    velocity: Vec6 = Field(description="the object frame's twist in the world: wMo(t) = exp(velocity t)")
+    velocity: Vec6 = Field(description="its twist (m/s, rad/s) in its start frame: M(t) = exp(velocity t)")
 
 
 class SinusoidMotion(Section):
     law: Literal["sinusoid"] = Field(description="the object frame oscillates about its start")
-    amplitude: Vec6 = Field(description="wMo(t) = exp(amplitude sin(2 pi f t))")
+    amplitude: Vec6 = Field(description="M(t) = exp(amplitude sin(2 pi f t)) (m, rad; in its start frame)")
     frequency: _number("a frequency in (0, 1000] Hz", 0.0, 1e3, lo_open=True) = Field(description="f (Hz)")
 
 
-TargetMotion = Annotated[Union[ConstantMotion, SinusoidMotion], Field(discriminator="law")]  # noqa: UP007
+class CircleMotion(Section):
+    law: Literal["circle"] = Field(description="the object frame's origin runs round a circle, its axes kept")
+    radius: _number("a radius in (0, 100] m", 0.0, 100.0, lo_open=True) = Field(description="the circle's radius (m)")
+    frequency: _number("a frequency in (0, 1000] Hz", 0.0, 1e3, lo_open=True) = Field(
+        description="turns per second (Hz); the origin starts on the circle and runs counter-clockwise about axis"
+    )
+    axis: Direction = Field(
+        default=[0.0, 0.0, 1.0], description="the normal of the circle's plane, in the start frame"
+    )
+
+
+TargetMotion = Annotated[
+    Union[ConstantMotion, SinusoidMotion, CircleMotion], Field(discriminator="law")  # noqa: UP007
+]
 
 
 class CameraSection(Section):
@@ -400,7 +418,9 @@ class _ScenarioHead(Section):
     )
     start: Start = Field(description="where the camera starts")
     task: Task = Field(description="the task function and its control law (§4)")
-    target_motion: TargetMotion | None = Field(default=None, description="the object frame moves (ideal camera)")
+    target_motion: TargetMotion | None = Field(
+        default=None, description="the object frame moves (the ideal camera and the arm's scenes)"
+    )
     camera: CameraSection | None = Field(default=None, description="the image")
     perturbations: Perturbations = Field(
         default_factory=Perturbations, description="noise, intrinsics errors, latency (every plant, seeded)"
