@@ -90,8 +90,11 @@ def test_sphere_linkage_is_spherical(capsys):
 
 CANONICAL = [
     ("rigid", 0, "rigid"),
+    ("three_lines", 0, "rigid"),  # §3.2.1's other example
     ("prismatic", 1, "prismatic"),
     ("revolute", 1, "revolute"),
+    ("two_circles", 1, "revolute"),  # §3.2.3: the second circle in another plane
+    ("circle_centres", 2, "cylindrical"),  # §3.2.4: the axis z, from the circle centres
     ("plane", 3, "planar"),
     ("tracking", 4, "class 4"),
 ]

@@ -35,8 +35,11 @@ __all__ = [
     "point",
     "four_points",
     "three_lines",
+    "triangle_lines",
     "circle_and_centre",
     "two_circles",
+    "two_circles_in_two_planes",
+    "circle_centres",
     "centred_circle",
     "cylinder",
     "mesh_edges",
@@ -143,6 +146,16 @@ def three_lines(z_d: float = 1.0, direction=(1.0, 0.0, 0.0)) -> Realisation:
     return _from_features([Line(o, d) for o in offsets], pose((0.0, 0.0, z_d)))
 
 
+def triangle_lines(z_d: float = 1.0) -> Realisation:
+    """Three lines of a plane facing the camera, the sides of a triangle, by ``(rho, theta)`` (§3.2.1): rigid.
+
+    Not concurrent and not parallel: the six rows are independent (three lines, like three points, may still
+    give several poses with the same image, §3.3)."""
+    lines = [Line((0.0, -0.1, 0.0), (1.0, 0.0, 0.0)), Line((0.1, 0.0, 0.0), (0.0, 1.0, 0.0))]
+    lines.append(Line((-0.1, 0.05, 0.0), (1.0, 1.0, 0.0)))
+    return _from_features(lines, pose((0.0, 0.0, z_d)))
+
+
 def circle_and_centre(z_d: float = 0.8, radius: float = 0.1) -> Realisation:
     """A centred circle parallel to the image plus the image of its centre (§3.2.3, Fig. 2): revolute about
     the optical axis (Eq. 26)."""
@@ -154,6 +167,20 @@ def two_circles(z_d: float = 0.8, radii=(0.1, 0.15)) -> Realisation:
     """Two concentric circles in one plane parallel to the image (§3.2.3, Fig. 2): revolute about the
     optical axis (Eq. 26)."""
     feats = [Circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), r) for r in radii]
+    return _from_features(feats, pose((0.0, 0.0, z_d)))
+
+
+def two_circles_in_two_planes(z_d: float = 0.8, radius: float = 0.1, gap: float = 0.2) -> Realisation:
+    """Two centred circles of the same radius in two planes parallel to the image, ``gap`` apart (§3.2.3, Fig. 2,
+    the paper's other choice): revolute about the optical axis (Eq. 26)."""
+    feats = [Circle((0.0, 0.0, -dz), (0.0, 0.0, 1.0), radius) for dz in (0.0, gap)]
+    return _from_features(feats, pose((0.0, 0.0, z_d)))
+
+
+def circle_centres(z_d: float = 0.8, radius: float = 0.1, gap: float = 0.2) -> Realisation:
+    """The image centres ``(Xc, Yc)`` of two circles on the optical axis, in two planes ``gap`` apart (end of
+    §3.2.4): cylindrical about the optical axis, the z-axis case of Eq. 29 (``(a, b, c) = (0, 0, 1)``)."""
+    feats = [SelectedFeature(Circle((0.0, 0.0, -dz), (0.0, 0.0, 1.0), radius), ["Xc", "Yc"]) for dz in (0.0, gap)]
     return _from_features(feats, pose((0.0, 0.0, z_d)))
 
 
@@ -213,6 +240,10 @@ EXAMPLES: dict[str, CanonicalTask] = {
             "three-lines", "three parallel lines (rho, theta), not coplanar", "§3.2.2", "prismatic", three_lines
         ),
         CanonicalTask(
+            "triangle-lines", "three lines, the sides of a triangle facing the camera", "§3.2.1", "rigid",
+            triangle_lines,
+        ),
+        CanonicalTask(
             "circle-and-centre",
             "a centred circle and the image of its centre",
             "§3.2.3, Fig. 2",
@@ -221,6 +252,21 @@ EXAMPLES: dict[str, CanonicalTask] = {
         ),
         CanonicalTask(
             "two-circles", "two concentric centred circles in one plane", "§3.2.3, Fig. 2", "revolute", two_circles
+        ),
+        CanonicalTask(
+            "two-circles-in-two-planes",
+            "two centred circles of one radius in two parallel planes",
+            "§3.2.3, Fig. 2",
+            "revolute",
+            two_circles_in_two_planes,
+        ),
+        CanonicalTask(
+            "circle-centres",
+            "the image centres of two circles in two planes on the optical axis",
+            "§3.2.4 (axis z)",
+            "cylindrical",
+            circle_centres,
+            at=(0.0, 0.0, 0.8),
         ),
         CanonicalTask(
             "centred-circle",
