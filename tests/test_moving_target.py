@@ -8,9 +8,9 @@ import pytest
 from vservo_sim.app import cli
 from vservo_sim.geometry import inverse
 from vservo_sim.loop.runner import run
-from vservo_sim.scenario.schema import CircleMotion, ConstantMotion
 from vservo_sim.scenario.plants import make_plant
 from vservo_sim.scenario.scenario import SCENARIO_DIR, load_scenario
+from vservo_sim.scenario.schema import CircleMotion, ConstantMotion
 from vservo_sim.sim.motion import circle_basis, target_motion_law
 from vservo_sim.sim.world import SceneError, World
 

@@ -20,7 +20,7 @@ squares near singularities, scaled to the input limits): the least-squares twist
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -115,6 +115,15 @@ class Cart:
         if self.u_max.shape != (5,) or np.any(self.u_max <= 0):
             raise CartModelError(f"u_max must be 5 positive values, got {self.u_max}")
         self.rate = ResolvedRate() if rate is None else rate
+        #: The arm's joints held still: the camera is rigidly attached to the base, whose two inputs (v, omega)
+        #: alone move it (§5.3: then no gradient law in the image converges in general, the base cannot move
+        #: sideways). Set by ``[cart] arm = "locked"``.
+        self.locked_arm = False
+
+    @property
+    def driven_inputs(self) -> np.ndarray:
+        """Indices of the inputs the control uses: all five, or ``(v, omega)`` with the arm locked."""
+        return np.arange(2) if self.locked_arm else np.arange(5)
 
     @staticmethod
     def _check_q(q: np.ndarray) -> np.ndarray:
@@ -150,13 +159,16 @@ class Cart:
         Damped least squares when the smallest singular value of ``J_c`` drops below ``rate.sigma_damp``; the whole
         ``u`` is scaled down if any input would exceed its limit. The cart stops (``u = 0``) when ``J_c`` is
         singular, or when an arm joint within ``rate.joint_margin`` of a limit (or that would cross it within
-        ``dt``) is driven towards it.
+        ``dt``) is driven towards it. With :attr:`locked_arm` only ``(v, omega)`` are solved for; the arm's
+        rates stay zero.
         """
         q = self._check_q(q)
         T_S = np.asarray(T_S, dtype=float).reshape(6)
         S = nonholonomic_map(q)
         J = self.jacobian_local(q) @ S
-        sol = self.rate.solve(J, T_S)
+        sol = self.rate.solve(J[:, self.driven_inputs], T_S)
+        if sol.x is not None and self.locked_arm:  # u = (v, omega, 0, 0, 0)
+            sol = replace(sol, x=np.concatenate([sol.x, np.zeros(3)]))
         if sol.x is None:
             return CartCommand(
                 qdot=np.zeros(6),

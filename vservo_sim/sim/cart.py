@@ -404,8 +404,8 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
     """Build the cart plant of a scenario (the factory registered as ``robot = "cart"``).
 
     Raises:
-        CartConfigError: a ``[target_motion]`` (not supported), an unknown [cart] key, a bad ``base``, ``q0`` or ``features``, or a ``[start] cMo``
-            that is not the pose ``q0`` gives (the message gives the right one).
+        CartConfigError: a ``[target_motion]`` (not supported), an unknown [cart] key, a bad ``base``, ``q0`` or
+            ``features``, or a ``[start] cMo`` that is not the pose ``q0`` gives (the message gives the right one).
     """
     cfg = sc.section("cart")  # validated by vservo_sim.scenario.schema.CartSection
     if sc.target_motion is not None:
@@ -425,6 +425,7 @@ def cart_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> CartPla
         raise CartConfigError(f"{sc.path}: cart.scene: {exc}") from exc
     if cfg.joint_margin is not None:
         world.cart.rate.joint_margin = float(cfg.joint_margin)
+    world.cart.locked_arm = cfg.arm == "locked"
     if cfg.wheel_friction is not None:
         try:
             set_wheel_friction(world, float(cfg.wheel_friction))

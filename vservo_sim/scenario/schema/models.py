@@ -262,6 +262,10 @@ class CartSection(Section):
         default="cart_room", description="a scene in models/scenes/, or a path (.xml) from the scenario file's folder"
     )
     q0: _vector(6) | None = Field(default=None, description="[x, y, phi, q1, q2, q3]; default: the paper's arm")
+    arm: Literal["driven", "locked"] = Field(
+        default="driven",
+        description="locked: the arm held at q0, the camera fixed on the base, moved by (v, omega) alone (5.3)",
+    )
     features: Literal["rendered", "exact"] = Field(
         default="rendered", description="features from the rendered image, or exact (ground truth)"
     )
