@@ -6,8 +6,9 @@ circle, each without feed-forward and with the alpha-beta-gamma and Kalman estim
 the ideal camera (exact features) and on the rendered UR5 (features extracted from the images), and writes:
 
 - the steady error that the controller reads: the RMS of ``||s - s_d||`` over the second half of the run;
-- the steady pose lag (ground truth, for measurement only): the RMS over the same periods of the distance
-  between the camera's position relative to the target and its desired one (mm);
+- the steady position error (ground truth, for measurement only): the RMS over the same periods of the distance
+  between the camera's position relative to the target and its desired one (mm): the lag behind a moving
+  target, plus the offset that the extraction's bias leaves on a still one;
 
 so that the table shows what feed-forward removes (the lag ``V / lambda`` of a proportional law) and what the
 extraction noise leaves (the still target's floor, and the noise the estimators differentiate).
@@ -90,10 +91,11 @@ def markdown(table: list[dict]) -> str:
         "`scenarios/tracking_ur5.toml`: four dots on the floor (a rigid linkage, class 0), lambda = 1 /s, dt = 40 ms,",
         "500 periods (20 s). The target body of the rendered scene is a mocap body that follows the scenario's",
         "`[target_motion]`; the controller sees only the features extracted from the images. Each row is the RMS over",
-        "the second half of the run of what the controller reads, ||s - s_d||, and of the camera's position lag",
-        "behind its desired pose relative to the target (ground truth, measurement only).",
+        "the second half of the run of what the controller reads, ||s - s_d||, and of the distance between the",
+        "camera's position relative to the target and its desired one (ground truth, measurement only): the lag",
+        "behind a moving target, plus the offset that the extraction's bias leaves on a still one.",
         "",
-        "| motion | feed-forward | camera | status | steady RMS ||s - s_d|| | steady lag (mm) | wall (s) |",
+        "| motion | feed-forward | camera | status | steady RMS ||s - s_d|| | steady position error (mm) | wall (s) |",
         "|---|---|---|---|---:|---:|---:|",
     ]
     for r in table:
@@ -113,24 +115,43 @@ def markdown(table: list[dict]) -> str:
         "- With the estimators the lag of a constant velocity vanishes on the ideal camera "
         f"({by[('constant 3.6 cm/s', 'kalman', 'ideal')]['error']:.1e} with Kalman); round the circle the "
         "estimators, which model a constant velocity (Kalman) or a constant acceleration (alpha-beta-gamma) in the "
-        "image, leave the error of the turning velocity.",
+        "image, leave the error of the turning velocity: round the circle alpha-beta-gamma leaves "
+        f"{by[('circle r = 10 cm, 0.05 Hz', 'abg', 'ur5')]['error']:.1e} on the UR5 against "
+        f"{by[('circle r = 10 cm, 0.05 Hz', 'kalman', 'ur5')]['error']:.1e} for the Kalman filter tuned for the "
+        "noise, which is why `tracking_ur5` ships with alpha-beta-gamma.",
         f"- On the rendered UR5 the still target's floor is {floor:.1e}: the extraction noise. The estimators "
         "differentiate the measured features, so the noise enters the feed-forward too. Tuned to trust each rate "
         "(Kalman, process noise 1.0, the ideal `tracking` scenario's tuning), the estimate follows the noise: "
         f"{by[('still', 'kalman, q = 1', 'ur5')]['error']:.1e} on the still target, "
         f"{by[('constant 3.6 cm/s', 'kalman, q = 1', 'ur5')]['error']:.1e} at constant velocity. With the shipped "
-        "tuning (process noise 1e-3) the rendered runs settle near the floor and the lag is gone: "
-        f"{by[('constant 3.6 cm/s', 'kalman', 'ur5')]['lag_mm']:.2f} mm at constant velocity, "
-        f"{by[('circle r = 10 cm, 0.05 Hz', 'kalman', 'ur5')]['lag_mm']:.2f} mm round the circle, against "
-        f"{by[('circle r = 10 cm, 0.05 Hz', 'none', 'ur5')]['lag_mm']:.1f} mm without feed-forward.",
+        "tuning (process noise 1e-3) it settles at twice the floor on a still target and at constant velocity. "
+        "What remains of the position error on the UR5 (0.85 to 1.4 mm with feed-forward, against "
+        f"{by[('circle r = 10 cm, 0.05 Hz', 'none', 'ur5')]['lag_mm']:.1f} mm without) is the still target's "
+        f"{by[('still', 'none', 'ur5')]['lag_mm']:.2f} mm offset: the extraction's bias, not a lag.",
         "",
     ]
     return "\n".join(lines)
 
 
+def read_table(md: Path) -> list[dict]:
+    """The rows of a table this script wrote (to rewrite its text without running again: ``--text-only``)."""
+    out = []
+    for line in md.read_text().splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) != 7 or cells[0] in ("motion", "---"):
+            continue
+        robot = "ideal" if cells[2].startswith("ideal") else "ur5"
+        out.append(
+            dict(motion=cells[0], filter=cells[1], robot=robot, status=cells[3], error=float(cells[4]),
+                 lag_mm=float(cells[5]), wall_s=float(cells[6]))
+        )
+    return out
+
+
 def main(argv: list[str]) -> int:
-    out = Path(argv[1]) if len(argv) > 1 else Path("docs/studies/tracking.md")
-    table = rows()
+    args = [a for a in argv[1:] if a != "--text-only"]
+    out = Path(args[0]) if args else Path("docs/studies/tracking.md")
+    table = read_table(out) if "--text-only" in argv else rows()
     out.write_text(markdown(table))
     print(f"wrote {out}")
     return 0

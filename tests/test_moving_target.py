@@ -128,15 +128,17 @@ def test_the_rendered_target_follows_the_scenario_path():
 
 @pytest.mark.slow
 def test_feedforward_from_rendered_features_removes_the_lag_on_the_ur5():
-    """On the rendered UR5 the estimators work from the extracted features: the Kalman feed-forward of the shipped
-    scenario cuts the steady error round the circle tenfold against none."""
+    """On the rendered UR5 the estimators work from the extracted features: the alpha-beta-gamma feed-forward of the
+    shipped scenario, and its Kalman filter tuned for the noise, cut the steady error round the circle tenfold
+    against none."""
     err = {}
-    for f in ("none", "kalman"):
+    for f in ("none", "abg", "kalman"):
         ov = {"task.feedforward.filter": f, "task.stop.max_iterations": 150, "camera.width": 320, "camera.height": 240}
         r = run(load_scenario("tracking_ur5", ov))
         assert r.status == "max_iterations"
         err[f] = r.error_norm[100:].mean()
     assert err["none"] > 0.04
+    assert err["abg"] < 0.1 * err["none"]
     assert err["kalman"] < 0.1 * err["none"]
 
 
