@@ -99,14 +99,15 @@ def test_damped_near_wrist_singularity(arm):
 
 
 def test_stops_at_joint_limit_with_reason(arm):
-    """Driving a joint that sits at its limit further out stops the arm, naming the joint."""
+    """Driving a joint that sits at its limit further out stops the arm, naming the joint (the shoulder pan: the
+    elbow at its limit, pi, is stretched out, a singular configuration, which stops the arm as such)."""
     q = UR5_HOME.copy()
-    q[2] = arm.q_upper[2] - 0.5 * arm.rate.joint_margin
+    q[0] = arm.q_upper[0] - 0.5 * arm.rate.joint_margin
     qdot = np.zeros(6)
-    qdot[2] = 0.5
+    qdot[0] = 0.5
     T_S = arm.jacobian(q) @ qdot
     cmd = arm.velocity(q, T_S, dt=0.01)
-    assert cmd.status == "joint_limit" and "elbow_joint" in cmd.message
+    assert cmd.status == "joint_limit" and "shoulder_pan_joint" in cmd.message
     assert np.all(cmd.qdot == 0.0)
 
 

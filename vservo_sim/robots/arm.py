@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..control.limits import scale_to_limits
+from ..control.redundancy import describe_twist, task_rows, unrealised_twist
 from ..geometry import as_matrix, as_se3
-from ._dls import ResolvedRate, RobotCommand, limit_reached
+from ._dls import ResolvedRate, RobotCommand, resolve
 from ._mjcf import custom_numeric
 
-__all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOME"]
+__all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "RestrictedTaskError", "UR5_MJCF", "UR5_HOME"]
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +39,10 @@ class ArmModelError(ValueError):
 
 class IKError(ValueError):
     """Inverse kinematics found no configuration reaching the requested camera pose within the joint limits."""
+
+
+class RestrictedTaskError(ValueError):
+    """The arm's joints cannot realise a motion the task prescribes (a restricted configuration space, §3.2.7)."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,8 @@ class Arm:
             raise ArmModelError(f"qdot_max must be {self.nq} positive values, got {self.qdot_max}")
         self.wMb = np.eye(4) if wMb is None else as_matrix(wMb).copy()
         self.rate = ResolvedRate() if rate is None else rate
+        #: The task's prescribed twist components (:meth:`set_task`), used by an arm of fewer than six joints.
+        self.task_W: np.ndarray | None = None
 
     # -- kinematics --------------------------------------------------------------------------------------
 
@@ -111,31 +117,48 @@ class Arm:
     # -- resolved-rate control ---------------------------------------------------------------------------
 
     def velocity(self, q: np.ndarray, T_S: np.ndarray, dt: float | None = None) -> ArmCommand:
-        """Joint velocities realising the camera twist ``T_S``: ``qdot = J_c+ T_S``.
+        """Joint velocities realising the camera twist ``T_S``: ``qdot = J_c+ T_S`` (``_dls.resolve``).
 
         Damped least squares ``qdot = J^T (J J^T + lambda^2 I)^-1 T_S`` when the smallest singular value
         of ``J_c`` drops below ``rate.sigma_damp``; the whole ``qdot`` is scaled down if any joint would exceed
         its velocity limit (the twist keeps its direction). The arm stops (``qdot = 0``) when ``J_c`` is
-        singular, or when a joint within ``rate.joint_margin`` of a limit (or one that would cross it within
-        ``dt``) is driven towards it.
+        singular or ``cond(J_c) > rate.cond_stop``, or when a joint within ``rate.joint_margin`` of a limit (or
+        one that would cross it within ``dt``) is driven towards it. With more than six joints, the null space
+        of ``J_c`` keeps the joints from their limits (``rate.joint_limit_gain``); with fewer, the components of
+        ``T_S`` that the task prescribes (:meth:`set_task`) are realised first.
         """
         q = self._check_q(q)
         T_S = np.asarray(T_S, dtype=float).reshape(6)
         J = self.jacobian(q)
-        sol = self.rate.solve(J, T_S)
-        zero = np.zeros(self.nq)
-        if sol.x is None:
-            return ArmCommand(zero, np.zeros(6), sol.cond, status="singular", message=sol.message)
-        qdot, limited = scale_to_limits(sol.x, self.qdot_max)
-        hit = limit_reached(q, qdot, dt, self.q_lower, self.q_upper, self.rate.joint_margin)
-        if hit is not None:
-            j, bound = hit
-            msg = (
-                f"joint {self.joint_names[j]} at {q[j]:.4f} rad would reach its limit {bound:.4f} rad "
-                f"(margin {self.rate.joint_margin} rad)"
+        cmd = resolve(
+            self.rate, J, T_S, q, self.q_lower, self.q_upper, self.qdot_max, self.joint_names, dt, self.task_W
+        )
+        return ArmCommand(**vars(cmd))
+
+    def set_task(self, L: np.ndarray, q: np.ndarray, allowed: np.ndarray | None = None) -> None:
+        """Take the task of interaction matrix ``L`` (at ``s_d``; ``allowed``: the free camera DOFs of
+        ``task.fixed``), after checking at ``q`` that the joints realise every motion it prescribes.
+
+        The task drives its error through ``W T_S`` only (:func:`vservo_sim.control.redundancy.task_rows`); the
+        arm realises it when ``W J_c`` has the rank of ``W`` and ``cond(W J_c) <= rate.cond_stop``. Always true
+        for a non-singular six-joint arm; an arm of fewer joints (a restricted configuration space, §3.2.7)
+        may lack a motion.
+
+        Raises:
+            RestrictedTaskError: naming the motion (camera frame) that the joints cannot give at ``q``.
+        """
+        q = self._check_q(q)
+        W = task_rows(L, allowed)
+        cond, t = unrealised_twist(W, self.jacobian(q))
+        if cond > self.rate.cond_stop:
+            limit = self.rate.cond_stop
+            why = "no joint velocity gives it" if np.isinf(cond) else f"cond(W J) {cond:.3g} > {limit:.3g}"
+            raise RestrictedTaskError(
+                f"the {self.nq}-joint arm cannot realise the task's {describe_twist(t)} (camera frame) at "
+                f"q = [{', '.join(f'{x:.4f}' for x in q)}]: {why}; the task needs {W.shape[0]} independent "
+                "camera motions (a restricted configuration space, paper 3.2.7)"
             )
-            return ArmCommand(zero, np.zeros(6), sol.cond, sol.damping, limited, "joint_limit", msg)
-        return ArmCommand(qdot, J @ qdot, sol.cond, sol.damping, limited)
+        self.task_W = W
 
     # -- inverse kinematics ------------------------------------------------------------------------------
 
