@@ -15,6 +15,9 @@ READ = {
     "task.lambda": ("rigid", lambda sc: sc.lam),
     "task.dt": ("rigid", lambda sc: sc.dt),
     "perturbations.noise_px": ("cylinder", lambda sc: sc.perturbations.noise_px),  # noise needs a [camera]
+    "arm.cond_stop": ("cylinder", lambda sc: sc.section("arm").cond_stop),
+    "arm.joint_limit_gain": ("cylinder", lambda sc: sc.section("arm").joint_limit_gain),
+    "arm.manipulability_gain": ("cylinder", lambda sc: sc.section("arm").manipulability_gain),
 }
 #: key, bound, whether it is the upper one, whether it is accepted, the range as the error says it
 BOUNDS = [
@@ -24,6 +27,12 @@ BOUNDS = [
     ("task.dt", 10.0, True, True, "a period in (0, 10] s"),
     ("perturbations.noise_px", 0.0, False, True, "a noise in [0, 100] pixels"),
     ("perturbations.noise_px", 100.0, True, True, "a noise in [0, 100] pixels"),
+    ("arm.cond_stop", 10.0, False, True, "a condition number in [10, 1e12]"),
+    ("arm.cond_stop", 1e12, True, True, "a condition number in [10, 1e12]"),
+    ("arm.joint_limit_gain", 0.0, False, True, "a gain in [0, 10] 1/s"),
+    ("arm.joint_limit_gain", 10.0, True, True, "a gain in [0, 10] 1/s"),
+    ("arm.manipulability_gain", 0.0, False, True, "a gain in [0, 10] rad/s"),
+    ("arm.manipulability_gain", 10.0, True, True, "a gain in [0, 10] rad/s"),
 ]
 
 

@@ -5,9 +5,11 @@ camera Jacobian ``J`` (6 x n) produces ``J qdot``. Two cases differ from the six
 
 - ``n > 6``: ``J qdot = T_S`` leaves ``n - 6`` joint velocities free. They serve a secondary joint-space
   task, the gradient projection of Liegeois (1977), ``qdot = J+ T_S + (I - J+ J) z`` with ``z = -k grad H(q)``,
-  where ``H`` (:func:`joint_limit_cost`) is Liegeois' distance from the middle of the joint ranges (the
-  joint-limit avoidance of Chaumette & Marchand 2001 uses the same projection); ``J (I - J+ J) = 0``, so the
-  camera twist is unchanged.
+  where ``H`` (:func:`joint_limit_cost`) measures how close the joints are to their limits (the joint-limit
+  avoidance of Chaumette & Marchand 2001 uses the same projection); ``J (I - J+ J) = 0``, so the camera twist
+  is unchanged. The middle of the ranges is itself singular on the 7-joint arms measured (the
+  Panda's and the xArm7's joint 2 at 0 aligns joints 1 and 3), so ``z`` also climbs the gradient of the log of
+  Yoshikawa's (1985) manipulability ``w = sqrt(det(J J^T))`` (:func:`manipulability_gradient`).
 - ``n < 6``: the camera moves in ``range(J)``, at most n-dimensional: the "restricted configuration space" of
   §3.2.7, met by the robot. The task constrains the camera only through the components ``W T_S`` that it
   prescribes (:func:`task_rows`: the row space of ``L``, plus the DOFs that ``task.fixed`` holds at zero);
@@ -26,6 +28,8 @@ __all__ = [
     "describe_twist",
     "joint_limit_cost",
     "joint_limit_gradient",
+    "manipulability_gradient",
+    "restriction_problem",
     "row_basis",
     "task_rows",
     "unrealised_twist",
@@ -79,6 +83,23 @@ def unrealised_twist(W: np.ndarray, J: np.ndarray) -> tuple[float, np.ndarray]:
     return cond, t / np.linalg.norm(t)
 
 
+def restriction_problem(W: np.ndarray, J: np.ndarray, cond_stop: float) -> str | None:
+    """Why the joints (``J``, 6 x n) cannot drive a task prescribing ``W T_S`` (:func:`task_rows`), or None.
+
+    They cannot when ``W J`` is short of rank (a motion the task needs that no joint velocity gives) or when
+    ``cond(W J) > cond_stop`` (one the joints give only at a near-singular cost); the message names that
+    motion in the camera frame (:func:`unrealised_twist`, :func:`describe_twist`).
+    """
+    cond, t = unrealised_twist(W, J)
+    if cond <= cond_stop:
+        return None
+    why = "no joint velocity gives it" if np.isinf(cond) else f"cond(W J) {cond:.3g} > {cond_stop:.3g}"
+    return (
+        f"the {J.shape[1]}-joint arm cannot realise the task's {describe_twist(t)} (camera frame): {why}; "
+        f"the task needs {W.shape[0]} independent camera motions (a restricted configuration space, paper 3.2.7)"
+    )
+
+
 def describe_twist(t: np.ndarray, tol: float = 0.05) -> str:
     """A camera-frame twist direction in words: ``"translation along z"``, ``"rotation about x"``, or a
     combination such as ``"0.71 translation along x + 0.71 rotation about y"`` (components below ``tol`` of
@@ -106,17 +127,36 @@ def _ranges(q_lower: np.ndarray, q_upper: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def joint_limit_cost(q: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray) -> float:
-    """Liegeois' (1977) joint-limit cost ``H(q) = 1/2 sum_i (2 (q_i - qbar_i) / (q_max,i - q_min,i))^2``.
+    """The joint-limit cost ``H(q) = sum_i [(q_max,i - q_min,i)^2 / (4 (q_max,i - q_i)(q_i - q_min,i)) - 1]``.
 
-    Each term is the squared joint position normalised to [-1, 1] over its range: 0 in the middle, 1 at a
-    limit. Joints without finite limits cost nothing.
+    Zghal, Dubey & Euler's (1990) joint-range criterion, as Chan & Dubey (1995) use it: 0 for a joint in the
+    middle of its range, growing without bound at a limit (so that near a limit its gradient outweighs the
+    manipulability term), in place of Liegeois' quadratic. Joints without finite limits cost nothing.
     """
     mid, width = _ranges(q_lower, q_upper)
-    x = 2.0 * (np.asarray(q, dtype=float) - mid) / width
-    return float(0.5 * np.sum(x**2))
+    lo, hi = mid - 0.5 * width, mid + 0.5 * width
+    q = np.asarray(q, dtype=float)
+    with np.errstate(invalid="ignore"):
+        h = np.where(np.isfinite(width), width**2 / (4.0 * (hi - q) * (q - lo)) - 1.0, 0.0)
+    return float(np.sum(h))
 
 
 def joint_limit_gradient(q: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray) -> np.ndarray:
-    """``grad H(q)`` of :func:`joint_limit_cost`: ``4 (q_i - qbar_i) / (q_max,i - q_min,i)^2`` (1/rad)."""
+    """``grad H(q)`` of :func:`joint_limit_cost`:
+    ``(q_max - q_min)^2 (2 q - q_max - q_min) / (4 (q_max - q)^2 (q - q_min)^2)`` (1/rad)."""
     mid, width = _ranges(q_lower, q_upper)
-    return 4.0 * (np.asarray(q, dtype=float) - mid) / width**2
+    lo, hi = mid - 0.5 * width, mid + 0.5 * width
+    q = np.asarray(q, dtype=float)
+    with np.errstate(invalid="ignore"):
+        g = width**2 * (2.0 * q - hi - lo) / (4.0 * (hi - q) ** 2 * (q - lo) ** 2)
+    return np.where(np.isfinite(width), g, 0.0)
+
+
+def manipulability_gradient(J: np.ndarray, dJ: np.ndarray) -> np.ndarray:
+    """``grad log w(q)``, ``w = sqrt(det(J J^T))`` (Yoshikawa 1985): ``d log w / dq_i = tr(J+ dJ/dq_i)``.
+
+    Args:
+        J: the Jacobian (m x n, full row rank).
+        dJ: its derivatives ``dJ/dq_i`` (n x m x n, ``dJ[i]`` the i-th).
+    """
+    return np.einsum("ab,iba->i", np.linalg.pinv(J), dJ)

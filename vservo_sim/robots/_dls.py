@@ -16,8 +16,9 @@ Both robots realise a camera twist ``T_S`` through their camera Jacobian ``J`` (
 :func:`resolve` is that whole rule for an arm of any number of joints ``n``
 (:mod:`vservo_sim.control.redundancy` for the two cases that differ from six joints):
 
-- ``n > 6``: ``qdot = J+ T_S + (I - J+ J) z``, ``z = -joint_limit_gain grad H(q)`` (Liegeois 1977), which
-  leaves ``J qdot`` unchanged;
+- ``n > 6``: ``qdot = J+ T_S + (I - J+ J) z``, ``z = -joint_limit_gain grad H(q) + manipulability_gain
+  grad log w(q)`` (Liegeois 1977; Zghal et al. 1990; Yoshikawa 1985), which leaves ``J qdot`` unchanged; the
+  null-space motion within ``NULL_SPACE_SHARE`` of the joint velocity limits;
 - ``n < 6`` and the task's prescribed components ``W`` known: the task first, ``W J qdot = W T_S`` (the error
   of Eq. 43 then follows Eq. 44 as it would with six joints, since ``de1/dt = C L T_S`` only sees ``W T_S``),
   solved by damped least squares; the rest of ``T_S`` (the secondary task's motion along ``Ker L``, Eq. 42)
@@ -27,13 +28,13 @@ Both robots realise a camera twist ``T_S`` through their camera Jacobian ``J`` (
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..control.limits import scale_to_limits
-from ..control.redundancy import joint_limit_gradient
+from ..control.redundancy import joint_limit_gradient, manipulability_gradient
 
 __all__ = ["DampedSolution", "ResolvedRate", "RobotCommand", "damped_solve", "limit_reached", "resolve"]
 
@@ -41,6 +42,12 @@ __all__ = ["DampedSolution", "ResolvedRate", "RobotCommand", "damped_solve", "li
 COND_STOP = 1e3
 #: ``ResolvedRate.joint_limit_gain`` by default (1/s): the null-space joint-limit task of arms with n > 6.
 JOINT_LIMIT_GAIN = 0.5
+#: ``ResolvedRate.manipulability_gain`` by default (rad/s): the null-space singularity avoidance of arms with n > 6.
+MANIPULABILITY_GAIN = 0.5
+#: The null-space motion ``(I - J+ J) z`` (``J+ J = Vt^T Vt`` at full row rank) is scaled, as a whole, within this
+#: share of the joint velocity limits before it joins ``J+ T_S``: near a limit ``grad H`` grows without bound, and
+#: it must not take the whole of the limits from the camera's task.
+NULL_SPACE_SHARE = 0.5
 
 
 @dataclass
@@ -56,6 +63,8 @@ class ResolvedRate:
         cond_stop: above this condition number of ``J`` the robot is declared singular and stops.
         joint_limit_gain: ``k`` of the null-space joint-limit task ``z = -k grad H(q)`` of arms with more than six
             joints (:func:`resolve`; 0 turns it off).
+        manipulability_gain: ``k_w`` of the null-space term ``k_w grad log w(q)`` of those arms, away from
+            singular configurations (0 turns it off).
     """
 
     sigma_damp: float = 0.02
@@ -64,6 +73,7 @@ class ResolvedRate:
     joint_margin: float = 0.02
     cond_stop: float = COND_STOP
     joint_limit_gain: float = JOINT_LIMIT_GAIN
+    manipulability_gain: float = MANIPULABILITY_GAIN
 
     def solve(self, J: np.ndarray, b: np.ndarray) -> DampedSolution:
         """:func:`damped_solve` with these settings."""
@@ -179,6 +189,7 @@ def resolve(
     joint_names: Sequence[str],
     dt: float | None = None,
     W: np.ndarray | None = None,
+    dJ: Callable[[], np.ndarray] | None = None,
 ) -> RobotCommand:
     """The joint velocities of an n-joint arm for the camera twist ``T_S`` (the rules of the module), whole.
 
@@ -190,6 +201,7 @@ def resolve(
         dt: how long ``qdot`` is held (the joint-limit stop looks that far ahead); None: now only.
         W: for ``n < 6``, the task's prescribed twist components (r x 6, orthonormal rows:
             :func:`vservo_sim.control.redundancy.task_rows`), realised first; ignored for ``n >= 6``.
+        dJ: for ``n > 6``, gives ``dJ/dq_i`` (n x 6 x n) for the manipulability term; None leaves the term out.
     """
     n = J.shape[1]
     zero = np.zeros(n)
@@ -199,9 +211,11 @@ def resolve(
         sol = rate.solve(J, T_S)
         cond, damping, message = sol.cond, sol.damping, sol.message
         qdot = sol.x
-        if qdot is not None and n > 6 and rate.joint_limit_gain > 0:
+        if qdot is not None and n > 6:
             z = -rate.joint_limit_gain * joint_limit_gradient(q, q_lower, q_upper)
-            qdot = qdot + (z - sol.Vt.T @ (sol.Vt @ z))  # (I - J+ J) z: J+ J = Vt^T Vt at full row rank
+            if dJ is not None and rate.manipulability_gain > 0:
+                z = z + rate.manipulability_gain * manipulability_gradient(J, dJ())
+            qdot = qdot + scale_to_limits(z - sol.Vt.T @ (sol.Vt @ z), NULL_SPACE_SHARE * qdot_max)[0]
     if qdot is None:
         return RobotCommand(zero, np.zeros(6), cond, status="singular", message=f"{message} at q = {_show_q(q)}")
     qdot, limited = scale_to_limits(qdot, qdot_max)

@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..control.redundancy import describe_twist, task_rows, unrealised_twist
+from ..control.redundancy import restriction_problem, task_rows
 from ..geometry import as_matrix, as_se3
 from ._dls import ResolvedRate, RobotCommand, resolve
+from ._kinematics import frame_jacobian_dq
 from ._mjcf import custom_numeric
 
 __all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "RestrictedTaskError", "UR5_MJCF", "UR5_HOME"]
@@ -131,7 +132,8 @@ class Arm:
         T_S = np.asarray(T_S, dtype=float).reshape(6)
         J = self.jacobian(q)
         cmd = resolve(
-            self.rate, J, T_S, q, self.q_lower, self.q_upper, self.qdot_max, self.joint_names, dt, self.task_W
+            self.rate, J, T_S, q, self.q_lower, self.q_upper, self.qdot_max, self.joint_names, dt, self.task_W,
+            dJ=lambda: frame_jacobian_dq(self.model, self.data, q, self._fid),
         )
         return ArmCommand(**vars(cmd))
 
@@ -149,15 +151,9 @@ class Arm:
         """
         q = self._check_q(q)
         W = task_rows(L, allowed)
-        cond, t = unrealised_twist(W, self.jacobian(q))
-        if cond > self.rate.cond_stop:
-            limit = self.rate.cond_stop
-            why = "no joint velocity gives it" if np.isinf(cond) else f"cond(W J) {cond:.3g} > {limit:.3g}"
-            raise RestrictedTaskError(
-                f"the {self.nq}-joint arm cannot realise the task's {describe_twist(t)} (camera frame) at "
-                f"q = [{', '.join(f'{x:.4f}' for x in q)}]: {why}; the task needs {W.shape[0]} independent "
-                "camera motions (a restricted configuration space, paper 3.2.7)"
-            )
+        problem = restriction_problem(W, self.jacobian(q), self.rate.cond_stop)
+        if problem is not None:
+            raise RestrictedTaskError(f"{problem}, at q = [{', '.join(f'{x:.4f}' for x in q)}]")
         self.task_W = W
 
     # -- inverse kinematics ------------------------------------------------------------------------------

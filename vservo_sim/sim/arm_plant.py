@@ -22,14 +22,14 @@ import numpy as np
 
 from ..errors import InputError
 from ..features import Cylinder, Feature, Sphere
-from ..robots.arm import IKError
+from ..robots.arm import IKError, RestrictedTaskError
 from .camera import CameraSizeError
 from .plant import StepInfo
 from .scene import SceneError, image_settings, scene_from
 from .vision_plant import VisionPlant
 from .world import World
 
-__all__ = ["ArmPlant", "ArmConfigError", "arm_plant"]
+__all__ = ["ArmPlant", "ArmConfigError", "arm_plant", "check_task", "set_rate"]
 
 #: Scene used for a scenario whose [arm] names none, by the class of its first target's primitive.
 DEFAULT_SCENES: dict[type[Feature], str] = {Cylinder: "ur5_cylinder", Sphere: "ur5_sphere"}
@@ -158,6 +158,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
     try:
         if arm_cfg.joint_margin is not None:
             world.arm.rate.joint_margin = float(arm_cfg.joint_margin)
+        set_rate(world.arm, arm_cfg)
         try:
             world.check_targets(sc.targets)
         except SceneError as exc:
@@ -167,7 +168,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             raise ArmConfigError(f"{sc.path}: arm.q0: expected {world.arm.nq} joint angles, got {q0.tolist()}")
         if q0 is not None and (problem := world.q_problem(q0)) is not None:
             raise ArmConfigError(f"{sc.path}: arm.q0: {problem}")
-        return ArmPlant(
+        plant = ArmPlant(
             world,
             sc.plant_features,
             sc.dt,
@@ -178,6 +179,8 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             perturbations=sc.perturbations,
             seed=sc.seed,
         )
+        check_task(world.arm, sc, plant.q0)
+        return plant
     except IKError as exc:
         world.close()
         raise ArmConfigError(f"{sc.path}: start.cMo: the arm cannot reach the start pose: {exc}") from exc
@@ -185,3 +188,33 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
         world.close()
         raise
 
+
+
+def set_rate(arm, arm_cfg) -> None:
+    """The ``[arm]`` keys of the joint-space mapping (``cond_stop``, ``joint_limit_gain``,
+    ``manipulability_gain``) into ``arm.rate`` (:class:`vservo_sim.robots.ResolvedRate`); unset keys keep its
+    defaults."""
+    for key in ("cond_stop", "joint_limit_gain", "manipulability_gain"):
+        value = getattr(arm_cfg, key)
+        if value is not None:
+            setattr(arm.rate, key, float(value))
+
+
+def check_task(arm, sc, q0) -> None:
+    """Give the arm the scenario's task (:meth:`vservo_sim.robots.Arm.set_task`, ``L`` at ``s_d``), refusing a
+    task that prescribes a camera motion its joints cannot realise at ``q0`` (an arm of fewer than six joints).
+
+    Raises:
+        ArmConfigError: naming the motion; or, for such an arm, a scenario with ``[[phases]]``.
+    """
+    if sc.phases is not None:
+        if arm.nq < 6:
+            raise ArmConfigError(
+                f"{sc.path}: phases: an arm of {arm.nq} joints runs one visual task only (its motions are checked "
+                "against that task's interaction matrix at the start)"
+            )
+        return
+    try:
+        arm.set_task(sc.L_desired(), q0, sc.allowed)
+    except RestrictedTaskError as exc:
+        raise ArmConfigError(f"{sc.path}: task: {exc}") from exc

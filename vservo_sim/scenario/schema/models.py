@@ -232,6 +232,20 @@ class ArmSection(Section):
     joint_margin: _number("a margin in [0, 1] rad", 0.0, 1.0) | None = Field(
         default=None, description="the run stops this close to a joint limit (rad)"
     )
+    cond_stop: _number("a condition number in [10, 1e12]", 10.0, 1e12) | None = Field(
+        default=None,
+        description="the run stops (status singular) when cond(J) of the camera Jacobian passes this; default 1e3",
+    )
+    joint_limit_gain: _number("a gain in [0, 10] 1/s", 0.0, 10.0) | None = Field(
+        default=None,
+        description="arms of more than 6 joints: weight of the null-space task keeping the joints from their "
+        "limits (0: off); default 0.5",
+    )
+    manipulability_gain: _number("a gain in [0, 10] rad/s", 0.0, 10.0) | None = Field(
+        default=None,
+        description="arms of more than 6 joints: weight of the null-space term away from singular "
+        "configurations, the gradient of log manipulability (0: off); default 0.5",
+    )
 
 
 class CartSection(Section):
