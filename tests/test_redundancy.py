@@ -154,15 +154,28 @@ def _periodic_run(arm, rate, q0, periods: int, seed: int = 0, dt: float = 0.04) 
 
 
 @pytest.mark.slow
-def test_a_long_periodic_run_drifts_into_a_limit_without_the_null_space_task():
+def test_a_long_periodic_run_drifts_into_a_limit_without_the_joint_limit_task():
     """The Panda from mid-range, 5,000 periods of a periodic camera twist: the plain pseudo-inverse drifts until
-    joint 6 meets its limit (the joint_limit stop, after about 4,870 periods); with the null-space task the run
-    goes on, the joints at least 4 % of their ranges from the limits and cond(J) below 50."""
+    joint 6 meets its limit (the joint_limit stop, after about 4,870 periods); with the joint-limit term the run
+    goes on, the joints at least 10 % of their ranges from the limits and cond(J) below 60."""
     panda = urdf_arm("panda")
     plain = _periodic_run(panda, ResolvedRate(joint_limit_gain=0.0, manipulability_gain=0.0), panda.q_mid(), 5000)
-    kept = _periodic_run(panda, ResolvedRate(), panda.q_mid(), 5000)
+    kept = _periodic_run(panda, ResolvedRate(manipulability_gain=0.0), panda.q_mid(), 5000)
     assert plain[0] == "joint_limit" and plain[1] < 0.01
-    assert kept[0] == "ok" and kept[1] > 0.04 and kept[2] < 50
+    assert kept[0] == "ok" and kept[1] > 0.10 and kept[2] < 60
+
+
+@pytest.mark.slow
+def test_a_long_periodic_run_drifts_into_a_singularity_without_the_manipulability_term():
+    """The xArm7 from mid-range under another periodic twist: with the plain pseudo-inverse, and with the
+    joint-limit term alone, cond(J) passes 1e3 (the singular stop) within 1,400 periods; with the manipulability
+    term too, 2,000 periods run with cond(J) below 1e3."""
+    xarm7 = urdf_arm("xarm7")
+    plain = _periodic_run(xarm7, ResolvedRate(joint_limit_gain=0.0, manipulability_gain=0.0), xarm7.q_mid(), 2000)
+    limits_only = _periodic_run(xarm7, ResolvedRate(manipulability_gain=0.0), xarm7.q_mid(), 2000)
+    both = _periodic_run(xarm7, ResolvedRate(), xarm7.q_mid(), 2000)
+    assert plain[0] == limits_only[0] == "singular"
+    assert both[0] == "ok" and both[2] < 1e3, both
 
 
 # -- n < 6: the restricted arm ---------------------------------------------------------------------------------
@@ -286,3 +299,42 @@ def test_describe_twist_names_an_axis_or_a_combination():
     assert describe_twist(np.array([0, 0, -2.0, 0, 0, 0])) == "translation along z"
     assert describe_twist(np.array([0, 0, 0, 1.0, 0, 0])) == "rotation about x"
     assert describe_twist(np.array([1.0, 0, 0, 0, -1.0, 0])) == "0.71 translation along x - 0.71 rotation about y"
+
+
+# -- the scenario's [arm] keys and the check at the start (sim/arm_plant.py) ----------------------------------
+
+
+def test_the_arm_keys_reach_the_mapping():
+    """[arm] cond_stop, joint_limit_gain and manipulability_gain set the arm's ResolvedRate; unset, its defaults."""
+    from vservo_sim.scenario.scenario import load_scenario
+    from vservo_sim.sim.arm_plant import set_rate
+
+    arm = Arm()
+    set_rate(arm, load_scenario("cylinder").section("arm"))
+    assert (arm.rate.cond_stop, arm.rate.joint_limit_gain, arm.rate.manipulability_gain) == (1e3, 0.5, 0.5)
+    keys = {"arm.cond_stop": 250.0, "arm.joint_limit_gain": 0.0, "arm.manipulability_gain": 2.0}
+    set_rate(arm, load_scenario("cylinder", keys).section("arm"))
+    assert (arm.rate.cond_stop, arm.rate.joint_limit_gain, arm.rate.manipulability_gain) == (250.0, 0.0, 2.0)
+
+
+def test_the_plant_refuses_at_the_start_a_task_the_joints_cannot_realise():
+    """check_task: the cylinder scenario's task on the UR5 at its wrist singularity is an input error (exit 2)
+    naming the key, the motion and the configuration; at UR5_HOME the arm takes the task (W: L's 4 rows); an
+    arm of fewer than six joints refuses a scenario with phases."""
+    from types import SimpleNamespace
+
+    from vservo_sim.errors import InputError
+    from vservo_sim.scenario.scenario import load_scenario
+    from vservo_sim.sim.arm_plant import ArmConfigError, check_task
+
+    sc, arm = load_scenario("cylinder"), Arm()
+    q = UR5_HOME.copy()
+    q[4] = 0.0
+    with pytest.raises(ArmConfigError, match=r"cylinder\.toml: task: the 6-joint arm cannot realise the task's .*"
+                       r"no joint velocity gives it.* at q = \[0\.0000, -1\.9000") as exc:  # fmt: skip
+        check_task(arm, sc, q)
+    assert isinstance(exc.value, InputError)
+    check_task(arm, sc, UR5_HOME)
+    assert arm.task_W.shape == (4, 6)
+    with pytest.raises(ArmConfigError, match="phases: an arm of 5 joints runs one visual task only"):
+        check_task(SimpleNamespace(nq=5), load_scenario("wall_and_corner"), None)
