@@ -9,7 +9,7 @@ import re
 
 import numpy as np
 import pytest
-from urdf_arms import urdf_arm
+from urdf_arms import closest_to_limits, command, periodic_run, urdf_arm
 
 from vservo_sim.control.redundancy import (
     describe_twist,
@@ -24,7 +24,6 @@ from vservo_sim.features import Cylinder, Point
 from vservo_sim.features.feature_set import FeatureSet
 from vservo_sim.geometry import inverse, pose
 from vservo_sim.robots import UR5_HOME, Arm, ResolvedRate
-from vservo_sim.robots._dls import resolve
 
 ARMS7 = ["panda", "xarm7"]
 
@@ -45,15 +44,8 @@ def _inside(arm, rng, margin=0.15) -> np.ndarray:
     return rng.uniform(lo + margin * (hi - lo), hi - margin * (hi - lo))
 
 
-def _command(arm, rate, q, T_S, dt=None, W=None):
-    return resolve(rate, arm.jacobian(q), T_S, q, arm.q_lower, arm.q_upper, arm.qdot_max, arm.joint_names, dt, W,
-                   dJ=lambda: arm.jacobian_dq(q))  # fmt: skip
 
 
-def _closest(arm, q) -> float:
-    """The closest approach of ``q`` to a joint limit, as a fraction of that joint's range."""
-    lo, hi = arm.q_lower, arm.q_upper
-    return float(np.min(np.minimum(q - lo, hi - q) / (hi - lo)))
 
 
 # -- the secondary cost functions ------------------------------------------------------------------------------
@@ -101,7 +93,7 @@ def test_null_space_term_leaves_the_camera_twist_unchanged(arm7):
         while np.linalg.cond(arm7.jacobian(q)) > 300:  # well inside the singular stop
             q = _inside(arm7, rng)
         T_S = rng.uniform(-1, 1, 6) * [0.05, 0.05, 0.05, 0.2, 0.2, 0.2]
-        a, b = _command(arm7, on, q, T_S), _command(arm7, off, q, T_S)
+        a, b = command(arm7, on, q, T_S), command(arm7, off, q, T_S)
         assert a.status == b.status == "ok" and not a.limited
         J = arm7.jacobian(q)
         assert np.allclose(J @ a.qdot, J @ b.qdot, atol=1e-10) and np.allclose(a.T_S_applied, J @ a.qdot)
@@ -124,33 +116,15 @@ def test_the_camera_held_still_the_joints_leave_their_limits(arm7):
     for rate, moved in [(ResolvedRate(), True), (ResolvedRate(joint_limit_gain=0.0, manipulability_gain=0.0), False)]:
         q = q0.copy()
         for _ in range(250):
-            cmd = _command(arm7, rate, q, np.zeros(6), dt)
+            cmd = command(arm7, rate, q, np.zeros(6), dt)
             assert cmd.status == "ok" and np.abs(arm7.jacobian(q) @ cmd.qdot).max() < 1e-12
             q = q + cmd.qdot * dt
         if moved:
-            assert _closest(arm7, q0) < 0.031 and _closest(arm7, q) > 0.09
+            assert closest_to_limits(arm7, q0) < 0.031 and closest_to_limits(arm7, q) > 0.09
         else:
             assert np.array_equal(q, q0)
         d = inverse(wMc0) @ arm7.camera_pose(q)
         assert np.linalg.norm(d[:3, 3]) < 5e-3 and np.arccos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1, 1)) < 5e-3
-
-
-def _periodic_run(arm, rate, q0, periods: int, seed: int = 0, dt: float = 0.04) -> tuple[str, float, float]:
-    """Ideal kinematics under a periodic camera twist (two harmonics, 4 s period, seeded amplitudes): the final
-    status, the closest approach to a limit (fraction of the range) and the largest cond(J)."""
-    rng = np.random.default_rng(seed)
-    scale = np.array([0.1, 0.1, 0.1, 0.4, 0.4, 0.4])
-    A, B = rng.uniform(-1, 1, 6) * scale, rng.uniform(-1, 1, 6) * scale
-    q, closest, cond = q0.copy(), 1.0, 0.0
-    for k in range(periods):
-        w = 2 * np.pi * k * dt / 4.0
-        cmd = _command(arm, rate, q, A * np.sin(w) + B * np.sin(2 * w), dt)
-        cond = max(cond, cmd.cond)
-        if cmd.status != "ok":
-            return cmd.status, closest, cond
-        q = q + cmd.qdot * dt
-        closest = min(closest, _closest(arm, q))
-    return "ok", closest, cond
 
 
 @pytest.mark.slow
@@ -159,8 +133,8 @@ def test_a_long_periodic_run_drifts_into_a_limit_without_the_joint_limit_task():
     joint 6 meets its limit (the joint_limit stop, after about 4,870 periods); with the joint-limit term the run
     goes on, the joints at least 10 % of their ranges from the limits and cond(J) below 60."""
     panda = urdf_arm("panda")
-    plain = _periodic_run(panda, ResolvedRate(joint_limit_gain=0.0, manipulability_gain=0.0), panda.q_mid(), 5000)
-    kept = _periodic_run(panda, ResolvedRate(manipulability_gain=0.0), panda.q_mid(), 5000)
+    plain = periodic_run(panda, ResolvedRate(joint_limit_gain=0.0, manipulability_gain=0.0), panda.q_mid(), 5000)
+    kept = periodic_run(panda, ResolvedRate(manipulability_gain=0.0), panda.q_mid(), 5000)
     assert plain[0] == "joint_limit" and plain[1] < 0.01
     assert kept[0] == "ok" and kept[1] > 0.10 and kept[2] < 60
 
@@ -171,9 +145,9 @@ def test_a_long_periodic_run_drifts_into_a_singularity_without_the_manipulabilit
     joint-limit term alone, cond(J) passes 1e3 (the singular stop) within 1,400 periods; with the manipulability
     term too, 2,000 periods run with cond(J) below 1e3."""
     xarm7 = urdf_arm("xarm7")
-    plain = _periodic_run(xarm7, ResolvedRate(joint_limit_gain=0.0, manipulability_gain=0.0), xarm7.q_mid(), 2000)
-    limits_only = _periodic_run(xarm7, ResolvedRate(manipulability_gain=0.0), xarm7.q_mid(), 2000)
-    both = _periodic_run(xarm7, ResolvedRate(), xarm7.q_mid(), 2000)
+    plain = periodic_run(xarm7, ResolvedRate(joint_limit_gain=0.0, manipulability_gain=0.0), xarm7.q_mid(), 2000)
+    limits_only = periodic_run(xarm7, ResolvedRate(manipulability_gain=0.0), xarm7.q_mid(), 2000)
+    both = periodic_run(xarm7, ResolvedRate(), xarm7.q_mid(), 2000)
     assert plain[0] == limits_only[0] == "singular"
     assert both[0] == "ok" and both[2] < 1e3, both
 
@@ -242,11 +216,11 @@ def test_the_restricted_mapping_drives_the_task_error_as_six_joints_would(so100)
             assert np.linalg.norm(e) == pytest.approx(e0 * (1 - lam * dt) ** k, rel=0.05)  # Eq. 44, Euler steps
         T_S = -lam * (K @ e + P @ np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0]))  # with a secondary motion
         J = so100.jacobian(q)
-        cmd = _command(so100, rate, q, T_S, dt, W)
+        cmd = command(so100, rate, q, T_S, dt, W)
         assert cmd.status == "ok" and cmd.damping == 0.0
         assert np.allclose(L @ J @ cmd.qdot, L @ T_S, atol=1e-12)
         if k == 0:
-            ls = _command(so100, rate, q, T_S, dt)  # no W: the least-squares twist
+            ls = command(so100, rate, q, T_S, dt)  # no W: the least-squares twist
             assert not np.allclose(L @ J @ ls.qdot, L @ T_S, atol=1e-4)
         q = q + cmd.qdot * dt
     assert np.linalg.norm(e) < 0.01 * e0
@@ -262,8 +236,8 @@ def test_the_singular_stop_is_at_cond_stop_with_the_configuration_in_the_message
     sv = np.linalg.svd(arm7.jacobian(q), compute_uv=False)
     c = sv[0] / sv[-1]
     T_S = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.05])
-    assert _command(arm7, ResolvedRate(cond_stop=c * (1 + 1e-9)), q, T_S).status == "ok"
-    cmd = _command(arm7, ResolvedRate(cond_stop=c * (1 - 1e-9)), q, T_S)
+    assert command(arm7, ResolvedRate(cond_stop=c * (1 + 1e-9)), q, T_S).status == "ok"
+    cmd = command(arm7, ResolvedRate(cond_stop=c * (1 - 1e-9)), q, T_S)
     assert cmd.status == "singular" and np.all(cmd.qdot == 0) and np.all(cmd.T_S_applied == 0)
     assert f"cond {c:.3g}" in cmd.message and "q = [" + ", ".join(f"{x:.4f}" for x in q) + "]" in cmd.message
 
@@ -273,7 +247,7 @@ def test_the_restricted_arm_stops_singular_past_cond_stop(so100):
     fs, wMo, q_d = _so100_cylinder(so100)
     W = task_rows(fs.interaction(inverse(so100.camera_pose(q_d)) @ wMo))
     sv = np.linalg.svd(so100.jacobian(q_d), compute_uv=False)
-    cmd = _command(so100, ResolvedRate(cond_stop=0.99 * sv[0] / sv[-1]), q_d, np.zeros(6), W=W)
+    cmd = command(so100, ResolvedRate(cond_stop=0.99 * sv[0] / sv[-1]), q_d, np.zeros(6), W=W)
     assert cmd.status == "singular" and re.search(r"at q = \[[-0-9., ]+\]$", cmd.message)
 
 

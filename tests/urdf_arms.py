@@ -1,5 +1,6 @@
 """Pinocchio models of example-robot-data arms, straight from their URDFs, with a camera frame on the last arm
-link: what the joint-space mapping is tested on without a scene or a renderer (tests/test_redundancy.py)."""
+link: what the joint-space mapping is tested on without a scene or a renderer (tests/test_redundancy.py,
+studies/joint_space.py)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from vservo_sim.robots._dls import ResolvedRate, RobotCommand, resolve
 from vservo_sim.robots._kinematics import frame_jacobian_dq
 
 #: example-robot-data's robots folder (a cmeel package: data only, under site-packages).
@@ -91,3 +93,36 @@ def urdf_arm(name: str, offset: float = 0.05) -> UrdfArm:
     frame = pin.Frame("camera", last, pin.SE3(np.eye(3), np.array([0.0, 0.0, offset])), pin.FrameType.OP_FRAME)
     fid = model.addFrame(frame)
     return UrdfArm(name, model, fid, active, np.array(model.lowerPositionLimit))
+
+
+def command(arm: UrdfArm, rate: ResolvedRate, q, T_S, dt=None, W=None) -> RobotCommand:
+    """The arm's command for ``T_S`` at ``q``: :func:`vservo_sim.robots._dls.resolve`, as ``Arm.velocity`` calls it."""
+    return resolve(rate, arm.jacobian(q), T_S, q, arm.q_lower, arm.q_upper, arm.qdot_max, arm.joint_names, dt, W,
+                   dJ=lambda: arm.jacobian_dq(q))  # fmt: skip
+
+
+def closest_to_limits(arm: UrdfArm, q: np.ndarray) -> float:
+    """The closest approach of ``q`` to a joint limit, as a fraction of that joint's range."""
+    lo, hi = arm.q_lower, arm.q_upper
+    return float(np.min(np.minimum(q - lo, hi - q) / (hi - lo)))
+
+
+def periodic_run(
+    arm: UrdfArm, rate: ResolvedRate, q0: np.ndarray, periods: int, seed: int = 0, dt: float = 0.04
+) -> tuple[str, float, float, int]:
+    """Ideal kinematics (``q += qdot dt``) under a periodic camera twist (two harmonics of a 4 s period, seeded
+    amplitudes up to 0.1 m/s and 0.4 rad/s): the final status, the closest approach to a limit (fraction of the
+    range), the largest cond(J) and the periods run."""
+    rng = np.random.default_rng(seed)
+    scale = np.array([0.1, 0.1, 0.1, 0.4, 0.4, 0.4])
+    A, B = rng.uniform(-1, 1, 6) * scale, rng.uniform(-1, 1, 6) * scale
+    q, closest, cond = q0.copy(), 1.0, 0.0
+    for k in range(periods):
+        w = 2 * np.pi * k * dt / 4.0
+        cmd = command(arm, rate, q, A * np.sin(w) + B * np.sin(2 * w), dt)
+        cond = max(cond, cmd.cond)
+        if cmd.status != "ok":
+            return cmd.status, closest, cond, k
+        q = q + cmd.qdot * dt
+        closest = min(closest, closest_to_limits(arm, q))
+    return "ok", closest, cond, periods

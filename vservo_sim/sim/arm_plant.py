@@ -10,7 +10,9 @@ Each control period (the scenario's ``task.dt``, the camera period):
 
 Scenario sections read here, as the schema validated them (``vservo_sim.scenario.schema.ArmSection``, all
 optional): ``[camera]`` width, height, fovy_deg; ``[arm]`` scene (models/scenes/<scene>.xml, default from the
-target), q0 (6 joint angles; default: IK of [start] cMo), physics_dt, joint_margin.
+target), q0 (6 joint angles; default: IK of [start] cMo), physics_dt, joint_margin; cond_stop, joint_limit_gain,
+manipulability_gain (the joint-space mapping, :func:`set_rate`). The task is checked against the arm's joints at
+the start (:func:`check_task`, docs/joint-space.md).
 """
 
 from __future__ import annotations
