@@ -237,7 +237,9 @@ def _restricted(
     cond is that of ``J``, and ``J`` or ``W J`` past ``cond_stop`` (or short of rank) stops."""
     sig = np.linalg.svd(J, compute_uv=False)
     cond = float(sig[0] / sig[-1]) if sig[-1] > 0 else float("inf")
-    if cond > rate.cond_stop or sig[-1] < rate.sigma_stop:
+    if sig[-1] < rate.sigma_stop:
+        return None, cond, 0.0, f"camera Jacobian singular: sigma_min = {sig[-1]:.2e} < {rate.sigma_stop:.1e}"
+    if cond > rate.cond_stop:
         return None, cond, 0.0, f"camera Jacobian near singular: cond {cond:.3g} > {rate.cond_stop:.3g}"
     if W.shape[0] > J.shape[1]:
         return None, cond, 0.0, f"the task prescribes {W.shape[0]} twist components, more than {J.shape[1]} joints"
