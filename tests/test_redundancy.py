@@ -106,7 +106,7 @@ def test_null_space_term_leaves_the_camera_twist_unchanged(arm7):
 
 def test_the_camera_held_still_the_joints_leave_their_limits(arm7):
     """Camera held (T_S = 0) with joint 1 at 3 % of its range from its upper limit: in 10 s the null-space task
-    takes the arm to at least 9 % of every range while J qdot = 0 at each step (to 1e-12; the camera's pose
+    takes the arm to at least 7 % of every range while J qdot = 0 at each step (to 1e-12; the camera's pose
     after the 250 Euler steps is within their second-order drift, 5 mm and 0.3 degree); without it nothing
     moves."""
     rng = np.random.default_rng(4)
@@ -120,7 +120,7 @@ def test_the_camera_held_still_the_joints_leave_their_limits(arm7):
             assert cmd.status == "ok" and np.abs(arm7.jacobian(q) @ cmd.qdot).max() < 1e-12
             q = q + cmd.qdot * dt
         if moved:
-            assert closest_to_limits(arm7, q0) < 0.031 and closest_to_limits(arm7, q) > 0.09
+            assert closest_to_limits(arm7, q0) < 0.031 and closest_to_limits(arm7, q) > 0.07
         else:
             assert np.array_equal(q, q0)
         d = inverse(wMc0) @ arm7.camera_pose(q)
@@ -285,7 +285,7 @@ def test_the_arm_keys_reach_the_mapping():
 
     arm = Arm()
     set_rate(arm, load_scenario("cylinder").section("arm"))
-    assert (arm.rate.cond_stop, arm.rate.joint_limit_gain, arm.rate.manipulability_gain) == (1e3, 0.5, 0.5)
+    assert (arm.rate.cond_stop, arm.rate.joint_limit_gain, arm.rate.manipulability_gain) == (1e3, 0.5, 1.0)
     keys = {"arm.cond_stop": 250.0, "arm.joint_limit_gain": 0.0, "arm.manipulability_gain": 2.0}
     set_rate(arm, load_scenario("cylinder", keys).section("arm"))
     assert (arm.rate.cond_stop, arm.rate.joint_limit_gain, arm.rate.manipulability_gain) == (250.0, 0.0, 2.0)

@@ -43,7 +43,7 @@ COND_STOP = 1e3
 #: ``ResolvedRate.joint_limit_gain`` by default (1/s): the null-space joint-limit task of arms with n > 6.
 JOINT_LIMIT_GAIN = 0.5
 #: ``ResolvedRate.manipulability_gain`` by default (rad/s): the null-space singularity avoidance of arms with n > 6.
-MANIPULABILITY_GAIN = 0.5
+MANIPULABILITY_GAIN = 1.0
 #: The null-space motion ``(I - J+ J) z`` (``J+ J = Vt^T Vt`` at full row rank) is scaled, as a whole, within this
 #: share of the joint velocity limits before it joins ``J+ T_S``: near a limit ``grad H`` grows without bound, and
 #: it must not take the whole of the limits from the camera's task.

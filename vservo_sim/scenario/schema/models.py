@@ -244,7 +244,7 @@ class ArmSection(Section):
     manipulability_gain: _number("a gain in [0, 10] rad/s", 0.0, 10.0) | None = Field(
         default=None,
         description="arms of more than 6 joints: weight of the null-space term away from singular "
-        "configurations, the gradient of log manipulability (0: off); default 0.5",
+        "configurations, the gradient of log manipulability (0: off); default 1",
     )
 
 
