@@ -312,3 +312,22 @@ def test_the_plant_refuses_at_the_start_a_task_the_joints_cannot_realise():
     assert arm.task_W.shape == (4, 6)
     with pytest.raises(ArmConfigError, match="phases: an arm of 5 joints runs one visual task only"):
         check_task(SimpleNamespace(nq=5), load_scenario("wall_and_corner"), None)
+
+
+@pytest.mark.slow
+def test_a_rendered_ur5_run_stops_singular_past_the_scenarios_cond_stop(tmp_path):
+    """The shipped cylinder on the rendered UR5 with [arm] cond_stop = 10 (its start has cond 15): the run ends at
+    its first twist with status singular, the configuration in the message."""
+    from helpers import edited
+    from vservo_sim.loop.runner import run
+    from vservo_sim.scenario.plants import make_plant
+    from vservo_sim.scenario.scenario import load_scenario
+
+    sc = load_scenario(edited(tmp_path, "cylinder", '[arm]\n', "[arm]\ncond_stop = 10\n"))
+    plant = make_plant(sc)
+    try:
+        result = run(sc, plant=plant, max_iterations=3)
+    finally:
+        plant.close()
+    assert result.status == "singular" and result.summary["iterations"] == 1
+    assert re.search(r"cond 15\.\d > 10 at q = \[0\.5017, -1\.0152, [-0-9., ]+\]", result.summary["message"])
