@@ -331,3 +331,18 @@ def test_a_rendered_ur5_run_stops_singular_past_the_scenarios_cond_stop(tmp_path
         plant.close()
     assert result.status == "singular" and result.summary["iterations"] == 1
     assert re.search(r"cond 15\.\d > 10 at q = \[0\.5017, -1\.0152, [-0-9., ]+\]", result.summary["message"])
+
+
+def test_task_rows_are_the_row_space_of_L_and_the_fixed_dofs():
+    """W spans row(L) (orthonormal rows, Ker W = Ker L); with task.fixed, the row space of L S among the free DOFs
+    plus each fixed DOF (held at zero: a motion the task prescribes too)."""
+    L = FeatureSet([Cylinder([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0.1)]).interaction(pose([0.0, 0.0, 1.0]))
+    W = task_rows(L)
+    assert W.shape == (4, 6) and np.allclose(W @ W.T, np.eye(4), atol=1e-12)
+    assert np.allclose(L @ (np.eye(6) - W.T @ W), 0.0, atol=1e-12)  # the same kernel
+    S = np.eye(6)[:, [0, 1, 2, 3, 4]]  # wz fixed
+    Wf = task_rows(L, S)
+    r = np.linalg.matrix_rank(L @ S) + 1
+    assert Wf.shape == (r, 6) and np.allclose(Wf @ Wf.T, np.eye(r), atol=1e-12)
+    assert np.allclose(Wf[-1], [0, 0, 0, 0, 0, 1]) and np.allclose(Wf[:-1, 5], 0.0)
+    assert np.allclose((L @ S) @ (np.eye(5) - (Wf[:-1] @ S).T @ (Wf[:-1] @ S)), 0.0, atol=1e-12)  # Ker (L S)
