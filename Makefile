@@ -56,6 +56,7 @@ studies: setup
 	$(BIN)/python studies/domains.py
 	$(BIN)/python studies/schemes.py
 	$(BIN)/python studies/tracking.py docs/studies/tracking.md
+	$(BIN)/python studies/joint_space.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

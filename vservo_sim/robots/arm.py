@@ -18,13 +18,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..control.limits import scale_to_limits
+from ..control.redundancy import restriction_problem, task_rows
 from ..geometry import as_matrix, as_se3
 from ..resources import MODELS_DIR
-from ._dls import ResolvedRate, RobotCommand, limit_reached
+from ._dls import ResolvedRate, RobotCommand, resolve
+from ._kinematics import frame_jacobian_dq
 from ._mjcf import custom_numeric
 
-__all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "UR5_MJCF", "UR5_HOME"]
+__all__ = ["Arm", "ArmCommand", "ArmModelError", "IKError", "RestrictedTaskError", "UR5_MJCF", "UR5_HOME"]
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +41,10 @@ class ArmModelError(ValueError):
 
 class IKError(ValueError):
     """Inverse kinematics found no configuration reaching the requested camera pose within the joint limits."""
+
+
+class RestrictedTaskError(ValueError):
+    """The arm's joints cannot realise a motion the task prescribes (a restricted configuration space, §3.2.7)."""
 
 
 @dataclass(frozen=True)
@@ -89,6 +94,8 @@ class Arm:
             raise ArmModelError(f"qdot_max must be {self.nq} positive values, got {self.qdot_max}")
         self.wMb = np.eye(4) if wMb is None else as_matrix(wMb).copy()
         self.rate = ResolvedRate() if rate is None else rate
+        #: The task's prescribed twist components (:meth:`set_task`), used by an arm of fewer than six joints.
+        self.task_W: np.ndarray | None = None
 
     # -- kinematics --------------------------------------------------------------------------------------
 
@@ -112,31 +119,43 @@ class Arm:
     # -- resolved-rate control ---------------------------------------------------------------------------
 
     def velocity(self, q: np.ndarray, T_S: np.ndarray, dt: float | None = None) -> ArmCommand:
-        """Joint velocities realising the camera twist ``T_S``: ``qdot = J_c+ T_S``.
+        """Joint velocities realising the camera twist ``T_S``: ``qdot = J_c+ T_S`` (``_dls.resolve``).
 
         Damped least squares ``qdot = J^T (J J^T + lambda^2 I)^-1 T_S`` when the smallest singular value
         of ``J_c`` drops below ``rate.sigma_damp``; the whole ``qdot`` is scaled down if any joint would exceed
         its velocity limit (the twist keeps its direction). The arm stops (``qdot = 0``) when ``J_c`` is
-        singular, or when a joint within ``rate.joint_margin`` of a limit (or one that would cross it within
-        ``dt``) is driven towards it.
+        singular or ``cond(J_c) > rate.cond_stop``, or when a joint within ``rate.joint_margin`` of a limit (or
+        one that would cross it within ``dt``) is driven towards it. With more than six joints, the null space
+        of ``J_c`` keeps the joints from their limits (``rate.joint_limit_gain``); with fewer, the components of
+        ``T_S`` that the task prescribes (:meth:`set_task`) are realised first.
         """
         q = self._check_q(q)
         T_S = np.asarray(T_S, dtype=float).reshape(6)
         J = self.jacobian(q)
-        sol = self.rate.solve(J, T_S)
-        zero = np.zeros(self.nq)
-        if sol.x is None:
-            return ArmCommand(zero, np.zeros(6), sol.cond, status="singular", message=sol.message)
-        qdot, limited = scale_to_limits(sol.x, self.qdot_max)
-        hit = limit_reached(q, qdot, dt, self.q_lower, self.q_upper, self.rate.joint_margin)
-        if hit is not None:
-            j, bound = hit
-            msg = (
-                f"joint {self.joint_names[j]} at {q[j]:.4f} rad would reach its limit {bound:.4f} rad "
-                f"(margin {self.rate.joint_margin} rad)"
-            )
-            return ArmCommand(zero, np.zeros(6), sol.cond, sol.damping, limited, "joint_limit", msg)
-        return ArmCommand(qdot, J @ qdot, sol.cond, sol.damping, limited)
+        cmd = resolve(
+            self.rate, J, T_S, q, self.q_lower, self.q_upper, self.qdot_max, self.joint_names, dt, self.task_W,
+            dJ=lambda: frame_jacobian_dq(self.model, self.data, q, self._fid),
+        )
+        return ArmCommand(**vars(cmd))
+
+    def set_task(self, L: np.ndarray, q: np.ndarray, allowed: np.ndarray | None = None) -> None:
+        """Take the task of interaction matrix ``L`` (at ``s_d``; ``allowed``: the free camera DOFs of
+        ``task.fixed``), after checking at ``q`` that the joints realise every motion it prescribes.
+
+        The task drives its error through ``W T_S`` only (:func:`vservo_sim.control.redundancy.task_rows`); the
+        arm realises it when ``W J_c`` has the rank of ``W`` and ``cond(W J_c) <= rate.cond_stop``. Always true
+        for a non-singular six-joint arm; an arm of fewer joints (a restricted configuration space, §3.2.7)
+        may lack a motion.
+
+        Raises:
+            RestrictedTaskError: naming the motion (camera frame) that the joints cannot give at ``q``.
+        """
+        q = self._check_q(q)
+        W = task_rows(L, allowed)
+        problem = restriction_problem(W, self.jacobian(q), self.rate.cond_stop)
+        if problem is not None:
+            raise RestrictedTaskError(f"{problem}, at q = [{', '.join(f'{x:.4f}' for x in q)}]")
+        self.task_W = W
 
     # -- inverse kinematics ------------------------------------------------------------------------------
 
