@@ -42,7 +42,7 @@ from .line import (
 from .shapes import ImageLine, ImageShape, Solid, SolidCylinder, xyz
 from .target import TargetModel
 
-__all__ = ["Cylinder", "cylinder_interaction"]
+__all__ = ["Cylinder", "cylinder_interaction", "limb_plane_interaction", "cylinder_from_limb_plane"]
 
 
 def _limb_depth2(x0: Sequence[float], radius: float) -> float:
@@ -95,12 +95,52 @@ def cylinder_interaction(s: Sequence[float], x0: Sequence[float], radius: float)
         DegenerateGeometryError: the camera is inside or on the cylinder, or the axis meets the optical centre.
     """
     A2 = _limb_depth2(x0, radius)
-    plane = (float(x0[0]), float(x0[1]), float(x0[2]), -A2)
+    return limb_plane_interaction(s, (float(x0[0]) / A2, float(x0[1]) / A2, float(x0[2]) / A2))
+
+
+def limb_plane_interaction(s: Sequence[float], pi: Sequence[float]) -> np.ndarray:
+    """Eq. 22 from the limb lines and their plane ``pi . x = 1`` (``pi = x0 / A^2``): all the 3D terms the
+    cylinder's L needs. ``L`` is affine in ``pi`` (each lambda of Eq. 9 is linear in it), which the on-line
+    estimator (:mod:`vservo_sim.control.terms`) uses; ``pi = 0`` gives the rotational part alone."""
+    plane = (float(pi[0]), float(pi[1]), float(pi[2]), -1.0)
     L = np.empty((4, 6))
     for i in (0, 2):
         s_i = (s[i], s[i + 1])
         L[i : i + 2] = line_interaction(s_i, *line_lambdas(s_i, plane))
     return L
+
+
+def limb_normals(s: Sequence[float]) -> np.ndarray:
+    """The unit normals (2 x 3) of the limb lines' interpretation planes, ``(cos theta, sin theta, -rho)``
+    normalised (Eq. 8, the positive factor of Eq. 21's ``n1``, ``n2``)."""
+    rows = []
+    for i in (0, 2):
+        rho = float(s[i])
+        k = 1.0 / math.sqrt(1.0 + rho * rho)
+        rows.append((k * math.cos(s[i + 1]), k * math.sin(s[i + 1]), -k * rho))
+    return np.array(rows)
+
+
+def cylinder_from_limb_plane(s: Sequence[float], pi: Sequence[float]) -> tuple[np.ndarray, float, np.ndarray]:
+    """``(x0, radius, u)`` from the limb lines ``s`` and their plane ``pi`` (inverse of Eq. 21).
+
+    With ``k = r / A``, ``n1 . n2 / (|n1| |n2|) = (k^2 - 1) / (k^2 + 1)`` (the image fixes ``k``); then
+    ``|pi| = sqrt(1 + k^2) / A`` gives ``A``, ``x0 = A^2 pi``, ``r = k A``; ``u`` (up to sign) is along
+    ``n1 x n2``. The cylinder scaled about the optical centre has the same image, and only ``pi`` fixes the scale.
+
+    Raises:
+        DegenerateGeometryError: ``pi`` is zero or the two limb lines coincide (no cylinder).
+    """
+    (a1, b1, c1), (a2, b2, c2) = limb_normals(s).tolist()
+    c = a1 * a2 + b1 * b2 + c1 * c2
+    pi = np.asarray(pi, dtype=float)
+    norm = math.sqrt(float(pi @ pi))
+    if not (c < 1.0 - 1e-12 and norm > 0.0 and math.isfinite(norm)):
+        raise DegenerateGeometryError(f"limb plane {pi.tolist()} and limb lines {list(s)} give no cylinder")
+    k = math.sqrt((1.0 + c) / (1.0 - c))
+    A = math.sqrt(1.0 + k * k) / norm
+    u = np.array([b1 * c2 - c1 * b2, c1 * a2 - a1 * c2, a1 * b2 - b1 * a2])
+    return A * A * pi, k * A, u / math.sqrt(float(u @ u))
 
 
 class Cylinder(Feature):

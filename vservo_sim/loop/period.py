@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..control.task import TaskError, TaskFunction
+from ..control.terms import OnlineTerms
 from ..features import FeatureSet, wrap_angle
 from ..sim.plant import Observation, Plant, StepInfo
 from .run_result import PLANT_STOPS
@@ -26,7 +27,8 @@ __all__ = ["VisualTask", "Period", "visual_period", "joint_period"]
 @dataclass(slots=True)
 class VisualTask:
     """A visual task as a period runs it: the features, ``s_d`` (None: the phase's first image), the task
-    function and the stop rule (``error_sq_below`` None: no convergence rule)."""
+    function, the stop rule (``error_sq_below`` None: no convergence rule) and, for ``terms = "estimated"``,
+    the on-line estimator of the 3D terms (:mod:`vservo_sim.control.terms`; None: the plant's ground truth)."""
 
     features: FeatureSet
     s_d: np.ndarray | None
@@ -34,6 +36,7 @@ class VisualTask:
     error_sq_below: float | None
     diverge_above: float
     at_convergence: bool
+    terms: OnlineTerms | None = None
     mask: np.ndarray = field(init=False)
     has_angles: bool = field(init=False)
 
@@ -56,6 +59,7 @@ class Period:
     wMc: np.ndarray | None = None  #: the camera before the twist (when recording)
     links: dict | None = None  #: the robot's links before the twist (when recording)
     converged: bool = False  #: the error met the convergence rule (the phase ends there if ``at_convergence``)
+    terms: list | None = None  #: the 3D terms the control used, when estimated (one dict per feature)
     end: str | None = None
     message: str = ""
 
@@ -84,6 +88,8 @@ def visual_period(
         e_s[vt.mask] = wrap_angle(e_s[vt.mask])
     en = math.sqrt(float(e_s @ e_s))
     p = Period(obs=obs, e=e_s, en=en, cMo=obs.cMo_true)
+    if vt.terms is not None:  # every observation updates the estimate, whether a twist follows or not
+        p.terms = vt.terms.observe(obs.s, obs.terms)
     if record:  # the state the image was taken in, before the twist moves it
         p.wMc, p.links = plant.wMc, plant.link_poses()
     rule = error_stop(en, vt.error_sq_below, vt.diverge_above)
@@ -100,9 +106,10 @@ def visual_period(
     task = vt.task
     L_c = None
     if task.mode != "desired":
-        if obs.terms is None:
+        terms = obs.terms if p.terms is None else p.terms
+        if terms is None:
             raise TaskError(f"interaction {task.mode!r} needs 3D terms, and the plant supplies none")
-        L_c = vt.features.interaction_from(obs.s, obs.terms)
+        L_c = vt.features.interaction_from(obs.s, terms)
     T = task.step(e_s, L_c)
     if not math.isfinite(sum(T.tolist())):  # inf or NaN in any component (cheaper than np.isfinite on 6 values)
         p.end, p.message = "diverged", nonfinite_message("the twist T_S", it)
@@ -110,6 +117,8 @@ def visual_period(
     p.T, p.limited = T, task.limited
     info = plant.apply(T)
     task.commit(info.T_S_applied)
+    if vt.terms is not None:
+        vt.terms.moved(info.T_S_applied)
     p.info = info
     if info.status != "ok":
         _plant_stop(p, info)

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..control.filters import make_filter
 from ..control.task import TaskError, TaskFunction, VelocityLimits
+from ..control.terms import OnlineTerms
 from ..features import DegenerateGeometryError
 from ..scenario.scenario import JointsPhaseSpec, Scenario, ScenarioError, VisualPhaseSpec
 from ..scenario.task import make_task, phase_secondary
@@ -106,7 +107,12 @@ def start_visual(
     if step.spec is None:  # a scenario without phases: its own features, s_d and task
         stop = sc.stop
         task = make_task(sc) if task is None else task
-        return VisualTask(sc.features, sc.s_d, task, stop.error_sq_below, stop.diverge_above, stop.at_convergence)
+        terms = None
+        if sc.spec.task.terms == "estimated" and task.mode != "desired":
+            terms = OnlineTerms(sc.features, sc.dt, sc.spec.task.terms_guess)
+        return VisualTask(
+            sc.features, sc.s_d, task, stop.error_sq_below, stop.diverge_above, stop.at_convergence, terms
+        )
     ph: VisualPhaseSpec = step.spec  # type: ignore[assignment]
     feats = ph.features
     plant.set_features(feats, supply_terms=ph.interaction != "desired")

@@ -47,6 +47,9 @@ class RunResult:
     limited: np.ndarray  #: (n,) bool, a velocity limit scaled this twist
     phase: np.ndarray | None = None  #: (n,) index of each row's phase (phased runs only)
     phase_names: list[str] | None = None
+    terms_labels: list[str] | None = None  #: the estimated 3D terms (``task.terms = "estimated"``), else None
+    terms_estimated: np.ndarray | None = None  #: (n, m) their estimates at each observation (NaN: none)
+    terms_true: np.ndarray | None = None  #: (n, m) the ground truth at the same instants
 
     @property
     def status(self) -> str:

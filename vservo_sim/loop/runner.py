@@ -180,6 +180,8 @@ class _Loop:
             self.terms_source = p.obs.terms_source
             norms.append(p.en)
             trace.observed(step.index, p.cMo, sl, p.e, p.en)
+            if p.terms is not None:
+                self._terms(row, vt, p)
             if p.converged and self.converged_at is None:
                 self.converged_at = row
             if p.T is None:  # an end on this observation
@@ -211,6 +213,38 @@ class _Loop:
             if isinstance(vt.task.secondary, ScrewMotion):
                 entry["screw"] = vt.task.secondary.screw.tolist()
             entry["metrics"] = positions_metrics(step.spec, positions)
+
+    def _terms(self, row: int, vt: VisualTask, p) -> None:
+        """The estimated 3D terms of an observation, with their ground truth, into the trace."""
+        est = vt.terms.values_of(p.terms)
+        true = None if p.obs.terms is None else vt.terms.values_of(p.obs.terms)
+        if self.trace.terms_labels is None:
+            self.trace.with_terms(vt.terms.labels)
+        self.trace.terms(row, est, true)
+
+    def terms_summary(self) -> dict[str, Any] | None:
+        """The summary's ``terms`` when they were estimated (None otherwise): the guess, the number of updates,
+        the last estimate with its ground truth, its relative error per feature, and the first row from which
+        every estimate stays within 1 % of the truth."""
+        vt, trace = self.vt, self.trace
+        if vt is None or vt.terms is None or trace.terms_labels is None:
+            return None
+        n = trace.n
+        seen = np.flatnonzero(np.isfinite(trace.TE[:n, 0]))
+        out: dict[str, Any] = {"source": "estimated", "guess": vt.terms.guess, "labels": trace.terms_labels}
+        out |= vt.terms.counts()
+        if seen.size:
+            est, true = trace.TE[seen[-1]], trace.TT[seen[-1]]
+            out["estimated"], out["true"] = est.tolist(), true.tolist()
+            if np.isfinite(true).all():
+                errs = vt.terms.errors(est, true)
+                out["relative_error"] = {k: float(v) for k, v in errs.items()}
+                out["max_relative_error"] = float(max(errs.values()))
+                within = [max(vt.terms.errors(trace.TE[i], trace.TT[i]).values()) < 0.01 for i in seen]
+                last_out = [k for k, w in enumerate(within) if not w]
+                k0 = 0 if not last_out else last_out[-1] + 1
+                out["within_1pct_at"] = int(seen[k0]) if k0 < len(seen) else None
+        return out
 
     def _joints(self, step: Step, entry: dict[str, Any]) -> None:
         """One joint-space phase; fills ``entry``."""
@@ -328,6 +362,9 @@ class _Loop:
             "plant": {"limited_steps": int(self.plant_limited), "terms_source": self.terms_source},
             "feedforward": None if sc.feedforward is None else sc.feedforward.filter,
         }
+        terms = self.terms_summary()
+        if terms is not None:
+            summary["terms"] = terms
         if self.phased:
             for e in self.entries:
                 e.setdefault("periods", 0)
@@ -343,6 +380,9 @@ class _Loop:
             trace.TS[:n], trace.CM[:n], trace.LIM[:n],
             phase=trace.PH[:n] if self.phased else None,
             phase_names=[s.name for s in self.steps] if self.phased else None,
+            terms_labels=trace.terms_labels,
+            terms_estimated=None if trace.terms_labels is None else trace.TE[:n],
+            terms_true=None if trace.terms_labels is None else trace.TT[:n],
         )  # fmt: skip
         if bug is not None:
             bug.partial_result = result  # type: ignore[attr-defined]

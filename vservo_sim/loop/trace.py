@@ -25,6 +25,8 @@ class Trace:
         self.LIM = np.zeros(cap, dtype=bool)
         self.PH = np.zeros(cap, dtype=int)
         self.OBS = np.zeros(cap, dtype=bool)  #: the row is an observation's
+        self.terms_labels: list[str] | None = None  #: estimated 3D terms (:meth:`with_terms`), else None
+        self.TE = self.TT = np.empty((cap, 0))  #: their estimates and ground truth per row (NaN: none)
         self.n = 0  #: rows
         self.open = False  #: the last row has no twist yet
 
@@ -41,6 +43,17 @@ class Trace:
         self.n += 1
         self.open = True
         return i
+
+    def with_terms(self, labels: list[str]) -> None:
+        """Hold the estimated 3D terms ``labels`` and their ground truth from now on (NaN in rows without)."""
+        self.terms_labels = list(labels)
+        self.TE = np.full((len(self.EN), len(labels)), np.nan)
+        self.TT = np.full((len(self.EN), len(labels)), np.nan)
+
+    def terms(self, i: int, estimated, true) -> None:
+        """Row ``i``'s estimated 3D terms and their ground truth (None: not known)."""
+        self.TE[i] = estimated
+        self.TT[i] = np.nan if true is None else true
 
     def sent(self, T: np.ndarray, limited: bool) -> None:
         """The twist sent from the last row."""

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from ..control.terms import estimable
 from ..errors import InputError
 from ..features import Feature, FeatureSet, SelectedFeature
 from ..features.target import TargetModel
@@ -408,8 +409,20 @@ def build_scenario(raw: dict[str, Any], path: Path, where: str | None = None) ->
     for i, entry in enumerate(spec.targets):
         targets += _features_of(entry, f"targets[{i}]", where)
     features = FeatureSet(targets)
+    if spec.task.terms == "estimated":
+        _check_estimable(spec, targets, where)
     desired_cMo, L_d = _desired(features, spec.task.desired, start_cMo, "task.desired", where)
     return Scenario(path.stem, path, spec, targets, features, start_cMo, desired_cMo, L_d)
+
+
+def _check_estimable(spec: ScenarioFile, targets: list[Feature], where: str) -> None:
+    """``task.terms = "estimated"``: every feature's 3D terms must have an on-line estimator."""
+    bad = [f for f in targets if not estimable(f)]
+    if bad:
+        raise ScenarioError(
+            f"{where}: task.terms: 'estimated' estimates the 3D terms of points and cylinders, not of a "
+            f"{bad[0].kind} ({bad[0].describe()})"
+        )
 
 
 def _sound_terms(features: FeatureSet, cMo: np.ndarray, terms) -> bool:

@@ -18,7 +18,8 @@ projects n grouped points for all runs. More than ``BLOCK_RUNS`` runs are looped
 Each run's trace equals the single-run loop's (same statuses, iterations, errors, twists, poses; the floating
 values to rounding, tested to 1e-12; the messages word for word). Options the batch cannot reproduce exactly
 are refused with a :class:`BatchError`: a feedforward estimator (``task.feedforward``, or a task function with
-an ``estimator``), latency (``perturbations.latency_frames``) and a moving target (``[target_motion]``).
+an ``estimator``), latency (``perturbations.latency_frames``), a moving target (``[target_motion]``) and 3D
+terms estimated on-line (``task.terms = "estimated"``: the filter is per run, in :mod:`vservo_sim.loop`).
 """
 
 from __future__ import annotations
@@ -99,6 +100,9 @@ def _refuse(sc: Scenario) -> None:
         raise BatchError(f"{sc.name}: perturbations.latency_frames > 0 is not supported by the batch")
     if sc.target_motion is not None:
         raise BatchError(f"{sc.name}: a moving target ([target_motion]) is not supported by the batch")
+    if sc.spec.task.terms == "estimated":
+        raise BatchError(f"{sc.name}: task.terms = 'estimated' (3D terms estimated on-line) is not supported by the"
+                         " batch; run the scenarios one by one (vservo-sim run)")
 
 
 def _camera(sc: Scenario) -> Intrinsics | None:

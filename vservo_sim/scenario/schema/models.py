@@ -154,6 +154,24 @@ class Task(Section):
     secondary: Secondary | None = Field(default=None, description="secondary task (Eq. 42)")
     limits: Limits | None = Field(default=None, description="velocity limits; every hit is counted")
     feedforward: Feedforward | None = Field(default=None, description="target-motion estimation (Eq. 47)")
+    terms: Literal["ground_truth", "estimated"] = Field(
+        default="ground_truth",
+        description="where a current or mean L takes its 3D terms (depths; a cylinder's limb plane): the "
+        "simulator, or estimated on-line from the measured s and the applied twist (Eq. 43)",
+    )
+    terms_guess: _number("a factor in [0.1, 10]", 0.1, 10.0) = Field(
+        default=1.5,
+        description="estimated terms: the initial guess, the true terms at the start with every distance times "
+        "this factor (1.5: 50 % too far; the scaled scene has the same image)",
+    )
+
+    @model_validator(mode="after")
+    def _terms_need_current_l(self) -> Task:
+        if self.terms == "estimated" and self.interaction == "desired":
+            raise PydanticCustomError(
+                "vs_terms", "terms: 'estimated' 3D terms are for interaction = 'current' or 'mean' (L at s_d has none)"
+            )
+        return self
 
     @field_validator("fixed")
     @classmethod
@@ -447,6 +465,8 @@ class ScenarioFile(_RobotSections):
             raise PydanticCustomError("vs_phases", "phases: two phases share a name: {names}", {"names": _show(names)})
         if not any(p.type == "visual" for p in self.phases):
             raise PydanticCustomError("vs_phases", "phases: no visual phase (a phase with features)")
+        if self.task.terms == "estimated":
+            raise PydanticCustomError("vs_terms", "task.terms: 'estimated' is not supported with [[phases]]")
         return self
 
     @model_validator(mode="after")
@@ -458,6 +478,10 @@ class ScenarioFile(_RobotSections):
                     "[{name}] is read only by robot = {robot}, and this scenario has robot = {mine}",
                     {"name": name, "robot": _show(robot), "mine": _show(self.robot)},
                 )
+        if self.task.terms == "estimated" and self.target_motion is not None:
+            raise PydanticCustomError(
+                "vs_terms", "task.terms: 'estimated' assumes a static target (s_dot = L T_S); remove [target_motion]"
+            )
         p = self.perturbations
         if (p.noise_px > 0 or p.intrinsics_error) and not (self.camera is not None and self.camera.complete):
             raise PydanticCustomError(
