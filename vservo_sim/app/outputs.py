@@ -76,6 +76,8 @@ def write_trace(result: RunResult, path: Path) -> Path:
     phased = result.phase is not None
     if phased:
         header.append("phase")
+    terms = result.terms_labels or []  # 3D terms estimated on-line: each estimate, then its ground truth
+    header += [f"est_{lab}" for lab in terms] + [f"true_{lab}" for lab in terms]
     pose = result.cMo_tu()
 
     def num(x) -> str:  # a NaN (a feature its phase does not use, a joint-space period) is an empty cell
@@ -98,6 +100,8 @@ def write_trace(result: RunResult, path: Path) -> Path:
             row.append(int(result.limited[i]))
             if phased:
                 row.append(result.phase_names[int(result.phase[i])])
+            if terms:
+                row += [num(x) for x in result.terms_estimated[i]] + [num(x) for x in result.terms_true[i]]
             w.writerow(row)
 
     return atomic_write(path, write)

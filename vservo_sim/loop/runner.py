@@ -305,9 +305,17 @@ class _Loop:
         else:
             s, s_d, e, en, image = pad(obs.s), pad(self.vt.s_d), pad(p.e), p.en, obs.image
             s_true = None if obs.s_true is obs.s else pad(obs.s_true)
+        scalars = None if p.info is None else step_scalars(p.info)
+        if p.terms is not None and self.trace.terms_labels is not None:
+            from ..record.entities import terms_scalar  # the recording's names (rerun is loaded when recording)
+
+            scalars = dict(scalars or {})
+            for lab, est, true in zip(self.trace.terms_labels, self.trace.TE[row], self.trace.TT[row]):
+                scalars[terms_scalar(lab, "estimated")] = float(est)
+                scalars[terms_scalar(lab, "true")] = float(true)
         self.recorder.log_step(
             iteration=row, t=row * self.plant.dt, s=s, s_d=s_d, error=e, error_norm=en, T_S=T, wMc=p.wMc,
-            image=image, s_true=s_true, scalars=None if p.info is None else step_scalars(p.info),
+            image=image, s_true=s_true, scalars=scalars,
             copy_image=False, deferred=True,  # the plant's frame: a new array each period; handed over after a render
         )  # fmt: skip
         if p.links:

@@ -28,6 +28,16 @@ SKELETON, JOINTS, BASE_PATH = "world/robot/skeleton", "world/robot/joints", "wor
 ERROR, ERROR_NORM, T_S_SERIES = "plots/error", "plots/error_norm", "plots/T_S"
 EXTRA, QDOT, COND_J = "plots/extra", "plots/extra/qdot", "plots/extra/cond_J"
 MEASUREMENT_ERROR = "plots/measurement_error"
+#: The 3D terms estimated on-line (``task.terms = "estimated"``): extra scalars named
+#: ``terms/<label>/estimated`` and ``terms/<label>/true`` (:func:`terms_scalar`), under ``plots/extra/terms``.
+TERMS_NAME = "terms"
+TERMS = f"{EXTRA}/{TERMS_NAME}"
+
+
+def terms_scalar(label: str, which: str) -> str:
+    """The extra scalar's name (under :data:`EXTRA`) of an estimated 3D term ``label``: ``which`` is
+    ``"estimated"`` or ``"true"`` (the ground truth)."""
+    return f"{TERMS_NAME}/{label}/{which}"
 
 
 def _entity_part(name: str) -> str:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from .entities import COND_J, ERROR, ERROR_NORM, EXTRA, IMAGE, MEASUREMENT_ERROR, QDOT, T_S_SERIES, WORLD
+from .entities import COND_J, ERROR, ERROR_NORM, EXTRA, IMAGE, MEASUREMENT_ERROR, QDOT, T_S_SERIES, TERMS, WORLD
 
 
 def blueprint() -> rrb.Blueprint:
@@ -20,8 +20,10 @@ def blueprint() -> rrb.Blueprint:
             rrb.TimeSeriesView(origin=QDOT, name="qdot"),
             rrb.TimeSeriesView(origin=COND_J, name="cond(J)"),
             rrb.TimeSeriesView(origin=MEASUREMENT_ERROR, name="s - s_true"),
+            rrb.TimeSeriesView(origin=TERMS, name="3D terms"),
             rrb.TimeSeriesView(
-                origin=EXTRA, contents=["+ $origin/**", "- $origin/qdot/**", "- $origin/cond_J"], name="other"
+                origin=EXTRA, contents=["+ $origin/**", "- $origin/qdot/**", "- $origin/cond_J", "- $origin/terms/**"],
+                name="other",
             ),
         ),
     )
