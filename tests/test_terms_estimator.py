@@ -68,7 +68,7 @@ def test_the_filters_rates_are_the_true_rates_of_1_over_z_and_of_the_limb_plane(
 # -- the filters ----------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("n, sigma0, rel", [(1, 1e4, 1e-8), (150, None, 1e-4)], ids=["least-squares", "kalman"])
+@pytest.mark.parametrize("n, sigma0, rel", [(1, 1e4, 1e-8), (150, None, 1e-3)], ids=["least-squares", "kalman"])
 def test_a_points_depth_is_recovered_from_the_exact_feature_motion(n, sigma0, rel):
     """Without a prior (a huge initial variance) one exact measurement is the least-squares depth; with the
     default prior the guess's weight fades as measurements accumulate."""
@@ -122,7 +122,7 @@ def test_over_sampled_periods_the_estimates_follow_the_true_terms_from_a_guess_5
         cMo = move_camera(cMo, T, 0.04)
         terms = est.observe(fs.project(cMo), None)
     errors = est.errors(est.values_of(terms), est.values_of(fs.terms(cMo)))
-    assert max(errors.values()) < 1e-3, errors
+    assert max(errors.values()) < 5e-3, errors
 
 
 # -- a run ----------------------------------------------------------------------------------------------------
@@ -139,7 +139,7 @@ def test_an_ideal_run_from_depths_50_percent_off_converges_with_small_final_dept
     t = r.summary["terms"]
     assert r.status == "converged"
     assert t["source"] == "estimated" and t["guess"] == 1.5
-    assert t["max_relative_error"] < 1e-3
+    assert t["max_relative_error"] < 5e-3
     assert t["within_1pct_at"] is not None and t["within_1pct_at"] < 20
     np.testing.assert_allclose(r.terms_estimated[0], 1.5 * r.terms_true[0])  # the guess, at the first row
 
@@ -157,7 +157,7 @@ def test_the_trace_carries_each_estimate_with_its_ground_truth(rigid_estimated, 
     assert r.terms_estimated.shape == r.terms_true.shape == (len(r.iters), 4)
     z_true = np.array([[t["z"] for t in sc.features.terms(M)] for M in r.cMo])
     np.testing.assert_allclose(r.terms_true, z_true, rtol=1e-12)
-    assert np.abs(r.terms_estimated[-1] - z_true[-1]).max() < 1e-3
+    assert np.abs(r.terms_estimated[-1] - z_true[-1]).max() < 5e-3
     rows = list(csv.DictReader(open(write_trace(r, tmp_path / "trace.csv"))))
     assert float(rows[-1]["est_point2.z"]) == r.terms_estimated[-1, 2]
     assert float(rows[0]["true_point2.z"]) == r.terms_true[0, 2]

@@ -14,8 +14,9 @@ So ``s_dot = H(s, T_S) theta + L(s, 0) T_S`` with ``H = [L(s, e_j) - L(s, 0)] T_
 
 1. predict ``theta`` half a period with its own motion under ``T_S`` (:meth:`TermsFilter.rate`);
 2. correct it (a Kalman update) with ``y = (s_k - s_{k-1}) / dt - L(s_m, 0) T_S = H(s_m, T_S) theta``, at the
-   midpoint ``s_m`` (second order in ``dt``); when ``|H|`` is below :data:`MIN_FLOW` (a pure rotation, or
-   too little translation to tell a depth) there is no update: the estimate keeps its prediction;
+   midpoint ``s_m`` (second order in ``dt``); when the translation's image motion ``|H theta|`` is below
+   :data:`MIN_FLOW` (a pure rotation, or too little translation to tell a depth from the noise) there is no
+   update: the estimate keeps its prediction;
 3. predict the other half period.
 
 This is a Kalman filter on inverse depth from known camera motion, as in L. Matthies, T. Kanade, R. Szeliski,
@@ -42,10 +43,13 @@ from ..geometry import skew
 
 __all__ = ["MIN_FLOW", "TermsFilter", "InverseDepth", "LimbPlane", "OnlineTerms", "estimable", "terms_filter"]
 
-#: The smallest ``|H|`` (normalized image units per second, per unit of ``theta``) that updates an estimate.
-MIN_FLOW = 1e-3
-#: Standard deviation of a measured feature rate ``(s_k - s_{k-1}) / dt`` (normalized units / s).
-FLOW_SIGMA = 5e-3
+#: The smallest image motion due to the translation, ``|H theta|`` (normalized image units per second), that
+#: updates an estimate: below it (a pure rotation, a camera nearly at rest) the motion does not reveal ``theta``
+#: above the extraction's noise and the twist's errors, and an update would only let them drift the estimate.
+MIN_FLOW = 5e-3
+#: Standard deviation of a measured feature rate ``(s_k - s_{k-1}) / dt`` (normalized units / s): about 0.1 px
+#: at 300 px focal length over 40 ms.
+FLOW_SIGMA = 1e-2
 #: Random walk of the estimate, relative to its value, per square root of a second.
 DRIFT = 0.02
 #: The smallest inverse depth (1/m) a point's estimate keeps (1 km).
@@ -108,10 +112,10 @@ class TermsFilter(ABC):
         self._bound()
 
     def correct(self, s: np.ndarray, s_dot: np.ndarray, T: np.ndarray) -> bool:
-        """A Kalman update from a measured ``s_dot`` at ``s`` under ``T``; False (no update) when ``|H|`` is below
-        :data:`MIN_FLOW` (the motion does not reveal ``theta``)."""
+        """A Kalman update from a measured ``s_dot`` at ``s`` under ``T``; False (no update) when the translation's
+        image motion ``|H theta|`` is below :data:`MIN_FLOW` (the motion does not reveal ``theta``)."""
         H, b = self.H(s, T)
-        if not float(np.linalg.norm(H)) >= MIN_FLOW:
+        if not float(np.linalg.norm(H @ self.theta)) >= MIN_FLOW:
             self.skipped += 1
             return False
         y = s_dot - b
