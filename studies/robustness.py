@@ -159,6 +159,7 @@ class Outcome:
     error_rows: np.ndarray = field(repr=False)  #: s - s_d, per period
     true_rows: np.ndarray = field(repr=False)  #: s_true - s_d, per period
     message: str = ""
+    terms: dict[str, Any] | None = None  #: the summary's estimated 3D terms (``task.terms = "estimated"``)
 
     @property
     def predicted_floor(self) -> float:
@@ -264,6 +265,7 @@ def run_case(case: Case) -> Outcome:
         error_rows=E,
         true_rows=true,
         message=s.get("message", ""),
+        terms=s.get("terms"),
     )
 
 
