@@ -18,6 +18,7 @@ from vservo_sim.geometry import move_camera, pose
 from vservo_sim.loop.runner import run
 from vservo_sim.record.entities import terms_scalar
 from vservo_sim.scenario.scenario import ScenarioError, load_scenario
+from vservo_sim.scenario.task import make_task
 from vservo_sim.sim.batch import BatchError, run_batch
 
 CMO = pose((-0.15, 0.1, 1.4), (5.0, 10.0, 20.0), degrees=True)
@@ -142,6 +143,18 @@ def test_an_ideal_run_from_depths_50_percent_off_converges_with_small_final_dept
     assert t["max_relative_error"] < 5e-3
     assert t["within_1pct_at"] is not None and t["within_1pct_at"] < 20
     np.testing.assert_allclose(r.terms_estimated[0], 1.5 * r.terms_true[0])  # the guess, at the first row
+
+
+def test_the_control_uses_the_estimate_its_first_twist_is_that_of_L_with_the_guessed_depths(rigid_estimated):
+    sc, r = rigid_estimated
+    fs = sc.features
+    s0 = fs.project(sc.start_cMo)
+    guessed = [{"z": 1.5 * t["z"]} for t in fs.terms(sc.start_cMo)]
+    task = make_task(sc)
+    np.testing.assert_allclose(r.T_S[0], task.step(fs.error(s0), fs.interaction_from(s0, guessed)), atol=1e-12)
+    task.reset()
+    true_twist = task.step(fs.error(s0), fs.interaction_from(s0, fs.terms(sc.start_cMo)))
+    assert np.abs(r.T_S[0] - true_twist).max() > 1e-2
 
 
 def test_the_ground_truth_run_has_no_estimates_and_converges_like_the_estimated_one(rigid_estimated):

@@ -52,6 +52,8 @@ MIN_FLOW = 5e-3
 FLOW_SIGMA = 1e-2
 #: Random walk of the estimate, relative to its value, per square root of a second.
 DRIFT = 0.02
+#: The initial guess's standard deviation, relative to its value (a guess may be off by its own size).
+GUESS_SIGMA = 1.0
 #: The smallest inverse depth (1/m) a point's estimate keeps (1 km).
 MIN_INVERSE_DEPTH = 1e-3
 
@@ -62,9 +64,9 @@ class TermsFilter(ABC):
     #: The names of the values :meth:`values` reports, after the feature's label.
     value_names: tuple[str, ...] = ()
 
-    def __init__(self, theta0: np.ndarray, rel_sigma0: float = 0.5) -> None:
+    def __init__(self, theta0: np.ndarray) -> None:
         self.theta = np.array(theta0, dtype=float)
-        s0 = rel_sigma0 * max(float(np.linalg.norm(self.theta)), 1e-6)
+        s0 = GUESS_SIGMA * max(float(np.linalg.norm(self.theta)), 1e-6)
         self.P = np.eye(self.theta.size) * s0 * s0
         self.updates = 0  #: periods with an update
         self.skipped = 0  #: periods without one (unobservable)
