@@ -389,6 +389,9 @@ intrinsics error) met within {lo}-{hi} x; otherwise `||s - s_d||` under the thre
 camera, {eq_px} px RMS rendered); latency on the ideal camera: under the threshold within {lat} periods of
 `n_nominal / (1 + lambda dt)`.
 
+The same runs with `interaction = "current"` and the 3D terms estimated on-line (`task.terms = "estimated"`)
+against the simulator's: docs/studies/estimated_terms.md (`make estimated-terms`).
+
 """
 
 
