@@ -246,3 +246,22 @@ def test_a_feature_without_an_estimator_is_named(tmp_path):
                                             r"cylinders, not of a sphere") as exc:  # fmt: skip
         load_scenario(path)
     assert "\n" not in str(exc.value)
+
+
+@pytest.mark.slow
+def test_on_the_rendered_ur5_the_four_points_depths_converge_from_a_guess_50_percent_off():
+    """Measured features (320x240 images), the arm's applied twist: the depths come within a few per cent of
+    the truth while the image error falls (docs/studies/estimated_terms.md has the whole runs)."""
+    from vservo_sim.scenario.plants import make_plant
+
+    sc = load_scenario("rigid", {"robot": "ur5", "arm.scene": "ur5_points", "camera.width": 320,
+                                 "camera.height": 240, "camera.fovy_deg": 45.0, "task.interaction": "current",
+                                 "task.terms": "estimated", "task.stop.max_iterations": 120})  # fmt: skip
+    plant = make_plant(sc)
+    try:
+        r = run(sc, plant=plant)
+    finally:
+        plant.close()
+    assert r.summary["plant"]["terms_source"] == "ground_truth"  # for the comparison only; L used the estimate
+    assert r.summary["terms"]["max_relative_error"] < 0.03
+    assert r.error_norm[-1] < 0.05 * r.error_norm[0]
