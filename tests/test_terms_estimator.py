@@ -240,6 +240,12 @@ def test_bad_terms_keys_are_one_clear_line(overrides, expected):
     assert "\n" not in str(exc.value)
 
 
+def test_phases_with_estimated_terms_are_refused_in_one_line():
+    with pytest.raises(ScenarioError, match=r"task.terms: 'estimated' is not supported with \[\[phases\]\]") as exc:
+        load_scenario("wall_and_corner", {"task.interaction": "current", "task.terms": "estimated"})
+    assert "\n" not in str(exc.value)
+
+
 def test_a_feature_without_an_estimator_is_named(tmp_path):
     path = edited(tmp_path, "sphere", 'interaction = "desired"', 'interaction = "current"\nterms = "estimated"')
     with pytest.raises(ScenarioError, match=r"task.terms: 'estimated' estimates the 3D terms of points and "

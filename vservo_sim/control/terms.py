@@ -305,6 +305,8 @@ class OnlineTerms:
         return out
 
     def counts(self) -> dict[str, int]:
+        """``updates``: the fewest periods any feature's filter was updated in; ``skipped``: the most periods
+        any went without an update (its motion did not reveal its terms)."""
         fl = self.filters or []
         return {"updates": min((f.updates for f in fl), default=0), "skipped": max((f.skipped for f in fl), default=0)}
 

@@ -59,7 +59,7 @@ class Period:
     wMc: np.ndarray | None = None  #: the camera before the twist (when recording)
     links: dict | None = None  #: the robot's links before the twist (when recording)
     converged: bool = False  #: the error met the convergence rule (the phase ends there if ``at_convergence``)
-    terms: list | None = None  #: the 3D terms the control used, when estimated (one dict per feature)
+    terms: list[dict] | None = None  #: the 3D terms the control used, when estimated (one dict per feature)
     end: str | None = None
     message: str = ""
 
