@@ -41,7 +41,9 @@ from ..features.cylinder import cylinder_from_limb_plane, limb_plane_interaction
 from ..features.point import points_interaction
 from ..geometry import skew
 
-__all__ = ["MIN_FLOW", "TermsFilter", "InverseDepth", "LimbPlane", "OnlineTerms", "estimable", "terms_filter"]
+__all__ = [
+    "MIN_FLOW", "TermsFilter", "InverseDepth", "LimbPlane", "OnlineTerms", "estimable", "terms_filter", "scaled_terms",
+]
 
 #: The smallest image motion due to the translation, ``|H theta|`` (normalized image units per second), that
 #: updates an estimate: below it (a pure rotation, a camera nearly at rest) the motion does not reveal ``theta``
@@ -61,7 +63,7 @@ MIN_INVERSE_DEPTH = 1e-3
 class TermsFilter(ABC):
     """A Kalman filter on the ``d`` parameters ``theta`` in which one feature's L is affine."""
 
-    #: The names of the values :meth:`values` reports, after the feature's label.
+    #: The names of the values :meth:`values_of` reports, after the feature's label.
     value_names: tuple[str, ...] = ()
 
     def __init__(self, theta0: np.ndarray) -> None:
