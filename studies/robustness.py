@@ -159,6 +159,7 @@ class Outcome:
     error_rows: np.ndarray = field(repr=False)  #: s - s_d, per period
     true_rows: np.ndarray = field(repr=False)  #: s_true - s_d, per period
     message: str = ""
+    terms: dict[str, Any] | None = None  #: the summary's estimated 3D terms (``task.terms = "estimated"``)
 
     @property
     def predicted_floor(self) -> float:
@@ -264,6 +265,7 @@ def run_case(case: Case) -> Outcome:
         error_rows=E,
         true_rows=true,
         message=s.get("message", ""),
+        terms=s.get("terms"),
     )
 
 
@@ -386,6 +388,9 @@ intrinsics error) met within {lo}-{hi} x; otherwise `||s - s_d||` under the thre
 (and no secondary task) the true features at the predicted equilibrium `true_of(s_d)` (1e-6 on the ideal
 camera, {eq_px} px RMS rendered); latency on the ideal camera: under the threshold within {lat} periods of
 `n_nominal / (1 + lambda dt)`.
+
+The same runs with `interaction = "current"` and the 3D terms estimated on-line (`task.terms = "estimated"`)
+against the simulator's: docs/studies/estimated_terms.md (`make estimated-terms`).
 
 """
 

@@ -74,6 +74,9 @@ class RunResult:
     qdot: np.ndarray | None = None
     """(n, nqdot) the joint velocities the row's twist commanded (``StepInfo.qdot``: the UR5's six joints; the
     cart's ``(v, omega, q1dot, q2dot, q3dot)``); None on the ideal camera."""
+    terms_labels: list[str] | None = None  #: the estimated 3D terms (``task.terms = "estimated"``), else None
+    terms_estimated: np.ndarray | None = None  #: (n, m) their estimates at each observation (NaN: none)
+    terms_true: np.ndarray | None = None  #: (n, m) the ground truth at the same instants
 
     @property
     def status(self) -> str:
