@@ -196,5 +196,5 @@ def test_a_preset_of_another_type_is_refused_naming_every_preset(tmp_path, prese
     assert old in rigid
     p.write_text(rigid.replace(old, f'{target}\nfeatures = "{preset}"'))
     with pytest.raises(ScenarioError, match=rf"targets\[0\].features: unknown preset '{preset}' for a {kind} "
-                       r"\(presets: length on a segment, reduced on a sphere\)"):
+                       r"\(presets: length on a mesh, length on a segment, reduced on a sphere\)"):
         load_scenario(p)

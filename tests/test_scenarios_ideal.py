@@ -96,6 +96,7 @@ CANONICAL = [
     ("two_circles", 1, "revolute"),  # §3.2.3: the second circle in another plane
     ("circle_centres", 2, "cylindrical"),  # §3.2.4: the axis z, from the circle centres
     ("plane", 3, "planar"),
+    ("plane_mesh", 3, "planar"),  # §3.2.5: the larger edge set, weighted in and out of the image
     ("tracking", 4, "class 4"),
 ]
 STATIC = {"target_motion": None, "task.feedforward": None}

@@ -461,24 +461,36 @@ class TaskFunction:
         if self.estimator is not None:
             self.estimator.reset()
 
-    def _matrices(self, L_c: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _matrices(
+        self, L_c: np.ndarray | None, weights: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self.mode == "desired":
-            return self.desired.K, self.desired.P, self.L_d
-        if L_c is None:
-            raise TaskError(f"interaction mode {self.mode!r} needs the current L (features and 3D terms)")
-        L = self.driving_L(L_c)
-        K, P, _ = pinv_and_projector(self.reduced(L), projector=self.secondary is not None)
-        return K, P, L
+            if weights is None:
+                return self.desired.K, self.desired.P, self.L_d
+            L = self.L_d
+        else:
+            if L_c is None:
+                raise TaskError(f"interaction mode {self.mode!r} needs the current L (features and 3D terms)")
+            L = self.driving_L(L_c)
+        if weights is None:
+            K, P, _ = pinv_and_projector(self.reduced(L), projector=self.secondary is not None)
+            return K, P, L
+        # the weighted task: W+ C = (D L)+ D, I - W+ W = I - (D L)+ (D L), D = diag(weights)
+        K, P, _ = pinv_and_projector(self.reduced(weights[:, None] * L), projector=self.secondary is not None)
+        return K * weights[None, :], P, L
 
-    def step(self, e_s: np.ndarray, L_c: np.ndarray | None = None) -> np.ndarray:
+    def step(self, e_s: np.ndarray, L_c: np.ndarray | None = None, weights: np.ndarray | None = None) -> np.ndarray:
         """The twist ``T_S`` (Eq. 46) for the feature error ``e_s = s - s_d`` (angles wrapped).
 
-        ``L_c`` is the current interaction matrix (needed in ``current`` and ``mean`` modes). Call
-        :meth:`commit` with the twist actually applied before the next step.
+        ``L_c`` is the current interaction matrix (needed in ``current`` and ``mean`` modes). ``weights`` (one per
+        component, in [0, 1]) weight features in and out of the task (§3.2.5, "a process handling in a smooth way
+        edge occurrence and removal"): ``C = (D L)+ D`` and ``W = D L`` in Eqs. 42-43, ``D = diag(weights)``, after
+        Garcia-Aracil et al. (2005); a component of weight 0 has no effect, all weights 1 give the unweighted
+        task. Call :meth:`commit` with the twist actually applied before the next step.
         """
         if self._uncommitted:
             raise TaskError("step() twice without commit(): call commit(T_S_applied) after each step")
-        K, P, L = self._matrices(L_c)
+        K, P, L = self._matrices(L_c, weights)
         ds_hat = None
         if self.estimator is not None:
             if self._prev_e is not None:

@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import Field
 
 from ..geometry import as_matrix
-from ..values import Vec3
+from ..values import Positive, Vec3, _integer
 from .base import DegenerateGeometryError, Feature
 from .point import MIN_DEPTH
 from .shapes import ImagePoint, ImageSegment, ImageShape, Solid, SolidSegment, xyz
@@ -178,3 +178,35 @@ class SegmentTarget(TargetModel):
 
     def build(self) -> list[Feature]:
         return [Segment(np.asarray(self.p1), np.asarray(self.p2))]
+
+
+class MeshTarget(TargetModel):
+    """A regular planar mesh of equilateral triangles in the plane z = 0 of the object frame (§3.2.5, Fig. 4): one
+    segment per edge. Vertex ``(i, j)`` is at ``origin + (i side + (j mod 2) side / 2, j side sqrt(3) / 2, 0)``,
+    ``i < columns``, ``j < rows``; the edges join each vertex to its right neighbour and to the two above it."""
+
+    type: Literal["mesh"]
+    side: Positive = Field(description="the edges' length (m)")
+    columns: _integer(2, 100) = Field(description="vertices per row")
+    rows: _integer(2, 100) = Field(description="rows of vertices")
+    origin: Vec3 = Field(default=[0.0, 0.0, 0.0], description="vertex (0, 0) (m)")
+
+    #: ``features = "length"``: each edge's length alone (Eq. 37), as the paper chooses.
+    presets: ClassVar[dict[str, tuple[str, ...]]] = {"length": ("l",)}
+
+    def build(self) -> list[Feature]:
+        o, a = np.asarray(self.origin, dtype=float), float(self.side)
+
+        def vertex(i: int, j: int) -> np.ndarray:
+            return o + np.array([i * a + (j % 2) * a / 2.0, j * a * math.sqrt(3.0) / 2.0, 0.0])
+
+        edges = []
+        for j in range(self.rows):
+            for i in range(self.columns):
+                if i + 1 < self.columns:
+                    edges.append((vertex(i, j), vertex(i + 1, j)))
+                if j + 1 < self.rows:  # the two vertices above: (i - 1 + j mod 2) and (i + j mod 2) of row j + 1
+                    for di in (j % 2 - 1, j % 2):
+                        if 0 <= i + di < self.columns:
+                            edges.append((vertex(i, j), vertex(i + di, j + 1)))
+        return [Segment(p1, p2) for p1, p2 in edges]

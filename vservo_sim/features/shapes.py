@@ -46,6 +46,10 @@ class View(Protocol):
 
     def line_crosses(self, rho: float, theta: float) -> bool: ...
 
+    def depth(self, X: float, Y: float) -> float:
+        """How far ``(X, Y)`` is inside the image (normalized units; negative outside)."""
+        ...
+
 
 class _Shape:
     """What every shape has: its parameters are numbers, of which any may be unknown (NaN)."""
@@ -65,6 +69,10 @@ class ImagePoint(_Shape):
     def why_outside(self, view: View) -> str | None:
         return None if view.point_in(self.X, self.Y) else "the point is outside the image"
 
+    def inside(self, view: View) -> float:
+        """How far inside the image it is (normalized units; negative outside)."""
+        return view.depth(self.X, self.Y)
+
 
 @dataclass(frozen=True)
 class ImageLine(_Shape):
@@ -77,6 +85,10 @@ class ImageLine(_Shape):
         if view.line_crosses(self.rho, self.theta):
             return None
         return f"the line (rho, theta) = ({self.rho:.4g}, {self.theta:.4g}) misses the image"
+
+    def inside(self, view: View) -> float:
+        """An infinite line is wholly in view where it crosses the image (inf), and nowhere else (-inf)."""
+        return math.inf if view.line_crosses(self.rho, self.theta) else -math.inf
 
 
 @dataclass(frozen=True)
@@ -92,6 +104,10 @@ class ImageSegment(_Shape):
         if view.point_in(self.X1, self.Y1) and view.point_in(self.X2, self.Y2):
             return None
         return "an end of the segment is outside the image"
+
+    def inside(self, view: View) -> float:
+        """How far inside the image its nearer-to-the-border end is."""
+        return min(view.depth(self.X1, self.Y1), view.depth(self.X2, self.Y2))
 
 
 @dataclass(frozen=True)
@@ -111,6 +127,10 @@ class ImageConic(_Shape):
 
     def why_outside(self, view: View) -> str | None:
         return None if view.point_in(self.Xc, self.Yc) else "its centre is outside the image"
+
+    def inside(self, view: View) -> float:
+        """How far inside the image its centre is."""
+        return view.depth(self.Xc, self.Yc)
 
 
 ImageShape = ImagePoint | ImageLine | ImageSegment | ImageConic

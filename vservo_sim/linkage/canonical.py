@@ -43,6 +43,7 @@ __all__ = [
     "centred_circle",
     "cylinder",
     "mesh_edges",
+    "mesh_edge_set",
     "sphere",
     "centring",
     "corner_segment",
@@ -205,6 +206,16 @@ def mesh_edges(z_d: float = 1.0, edge: float = 0.1) -> Realisation:
     return _from_features(feats, pose((0.0, 0.0, z_d)))
 
 
+def mesh_edge_set(z_d: float = 1.0, side: float = 0.2, columns: int = 6, rows: int = 3) -> Realisation:
+    """The lengths of every edge of a strip of a regular planar mesh facing the camera (§3.2.5, the larger set
+    the paper prefers; ``scenarios/plane_mesh.toml`` weights them in and out of the image): planar."""
+    from ..features.segment import MeshTarget
+
+    origin = (-(columns - 1) * side / 2.0, -(rows - 1) * side * np.sqrt(3.0) / 4.0, 0.0)
+    mesh = MeshTarget(type="mesh", side=side, columns=columns, rows=rows, origin=list(origin))
+    return _from_features([SelectedFeature(e, ["l"]) for e in mesh.build()], pose((0.0, 0.0, z_d)))
+
+
 def sphere(z_d: float = 0.8, radius: float = 0.1) -> Realisation:
     """A sphere centred at ``(0, 0, z_d)``, seen as ``(Xc, Yc, mu)`` (Eqs. 38-39): spherical about its
     centre."""
@@ -290,6 +301,13 @@ EXAMPLES: dict[str, CanonicalTask] = {
             "§3.2.5, Eq. 37",
             "planar",
             mesh_edges,
+        ),
+        CanonicalTask(
+            "mesh-edge-set",
+            "lengths of every edge of a strip of a planar mesh facing the camera",
+            "§3.2.5 (the larger set)",
+            "planar",
+            mesh_edge_set,
         ),
         CanonicalTask(
             "sphere", "a centred sphere (Xc, Yc, mu)", "§3.2.6, Eqs. 38-39", "spherical", sphere, at=(0.0, 0.0, 0.8)

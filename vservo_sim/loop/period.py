@@ -82,7 +82,9 @@ def visual_period(
     e_s = obs.s - vt.s_d
     if vt.has_angles:
         e_s[vt.mask] = wrap_angle(e_s[vt.mask])
-    en = math.sqrt(float(e_s @ e_s))
+    # weighted features (§3.2.5): the stop rules read the error the task drives, D (s - s_d)
+    e_w = e_s if obs.weights is None else obs.weights * e_s
+    en = math.sqrt(float(e_w @ e_w))
     p = Period(obs=obs, e=e_s, en=en, cMo=obs.cMo_true)
     if record:  # the state the image was taken in, before the twist moves it
         p.wMc, p.links = plant.wMc, plant.link_poses()
@@ -103,7 +105,7 @@ def visual_period(
         if obs.terms is None:
             raise TaskError(f"interaction {task.mode!r} needs 3D terms, and the plant supplies none")
         L_c = vt.features.interaction_from(obs.s, obs.terms)
-    T = task.step(e_s, L_c)
+    T = task.step(e_s, L_c) if obs.weights is None else task.step(e_s, L_c, obs.weights)
     if not math.isfinite(sum(T.tolist())):  # inf or NaN in any component (cheaper than np.isfinite on 6 values)
         p.end, p.message = "diverged", nonfinite_message("the twist T_S", it)
         return p

@@ -54,6 +54,11 @@ def make_plant(sc: Scenario, *, ideal: bool = False) -> Plant:
         ScenarioError: the plant refuses the scenario's sections (a bad scene, q0, ...).
     """
     robot = "ideal" if ideal else sc.robot
+    if robot != "ideal" and sc.spec.task.visibility_band_px is not None:
+        raise ScenarioError(
+            f"{sc.path}: task.visibility_band_px: features weighted by their place in the image run on the ideal "
+            f"camera only (run it with --ideal); the trackers of robot = {robot!r} do not weight their features"
+        )
     try:
         return plant_factory(robot)(sc)
     except PlantUnavailable as exc:

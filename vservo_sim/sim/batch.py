@@ -99,6 +99,8 @@ def _refuse(sc: Scenario) -> None:
         raise BatchError(f"{sc.name}: perturbations.latency_frames > 0 is not supported by the batch")
     if sc.target_motion is not None:
         raise BatchError(f"{sc.name}: a moving target ([target_motion]) is not supported by the batch")
+    if sc.spec.task.visibility_band_px is not None:
+        raise BatchError(f"{sc.name}: task.visibility_band_px (weighted features) is not supported by the batch")
 
 
 def _camera(sc: Scenario) -> Intrinsics | None:

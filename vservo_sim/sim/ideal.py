@@ -25,6 +25,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from ..errors import InputError
 from ..features import DegenerateGeometryError, FeatureSet
 from ..geometry import inverse
 from ..pinhole.calibration import CameraBelief
@@ -58,6 +59,10 @@ class IdealPlant:
         supply_terms: also return the ground-truth 3D terms (for a ``current`` or ``mean`` L).
         check_fov: with ``intrinsics``, a feature that leaves the image is lost (status ``lost``, named), as it
             would be on a real camera; without intrinsics only a feature behind the camera is.
+        weight_band_px: with ``intrinsics``, weight each feature in and out of the task by how far inside the image
+            it is, over a band of this many pixels along the border (§3.2.5, :meth:`FieldOfView.weights`, from the
+            exact projection, as the field-of-view check): a feature may then leave the image, and the run is
+            lost only when none is left in it.
     """
 
     def __init__(
@@ -75,6 +80,7 @@ class IdealPlant:
         seed: int = 0,
         supply_terms: bool = False,
         check_fov: bool = False,
+        weight_band_px: float | None = None,
     ) -> None:
         self.belief = CameraBelief(float(focal_scale), (float(principal_point_px[0]), float(principal_point_px[1])))
         if (noise_px > 0 or self.belief.shifted) and intrinsics is None:
@@ -86,7 +92,10 @@ class IdealPlant:
         self.wMo_law, self.intrinsics = wMo_law, intrinsics
         self.noise_px, self.focal_scale, self.latency_frames = float(noise_px), float(focal_scale), int(latency_frames)
         self.seed, self.supply_terms = int(seed), supply_terms
-        self._fov = FieldOfView(intrinsics) if check_fov and intrinsics is not None else None
+        if weight_band_px is not None and intrinsics is None:
+            raise ValueError("weighting the features by their place in the image needs the camera's intrinsics")
+        self.weight_band_px = weight_band_px
+        self._fov = FieldOfView(intrinsics) if (check_fov or weight_band_px) and intrinsics is not None else None
         self.noise_n = 0.0 if intrinsics is None else self.noise_px / intrinsics.fx
         self._perturbed = self.noise_px > 0 or focal_scale != 1.0 or self.belief.shifted
         self._bind(features)
@@ -107,6 +116,7 @@ class IdealPlant:
     def _bind(self, features: FeatureSet) -> None:
         self.features = features
         self._scale = self.belief.scale_of(features)
+        self._first = np.array([sl.start for sl in features.slices], dtype=int)  # one component per feature
 
     def reset(self) -> None:
         self.t = 0.0
@@ -115,6 +125,7 @@ class IdealPlant:
         self._wMo = wMo0
         self._wMc = wMo0 @ inverse(self.start_cMo)
         self._delay = Delay(self.latency_frames)
+        self._in_view: list[int] = []  # with weighted features: how many had a weight > 0, per observation
 
     @property
     def wMc(self) -> np.ndarray:
@@ -136,8 +147,19 @@ class IdealPlant:
         return {}
 
     def summary(self) -> dict:
-        """What the plant adds to the run summary's ``plant`` entry (nothing beyond the runner's)."""
-        return {}
+        """What the plant adds to the run summary's ``plant`` entry: with weighted features, how many were in the
+        task (weight > 0) at the fewest and at the most, and how often that number changed."""
+        if self.weight_band_px is None or not self._in_view:
+            return {}
+        n = np.array(self._in_view)
+        return {
+            "weighted_features": {
+                "band_px": self.weight_band_px,
+                "in_task_min": int(n.min()),
+                "in_task_max": int(n.max()),
+                "changes": int(np.count_nonzero(np.diff(n))),
+            }
+        }
 
     def close(self) -> None:
         """Nothing to release."""
@@ -161,7 +183,14 @@ class IdealPlant:
             s_true, terms = self.features.observe(cMo, self.supply_terms)
         except DegenerateGeometryError as exc:
             return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {exc}")
-        if self._fov is not None:
+        weights = None
+        if self.weight_band_px is not None:
+            weights = self._fov.weights(self.features, s_true, cMo, self.weight_band_px)
+            self._in_view.append(int(np.count_nonzero(weights[self._first])))
+            if not weights.any():
+                why = "no feature is left inside the image (weighted features, task.visibility_band_px)"
+                return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {why}")
+        elif self._fov is not None:
             why = self._fov.out_of_view(self.features, s_true, cMo)
             if why is not None:
                 return Observation(s=None, cMo_true=cMo, status="lost", message=f"t={self.t:.3f}s: {why}")
@@ -177,6 +206,7 @@ class IdealPlant:
             terms=terms,
             terms_source="ground_truth" if terms is not None else "none",
             s_true=s_true,
+            weights=weights,
         )
 
     def apply(self, T_S: np.ndarray) -> StepInfo:
@@ -194,6 +224,8 @@ def ideal_plant(sc) -> IdealPlant:
     K = None
     if cam is not None and cam.complete:
         K = Intrinsics.from_fovy(float(cam.fovy_deg), int(cam.width), int(cam.height))
+    if sc.spec.task.visibility_band_px is not None and K is None:
+        raise InputError(f"{sc.path}: task.visibility_band_px: needs the image: a [camera] with width, height, fovy")
     pt = sc.perturbations
     return IdealPlant(
         sc.plant_features,
@@ -208,4 +240,5 @@ def ideal_plant(sc) -> IdealPlant:
         seed=sc.seed,
         supply_terms=sc.interaction != "desired",
         check_fov=True if cam is None else cam.check_fov,
+        weight_band_px=sc.spec.task.visibility_band_px,
     )

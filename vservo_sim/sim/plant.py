@@ -35,6 +35,8 @@ class Observation:
         s_true: the exact projection at the same instant (ground truth), for extraction error.
         image: the rendered RGB image (H, W, 3) uint8, if any: a new array at each observation, which the plant
             never writes to again (the runner hands it to the recorder without a copy).
+        weights: one weight per component of ``s`` in [0, 1], where the scenario weights its features in and out
+            of the task by how far inside the image they are (``task.visibility_band_px``, §3.2.5); else None.
     """
 
     s: np.ndarray | None
@@ -45,6 +47,7 @@ class Observation:
     terms_source: Literal["ground_truth", "none"] = "none"
     s_true: np.ndarray | None = None
     image: np.ndarray | None = None
+    weights: np.ndarray | None = None
 
 
 @dataclass

@@ -154,6 +154,11 @@ class Task(Section):
     secondary: Secondary | None = Field(default=None, description="secondary task (Eq. 42)")
     limits: Limits | None = Field(default=None, description="velocity limits; every hit is counted")
     feedforward: Feedforward | None = Field(default=None, description="target-motion estimation (Eq. 47)")
+    visibility_band_px: _number("a band in (0, 1000] px", 0.0, 1e3, lo_open=True) | None = Field(
+        default=None,
+        description="weight each feature in and out of the task over this band along the image border (3.2.5; "
+        "ideal camera, [camera] needed)",
+    )
 
     @field_validator("fixed")
     @classmethod
