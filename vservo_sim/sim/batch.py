@@ -103,6 +103,8 @@ def _refuse(sc: Scenario) -> None:
     if sc.spec.task.terms == "estimated":
         raise BatchError(f"{sc.name}: task.terms = 'estimated' (3D terms estimated on-line) is not supported by the"
                          " batch; run the scenarios one by one (vservo-sim run)")
+    if sc.spec.task.visibility_band_px is not None:
+        raise BatchError(f"{sc.name}: task.visibility_band_px (weighted features) is not supported by the batch")
 
 
 def _camera(sc: Scenario) -> Intrinsics | None:

@@ -164,6 +164,11 @@ class Task(Section):
         description="estimated terms: the initial guess, the true terms at the start with every distance times "
         "this factor (1.5: 50 % too far; the scaled scene has the same image)",
     )
+    visibility_band_px: _number("a band in (0, 1000] px", 0.0, 1e3, lo_open=True) | None = Field(
+        default=None,
+        description="weight each feature in and out of the task over this band along the image border (3.2.5; "
+        "ideal camera, [camera] needed)",
+    )
 
     @model_validator(mode="after")
     def _terms_need_current_l(self) -> Task:
