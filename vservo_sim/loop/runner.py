@@ -61,6 +61,7 @@ def run(
     max_iterations: int | None = None,
     recorder=None,
     progress: Callable[[int, float], None] | None = None,
+    on_phase: Callable[[int, str, int, int], None] | None = None,
 ) -> RunResult:
     """Run a scenario to its stop condition.
 
@@ -75,7 +76,10 @@ def run(
             (``vservo_sim.record.Recorder``): each period is logged ``deferred``, and the batch handed over
             right after the next frame is rendered (``Plant.observe(on_frame=...)``), when the extraction
             leaves a core to the recording process.
-        progress: called as ``progress(iteration, error_norm)`` every 25 iterations.
+        progress: called as ``progress(iteration, error_norm)`` every 25 iterations (``error_norm`` NaN in a
+            joint move).
+        on_phase: called as ``on_phase(index, name, iteration, budget)`` when a phase starts (a scenario without
+            phases is one phase, named after it): its first trace row and the periods its stop rule allows.
 
     Raises:
         ValueError: ``task`` given for a scenario with ``[[phases]]``.
@@ -87,14 +91,15 @@ def run(
         )
     plant = make_plant(sc) if plant is None else plant
     check_phases(sc, plant)
-    return _Loop(sc, plant, task, max_iterations, recorder, progress).run()
+    return _Loop(sc, plant, task, max_iterations, recorder, progress, on_phase).run()
 
 
 class _Loop:
     """The state of one run: its phases, trace, counters, and how it ended."""
 
-    def __init__(self, sc, plant, task, max_iterations, recorder, progress) -> None:
+    def __init__(self, sc, plant, task, max_iterations, recorder, progress, on_phase=None) -> None:
         self.sc, self.plant, self.task0, self.recorder, self.progress = sc, plant, task, recorder, progress
+        self.on_phase = on_phase
         self.phased = sc.phases is not None
         self.steps = plan(sc, max_iterations)
         self.cap = int(max_iterations) if self.phased and max_iterations is not None else None
@@ -121,6 +126,8 @@ class _Loop:
             for step in self.steps:
                 entry = {"name": step.name, "type": step.kind, "start_iteration": self.trace.n, "status": "running"}
                 self.entries.append(entry)
+                if self.on_phase is not None:
+                    self.on_phase(step.index, step.name, self.trace.n, step.budget)
                 if step.kind == "visual":
                     self._visual(step, entry)
                 else:
@@ -248,6 +255,8 @@ class _Loop:
                 entry.update(status=p.end, message=p.message)
                 self.end_cMo = plant.cMo_true
                 break
+            if self.progress is not None and row % 25 == 0:
+                self.progress(row, math.nan)
         entry["joint_error_rad"] = float(np.max(np.abs(target - plant.q)))
         entry["q_end"] = np.asarray(plant.q, dtype=float).tolist()
 

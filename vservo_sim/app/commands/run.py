@@ -77,22 +77,18 @@ def _recorder(sc, plant, path: Path, view_every: int | None):
     )  # fmt: skip
 
 
-def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool) -> RunResult:
+def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool, console=None) -> RunResult:
+    """The run, with its progress display (:class:`~..progress.RunProgress`: a line per phase) unless ``quiet``."""
     if quiet:
         return run(sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder)
-    from rich.progress import BarColumn, Progress, TextColumn
+    from ..progress import RunProgress
 
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}  ||s - s_d|| = {task.fields[err]}"),
-        transient=True,
-    ) as prog:
-        bar = prog.add_task(sc.name, total=n_max, err="?")  # None (phases): no total
+    phases = None if sc.phases is None else len(sc.phases)
+    with RunProgress(sc.name, phases, n_max, console=console) as prog:
         return run(
-            sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder,
-            progress=lambda i, en: prog.update(bar, completed=i, err=f"{en:.2e}"),
-        )
+            sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder, progress=prog.tick,
+            on_phase=prog.phase,
+        )  # fmt: skip
 
 
 def cmd_run(args) -> int:

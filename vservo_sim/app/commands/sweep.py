@@ -6,7 +6,6 @@ does the sweep), with a progress display.
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +50,8 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 
 
 def cmd_sweep(args) -> int:
-    """The CLI handler: a rich progress display (runs done, failures, rate), then the summary line.
+    """The CLI handler: a rich progress display (runs done of the total, failures, rate, elapsed, ETA; started
+    once the sweep's arguments are accepted), then the summary line.
 
     SIGINT and SIGTERM end the sweep alike (the workers with it), keeping the finished chunks: exit 130 / 143."""
     import sys
@@ -75,20 +75,17 @@ def cmd_sweep(args) -> int:
             if args.quiet:
                 summary = sweep(args.scenario, **kwargs)
             else:
-                from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+                from ..progress import LazyProgress
 
-                t0 = time.perf_counter()
-                with Progress(
-                    TextColumn("[bold]sweep {task.description}"), BarColumn(),
-                    TextColumn("{task.completed}/{task.total} runs, {task.fields[fail]} not converged,"
-                               " {task.fields[rate]}"),
-                    TimeElapsedColumn(),
-                ) as prog:
-                    bar = prog.add_task(Path(args.scenario).stem, total=None, fail=0, rate="")
+                with LazyProgress("{task.fields[fail]} not converged") as prog:
+                    bar = None
 
                     def show(done: int, fail: int, total: int) -> None:
-                        rate = done / max(time.perf_counter() - t0, 1e-9)
-                        prog.update(bar, completed=done, total=total, fail=fail, rate=f"{rate:,.0f} runs/s")
+                        nonlocal bar
+                        if bar is None:  # the first chunk's count: the sweep's arguments were all accepted
+                            bar = prog.add(f"sweep {Path(args.scenario).stem}", total, completed=done, fail=fail,
+                                           unit="runs")  # a resumed sweep's kept runs are not this rate's
+                        prog.update(bar, completed=done, total=total, fail=fail)
 
                     summary = sweep(args.scenario, progress=show, **kwargs)
         except (KeyboardInterrupt, RunInterrupted) as exc:
