@@ -60,7 +60,10 @@ def ideal_run(sc, **kw):
 
 
 def trace_text(result, tmp_path: Path, name: str, drop_phase: bool) -> str:
+    """The trace's CSV text; ``drop_phase``: less the phase column, and the columns' phase prefix (``main.``)."""
     lines = write_trace(result, tmp_path / name).read_text().splitlines()
+    if drop_phase:
+        lines = [lines[0].replace("main.", "")] + lines[1:]
     return "\n".join(line.rsplit(",", 1)[0] if drop_phase else line for line in lines)
 
 
@@ -70,11 +73,13 @@ def stable(summary: dict) -> dict:
 
 @pytest.mark.parametrize("name", PLAIN)
 def test_a_plain_scenario_and_the_same_task_as_one_phase_give_the_same_trace_and_summary(name, tmp_path):
-    """Ideal camera: trace.csv (less the phase column) and the summary (less phases, path and timings) are equal
-    bit for bit."""
+    """Ideal camera: trace.csv (less the phase column and the phase's name before each feature's) and the summary
+    (less phases, path, timings and the phase's name in the features') are equal bit for bit."""
     plain, phased = as_one_phase(name, tmp_path)
     a, b = ideal_run(plain, max_iterations=N), ideal_run(phased)
     assert trace_text(a, tmp_path, "a.csv", False) == trace_text(b, tmp_path, "b.csv", True)
+    assert b.summary["features"] == [f"main.{lab}" for lab in a.summary["features"]]
+    b.summary["features"] = a.summary["features"]
     assert json.dumps(stable(a.summary)) == json.dumps(stable(b.summary))
     assert b.summary["phases"][0]["status"] == a.status or a.status == "converged"
 

@@ -112,7 +112,7 @@ def test_trace_and_summary_of_a_phased_run(tmp_path):
     names = [r["phase"] for r in rows]
     assert names[0] == "wall" and names[-1] == "corner" and "half_turn" in names
     wall, turn = rows[0], rows[names.index("half_turn")]
-    assert wall["e_0"] != "" and wall["e_4"] == "" and turn["error_norm"] == ""
+    assert wall["wall.line0.rho"] != "" and wall["corner.segment0.Xc"] == "" and turn["error_norm"] == ""
 
 
 @pytest.mark.slow

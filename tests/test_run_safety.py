@@ -219,7 +219,7 @@ def test_a_full_disk_is_one_line_exit_1_and_never_leaves_the_previous_summary_be
         f"vservo-sim: cannot write {out / 'summary.json'}: No space left on device"
     ]
     assert not (out / "summary.json").exists()
-    assert "e_5" in (out / "trace.csv").read_text().splitlines()[0]  # the new run's trace (six features)
+    assert "line2.theta" in (out / "trace.csv").read_text().splitlines()[0]  # the new run's trace (three lines)
 
 
 def test_a_recorder_that_fails_mid_run_ends_the_run_with_status_error_naming_it(tmp_path):

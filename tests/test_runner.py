@@ -44,7 +44,8 @@ def test_run_writes_summary_and_trace(tmp_path):
     assert s["status"] == "converged" and set(s["final_cMo"]) == {"t", "thetau_deg"}
     with (out / "trace.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    cols = ["iter", "t"] + [f"e_{i}" for i in range(8)] + ["error_norm", "vx", "vy", "vz", "wx", "wy", "wz"]
+    cols = ["iter", "t"] + [f"point{k}.{c}" for k in range(4) for c in "XY"]
+    cols += ["error_norm", "vx", "vy", "vz", "wx", "wy", "wz"]
     cols += ["tx", "ty", "tz", "tux", "tuy", "tuz"]
     assert all(c in rows[0] for c in cols)
     assert len(rows) == s["iterations"] + 1

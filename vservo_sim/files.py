@@ -33,7 +33,10 @@ from .errors import OutputPathError, OutputWriteError
 __all__ = [
     "SUMMARY_FILE",
     "TRACE_FILE",
+    "TRACE_PARQUET",
     "FIGURE_FILE",
+    "FIGURE_FORMATS",
+    "figure_file",
     "LOCK_FILE",
     "OutputLock",
     "check_out_dir",
@@ -54,8 +57,19 @@ __all__ = [
 SUMMARY_FILE = "summary.json"
 #: A run's trace (``--out``): one row per period.
 TRACE_FILE = "trace.csv"
-#: A report's figure (``--report``).
+#: The same trace as Parquet (``run --trace-format parquet``).
+TRACE_PARQUET = "trace.parquet"
+#: A report's figure (``--report``), as PNG; ``--format pdf|svg`` writes ``figure.pdf`` / ``figure.svg``.
 FIGURE_FILE = "figure.png"
+#: The formats a figure is written in (``run``, ``replay``, ``sweep``: ``--format``), the first the default.
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+def figure_file(stem: str, fmt: str = "png") -> str:
+    """The file name of figure ``stem`` in format ``fmt`` (one of :data:`FIGURE_FORMATS`)."""
+    if fmt not in FIGURE_FORMATS:
+        raise ValueError(f"no figure format {fmt!r} (expected one of {', '.join(FIGURE_FORMATS)})")
+    return f"{stem}.{fmt}"
 #: The lock a run holds on its ``--out`` folder (it holds the owner's pid).
 LOCK_FILE = ".vservo-sim.lock"
 

@@ -62,6 +62,7 @@ def _parser() -> argparse.ArgumentParser:
         help="record the image and the drawn features at one period in K (default 8; the series at every period)",
     )  # fmt: skip
     r.add_argument("--quiet", action="store_true", help="no progress display, no summary table")
+    _formats(r, trace=True)
 
     sub.add_parser("list", help="list the shipped scenarios")
 
@@ -78,11 +79,25 @@ def _parser() -> argparse.ArgumentParser:
     y.add_argument("rrd", help="a .rrd file written by `run --rrd`")
     y.add_argument("--viewer", action="store_true", help="open the Rerun viewer (needs a display)")
     y.add_argument("--report", metavar="DIR", help="write summary.json and figure.png (the paper's Fig. 6) here")
+    _formats(y)
 
     from .commands.sweep import add_arguments
 
-    add_arguments(sub.add_parser("sweep", help="convergence-domain sweep: many batched ideal runs of a scenario"))
+    w = sub.add_parser("sweep", help="convergence-domain sweep: many batched ideal runs of a scenario")
+    add_arguments(w)
+    _formats(w)
     return p
+
+
+def _formats(p: argparse.ArgumentParser, *, trace: bool = False) -> None:
+    """``--format`` of the figures a command writes (and ``run``'s ``--trace-format``)."""
+    from ..files import FIGURE_FORMATS
+
+    p.add_argument("--format", choices=FIGURE_FORMATS, default="png",
+                   help="the figures' format: png (default), or pdf / svg (vector, for papers)")  # fmt: skip
+    if trace:
+        p.add_argument("--trace-format", choices=("csv", "parquet"), default="csv",
+                       help="--out's trace: trace.csv (default) or trace.parquet (the same table)")  # fmt: skip
 
 
 #: The signals that end a command with the interrupted status (128 + the signal's number).

@@ -25,17 +25,20 @@ import os
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import InputError, OutputPathError, OutputWriteError, RecordingError
 from ..files import (
-    FIGURE_FILE,
     LOCK_FILE,
     SUMMARY_FILE,
     TRACE_FILE,
+    TRACE_PARQUET,
     OutputLock,
     atomic_write,
     check_file_path,
     check_out_dir,
     check_slot,
+    figure_file,
     json_text,
     make_out_dir,
     open_new,
@@ -45,12 +48,15 @@ from ..files import (
 from ..geometry import DOF_NAMES
 from ..loop.runner import RunResult
 
-__all__ = ["RunOutputs", "OutputLock", "write_outputs", "write_json", "write_trace", "check_out_dir"]
+__all__ = [
+    "RunOutputs", "OutputLock", "TRACE_FORMATS", "write_outputs", "write_json", "write_trace", "trace_columns",
+    "check_out_dir",
+]  # fmt: skip
 
 
 def remove_stale(folder: Path) -> None:
     """Remove a previous run's summary and trace (called with the lock held, before the run starts)."""
-    for name in (SUMMARY_FILE, TRACE_FILE):
+    for name in (SUMMARY_FILE, *TRACE_FORMATS.values()):
         try:
             (folder / name).unlink()
         except FileNotFoundError:
@@ -67,59 +73,84 @@ def write_json(summary: dict[str, Any], path: str | os.PathLike) -> Path:
     return write_text(path, text)
 
 
-def write_trace(result: RunResult, path: Path) -> Path:
-    """``trace.csv``: one row per whole period (docs/scenarios.md lists the columns); a phased run adds the
-    ``phase`` column (the phase's name) and leaves empty the errors of the features its phase does not use."""
-    k = result.error.shape[1]
-    header = ["iter", "t", *[f"e_{i}" for i in range(k)], "error_norm", *DOF_NAMES]
-    header += ["tx", "ty", "tz", "tux", "tuy", "tuz", "limited"]
-    phased = result.phase is not None
-    if phased:
-        header.append("phase")
+#: The formats of a run's trace (``run --trace-format``) and their files.
+TRACE_FORMATS = {"csv": TRACE_FILE, "parquet": TRACE_PARQUET}
+
+
+def trace_columns(result: RunResult) -> dict[str, np.ndarray | list[str]]:
+    """The trace as named columns (docs/scenarios.md lists them): ``iter``, ``t``, ``s - s_d`` per feature
+    component (named by :attr:`~vservo_sim.features.FeatureSet.labels`: ``cylinder0.rho1``; a phased run's
+    after their phase: ``wall.line0.rho``), ``error_norm``, the twist ``vx .. wz``, the true pose ``tx .. tuz``
+    (theta-u, rad), ``limited``; a phased run adds ``phase`` (the phase's name). NaN where there is no value: a
+    feature its phase does not use, a joint-space period."""
+    cols: dict[str, np.ndarray | list[str]] = {"iter": np.asarray(result.iters, dtype=np.int64), "t": result.t}
+    if len(set(result.labels)) != len(result.labels) or {"iter", "t"} & set(result.labels):
+        raise ValueError(f"trace: the feature components' names are not unique: {result.labels}")
+    for j, name in enumerate(result.labels):
+        cols[name] = result.error[:, j]
+    cols["error_norm"] = result.error_norm
+    for j, name in enumerate(DOF_NAMES):
+        cols[name] = result.T_S[:, j]
     pose = result.cMo_tu()
+    for j, name in enumerate(("tx", "ty", "tz", "tux", "tuy", "tuz")):
+        cols[name] = pose[:, j]
+    cols["limited"] = np.asarray(result.limited, dtype=np.int64)
+    if result.phase is not None:
+        cols["phase"] = [result.phase_names[int(k)] for k in result.phase]
+    return cols
+
+
+def write_trace(result: RunResult, path: Path, fmt: str = "csv") -> Path:
+    """The trace (:func:`trace_columns`), one row per whole period, as CSV (a missing value is an empty cell,
+    a number as Python writes it: it reads back exactly) or Parquet (the same table, a missing value null)."""
+    cols = trace_columns(result)
 
     def num(x) -> str:  # a NaN (a feature its phase does not use, a joint-space period) is an empty cell
         x = float(x)
         return repr(x) if math.isfinite(x) else ""
 
-    def write(tmp: Path) -> None:
+    def write_csv(tmp: Path) -> None:
         with open_new(tmp, "w", newline="") as fh:
-            fill(fh)
+            w = csv.writer(fh)
+            w.writerow(list(cols))
+            cells = [
+                v if isinstance(v, list) else v.tolist() if v.dtype.kind == "i" else [num(x) for x in v]
+                for v in cols.values()
+            ]
+            w.writerows(zip(*cells))
 
-    def fill(fh) -> None:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for i in range(len(result.iters)):
-            row = [int(result.iters[i]), repr(float(result.t[i]))]
-            row += [num(x) for x in result.error[i]]
-            row.append(num(result.error_norm[i]))
-            row += [repr(float(x)) for x in result.T_S[i]]
-            row += [repr(float(x)) for x in pose[i]]
-            row.append(int(result.limited[i]))
-            if phased:
-                row.append(result.phase_names[int(result.phase[i])])
-            w.writerow(row)
+    def write_parquet(tmp: Path) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
 
-    return atomic_write(path, write)
+        table = pa.table({k: pa.array(v, from_pandas=True) for k, v in cols.items()})  # NaN -> null
+        with open_new(tmp, "wb") as fh:
+            pq.write_table(table, fh)
+
+    if fmt not in TRACE_FORMATS:
+        raise ValueError(f"trace: no format {fmt!r} (expected one of {', '.join(TRACE_FORMATS)})")
+    return atomic_write(path, write_csv if fmt == "csv" else write_parquet)
 
 
-def write_outputs(result: RunResult, out: str | os.PathLike) -> tuple[Path, Path]:
-    """Write ``summary.json`` and ``trace.csv`` into ``out`` (created), each atomically; the summary even when
-    the trace cannot be written.
+def write_outputs(result: RunResult, out: str | os.PathLike, trace_format: str = "csv") -> tuple[Path, Path]:
+    """Write ``summary.json`` and the trace (``trace.csv``, or ``trace.parquet``) into ``out`` (created), each
+    atomically; the summary even when the trace cannot be written.
 
     Raises:
         OutputWriteError: one of them could not be written (the message names each one and why).
     """
     out = make_out_dir(Path(out))
     failed = []
-    for write, path in ((write_trace, out / TRACE_FILE), (write_json, out / SUMMARY_FILE)):
+    trace = out / TRACE_FORMATS[trace_format]
+    for write in (lambda: write_trace(result, trace, trace_format), lambda: write_json(result.summary,
+                                                                                       out / SUMMARY_FILE)):
         try:
-            write(result if write is write_trace else result.summary, path)
+            write()
         except OutputWriteError as exc:
             failed.append(str(exc))
     if failed:
         raise OutputWriteError("; ".join(failed))
-    return out / SUMMARY_FILE, out / TRACE_FILE
+    return out / SUMMARY_FILE, trace
 
 
 class RunOutputs:
@@ -132,13 +163,17 @@ class RunOutputs:
             that holds an earlier run's outputs.
     """
 
-    def __init__(self, out: str | None, rrd: str | None, report: str | None = None, *, overwrite: bool = False):
+    def __init__(
+        self, out: str | None, rrd: str | None, report: str | None = None, *, overwrite: bool = False,
+        trace_format: str = "csv", figure_format: str = "png",
+    ):  # fmt: skip
+        self.trace_format, self.figure_format = trace_format, figure_format
         self.out = None if out is None else check_out_dir(out, "--out", create=False)
         if self.out is not None:
-            for name in (LOCK_FILE, SUMMARY_FILE, TRACE_FILE):
+            for name in (LOCK_FILE, SUMMARY_FILE, *TRACE_FORMATS.values()):
                 check_slot(self.out / name, "--out")
             OutputLock.check(self.out, "--out")
-            earlier = [n for n in (SUMMARY_FILE, TRACE_FILE) if (self.out / n).exists()]
+            earlier = [n for n in (SUMMARY_FILE, *TRACE_FORMATS.values()) if (self.out / n).exists()]
             if earlier and not overwrite:
                 raise OutputPathError(
                     f"--out: {self.out} holds the outputs of an earlier run ({', '.join(earlier)}); give "
@@ -146,7 +181,7 @@ class RunOutputs:
                 )
         self.report = None if report is None else check_out_dir(report, "--report", create=False)
         if self.report is not None:
-            for name in (SUMMARY_FILE, FIGURE_FILE):
+            for name in (SUMMARY_FILE, figure_file("figure", figure_format)):
                 check_slot(self.report / name, "--report")
         if rrd is None and self.report is not None:  # the report is drawn from a recording: keep it beside
             rrd = str(self.report / "run.rrd")
@@ -215,7 +250,7 @@ class RunOutputs:
         finally:
             try:
                 if result is not None and self.out is not None:
-                    write_outputs(result, self.out)
+                    write_outputs(result, self.out, self.trace_format)
             except OutputWriteError as exc:
                 failed.append(str(exc))
             finally:
@@ -228,7 +263,7 @@ class RunOutputs:
                 from ..report import write_report
 
                 try:
-                    write_report(self.rrd, self.report)
+                    write_report(self.rrd, self.report, fmt=self.figure_format)
                 except InputError as exc:  # a full disk, or a recording the report cannot read
                     failed.append(str(exc) if str(exc).startswith("--report") else f"--report: {exc}")
         if failed:

@@ -17,6 +17,11 @@ __all__ = ["FeatureSet"]
 class FeatureSet:
     """Several features stacked: ``s = (s_1, ..., s_p)``, ``L = [L_1; ...; L_p]``.
 
+    ``labels`` names each component of ``s``, ``kind``, index in the set, the type's component name
+    (``cylinder0.rho1``); the feature sets of a run's phases, stacked (:meth:`stack`), prefix each with its
+    phase (``wall.line0.rho``, ``corner.segment0.Xc``). These are the names of ``s``, ``s_d`` and ``s - s_d``
+    everywhere: the trace's columns, the recording's series, the summary's ``features``.
+
     Args:
         features: the primitives, in stacking order.
         s_d: optional desired features (or use :meth:`set_desired_pose`).
@@ -44,6 +49,14 @@ class FeatureSet:
         self.s_d: np.ndarray | None = None
         if s_d is not None:
             self.set_desired(s_d)
+
+    @classmethod
+    def stack(cls, named: Sequence[tuple[str, FeatureSet]]) -> FeatureSet:
+        """The sets ``(name, set)`` (a run's visual phases) stacked in order, each component named
+        ``name.label`` after its own set's label."""
+        out = cls([f for _, fs in named for f in fs.features])
+        out.labels = [f"{name}.{lab}" for name, fs in named for lab in fs.labels]
+        return out
 
     def set_desired(self, s_d: np.ndarray) -> None:
         s_d = np.asarray(s_d, dtype=float).reshape(-1)

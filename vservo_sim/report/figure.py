@@ -160,7 +160,7 @@ def draw_figure(data: RunData) -> Figure:
     return fig
 
 
-def save_figure(data: RunData, path) -> None:
-    """Draw ``data`` and write it as a PNG at ``path``."""
+def save_figure(data: RunData, path, fmt: str = "png") -> None:
+    """Draw ``data`` and write it at ``path`` as ``fmt``: ``png``, or ``pdf`` / ``svg`` (vector, for papers)."""
     fig = draw_figure(data)
-    fig.savefig(path, format="png")
+    fig.savefig(path, format=fmt)

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 from ..errors import OutputWriteError
-from ..files import FIGURE_FILE, SUMMARY_FILE, atomic_write_all, check_out_dir, check_slot, json_text
+from ..files import SUMMARY_FILE, atomic_write_all, check_out_dir, check_slot, figure_file, json_text
 from ..record.reader import summarize
 from .data import RunData
 from .figure import save_figure
@@ -24,12 +24,14 @@ def _out_dir(out_dir: str | os.PathLike) -> Path:
     return check_out_dir(out_dir, "--report")
 
 
-def write_run_report(data: RunData, out_dir: str | os.PathLike, summary: dict | None = None) -> Path:
-    """Write ``summary.json`` (``summary``, else ``data.summary``) and ``figure.png`` into ``out_dir``, both or
-    neither.
+def write_run_report(
+    data: RunData, out_dir: str | os.PathLike, summary: dict | None = None, fmt: str = "png"
+) -> Path:
+    """Write ``summary.json`` (``summary``, else ``data.summary``) and ``figure.png`` (``figure.pdf``,
+    ``figure.svg``: ``fmt``) into ``out_dir``, both or neither.
 
     Returns:
-        The path of figure.png.
+        The path of the figure.
 
     Raises:
         OutputPathError: ``out_dir`` is a file or cannot be created, or a link or folder is where a file goes.
@@ -37,7 +39,7 @@ def write_run_report(data: RunData, out_dir: str | os.PathLike, summary: dict | 
     """
     out = _out_dir(out_dir)
     doc = summary if summary is not None else data.summary
-    figure, js = out / FIGURE_FILE, out / SUMMARY_FILE
+    figure, js = out / figure_file("figure", fmt), out / SUMMARY_FILE
     writes = {}
     if doc is not None:
         try:
@@ -45,7 +47,7 @@ def write_run_report(data: RunData, out_dir: str | os.PathLike, summary: dict | 
         except TypeError as exc:
             raise OutputWriteError(f"cannot write {js}: {exc}") from exc
         writes[js] = lambda tmp: tmp.write_text(text)
-    writes[figure] = lambda tmp: save_figure(data, tmp)
+    writes[figure] = lambda tmp: save_figure(data, tmp, fmt)
     for path in writes:
         check_slot(path, "--report")
     atomic_write_all(writes)
@@ -53,7 +55,8 @@ def write_run_report(data: RunData, out_dir: str | os.PathLike, summary: dict | 
 
 
 def write_report(
-    recording: str | os.PathLike, out_dir: str | os.PathLike, transitions: list[tuple[int, str]] | None = None
+    recording: str | os.PathLike, out_dir: str | os.PathLike, transitions: list[tuple[int, str]] | None = None,
+    fmt: str = "png",
 ) -> Path:
     """The report of a recording, from the recording alone: ``summary.json`` and ``figure.png`` in ``out_dir``.
 
@@ -65,9 +68,10 @@ def write_report(
         recording: a ``.rrd`` file written by ``vservo-sim run --rrd``.
         out_dir: the folder to write into (created).
         transitions: ``(iteration, name)`` of phase or task changes to mark; None reads the recording's.
+        fmt: the figure's format: ``png``, ``pdf`` or ``svg``.
 
     Returns:
-        The path of figure.png.
+        The path of the figure.
 
     Raises:
         InputError: the recording is missing, not a recording of vservo-sim or from a newer version, or
@@ -82,4 +86,4 @@ def write_report(
             "last_iteration": info.last_iteration, "final_error_norm": info.final_error_norm,
         }  # fmt: skip
     data.summary = summary
-    return write_run_report(data, out_dir, summary)
+    return write_run_report(data, out_dir, summary, fmt)

@@ -111,8 +111,8 @@ class Scenario:
     """A validated scenario: the file's typed sections (``spec``) and what is built from them.
 
     A scenario with ``[[phases]]`` has them in ``phases``; then ``targets`` and ``features`` stack every visual
-    phase's (for the recording), ``plant_features`` are the first visual phase's, and there is no single
-    ``s_d`` / ``L_d``.
+    phase's (for the trace and the recording, each component named after its phase: :meth:`FeatureSet.stack`),
+    ``plant_features`` are the first visual phase's, and there is no single ``s_d`` / ``L_d``.
 
     A value: frozen (a field assigned raises ``dataclasses.FrozenInstanceError``), and a run does not write to it;
     :meth:`replace` makes a changed copy.
@@ -479,7 +479,8 @@ def _build_phases(spec: ScenarioFile, path: Path, where: str, start_cMo: np.ndar
             )
         )
         all_targets += targets
+    visual = [(p.name, p.features) for p in phases if p.kind == "visual"]
     return Scenario(
-        name=path.stem, path=path, spec=spec, targets=all_targets, features=FeatureSet(list(all_targets)),
+        name=path.stem, path=path, spec=spec, targets=all_targets, features=FeatureSet.stack(visual),
         start_cMo=start_cMo, desired_cMo=None, L_d=None, phases=phases,
     )

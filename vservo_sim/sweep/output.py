@@ -25,7 +25,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-from ..files import atomic_write, check_slot, open_new
+from ..files import atomic_write, check_slot, figure_file, open_new
 from .spec import SweepError
 
 __all__ = [
@@ -37,7 +37,7 @@ STATUS_COLORS = {
     "converged": "#2ca02c", "max_iterations": "#ff7f0e", "lost": "#d62728", "diverged": "#9467bd", "error": "#000000",
 }
 #: The files of a sweep folder beside ``parts/`` (checked before the sweep starts: no link may stand there).
-FILES = ("sweep.json", "runs.parquet", "summary.json", "domain.png")
+FILES = ("sweep.json", "runs.parquet", "summary.json", "domain.png", "domain.pdf", "domain.svg")
 _META = b"vservo_sim.sweep"
 _PART = re.compile(r"chunk-(\d{5,})\.parquet")
 _TEMP = re.compile(r"\.chunk-\d{5,}\.parquet\.[^/]*\.tmp")
@@ -195,9 +195,11 @@ def write_summary(out: Path, table, info: dict[str, Any]) -> dict[str, Any]:
     return summary
 
 
-def plot_domain(out: Path, table, params: list[str], title: str) -> Path:
-    """domain.png: each run's status over the first two swept numeric parameters (or one, against a
-    categorical parameter such as the interaction choice, or against the iterations)."""
+def plot_domain(out: Path, table, params: list[str], title: str, fmt: str = "png") -> Path:
+    """domain.png (``.pdf``, ``.svg``: ``fmt``): each run's status over the first two swept numeric parameters
+    (or one, against a categorical parameter such as the interaction choice, or against the iterations). The
+    legend's markers are drawn at a fixed, readable size, whatever the size of the plotted ones; it sits outside
+    the axes, over no run."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -205,7 +207,7 @@ def plot_domain(out: Path, table, params: list[str], title: str) -> Path:
 
     cols = table.to_pydict()
     numeric = [p for p in params if p != "interaction"]
-    fig, ax = plt.subplots(figsize=(7.0, 5.0), dpi=110)
+    fig, ax = plt.subplots(figsize=(8.2, 5.0), dpi=110)
     if len(numeric) >= 2:
         x, y, xl, yl = cols[numeric[0]], cols[numeric[1]], numeric[0], numeric[1]
     elif numeric and "interaction" in cols:
@@ -227,9 +229,12 @@ def plot_domain(out: Path, table, params: list[str], title: str) -> Path:
     ax.set_xlabel(xl)
     ax.set_ylabel(yl)
     ax.set_title(title)
-    ax.legend(loc="best", fontsize=8)
+    leg = ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, title="status", markerscale=1.0,
+                    frameon=False, handletextpad=0.4, borderaxespad=0.0)  # fmt: skip
+    for handle in leg.legend_handles:
+        handle.set_sizes([64.0])  # points^2: a square 8 pt wide, its colour readable
     fig.tight_layout()
     try:
-        return write_file(out / "domain.png", lambda fh: fig.savefig(fh, format="png"))
+        return write_file(out / figure_file("domain", fmt), lambda fh: fig.savefig(fh, format=fmt))
     finally:
         plt.close(fig)

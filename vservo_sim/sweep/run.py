@@ -87,12 +87,14 @@ def sweep(
     rendered: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
     note: Callable[[str], None] | None = None,
+    figure_format: str = "png",
 ) -> dict[str, Any]:
     """Run a sweep into ``out``; returns its summary. ``progress(runs_done, failures, runs_total)`` per chunk;
     ``note(line)`` for what the sweep changed of what was asked (``workers`` capped at the CPUs there are).
 
     ``rendered``: each run alone on the scenario's own plant (one run per chunk and task) instead of batched
-    ideal runs; the summary's ``runs_per_s`` is then the rendered throughput.
+    ideal runs; the summary's ``runs_per_s`` is then the rendered throughput. ``figure_format``: the domain
+    figure's (``png``, ``pdf``, ``svg``).
 
     Raises:
         SweepError: a bad sweep, or a ``--resume`` whose settings differ from the folder's or whose parts do not
@@ -182,5 +184,5 @@ def sweep(
                 "grid": list(grid), "samples": list(samples),
                 "wall_time_s": wall, "runs_per_s": ran / wall if wall > 0 else None}
         summary = output.write_summary(out, table, info)
-        output.plot_domain(out, table, names, f"{sc.name}: convergence domain ({spec.size} runs)")
+        output.plot_domain(out, table, names, f"{sc.name}: convergence domain ({spec.size} runs)", figure_format)
     return summary

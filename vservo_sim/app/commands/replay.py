@@ -47,7 +47,7 @@ def cmd_replay(args) -> int:
                 from ...report import write_report
 
                 stage = "drawing the report"
-                figure = write_report(args.rrd, report)
+                figure = write_report(args.rrd, report, fmt=getattr(args, "format", "png"))
     except RunInterrupted as exc:
         lost = ": no report was written" if report else ""
         sys.stderr.write(f"vservo-sim: {exc.signal_name} while {stage}{lost}\n")

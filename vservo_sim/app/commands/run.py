@@ -105,7 +105,10 @@ def cmd_run(args) -> int:
         plant = outputs = None
         try:
             sc = load_scenario(args.scenario)
-            outputs = RunOutputs(args.out, args.rrd, args.report, overwrite=getattr(args, "overwrite", False))
+            outputs = RunOutputs(
+                args.out, args.rrd, args.report, overwrite=getattr(args, "overwrite", False),
+                trace_format=getattr(args, "trace_format", "csv"), figure_format=getattr(args, "format", "png"),
+            )  # fmt: skip
             plant = make_plant(sc, ideal=args.ideal)
             check_phases(sc, plant)
             task = None if sc.phases is not None else make_task(sc)

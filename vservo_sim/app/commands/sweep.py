@@ -69,7 +69,8 @@ def cmd_sweep(args) -> int:
                   overrides=_overrides(args.set), max_iterations=args.max_iter, out=out, backend=args.backend,
                   workers=available_cpus() if args.workers is None else args.workers, address=args.address,
                   connect_timeout=args.connect_timeout,
-                  chunk=args.chunk, resume=args.resume, rendered=args.rendered, note=note)
+                  chunk=args.chunk, resume=args.resume, rendered=args.rendered, note=note,
+                  figure_format=getattr(args, "format", "png"))
     with interruptible() as state:
         try:
             if args.quiet:
