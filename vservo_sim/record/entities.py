@@ -23,6 +23,9 @@ IMAGE = "world/camera/image"
 #: The robot's link frames (``robot/<link>``), its stick figure, its joints and the path of its first link.
 ROBOT = "world/robot"
 SKELETON, JOINTS, BASE_PATH = "world/robot/skeleton", "world/robot/joints", "world/robot/base_path"
+#: The scene's fixed surroundings (floor, walls): their boxes for the viewer, and as a JSON document
+#: (``{"boxes": [{name, kind, centre, half_sizes, R}]}``, :func:`vservo_sim.sim.room.room_boxes`) for the report.
+ROOM, ROOM_DOCUMENT = "world/room", "world/room/geometry"
 #: The time series: ``s_i - s_di`` per label, ``||s - s_d||``, ``T_S`` per component, the extra scalars
 #: (``qdot/<j>``, ``cond_J``, ...), and ``s - s_true`` per label.
 ERROR, ERROR_NORM, T_S_SERIES = "plots/error", "plots/error_norm", "plots/T_S"

@@ -62,6 +62,9 @@ class Recorder:
             default on POSIX systems) in the recording's own process at a lower priority (:mod:`.child`: the
             control loop only pickles its batches), ``"thread"`` on a worker thread of this process,
             ``"inline"`` inside the ``log_*`` calls.
+        qdot_names: what each joint velocity of the steps' ``scalars`` is, with its unit (``"v (m/s)"``): the
+            names of the ``qdot`` series.
+        room: the scene's fixed boxes and planes (:func:`vservo_sim.sim.room.room_boxes`), drawn in the world.
     """
 
     def __init__(
@@ -78,6 +81,8 @@ class Recorder:
         image_plane_distance: float = 0.1,
         view_every: int = VIEW_EVERY,
         worker: Worker = DEFAULT_WORKER,
+        qdot_names: Sequence[str] | None = None,
+        room: Sequence[dict] | None = None,
     ) -> None:
         if not 1 <= int(jpeg_quality) <= 100:
             raise RecordingError(f"jpeg_quality must be in [1, 100], got {jpeg_quality}")
@@ -108,6 +113,7 @@ class Recorder:
             features=features, targets=list(targets), K=self.K, K_believed=believed_intrinsics,
             wMo=as_matrix(wMo).copy(),
             jpeg_quality=int(jpeg_quality), image_plane_distance=float(image_plane_distance),
+            qdot_names=tuple(qdot_names or ()), room=tuple(room or ()),
         )  # fmt: skip
         self._sink: Sink
         if worker == "process":

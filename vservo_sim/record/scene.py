@@ -27,6 +27,9 @@ from .entities import (
     ERROR_NORM,
     IMAGE,
     JOINTS,
+    QDOT,
+    ROOM,
+    ROOM_DOCUMENT,
     SCENARIO,
     SKELETON,
     T_S_SERIES,
@@ -46,6 +49,7 @@ TARGET_COLOR = (240, 170, 30)
 PATH_COLOR = (80, 160, 255)
 BASE_PATH_COLOR = (255, 120, 200)
 ROBOT_COLOR = (200, 200, 200)
+ROOM_COLOR = (150, 150, 160, 60)
 TWIST_COLORS = ((230, 60, 60), (60, 200, 60), (60, 100, 240), (240, 160, 40), (170, 80, 220), (40, 200, 200))
 #: (colour, line radius in pixels) of each drawn feature set; points are drawn 2.5 times wider.
 DRAWINGS = {"current": (CURRENT_COLOR, 1.5), "desired": (DESIRED_COLOR, 1.5), "true": (TRUE_COLOR, 0.75)}
@@ -65,6 +69,8 @@ class Opening:
     wMo: np.ndarray
     jpeg_quality: int
     image_plane_distance: float
+    qdot_names: tuple[str, ...] = ()  #: the joint velocity series' names, with their units
+    room: tuple[dict, ...] = ()  #: the scene's fixed boxes (:func:`vservo_sim.sim.room.room_boxes`)
 
 
 def open_stream(o: Opening) -> _Writer:
@@ -117,5 +123,25 @@ def _log_static(writer: _Writer, o: Opening) -> None:
         rec.log(meas, rr.SeriesLines(names=lab), static=True)
     rec.log(ERROR_NORM, rr.SeriesLines(names="||s - s_d||", colors=(255, 255, 255)), static=True)
     rec.log(COND_J, rr.SeriesLines(names="cond(J)"), static=True)
+    for j, name in enumerate(o.qdot_names):
+        rec.log(f"{QDOT}/{j}", rr.SeriesLines(names=name), static=True)
+    if o.room:
+        _log_room(rec, o.room)
     for lab, color in zip(TWIST_LABELS, TWIST_COLORS):
         rec.log(f"{T_S_SERIES}/{lab}", rr.SeriesLines(names=lab, colors=color), static=True)
+
+
+def _log_room(rec: rr.RecordingStream, room: Sequence[dict]) -> None:
+    """The scene's fixed boxes: drawn for the viewer (faint), and as a JSON document for the report."""
+    import json
+
+    rec.log(
+        f"{ROOM}/boxes",
+        rr.Boxes3D(
+            centers=[b["centre"] for b in room], half_sizes=[b["half_sizes"] for b in room],
+            quaternions=[b["quat_xyzw"] for b in room], colors=ROOM_COLOR,
+            labels=[b["name"] for b in room], fill_mode="solid",
+        ),
+        static=True,
+    )  # fmt: skip
+    log_json(rec, ROOM_DOCUMENT, json.dumps({"boxes": list(room)}))

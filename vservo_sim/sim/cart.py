@@ -163,6 +163,16 @@ class CartPlant(VisionPlant):
     """
 
     robot = "cart"
+
+    @property
+    def qdot_names(self) -> tuple[str, ...]:
+        """What each component of a step's ``qdot`` is, with its unit: on wheels the inputs ``(v, omega,
+        q1dot, q2dot, q3dot)``; on the kinematic base ``S(0) u`` (forward, lateral (zero), yaw rate, then the
+        arm's)."""
+        arm = ("q1dot (rad/s)", "q2dot (rad/s)", "q3dot (rad/s)")
+        if self.base == "wheels":
+            return ("v (m/s)", "omega (rad/s)", *arm)
+        return ("v (m/s)", "lateral (m/s)", "omega (rad/s)", *arm)
     _lost_log = "cart: %s"
     _robot_name = "cart"
 

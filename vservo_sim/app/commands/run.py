@@ -69,11 +69,14 @@ def summary_table(result: RunResult):
 
 def _recorder(sc, plant, path: Path, view_every: int | None):
     from ...record import VIEW_EVERY, Recorder
+    from ...sim.room import joint_rate_names, room_boxes
 
+    model = getattr(getattr(plant, "world", None), "model", None)  # a MuJoCo plant's scene
     return Recorder(
         path, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
         believed_intrinsics=plant.believed_intrinsics, wMo=plant.wMo,
         view_every=VIEW_EVERY if view_every is None else view_every,
+        qdot_names=joint_rate_names(plant), room=None if model is None else room_boxes(model),
     )  # fmt: skip
 
 
