@@ -49,6 +49,9 @@ class RunData:
         cond_J: ``(n,)`` condition number of the robot's Jacobian, or None.
         transitions: ``(iteration, name)`` of each phase or task change, marked on every time plot.
         summary: the run's summary, or None.
+        qdot_names: what each column of ``qdot`` is, with its unit (``"v (m/s)"``), or None (unknown).
+        room: the scene's fixed boxes and planes (floor, walls), ``{name, kind, centre, half_sizes, R}``.
+        robot_poses: ``(iteration, (m, 3))`` the robot's stick figure at each recorded view step.
     """
 
     name: str
@@ -73,6 +76,18 @@ class RunData:
     cond_J: np.ndarray | None = None
     transitions: list[tuple[int, str]] = field(default_factory=list)
     summary: dict[str, Any] | None = None
+    qdot_names: list[str] | None = None
+    room: list[dict[str, Any]] = field(default_factory=list)
+    robot_poses: list[tuple[int, np.ndarray]] = field(default_factory=list)
+
+    def joint_moves(self) -> list[tuple[int, int]]:
+        """``(first, last)`` iterations of each joint-space phase (its T_S is the twist the arm produces, not
+        a servo command), from the summary's phases."""
+        out = []
+        for ph in (self.summary or {}).get("phases") or []:
+            if ph.get("type") == "joints" and ph.get("periods"):
+                out.append((int(ph["start_iteration"]), int(ph["start_iteration"]) + int(ph["periods"])))
+        return out
 
     def time_of(self, iteration: int) -> float:
         """The time (s) of ``iteration`` (interpolated between logged iterations)."""

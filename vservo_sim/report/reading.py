@@ -21,6 +21,7 @@ from ..record.entities import (
     IMAGE,
     PHASE,
     QDOT,
+    ROOM_DOCUMENT,
     SCENARIO,
     SKELETON,
     SUMMARY_ENTITY,
@@ -135,13 +136,7 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
     its, t, en = rows[f"/{ERROR_NORM}"].values("Scalars:scalars", 1)
     series = {}  # label -> entity of its s - s_d series (the label is the series' static name)
     for ep in sorted(e for e in rows if e.startswith(_ERROR)):
-        b = static.get(ep)
-        names = (
-            b.column("SeriesLines:names").to_pylist()[0]
-            if b is not None and "SeriesLines:names" in b.schema.names
-            else None
-        )
-        series[names[0] if names else ep[len(_ERROR) :]] = ep
+        series[_series_name(static.get(ep)) or ep[len(_ERROR) :]] = ep
     labels = list((writer or {}).get("labels") or [])
     if set(labels) != set(series):
         labels = list(series)
@@ -160,6 +155,8 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
     wMc = _reindex(ci, wMc_rows, its)
     qdot_eps = sorted((ep for ep in rows if ep.startswith(_QDOT)), key=lambda e: int(e[len(_QDOT) :] or 0))
     qdot = np.column_stack([_reindex(*_pick(rows[ep]), its)[:, 0] for ep in qdot_eps]) if qdot_eps else None
+    qdot_names = [_series_name(static.get(ep)) for ep in qdot_eps]
+    room = _document(p, ROOM_DOCUMENT, static)
     cond = _reindex(*_pick(rows[f"/{COND_J}"]), its)[:, 0] if f"/{COND_J}" in rows else None
     K, width, height = _pinhole(static.get(f"/{IMAGE}"))
     targets, points = _targets(static)
@@ -175,7 +172,31 @@ def read_run(path: str | os.PathLike, transitions: list[tuple[int, str]] | None 
         robot_end=_strip(rows, f"/{SKELETON}", last),
         base_path=_strip(rows, f"/{BASE_PATH}", last),
         qdot=qdot, cond_J=cond, transitions=list(transitions), summary=summary,
+        qdot_names=qdot_names if qdot_names and all(qdot_names) else None,
+        room=list((room or {}).get("boxes") or []), robot_poses=_strips(rows, f"/{SKELETON}"),
     )  # fmt: skip
+
+
+def _series_name(batch) -> str | None:
+    """The name a series' static ``SeriesLines`` gives it, or None."""
+    if batch is None or "SeriesLines:names" not in batch.schema.names:
+        return None
+    names = batch.column("SeriesLines:names").to_pylist()[0]
+    return str(names[0]) if names else None
+
+
+def _strips(rows: dict[str, _Rows], entity: str) -> list[tuple[int, np.ndarray]]:
+    """Every ``(iteration, strip (m, 3))`` that ``entity`` draws (the robot at each view step), in order."""
+    if entity not in rows:
+        return []
+    out = []
+    for i, _, b in rows[entity].parts:
+        if "LineStrips3D:strips" not in b.schema.names:
+            continue
+        for k, cell in zip(i.tolist(), b.column("LineStrips3D:strips").to_pylist()):
+            if cell:
+                out.append((int(k), np.asarray(cell[0], float).reshape(-1, 3)))
+    return sorted(out, key=lambda x: x[0])
 
 
 def _document(p: Path, entity: str, static: dict[str, Any]) -> dict[str, Any] | None:
