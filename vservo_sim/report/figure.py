@@ -48,21 +48,18 @@ def view_angles(points: np.ndarray, max_elev: float = 60.0) -> tuple[float, floa
     pts = pts[np.isfinite(pts).all(axis=1)]
     if len(pts) < 2:
         return 30.0, -60.0
-    c = pts - pts.mean(axis=0)
+    pts = pts[np.unique(np.linspace(0, len(pts) - 1, min(len(pts), 400)).round().astype(int))]
+    C = np.cov((pts - pts.mean(axis=0)).T)  # the path's spread, 3 x 3
     ends = pts[-1] - pts[0]
-    best, best_score = (30.0, -60.0), -1.0
-    for elev in np.arange(10.0, max_elev + 1.0, 5.0):
-        e = np.deg2rad(elev)
-        for azim in np.arange(-180.0, 180.0, 5.0):
-            a = np.deg2rad(azim)
-            u = np.array([-np.sin(a), np.cos(a), 0.0])
-            v = np.array([-np.sin(e) * np.cos(a), -np.sin(e) * np.sin(a), np.cos(e)])
-            P = np.column_stack([c @ u, c @ v])
-            spread = float(np.sqrt(max(np.linalg.det(np.cov(P.T)), 0.0))) + float(np.trace(np.cov(P.T)))
-            score = spread + float((ends @ u) ** 2 + (ends @ v) ** 2)
-            if score > best_score + 1e-12:
-                best, best_score = (float(elev), float(azim)), score
-    return best
+    grid = np.deg2rad(np.arange(10.0, max_elev + 1.0, 5.0)), np.deg2rad(np.arange(-180.0, 180.0, 5.0))
+    elev, azim = np.meshgrid(*grid)
+    e, a = elev.ravel(), azim.ravel()
+    u = np.stack([-np.sin(a), np.cos(a), np.zeros_like(a)], axis=1)  # the page's axes, per view
+    v = np.stack([-np.sin(e) * np.cos(a), -np.sin(e) * np.sin(a), np.cos(e)], axis=1)
+    cuu, cvv, cuv = (np.einsum("ni,ij,nj->n", p, C, q) for p, q in ((u, u), (v, v), (u, v)))
+    score = np.sqrt(np.maximum(cuu * cvv - cuv**2, 0.0)) + cuu + cvv + (u @ ends) ** 2 + (v @ ends) ** 2
+    k = int(np.argmax(score))
+    return float(np.rad2deg(e[k])), float(np.rad2deg(a[k]))
 
 
 def _frustum(wMc: np.ndarray, K: np.ndarray, width: int, height: int, depth: float) -> list[np.ndarray]:
