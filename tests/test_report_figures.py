@@ -66,11 +66,11 @@ def drawn(data: RunData):
 
 #: The full run's summary: a visual phase, a joint move, a visual phase.
 PHASES = {"status": "completed", "converged_at": None, "phases": [
-    {"name": "wall", "type": "visual", "start_iteration": 0, "periods": 110},
-    {"name": "half_turn", "type": "joints", "start_iteration": 110, "periods": 8},
-    {"name": "corner", "type": "visual", "start_iteration": 118, "periods": 81},
+    {"name": "wall", "type": "visual", "start_iteration": 0, "periods": 180},
+    {"name": "half_turn", "type": "joints", "start_iteration": 180, "periods": 6},
+    {"name": "corner", "type": "visual", "start_iteration": 186, "periods": 13},
 ]}  # fmt: skip
-TRANSITIONS = [(0, "wall"), (110, "half_turn"), (118, "corner")]
+TRANSITIONS = [(0, "wall"), (180, "half_turn"), (186, "corner")]  # the last two names side by side
 
 
 @pytest.fixture(scope="module")
@@ -149,7 +149,7 @@ def test_a_joint_moves_twist_is_marked_as_the_arms(full):
     spans = [p for p in ax.patches if "arm" in p.get_label()]
     assert len(spans) == 1
     x0, width = spans[0].get_x(), spans[0].get_width()
-    assert np.isclose(x0, data.t[110]) and np.isclose(x0 + width, data.t[118])
+    assert np.isclose(x0, data.t[180]) and np.isclose(x0 + width, data.t[186])
 
 
 def test_joint_velocities_are_named_with_their_units(full):
@@ -168,8 +168,8 @@ def overlap(a, b) -> bool:
 
 
 def test_phase_names_do_not_overlap_and_legends_cover_no_data(full):
-    """Three phases, the middle one short: on every time plot the names' boxes are apart; no legend of a 2D
-    plot overlaps its axes."""
+    """Three phases, the last two short: on every time plot the names' boxes are apart; no legend of a 2D plot
+    overlaps its axes."""
     fig = full[1]
     r = fig.canvas.get_renderer()
     time_axes = [a for a in fig.axes if a.get_xlabel() == "t (s)"]
