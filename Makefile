@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: setup setup-ray run test test-fast bench lint studies clean golden docs robustness
+.PHONY: setup setup-ray run test test-fast bench lint studies clean golden docs robustness figures
 
 setup: $(STAMP)
 
@@ -51,6 +51,15 @@ studies: setup
 	$(BIN)/python studies/singularity.py
 	$(BIN)/python studies/rotation.py
 	$(BIN)/python studies/domains.py
+
+# the README's figures (docs/figures/*.png), each drawn from its run's recording (a few CPU-minutes)
+figures: setup
+	$(BIN)/vservo-sim run cylinder --quiet --rrd out/figures/cylinder.rrd --report out/figures/cylinder
+	$(BIN)/vservo-sim run cylinder --ideal --quiet --rrd out/figures/cylinder-ideal.rrd --report out/figures/cylinder-ideal
+	$(BIN)/vservo-sim run wall_and_corner --quiet --rrd out/figures/wall_and_corner.rrd --report out/figures/wall_and_corner
+	cp out/figures/cylinder/figure.png docs/figures/cylinder-rendered.png
+	cp out/figures/cylinder-ideal/figure.png docs/figures/cylinder-ideal-report.png
+	cp out/figures/wall_and_corner/figure.png docs/figures/wall-and-corner-rendered.png
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
