@@ -27,11 +27,14 @@ __all__ = ["RateColumn", "LazyProgress", "RunProgress", "progress_columns"]
 
 
 class RateColumn(ProgressColumn):
-    """``12.3 it/s``: the task's rate over rich's recent window, in the unit of its ``unit`` field."""
+    """``12.3 it/s``: the task's rate over rich's recent window (a finished task's over its whole time, when the
+    window saw too few updates), in the unit of its ``unit`` field."""
 
     def render(self, task: Task) -> Text:
         unit = task.fields.get("unit", "it")
         speed = task.finished_speed or task.speed
+        if speed is None and task.finished and task.elapsed:
+            speed = task.completed / task.elapsed
         return Text("-- " + f"{unit}/s" if speed is None else f"{speed:,.1f} {unit}/s", style="progress.data.speed")
 
 
