@@ -158,7 +158,7 @@ def _scene(ax, data: RunData, k: int, title: str, robot: np.ndarray | None, view
         b = data.base_path
         ax.plot(b[:, 0], b[:, 1], b[:, 2], color=BASE_PATH, lw=1.0, ls="--", label="base path")
     for g in _ghosts(data):
-        ax.plot(g[:, 0], g[:, 1], g[:, 2], color=ROBOT, lw=1.0, alpha=0.35)
+        ax.plot(g[:, 0], g[:, 1], g[:, 2], color=ROBOT, lw=1.2, alpha=0.55)
     if robot is not None and len(robot):
         ax.plot(robot[:, 0], robot[:, 1], robot[:, 2], color=ROBOT, lw=2.2, label="robot")
         ax.scatter(robot[:, 0], robot[:, 1], robot[:, 2], color=ROBOT, s=10, depthshade=False)
@@ -200,7 +200,7 @@ def _plan(ax, data: RunData) -> None:
     for s in data.targets:
         ax.plot(s[:, 0], s[:, 1], color=TARGET, lw=1.4)
     for g in _ghosts(data):
-        ax.plot(g[:, 0], g[:, 1], color=ROBOT, lw=1.0, alpha=0.35)
+        ax.plot(g[:, 0], g[:, 1], color=ROBOT, lw=1.2, alpha=0.55)
     for robot, name in ((data.robot_start, "robot, start"), (data.robot_end, "robot, end")):
         if robot is not None and len(robot):
             ax.plot(robot[:, 0], robot[:, 1], color=ROBOT, lw=2.0, ls="-" if name.endswith("start") else "--",
