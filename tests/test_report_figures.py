@@ -183,7 +183,6 @@ def test_phase_names_do_not_overlap_and_legends_cover_no_data(full):
         assert not overlap(ax.get_legend().get_window_extent(r), ax.get_window_extent(r)), ax.get_title()
 
 
-@pytest.mark.slow
 def test_the_figure_is_written_as_pdf(tmp_path):
     path = write_run_report(run_data(), tmp_path, fmt="pdf")
     assert path == tmp_path / "figure.pdf" and path.read_bytes().startswith(b"%PDF")
