@@ -69,30 +69,29 @@ def summary_table(result: RunResult):
 
 def _recorder(sc, plant, path: Path, view_every: int | None):
     from ...record import VIEW_EVERY, Recorder
+    from ...sim.room import joint_rate_names, room_boxes
 
+    model = getattr(getattr(plant, "world", None), "model", None)  # a MuJoCo plant's scene
     return Recorder(
         path, scenario_name=sc.name, features=sc.features, targets=sc.targets, intrinsics=plant.intrinsics,
         believed_intrinsics=plant.believed_intrinsics, wMo=plant.wMo,
         view_every=VIEW_EVERY if view_every is None else view_every,
+        qdot_names=joint_rate_names(plant), room=None if model is None else room_boxes(model),
     )  # fmt: skip
 
 
-def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool) -> RunResult:
+def _run_with_progress(sc, plant, task, n_max: int | None, recorder, quiet: bool, console=None) -> RunResult:
+    """The run, with its progress display (:class:`~..progress.RunProgress`: a line per phase) unless ``quiet``."""
     if quiet:
         return run(sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder)
-    from rich.progress import BarColumn, Progress, TextColumn
+    from ..progress import RunProgress
 
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}  ||s - s_d|| = {task.fields[err]}"),
-        transient=True,
-    ) as prog:
-        bar = prog.add_task(sc.name, total=n_max, err="?")  # None (phases): no total
+    phases = None if sc.phases is None else len(sc.phases)
+    with RunProgress(sc.name, phases, n_max, console=console) as prog:
         return run(
-            sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder,
-            progress=lambda i, en: prog.update(bar, completed=i, err=f"{en:.2e}"),
-        )
+            sc, plant=plant, task=task, max_iterations=n_max, recorder=recorder, progress=prog.tick,
+            on_phase=prog.phase,
+        )  # fmt: skip
 
 
 def cmd_run(args) -> int:
@@ -109,7 +108,10 @@ def cmd_run(args) -> int:
         plant = outputs = None
         try:
             sc = load_scenario(args.scenario)
-            outputs = RunOutputs(args.out, args.rrd, args.report, overwrite=getattr(args, "overwrite", False))
+            outputs = RunOutputs(
+                args.out, args.rrd, args.report, overwrite=getattr(args, "overwrite", False),
+                trace_format=getattr(args, "trace_format", "csv"), figure_format=getattr(args, "format", "png"),
+            )  # fmt: skip
             plant = make_plant(sc, ideal=args.ideal)
             check_phases(sc, plant)
             task = None if sc.phases is not None else make_task(sc)
