@@ -249,8 +249,8 @@ def test_a_phased_run_names_every_phase_s_features_and_leaves_the_others_empty()
     del data["phases"][1]  # the joint-space half-turn: the ideal camera has no arm
     r = vs.run(vs.from_dict(data, "wall_then_corner"), ideal=True)
     assert r.phase_names == ["wall", "corner"]
-    assert r.labels == ["line0.rho", "line0.theta", "line1.rho", "line1.theta",
-                        "segment2.Xc", "segment2.Yc", "segment2.l", "segment2.alpha"]
+    assert r.labels == ["wall.line0.rho", "wall.line0.theta", "wall.line1.rho", "wall.line1.theta",
+                        "corner.segment0.Xc", "corner.segment0.Yc", "corner.segment0.l", "corner.segment0.alpha"]
     wall = r.phase == 0
     assert wall.sum() > 100 and np.isfinite(r.s[wall, :4]).all() and np.isnan(r.s[wall, 4:]).all()
     np.testing.assert_array_equal(r.s_d[wall, :4], np.broadcast_to(r.s[0, :4], (wall.sum(), 4)))
