@@ -27,6 +27,7 @@ from ..control.task import ScrewMotion, TaskFunction
 from ..geometry import inverse
 from ..scenario.plants import make_plant
 from ..scenario.scenario import Scenario
+from ..scenario.verdict import scenario_pose_verdicts
 from ..sim.plant import Plant
 from .interrupt import RunInterrupted
 from .period import VisualTask, joint_period, visual_period
@@ -315,6 +316,8 @@ class _Loop:
             "converged_at": self.converged_at,
             "final_error_norm": final_en,
             "final_cMo": pose_dict(final_cMo),
+            # ground truth, for measuring only: the final pose against the desired one, split along ker L(s_d)
+            **scenario_pose_verdicts(sc, final_cMo)[0],
             "wall_time": wall,
             "seconds_per_iteration": wall / max(n, 1),
             "interaction": None if task is None else task.mode,

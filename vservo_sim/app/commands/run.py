@@ -54,6 +54,7 @@ def summary_table(result: RunResult):
         ("final ||s - s_d||", "none" if fen is None else f"{fen:.3e}"),
         ("final cMo t", str([round(x, 4) for x in s["final_cMo"]["t"]])),
         ("final cMo theta-u (deg)", str([round(x, 3) for x in s["final_cMo"]["thetau_deg"]])),
+        *_verdict_rows(s),
         ("wall time", f"{s['wall_time']:.3f} s ({1e6 * s['seconds_per_iteration']:.1f} us/iteration)"),
     ]
     if s["limits"] is not None:
@@ -65,6 +66,21 @@ def summary_table(result: RunResult):
     for r in rows:
         tab.add_row(*r)
     return tab
+
+
+def _verdict_rows(s: dict) -> list[tuple[str, str]]:
+    """The pose verdict (ground truth: vservo_sim/linkage/pose_error.py) as table rows."""
+    if "pose_verdict" not in s:
+        return []
+    reached = s["reached_desired_pose"]
+    rows = [("reached desired pose", "n/a" if reached is None else "yes" if reached else "NO"),
+            ("pose verdict", s["pose_verdict"])]
+    err = s["pose_error"]
+    if err is not None:
+        part = lambda p: f"{p['translation_m']:.3g} m, {p['rotation_deg']:.3g} deg"  # noqa: E731
+        rows.append(("pose error: total / along ker L / outside",
+                     f"{part(err)} / {part(err['along_kernel'])} / {part(err['outside_kernel'])}"))
+    return rows
 
 
 def _recorder(sc, plant, path: Path, view_every: int | None):

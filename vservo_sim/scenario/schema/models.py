@@ -74,6 +74,14 @@ class Stop(Section):
     diverge_above: Positive = Field(default=1e3, description="||s - s_d|| above this ends the run diverged")
 
 
+class PoseTolerance(Section):
+    """How far outside the task's free motions (ker L at s_d) the final pose may be and still count as the
+    desired one (``reached_desired_pose``; vservo_sim/linkage/pose_error.py)."""
+
+    translation_m: NonNegative = Field(default=1e-3, description="of the pose error outside ker L (m)")
+    rotation_deg: NonNegative = Field(default=0.1, description="of the pose error outside ker L (degrees)")
+
+
 class TrajectorySecondary(Section):
     type: Literal["trajectory"]
     velocity: Vec6 = Field(description="V along the six camera axes (m/s, rad/s), Eqs. 52-53")
@@ -148,6 +156,9 @@ class Task(Section):
         default=0.04, description="control period (s)"
     )
     stop: Stop = Field(default_factory=Stop, description="when the run stops")
+    pose_tolerance: PoseTolerance = Field(
+        default_factory=PoseTolerance, description="the verdict's bound on the final pose error outside ker L(s_d)"
+    )
     fixed: Annotated[list[Dof], Field(max_length=5)] = Field(
         default_factory=list, description="camera DOFs that may not move (at most five)"
     )
