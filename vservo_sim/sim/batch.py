@@ -36,6 +36,7 @@ from ..pinhole.calibration import CameraBelief
 from ..pinhole.intrinsics import Intrinsics
 from ..pinhole.visibility import FieldOfView
 from ..scenario.scenario import Scenario
+from ..scenario.verdict import scenario_pose_verdicts
 from . import batch_lie
 from .perception import noise_sigma
 
@@ -69,6 +70,9 @@ class BatchResult:
     cond_max: np.ndarray  #: largest such cond(L)
     max_distance: np.ndarray  #: largest distance from the optical centre to the object origin, over the run (m)
     limit_hits: np.ndarray  #: twists scaled or clipped by ``task.limits``
+    #: per run, the summary's pose verdict (``pose_error``, ``reached_desired_pose``, ``pose_verdict``) of its
+    #: ``final_cMo``, by the single run's function (:func:`vservo_sim.scenario.verdict.scenario_pose_verdicts`)
+    pose_verdict: list[dict]
     lam: np.ndarray
     interaction: list[str]
     seed: np.ndarray
@@ -492,7 +496,8 @@ class _Loop:
         return BatchResult(
             status=self.status, message=self.message, iterations=self.iterations, converged_at=self.converged_at,
             final_error_norm=self.final_en, final_cMo=self.final_cMo, cond_min=self.cond_min,
-            cond_max=self.cond_max, max_distance=self.max_dist, limit_hits=self.hits, lam=self.lam,
+            cond_max=self.cond_max, max_distance=self.max_dist, limit_hits=self.hits,
+            pose_verdict=scenario_pose_verdicts(self.sc, self.final_cMo), lam=self.lam,
             interaction=[MODES[m] for m in self.mode],
             seed=self.seed, noise_px=self.noise, traces=traces, run_iterations=int(self.cost), wall_time=wall,
         )

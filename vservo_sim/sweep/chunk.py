@@ -16,13 +16,33 @@ from ..scenario.task import make_task
 from ..sim.batch import run_batch
 from .spec import PARAMS, POSE_PARAMS, SweepError, start_pose
 
-__all__ = ["run_chunk", "run_rendered", "COLUMNS"]
+__all__ = ["run_chunk", "run_rendered", "COLUMNS", "VERDICT_COLUMNS", "verdict_columns"]
+
+#: The pose verdict's columns (ground truth; vservo_sim/linkage/pose_error.py).
+VERDICT_COLUMNS = ("reached_desired_pose", "outside_kernel_m", "outside_kernel_deg", "along_kernel_m",
+                   "along_kernel_deg")
 
 #: Result columns, after the parameter columns.
 COLUMNS = (
     "status", "iterations", "converged_at", "final_error_norm", "cond_min", "cond_max", "max_distance", "limit_hits",
-    "failure",
+    "failure", *VERDICT_COLUMNS,
 )
+
+
+def verdict_columns(verdicts: list[dict]) -> dict[str, list]:
+    """The sweep table's pose-verdict columns (:data:`VERDICT_COLUMNS`) from the runs' summary verdicts:
+    ``reached_desired_pose`` (null without a desired pose), the pose error outside and along ker L(s_d)
+    (nan without one)."""
+    nan = float("nan")
+    cols: dict[str, list] = {c: [] for c in VERDICT_COLUMNS}
+    for v in verdicts:
+        err = v["pose_error"]
+        cols["reached_desired_pose"].append(v["reached_desired_pose"])
+        for side in ("outside", "along"):
+            part = None if err is None else err[f"{side}_kernel"]
+            cols[f"{side}_kernel_m"].append(nan if part is None else part["translation_m"])
+            cols[f"{side}_kernel_deg"].append(nan if part is None else part["rotation_deg"])
+    return cols
 
 
 def _start(sc, params: dict[str, list], i: int) -> np.ndarray:
@@ -56,6 +76,7 @@ def run_chunk(
     out["max_distance"] = b.max_distance.tolist()
     out["limit_hits"] = b.limit_hits.tolist()
     out["failure"] = [m if st != "converged" else "" for st, m in zip(b.status, b.message)]
+    out.update(verdict_columns(b.pose_verdict))
     return out
 
 
@@ -78,6 +99,11 @@ def run_rendered(
             for c, v in zip(COLUMNS, ("error", 0, -1, float("nan"), float("nan"), float("nan"), float("nan"), 0)):
                 cols[c].append(v)
             cols["failure"].append(f"{type(exc).__name__}: {exc}")
+            # not run: it did not reach the desired pose (null where there is none, as every row of this table)
+            none = sc.desired_cMo is None or sc.phases is not None
+            missing = {"pose_error": None, "reached_desired_pose": None if none else False}
+            for c, v in verdict_columns([missing]).items():
+                cols[c] += v
             continue
         s = r.summary
         cols["status"].append(s["status"])
@@ -89,4 +115,6 @@ def run_rendered(
         cols["max_distance"].append(float(np.sqrt((r.cMo[:, :3, 3] ** 2).sum(axis=1)).max(initial=0.0)))
         cols["limit_hits"].append(0 if s["limits"] is None else s["limits"]["hits"])
         cols["failure"].append(s["message"] if s["status"] != "converged" else "")
+        for c, v in verdict_columns([s]).items():
+            cols[c] += v
     return cols
