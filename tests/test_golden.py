@@ -46,3 +46,19 @@ def test_the_comparison_catches_a_small_change():
     far["trace"]["T_S"][5][0] += 10 * G.IDEAL_TOL.abs + 1e-6
     assert G.differences(ref, near, G.IDEAL_TOL) == []
     assert [d for d in G.differences(ref, far, G.IDEAL_TOL) if d.startswith("trace.T_S")]
+
+
+def test_the_comparison_catches_a_changed_pose_verdict():
+    """The verdict is compared too: three_points reaching its desired pose, or its distance moved, is a change;
+    a reference without a verdict is reported, not skipped."""
+    import copy
+
+    ref = G.load(G.Case("three_points", "ideal"))
+    assert ref["summary"]["reached_desired_pose"] is False
+    flipped, moved, bare = copy.deepcopy(ref), copy.deepcopy(ref), copy.deepcopy(ref)
+    flipped["summary"]["reached_desired_pose"] = True
+    moved["summary"]["pose_error"]["outside_kernel"][1] += 1e-4  # 16.1 deg: beyond 1e-9 + 1e-7 x 16
+    del bare["summary"]["pose_error"]
+    assert [d for d in G.differences(ref, flipped, G.IDEAL_TOL) if "reached_desired_pose" in d]
+    assert [d for d in G.differences(ref, moved, G.IDEAL_TOL) if "pose_error.outside_kernel" in d]
+    assert [d for d in G.differences(bare, ref, G.IDEAL_TOL) if "no pose verdict" in d]

@@ -43,8 +43,10 @@ RENDERED_PERIODS = 60
 #: Rows kept of a trace (evenly spaced, the first and the last always).
 ROWS = 60
 #: Summary keys compared exactly (strings, counts) and as numbers.
-EXACT_KEYS = ("status", "iterations", "converged_at", "features", "interaction", "robot")
+EXACT_KEYS = ("status", "iterations", "converged_at", "features", "interaction", "robot", "reached_desired_pose")
 NUMBER_KEYS = ("final_error_norm", "sim_time", "lambda", "dt")
+#: The pose verdict's numbers kept (vservo_sim/linkage/pose_error.py): the total error, along and outside ker L.
+VERDICT_PARTS = ("total", "along_kernel", "outside_kernel")
 
 
 @dataclass(frozen=True)
@@ -129,7 +131,8 @@ def record(result: RunResult) -> dict[str, Any]:
     s = result.summary
     return {
         "summary": {k: s.get(k) for k in (*EXACT_KEYS, *NUMBER_KEYS)}
-        | {"final_cMo": s["final_cMo"], "limit_hits": (s["limits"] or {}).get("hits")},
+        | {"final_cMo": s["final_cMo"], "limit_hits": (s["limits"] or {}).get("hits"),
+           "pose_error": pose_error(s["pose_error"])},
         "trace": {
             "iter": [int(result.iters[i]) for i in rows],
             "error": [nan_free(result.error[i]) for i in rows],
@@ -139,6 +142,15 @@ def record(result: RunResult) -> dict[str, Any]:
             "pose": [pose[i].tolist() for i in rows],
         },
     }
+
+
+def pose_error(err: dict[str, Any] | None) -> dict[str, list[float]] | None:
+    """The verdict's pose error as ``{part: [m, deg]}`` for each of :data:`VERDICT_PARTS` (None: no desired
+    pose)."""
+    if err is None:
+        return None
+    parts = {"total": err, "along_kernel": err["along_kernel"], "outside_kernel": err["outside_kernel"]}
+    return {k: [parts[k]["translation_m"], parts[k]["rotation_deg"]] for k in VERDICT_PARTS}
 
 
 def _rotation(thetau_deg) -> list[float]:
@@ -167,6 +179,15 @@ def differences(ref: dict[str, Any], new: dict[str, Any], tol: Tolerance) -> lis
     numbers = {f"summary.{k}": (rs.get(k), ns.get(k)) for k in NUMBER_KEYS}
     numbers["summary.final_cMo.t"] = (rs["final_cMo"]["t"], ns["final_cMo"]["t"])
     numbers["summary.final_cMo.R"] = tuple(_rotation(x["final_cMo"]["thetau_deg"]) for x in (rs, ns))
+    if "pose_error" not in rs:
+        out.append("summary.pose_error: the reference has no pose verdict (run `make golden`)")
+    else:
+        rp, np_ = rs["pose_error"], ns["pose_error"]
+        if (rp is None) != (np_ is None):
+            out.append(f"summary.pose_error: {rp} -> {np_}")
+        elif rp is not None:
+            for k in VERDICT_PARTS:
+                numbers[f"summary.pose_error.{k}"] = (rp[k], np_[k])
     if ref["trace"].get("phase") != new["trace"].get("phase"):
         out.append("trace.phase: the phases' rows moved")
     if ref["trace"]["iter"] != new["trace"]["iter"]:
