@@ -51,6 +51,7 @@ studies: setup
 	$(BIN)/python studies/singularity.py
 	$(BIN)/python studies/rotation.py
 	$(BIN)/python studies/domains.py
+	$(BIN)/python studies/p3p.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

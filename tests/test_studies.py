@@ -46,3 +46,28 @@ def test_at_exactly_pi_current_L_retreats_without_end_a_local_minimum_of_image_b
     sc = load_scenario("rigid", {"task.interaction": "current"})
     b = run_batch(sc, start_cMo=start_pose(sc.desired_cMo, roll_deg=180.0)[None], task=make_task(sc))
     assert b.status == ["max_iterations"] and b.max_distance[0] > 1e3 and b.final_error_norm[0] > 0.1
+
+
+def test_three_points_reach_the_desired_pose_from_inside_the_singular_cylinder_and_another_pose_from_outside():
+    """docs/studies/p3p.md: the desired pose (A) is the only one of the four P3P poses inside the cylinder
+    through the points; starts inside reach it, starts outside converge in the image at another of the four;
+    four coplanar points reach their single pose from the same starts."""
+    from vservo_sim.vision.p3p import p3p_poses, project
+
+    sc = load_scenario("three_points")
+    P = np.stack([f.xyz for f in sc.features.features])
+    poses = p3p_poses(P, project(sc.desired_cMo, P))
+    radius = 0.1 * np.sqrt(2.0)
+    axis_distance = [float(np.hypot(*(-M[:3, :3].T @ M[:3, 3])[:2])) for M in poses]
+    assert axis_distance[0] < 1e-9 and min(axis_distance[1:]) > 1.9 * radius
+    inside = [(3.0, 0.0), (-4.0, 4.0), (0.0, -6.0)]
+    outside = [(20.0, 0.0), (-30.0, 15.0), (10.0, -30.0), (35.0, 20.0), (-20.0, -20.0)]
+    S = np.stack([start_pose(sc.desired_cMo, a, e) for a, e in inside + outside])
+    b = run_batch(sc, start_cMo=S, task=make_task(sc))
+    assert b.status == ["converged"] * len(S)
+    reached = [int(np.argmin([np.abs(M - Q).max() for Q in poses])) for M in b.final_cMo]
+    assert reached[: len(inside)] == [0] * len(inside) and 0 not in reached[len(inside) :]
+    assert [v["reached_desired_pose"] for v in b.pose_verdict] == [True] * len(inside) + [False] * len(outside)
+    rigid = load_scenario("rigid", {"task.interaction": "current"})
+    b4 = run_batch(rigid, start_cMo=S, task=make_task(rigid))
+    assert b4.status == ["converged"] * len(S) and all(v["reached_desired_pose"] for v in b4.pose_verdict)
