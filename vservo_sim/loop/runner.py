@@ -317,7 +317,7 @@ class _Loop:
             "final_error_norm": final_en,
             "final_cMo": pose_dict(final_cMo),
             # ground truth, for measuring only: the final pose against the desired one, split along ker L(s_d)
-            **scenario_pose_verdicts(sc, final_cMo)[0],
+            **scenario_pose_verdicts(sc, final_cMo, last_step.spec)[0],
             "wall_time": wall,
             "seconds_per_iteration": wall / max(n, 1),
             "interaction": None if task is None else task.mode,

@@ -8,12 +8,9 @@ from typing import Any
 import numpy as np
 
 from ..linkage.pose_error import NO_DESIRED_POSE, PoseTolerance, pose_verdicts
-from .scenario import Scenario
+from .scenario import JointsPhaseSpec, Scenario, VisualPhaseSpec
 
 __all__ = ["scenario_pose_verdicts", "tolerance_of"]
-
-#: What a phased scenario's summary says (each visual phase has its own desired value).
-PHASED = "no single desired pose: a scenario with [[phases]] has one desired value per visual phase"
 
 
 def tolerance_of(sc: Scenario) -> PoseTolerance:
@@ -22,11 +19,23 @@ def tolerance_of(sc: Scenario) -> PoseTolerance:
     return PoseTolerance(float(t.translation_m), float(t.rotation_deg))
 
 
-def scenario_pose_verdicts(sc: Scenario, final_cMo: np.ndarray) -> list[dict[str, Any]]:
-    """One verdict per final pose (N x 4 x 4 or 4 x 4): ground truth against ``sc.desired_cMo``, for measuring
-    only (the controller never sees it)."""
-    if sc.phases is not None:
-        return pose_verdicts(final_cMo, None, None, why_none=PHASED)
-    if sc.desired_cMo is None:
-        return pose_verdicts(final_cMo, None, None, why_none=NO_DESIRED_POSE)
-    return pose_verdicts(final_cMo, sc.desired_cMo, sc.L_desired(), tolerance_of(sc))
+def scenario_pose_verdicts(
+    sc: Scenario, final_cMo: np.ndarray, phase: VisualPhaseSpec | JointsPhaseSpec | None = None
+) -> list[dict[str, Any]]:
+    """One verdict per final pose (N x 4 x 4 or 4 x 4): ground truth against the desired pose, for measuring
+    only (the controller never sees it). With ``[[phases]]``, against the desired pose of ``phase``, the phase
+    the run ended in (default: the last one)."""
+    if sc.phases is None:
+        desired, L_d, why = sc.desired_cMo, sc.L_d, NO_DESIRED_POSE
+    else:
+        phase = sc.phases[-1] if phase is None else phase
+        desired = L_d = None
+        if isinstance(phase, JointsPhaseSpec):
+            why = f"no desired pose to compare with: the run ended in the joint move {phase.name!r}"
+        else:
+            desired, L_d = phase.desired_cMo, phase.L_d
+            why = (f"no desired pose to compare with: phase {phase.name!r} takes its first image as s_d"
+                   if phase.from_start else NO_DESIRED_POSE)
+    if desired is None or L_d is None:
+        return pose_verdicts(final_cMo, None, None, why_none=why)
+    return pose_verdicts(final_cMo, desired, L_d, tolerance_of(sc))
