@@ -172,3 +172,18 @@ def test_p3p_gives_four_poses_of_the_three_points_image_each_projecting_to_s_d()
     for M in poses:
         assert np.abs(sc.features.project(M) - sc.s_d).max() < 1e-9
     assert min(np.abs(a - b).max() for i, a in enumerate(poses) for b in poses[i + 1 :]) > 0.05
+
+
+def test_a_sweep_says_how_many_runs_reached_the_desired_pose(tmp_path, capsys):
+    """summary.json and the command's last lines: the share of runs at the desired pose, and how many converged
+    in the image at another pose (three points: all but the start at the desired pose's side)."""
+    import json
+
+    from vservo_sim.app import cli
+
+    out = tmp_path / "sw"
+    assert cli.main(["sweep", "three_points", "--grid", "azimuth_deg=0,30", "--out", str(out), "--workers", "1"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["reached_desired_pose_fraction"] == 0.5 and s["converged_elsewhere"] == 1
+    printed = capsys.readouterr().out
+    assert "reached the desired pose: 50.0 % of the runs; 1 converged in the image at another pose" in printed

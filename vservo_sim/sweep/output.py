@@ -185,10 +185,12 @@ def write_summary(out: Path, table, info: dict[str, Any]) -> dict[str, Any]:
         },
         cond_max_overall=_finite(max(cols["cond_max"], default=float("nan"))),
     )
-    if "reached_desired_pose" in cols:  # ground truth: converged to the desired pose, or to another one
-        reached = cols["reached_desired_pose"]
-        summary["reached_desired_pose_fraction"] = (sum(r is True for r in reached) / n) if n else None
+    reached = cols.get("reached_desired_pose")
+    if reached and any(r is not None for r in reached):  # ground truth: converged to the desired pose, or elsewhere
+        summary["reached_desired_pose_fraction"] = sum(r is True for r in reached) / n
         summary["converged_elsewhere"] = sum(r is False for r, s in zip(reached, status) if s == "converged")
+    else:  # no desired pose (the desired given as s alone)
+        summary["reached_desired_pose_fraction"] = summary["converged_elsewhere"] = None
     if "interaction" in cols:
         by: dict[str, dict[str, int]] = {}
         for m, s in zip(cols["interaction"], status):

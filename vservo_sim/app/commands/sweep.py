@@ -100,4 +100,7 @@ def cmd_sweep(args) -> int:
     if not args.quiet:
         counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
         print(f"{summary['runs']} runs ({counts}) in {summary['wall_time_s']:.1f} s -> {out}")
+        if summary.get("reached_desired_pose_fraction") is not None:  # ground truth: the pose verdict
+            print(f"reached the desired pose: {100 * summary['reached_desired_pose_fraction']:.1f} % of the runs; "
+                  f"{summary['converged_elsewhere']} converged in the image at another pose")
     return 0
