@@ -9,7 +9,9 @@ Definition. Let ``cdMc = cdMo cMo^-1`` be the pose of the final camera frame ``c
 frame ``c_d``, and ``xi = log(cdMc) = (v, omega)`` (Pinocchio's SE(3) log) its twist: the constant camera twist,
 in ``c_d`` at its optical centre, that carries the camera from the desired pose to the final one in unit time
 (``wMc = wMc_d exp(xi)``, the convention of ``IdealPlant``). ``L(s_d)`` maps exactly such twists to ``ds/dt``.
-With ``K`` an orthonormal basis (6 x N) of ``ker L(s_d)`` in R^6 and ``P = K K^T``:
+With ``K`` an orthonormal basis (6 x N) of ``ker L(s_d)`` in R^6 (over all six camera motions, whatever
+``task.fixed`` holds still: a motion that leaves the image unchanged is one the image cannot tell, whether
+the robot may make it or not) and ``P = K K^T``:
 
 - ``along = P xi``: the part the image cannot see (zero when the linkage is rigid, N = 0);
 - ``outside = xi - P xi = L+ L xi``: the part in the row space of L, the least twist with the same
@@ -19,12 +21,15 @@ Each part is reported as the norm of its linear part (m) and of its angular part
 orthogonal for the inner product ``v1.v2 + omega1.omega2`` on twists at the desired optical centre, i.e. one
 metre counts as one radian: whether ``outside`` vanishes does not depend on that choice, its size does (the
 shipped scenes stand about 1 m from their targets). The total error is the distance between the optical
-centres (m) and the rotation angle between the frames (degrees).
+centres (m) and the rotation angle between the frames (degrees); with a rotation, ``|v|`` of the twist is
+not that distance (a turn about an axis away from the optical centre moves it along an arc).
+``reached_desired_pose``: both norms of ``outside`` within :class:`PoseTolerance` (``task.pose_tolerance``).
 
 Why the log: the poses with the desired image that the task can slide along form the orbit of the linkage's
 motions, a subgroup of SE(3) whose Lie algebra is ``ker L(s_d)`` for the shipped linkages (prismatic,
-revolute, cylindrical, planar, spherical, rigid); the log of a subgroup's element lies in its algebra, so a
-pose reached by a free motion, however large, has ``outside = 0`` up to rounding, without linearisation.
+revolute, cylindrical, planar, spherical, rigid); the log of a subgroup's element lies in its algebra (rotations below
+pi), so a pose reached by a free motion, however large, has ``outside = 0`` up to rounding, without
+linearisation (``tests/test_pose_verdict.py`` checks it for 30 degrees and 0.5 in twist norm).
 """
 
 from __future__ import annotations
