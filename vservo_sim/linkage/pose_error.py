@@ -51,10 +51,14 @@ NO_DESIRED_POSE = "no desired pose to compare with: the desired is given as s al
 
 @dataclass(frozen=True)
 class PoseTolerance:
-    """How far outside ``ker L(s_d)`` a final pose may be and still count as the desired pose (both bounds)."""
+    """How far outside ``ker L(s_d)`` a final pose may be and still count as the desired pose (both bounds).
 
-    translation_m: float = 1e-3
-    rotation_deg: float = 0.1
+    The defaults sit between what a converged run leaves and another pose with the same image: the shipped
+    rendered runs end 0.4-3.7 mm and below 0.06 deg outside the kernel (the extraction's bias), the ideal ones
+    below 2e-6 m; three points' other poses are 0.28 m and 16 deg away (docs/studies/p3p.md)."""
+
+    translation_m: float = 1e-2
+    rotation_deg: float = 0.5
 
 
 def kernel_basis(L_d: np.ndarray) -> np.ndarray:

@@ -78,8 +78,8 @@ class PoseTolerance(Section):
     """How far outside the task's free motions (ker L at s_d) the final pose may be and still count as the
     desired one (``reached_desired_pose``; vservo_sim/linkage/pose_error.py)."""
 
-    translation_m: NonNegative = Field(default=1e-3, description="of the pose error outside ker L (m)")
-    rotation_deg: NonNegative = Field(default=0.1, description="of the pose error outside ker L (degrees)")
+    translation_m: NonNegative = Field(default=1e-2, description="of the pose error outside ker L (m)")
+    rotation_deg: NonNegative = Field(default=0.5, description="of the pose error outside ker L (degrees)")
 
 
 class TrajectorySecondary(Section):
