@@ -60,6 +60,7 @@ studies: setup
 	$(BIN)/python studies/schemes.py
 	$(BIN)/python studies/tracking.py docs/studies/tracking.md
 	$(BIN)/python studies/joint_space.py
+	$(BIN)/python studies/p3p.py
 
 # the README's figures (docs/figures/*.png), each drawn from its run's recording (a few CPU-minutes)
 figures: setup
