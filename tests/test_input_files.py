@@ -155,9 +155,10 @@ def test_a_camera_larger_than_the_offscreen_buffer_is_one_line(tmp_path):
 def _own_scene(folder: Path, include: str | None = None) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     text = (MODELS / "scenes" / "ur5_sphere.xml").read_text()
-    assert '<include file="../ur5/ur5.xml"/>' in text
-    target = include or str(MODELS / "ur5" / "ur5.xml")
-    (folder / "mine.xml").write_text(text.replace('<include file="../ur5/ur5.xml"/>', f'<include file="{target}"/>'))
+    head = '<mujoco model="ur5_sphere">'
+    assert head in text
+    target = include or str(MODELS / "ur5" / "ur5.xml")  # a scene that includes its arm itself
+    (folder / "mine.xml").write_text(text.replace(head, f'{head}\n  <include file="{target}"/>'))
 
 
 def test_a_mujoco_include_error_is_one_line(tmp_path):

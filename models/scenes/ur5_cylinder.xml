@@ -3,7 +3,6 @@
      its origin (scenarios/cylinder.toml: point [0, 0, 0], direction [0, 1, 0]); its z axis points
      down, so a camera looking straight down with cMo = (0, 0, z_d) sees the axis along its y. -->
 <mujoco model="ur5_cylinder">
-  <include file="../ur5/ur5.xml"/>
   <option timestep="0.002" integrator="implicitfast">
     <flag contact="disable"/>
   </option>

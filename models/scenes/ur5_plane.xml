@@ -5,7 +5,6 @@
      (placed nearer the arm than in ur5_cylinder.xml, so that the start at 1.25 m is in reach). The triangle is a prism 2 mm thick behind that face,
      emissive white on the dark floor: its three sides are the step edges the segment tracker follows. -->
 <mujoco model="ur5_plane">
-  <include file="../ur5/ur5.xml"/>
   <option timestep="0.002" integrator="implicitfast">
     <flag contact="disable"/>
   </option>

@@ -5,7 +5,6 @@
      in ur5_plane.xml, so that rigid.toml's start, 1.3 m away and turned by 25 degrees, is in reach). Each dot is a disc of radius 12 mm, 2 mm thick behind
      that face, emissive white on the dark floor: the blobs the point tracker measures (vision/points.py). -->
 <mujoco model="ur5_points">
-  <include file="../ur5/ur5.xml"/>
   <option timestep="0.002" integrator="implicitfast">
     <flag contact="disable"/>
   </option>

@@ -2,7 +2,6 @@
      The target body's frame is the scenario's object frame: the sphere is centred at its origin
      (scenarios/sphere.toml: center [0, 0, 0]); its axes are those of the cylinder scene (z down). -->
 <mujoco model="ur5_sphere">
-  <include file="../ur5/ur5.xml"/>
   <option timestep="0.002" integrator="implicitfast">
     <flag contact="disable"/>
   </option>

@@ -48,10 +48,12 @@ class ArmCommand(RobotCommand):
 
 
 class Arm:
-    """Kinematics of a camera-carrying arm loaded from an MJCF file.
+    """Kinematics of a camera-carrying arm loaded from an MJCF file, or given as a Pinocchio model.
 
     Args:
         mjcf: path of the robot MJCF (the robot only, at the world origin: the base pose is ``wMb``).
+        model: the arm's Pinocchio model instead (an :class:`vservo_sim.robots.description.ArmDescription`'s);
+            then ``qdot_max`` is required and ``mjcf`` unused.
         camera_frame: name of the site at the camera, in the vision frame (z forward, x right, y down).
         wMb: pose of the model's world (the robot base) in the simulation world.
         qdot_max: joint velocity limits (rad/s); default: the model's ``<numeric name="*velocity_limit">``.
@@ -64,17 +66,22 @@ class Arm:
         mjcf: str | Path = UR5_MJCF,
         camera_frame: str = "camera",
         *,
+        model: pin.Model | None = None,
         wMb: np.ndarray | None = None,
         qdot_max: np.ndarray | None = None,
         rate: ResolvedRate | None = None,
     ) -> None:
-        mjcf = Path(mjcf).resolve()
-        if not mjcf.is_file():
-            raise ArmModelError(f"no MJCF file at {mjcf}")
-        self.model = pin.buildModelFromMJCF(str(mjcf))
+        if model is None:
+            mjcf = Path(mjcf).resolve()
+            if not mjcf.is_file():
+                raise ArmModelError(f"no MJCF file at {mjcf}")
+            model = pin.buildModelFromMJCF(str(mjcf))
+        elif qdot_max is None:
+            raise ArmModelError("an arm given as a Pinocchio model needs its qdot_max")
+        self.model = model
         self.data = self.model.createData()
         if not self.model.existFrame(camera_frame):
-            raise ArmModelError(f"the model {mjcf.name} has no frame (site) named {camera_frame!r}")
+            raise ArmModelError(f"the arm model has no frame (site) named {camera_frame!r}")
         self.camera_frame = camera_frame
         self._fid = self.model.getFrameId(camera_frame)
         self.nq = int(self.model.nq)
@@ -151,8 +158,10 @@ class Arm:
     ) -> np.ndarray:
         """A configuration placing the camera at ``wMc`` (damped Newton on ``log6``, in the camera frame).
 
-        Starts from ``q_init`` (default :data:`UR5_HOME` when it fits), then from seeded random
-        configurations; keeps the first solution within the joint limits with a non-singular Jacobian.
+        Starts from ``q_init`` (e.g. the world's configuration now), then from the middle of the joint ranges,
+        then from ``restarts`` seeded random configurations within the limits (each angle within [-pi, pi]):
+        the same seeds for any arm, and the same answer each time. Keeps the first solution within the joint
+        limits with a non-singular Jacobian.
 
         Raises:
             IKError: no solution to ``tol`` was found.
@@ -160,8 +169,7 @@ class Arm:
         target = as_se3(np.linalg.solve(self.wMb, as_matrix(wMc)))
         rng = np.random.default_rng(seed)
         starts = [self._check_q(q_init)] if q_init is not None else []
-        if self.nq == UR5_HOME.size:
-            starts.append(UR5_HOME.copy())
+        starts.append(self.middle())
         best = np.inf
         for k in range(restarts + len(starts)):
             q = (
@@ -184,6 +192,11 @@ class Arm:
                     log.debug("IK converged from start %d to %.2e", k, norm)
                     return q
         raise IKError(f"no IK solution for the camera pose within the joint limits (best residual {best:.2e})")
+
+    def middle(self) -> np.ndarray:
+        """The middle of each joint's range, within [-pi, pi] (a generic start: no arm's own home pose)."""
+        lo, hi = np.maximum(self.q_lower, -np.pi), np.minimum(self.q_upper, np.pi)
+        return np.where(lo <= hi, (lo + hi) / 2, (self.q_lower + self.q_upper) / 2)
 
     def _wrap_into_limits(self, q: np.ndarray) -> np.ndarray | None:
         """Shift each revolute angle by multiples of 2 pi into the limits (closest to zero); None if impossible."""

@@ -1,8 +1,10 @@
-"""A MuJoCo scene with an eye-in-hand camera and a target body: what the UR5's and the cart's worlds share.
+"""A MuJoCo scene with an eye-in-hand camera and a target body: what the arms' and the cart's worlds share.
 
-A scene file (``models/scenes/*.xml``) includes a robot MJCF whose camera is both a MuJoCo ``<camera>`` (for
-rendering) and a ``<site>`` of the same name in the vision frame (z forward, x right, y down), and holds a
-body (``target``) whose frame is the scenario's object frame. Each actuated joint ``j`` has a position
+A scene file (``models/scenes/*.xml``) holds a body (``target``) whose frame is the scenario's object frame,
+and the robot: the cart's scenes include its MJCF; an arm's scenes hold only the targets, floor and lights, and
+the arm is added at run time (:mod:`vservo_sim.sim.arm_model`). The robot's camera is both a MuJoCo
+``<camera>`` (for rendering) and a ``<site>`` of the same name in the vision frame (z forward, x right, y down).
+Each actuated joint ``j`` has a position
 actuator ``j_pos`` tracking a reference configuration ``q_ref`` and a velocity actuator ``j_vel`` tracking
 its rate. :class:`EyeInHandScene` loads the scene, finds the camera and the target, reads the simulated
 joints, integrates ``q_ref`` over a control period, renders and gives the ground-truth poses (``cMo_true``).
@@ -105,10 +107,7 @@ class EyeInHandScene(ABC):
             raise SceneError(f"{type(self).__name__} needs a scene (scenes in {SCENES_DIR})")
         self._robot_mjcf = self.ROBOT_MJCF if robot_mjcf is None else robot_mjcf
         self.scene = scene_path(scene)
-        try:
-            self.model = mujoco.MjModel.from_xml_path(str(self.scene))
-        except ValueError as exc:
-            raise SceneError(f"MuJoCo cannot load {self.scene}: {exc}") from exc
+        self.model = self._load_model(fovy_deg)
         self.data = mujoco.MjData(self.model)
         if physics_dt is not None:
             if not physics_dt > 0:
@@ -130,6 +129,13 @@ class EyeInHandScene(ABC):
         self.reset(self._home())
 
     # -- what a robot world provides ---------------------------------------------------------------------
+
+    def _load_model(self, fovy_deg: float | None) -> mujoco.MjModel:
+        """The compiled scene (a world whose scene lacks its robot composes the two here); raise SceneError."""
+        try:
+            return mujoco.MjModel.from_xml_path(str(self.scene))
+        except ValueError as exc:
+            raise SceneError(f"MuJoCo cannot load {self.scene}: {exc}") from exc
 
     @abstractmethod
     def _attach_robot(self, camera: str) -> None:

@@ -1,7 +1,8 @@
 """The MuJoCo world of an eye-in-hand arm: scene, joint-velocity actuation, camera, ground-truth poses.
 
-A scene file (``models/scenes/*.xml``) includes the robot MJCF and holds a body named ``target`` whose
-frame is the scenario's object frame (``wMo``). The world
+A scene file (``models/scenes/*.xml``) holds a body named ``target`` whose frame is the scenario's object
+frame (``wMo``), the floor and the lights; the arm is added at run time (:mod:`vservo_sim.sim.arm_model`). The
+world
 
 - resets the arm to a joint configuration, or to the IK solution of a camera pose ``wMc``;
 - steps physics at its own rate (``physics_dt``, e.g. 2 ms) and, for one control period, holds the
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -26,6 +28,8 @@ from ..features.base import Feature
 from ..features.shapes import SolidCylinder, SolidSphere
 from ..geometry import inverse
 from ..robots.arm import UR5_HOME, UR5_MJCF, Arm
+from ..robots.description import ArmDescription
+from .arm_model import add_arm, attach_mjcf
 from .scene import SCENES_DIR, EyeInHandScene, SceneError, scene_path
 
 __all__ = ["SceneError", "TargetMismatchError", "World", "SCENES_DIR", "scene_path"]
@@ -42,17 +46,64 @@ class TargetMismatchError(SceneError):
 
 class World(EyeInHandScene):
     """A scene with an eye-in-hand arm (an :class:`vservo_sim.sim.scene.EyeInHandScene`, whose arguments it
-    takes; the robot is the UR5 of ``models/ur5/ur5.xml`` unless ``robot_mjcf`` names another)."""
+    takes).
+
+    The arm is ``description`` (an :class:`vservo_sim.robots.description.ArmDescription`, built into the scene at
+    base pose ``wMb``: :mod:`vservo_sim.sim.arm_model`), or else the shipped UR5 of ``models/ur5/ur5.xml`` (or the
+    MJCF ``robot_mjcf`` names), attached to the scene at the world origin. A scene that already holds the arm's
+    joints (one that includes the robot MJCF itself) is used as it is.
+    """
 
     ROBOT_MJCF = UR5_MJCF
 
+    def __init__(
+        self,
+        scene: str | Path | None = None,
+        *,
+        description: ArmDescription | None = None,
+        wMb: np.ndarray | None = None,
+        **kwargs,
+    ) -> None:
+        self.description = description
+        self._wMb = np.eye(4) if wMb is None else np.asarray(wMb, dtype=float)
+        if description is not None:
+            kwargs.setdefault("camera", description.camera_frame)
+        super().__init__(scene, **kwargs)
+
+    def _load_model(self, fovy_deg: float | None) -> mujoco.MjModel:
+        try:
+            spec = mujoco.MjSpec.from_file(str(self.scene))
+        except ValueError as exc:
+            raise SceneError(f"MuJoCo cannot load {self.scene}: {' '.join(str(exc).split())}") from exc
+        if len(spec.joints) > 0:  # the scene includes its robot
+            return self._compile(spec)
+        if self.description is not None:
+            add_arm(spec, self.description, self._wMb)
+        else:
+            attach_mjcf(spec, Path(self._robot_mjcf), self._wMb)
+        return self._compile(spec)
+
+    def _compile(self, spec: mujoco.MjSpec) -> mujoco.MjModel:
+        try:
+            return spec.compile()
+        except ValueError as exc:
+            msg = " ".join(str(exc).split())
+            raise SceneError(f"MuJoCo cannot build {self.scene.name} with its arm: {msg}") from exc
+
     def _home(self) -> np.ndarray:
-        return UR5_HOME if self.arm.nq == UR5_HOME.size else np.zeros(self.arm.nq)
+        """The shipped UR5's home pose; for any other arm the middle of its joint ranges."""
+        if self.description is None and self.arm.nq == UR5_HOME.size:
+            return UR5_HOME
+        return self.arm.middle()
 
     # -- construction checks -----------------------------------------------------------------------------
 
     def _attach_robot(self, camera: str) -> None:
-        self.arm = Arm(self._robot_mjcf, camera_frame=camera)
+        if self.description is not None:
+            d = self.description
+            self.arm = Arm(model=d.model, camera_frame=camera, qdot_max=d.qdot_max, wMb=self._wMb)
+        else:
+            self.arm = Arm(self._robot_mjcf, camera_frame=camera)
         names = self.arm.joint_names
         joints = self._ids(mujoco.mjtObj.mjOBJ_JOINT, names)
         for name, jid in zip(names, joints, strict=True):
@@ -142,7 +193,7 @@ class World(EyeInHandScene):
         Raises:
             vservo_sim.robots.IKError: the pose is out of reach.
         """
-        q0 = self.arm.ik(wMc, q_init)
+        q0 = self.arm.ik(wMc, self._home() if q_init is None else q_init)
         self.reset(q0)
         return q0
 
