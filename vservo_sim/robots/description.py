@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
+from ..geometry import as_se3, pose
 
 __all__ = [
     "ArmDescription",
@@ -337,10 +338,7 @@ def load_description(
     if reduced.existFrame(camera_frame):
         raise DescriptionError(f"arm.model: {name} already has a frame named {camera_frame!r}")
     link_frame = reduced.frames[reduced.getFrameId(camera_link, pin.FrameType.BODY)]
-    mount = pin.SE3(
-        pin.exp3(np.deg2rad(np.asarray(camera_thetau_deg if camera_thetau_deg is not None else (0, 0, 0), float))),
-        np.asarray(camera_t if camera_t is not None else (0, 0, 0), float),
-    )
+    mount = as_se3(pose(camera_t or (0, 0, 0), camera_thetau_deg or (0, 0, 0), degrees=True))
     reduced.addFrame(
         pin.Frame(camera_frame, link_frame.parentJoint, link_frame.placement * mount, pin.FrameType.OP_FRAME)
     )

@@ -70,6 +70,7 @@ def add_arm(spec: mujoco.MjSpec, desc: ArmDescription, wMb: np.ndarray, fovy_deg
         attach_mjcf(spec, desc.mjcf, wMb, desc, fovy_deg)
         return
     model = desc.model
+    spec.compiler.degree = False  # joint ranges in radians (the scenes give no angles, only quaternions)
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     root = spec.worldbody.add_body(name=f"{desc.name}_root", pos=wMb[:3, 3], quat=_quat(wMb[:3, :3]))
     bodies = [root]

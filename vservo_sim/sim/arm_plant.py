@@ -22,7 +22,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..features import Cylinder, Feature, Sphere
+from ..geometry import pose
 from ..robots.arm import IKError
+from ..robots.description import ArmDescription, DescriptionError, load_description
 from .camera import CameraSizeError
 from .plant import StepInfo
 from .scene import SceneError, image_settings, scene_from
@@ -135,13 +137,40 @@ class ArmPlant(VisionPlant):
         }
 
 
+def arm_description(sc) -> ArmDescription | None:
+    """The arm ``[arm] model`` names (docs/robots.md), its camera mounted as ``[arm]`` says; None: the shipped UR5.
+
+    Raises:
+        ArmConfigError: no such arm or file, a camera link not in the chain, no joints (names the key).
+    """
+    arm_cfg = sc.section("arm")
+    if arm_cfg.model is None:
+        if sc.robot == "arm":
+            raise ArmConfigError(f'{sc.path}: arm.model: robot = "arm" needs [arm] model (an arm name or a file)')
+        if arm_cfg.camera_link is not None or arm_cfg.camera_mount is not None:
+            raise ArmConfigError(f"{sc.path}: arm.camera_link: the shipped UR5's camera is fixed: name an arm.model")
+        return None
+    mount = arm_cfg.camera_mount
+    try:
+        return load_description(
+            arm_cfg.model,
+            sc.path.parent,
+            camera_link=arm_cfg.camera_link,
+            camera_t=None if mount is None else tuple(mount.t),
+            camera_thetau_deg=None if mount is None else tuple(mount.thetau_deg),
+        )
+    except DescriptionError as exc:
+        raise ArmConfigError(f"{sc.path}: {exc}") from exc
+
+
 def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant:
-    """Build the UR5 plant of a scenario (``robot = "ur5"`` in ``vservo_sim.scenario.plants``).
+    """Build the arm plant of a scenario (``robot = "arm"`` or ``"ur5"`` in ``vservo_sim.scenario.plants``).
 
     Raises:
         ArmConfigError: an unknown or unusable scene, or a target the scene does not hold (names the key).
     """
     arm_cfg = sc.section("arm")
+    description = arm_description(sc)
     scene = arm_cfg.scene
     if scene is None:
         primitive = sc.targets[0].measured()
@@ -150,7 +179,13 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
         scene = DEFAULT_SCENES[type(primitive)]
     try:
         scene = scene_from(scene, sc.path.parent)
-        world = World(scene, **image_settings(sc.camera, DEFAULT_CAMERA), physics_dt=arm_cfg.physics_dt)
+        world = World(
+            scene,
+            description=description,
+            wMb=None if arm_cfg.base is None else pose(arm_cfg.base.t, arm_cfg.base.thetau_deg, degrees=True),
+            **image_settings(sc.camera, DEFAULT_CAMERA),
+            physics_dt=arm_cfg.physics_dt,
+        )
     except CameraSizeError as exc:
         raise ArmConfigError(f"{sc.path}: camera: {exc}") from exc
     except SceneError as exc:

@@ -218,14 +218,30 @@ class Perturbations(Section):
 
 
 class ArmSection(Section):
-    """``[arm]``, read by the UR5 plant (``robot = "ur5"``)."""
+    """``[arm]``, read by the arm plant (``robot = "arm"``, or ``"ur5"``: docs/robots.md)."""
 
+    model: Annotated[str, Field(min_length=1)] | None = Field(
+        default=None,
+        description="the arm: a name of example-robot-data (vservo-sim list), or a .urdf or MJCF .xml file from "
+        'the scenario file\'s folder (default: the shipped UR5; robot = "arm" needs one)',
+    )
+    camera_link: Annotated[str, Field(min_length=1)] | None = Field(
+        default=None, description="the link carrying the camera (default: the named arm's, or the chain's last link)"
+    )
+    camera_mount: Pose | None = Field(
+        default=None,
+        description="the camera's (vision frame: z forward, y down) pose in camera_link's frame (default: the "
+        "named arm's, or the link's frame)",
+    )
+    base: Pose | None = Field(default=None, description="the arm base's pose in the scene (default: its origin)")
     scene: Annotated[str, Field(min_length=1)] | None = Field(
         default=None,
         description="a scene in models/scenes/, or a path (.xml) from the scenario file's folder (default: from "
         "the first target's type)",
     )
-    q0: _vector(6) | None = Field(default=None, description="six joint angles (rad); default: IK of [start] cMo")
+    q0: _vector(None) | None = Field(
+        default=None, description="the joint angles (rad), one per joint of the arm; default: IK of [start] cMo"
+    )
     physics_dt: _number("a step in (0, 0.1] s", 0.0, 0.1, lo_open=True) | None = Field(
         default=None, description="physics step (s); default: the scene's timestep"
     )
@@ -289,13 +305,16 @@ class Robot:
 ROBOT_TABLE: tuple[Robot, ...] = (
     Robot("ideal", "vservo_sim.sim.ideal:ideal_plant"),
     Robot("ur5", "vservo_sim.sim.arm_plant:arm_plant", "arm", ArmSection),
+    Robot("arm", "vservo_sim.sim.arm_plant:arm_plant", "arm", ArmSection),
     Robot("cart", "vservo_sim.sim.cart:cart_plant", "cart", CartSection),
 )
 #: The robots a scenario may name.
 ROBOTS: tuple[str, ...] = tuple(r.name for r in ROBOT_TABLE)
 RobotName = Literal.__getitem__(ROBOTS)
-#: A robot's table -> the robot that reads it.
-_ROBOT_SECTIONS: dict[str, str] = {r.section: r.name for r in ROBOT_TABLE if r.section}
+#: A robot's table -> the robots that read it.
+_ROBOT_SECTIONS: dict[str, tuple[str, ...]] = {
+    r.section: tuple(o.name for o in ROBOT_TABLE if o.section == r.section) for r in ROBOT_TABLE if r.section
+}
 
 
 # -- phases ----------------------------------------------------------------------------------------------------
@@ -412,9 +431,11 @@ _RobotSections = create_model(
     "_RobotSections",
     __base__=_ScenarioHead,
     **{
-        r.section: (r.model | None, Field(default=None, description=f'read by robot = "{r.name}"'))
-        for r in ROBOT_TABLE
-        if r.section
+        section: (
+            next(r.model for r in ROBOT_TABLE if r.section == section) | None,
+            Field(default=None, description="read by robot = " + " or ".join(f'"{n}"' for n in robots)),
+        )
+        for section, robots in _ROBOT_SECTIONS.items()
     },
 )
 
@@ -451,12 +472,12 @@ class ScenarioFile(_RobotSections):
 
     @model_validator(mode="after")
     def _sections_are_read(self) -> ScenarioFile:
-        for name, robot in _ROBOT_SECTIONS.items():  # robot = "ideal" may keep a robot's section (as --ideal)
-            if getattr(self, name) is not None and self.robot not in (robot, "ideal"):
+        for name, robots in _ROBOT_SECTIONS.items():  # robot = "ideal" may keep a robot's section (as --ideal)
+            if getattr(self, name) is not None and self.robot not in (*robots, "ideal"):
                 raise PydanticCustomError(
                     "vs_unread",
                     "[{name}] is read only by robot = {robot}, and this scenario has robot = {mine}",
-                    {"name": name, "robot": _show(robot), "mine": _show(self.robot)},
+                    {"name": name, "robot": " or ".join(_show(r) for r in robots), "mine": _show(self.robot)},
                 )
         p = self.perturbations
         if (p.noise_px > 0 or p.intrinsics_error) and not (self.camera is not None and self.camera.complete):
