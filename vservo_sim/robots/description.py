@@ -225,7 +225,7 @@ def _urdf_tree(root: ET.Element) -> tuple[dict[str, ET.Element], str]:
 
 def _default_link(root: ET.Element, root_link: str) -> str:
     """The last link of the chain: from the root, follow the one child subtree holding moving joints, until the
-    moving joints branch (a gripper's fingers) or end."""
+    moving joints branch (a gripper's fingers) or end; then a lone fixed child (a flange), if there is one."""
     children: dict[str, list[ET.Element]] = {}
     for j in root.findall("joint"):
         children.setdefault(j.find("parent").get("link"), []).append(j)
@@ -236,6 +236,8 @@ def _default_link(root: ET.Element, root_link: str) -> str:
     link = root_link
     while True:
         moving = [j for j in children.get(link, []) if j.get("type") != "fixed" or moves(j.find("child").get("link"))]
+        if not moving and len(children.get(link, [])) == 1:
+            moving = children[link]
         if len(moving) != 1:
             return link
         link = moving[0].find("child").get("link")
@@ -288,7 +290,7 @@ def load_description(
     """
     name, path, named = resolve_model(model, folder)
     if path.suffix.lower() == ".xml":
-        from .mjcf_description import load_mjcf_description  # noqa: PLC0415 - the MJCF reader, only for MJCF files
+        from .mjcf_description import load_mjcf_description  # the MJCF reader, only for MJCF files
 
         return load_mjcf_description(
             path, camera_link=camera_link, camera_t=camera_t, camera_thetau_deg=camera_thetau_deg,
