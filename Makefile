@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: setup setup-ray run test test-fast bench lint studies clean golden docs robustness
+.PHONY: setup setup-ray run test test-fast bench lint studies clean golden docs robustness robots
 
 setup: $(STAMP)
 
@@ -34,6 +34,9 @@ golden: setup  ## re-run every shipped scenario, print what changed, rewrite tes
 
 robustness: setup  ## run the robustness matrix (a few minutes) and rewrite docs/robustness.md
 	nice -n 10 $(BIN)/python studies/robustness.py docs/robustness.md
+
+robots: setup  ## the cylinder and the sphere, rendered, on several arms (scenarios/robots/; CPU-minutes): docs/robots.md
+	nice -n 10 $(BIN)/python studies/robots.py docs/robots.md
 
 docs: setup  ## regenerate the key reference of docs/scenarios.md from the schema
 	$(BIN)/vservo-sim schema --update-docs docs/scenarios.md

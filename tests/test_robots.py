@@ -188,6 +188,61 @@ def test_a_seven_joint_arm_servos_the_rendered_sphere():
 # -- refusals ---------------------------------------------------------------------------------------------------
 
 
+#: A 4-joint MJCF arm (hinges and a slide) on a zero-pose root body, as Pinocchio 4.1 reads it.
+MJCF_ARM = """<mujoco model="mine">
+  <compiler angle="radian"/>
+  <worldbody>
+    <body name="root">
+      <body name="b1" pos="0 0 0.1">
+        <joint name="q1" type="hinge" axis="0 0 1" range="-3 3"/>
+        <geom type="cylinder" size="0.04 0.05"/>
+        <body name="b2" pos="0 0.1 0.1" quat="0.7071068 0 0.7071068 0">
+          <joint name="q2" type="hinge" axis="0 1 0" range="-2 2"/>
+          <geom type="box" size="0.03 0.03 0.2" pos="0 0 0.2"/>
+          <body name="b3" pos="0 0 0.4">
+            <joint name="q3" type="slide" axis="0 0 1" range="-0.1 0.2"/>
+            <geom type="box" size="0.02 0.02 0.1"/>
+            <body name="b4" pos="0 0 0.2" quat="0.9238795 0.3826834 0 0">
+              <joint name="q4" type="hinge" axis="1 0 0" range="-2.5 2.5"/>
+              <geom type="sphere" size="0.03"/>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_an_mjcf_arm_is_attached_as_it_is_and_its_camera_jacobian_is_mujocos(tmp_path):
+    """An MJCF arm: the camera on its last body at the mount pose; MuJoCo's attached model and Pinocchio's agree
+    (pose and LOCAL Jacobian to 1e-9), with a position and a velocity actuator on each joint."""
+    (tmp_path / "mine.xml").write_text(MJCF_ARM)
+    desc = load_description("mine.xml", tmp_path, camera_t=(0.0, 0.0, 0.05), camera_thetau_deg=(0.0, 30.0, 0.0))
+    assert desc.camera_link == "b4" and desc.joint_names == ["q1", "q2", "q3", "q4"]
+    wMb = np.eye(4)
+    wMb[:3, 3] = [0.2, 0.1, -0.1]
+    m = _built(desc, wMb)
+    d = mujoco.MjData(m)
+    assert {m.actuator(a).name for a in range(m.nu)} == {f"q{k}_{x}" for k in range(1, 5) for x in ("pos", "vel")}
+    jids = [m.joint(j).id for j in desc.joint_names]
+    site, fid = m.site("camera").id, desc.model.getFrameId("camera")
+    pdata = desc.model.createData()
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q = rng.uniform(desc.model.lowerPositionLimit, desc.model.upperPositionLimit)
+        d.qpos[m.jnt_qposadr[jids]] = q
+        mujoco.mj_forward(m, d)
+        jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jp, jr, site)
+        R = d.site_xmat[site].reshape(3, 3)
+        J_mj = np.vstack([R.T @ jp, R.T @ jr])[:, m.jnt_dofadr[jids]]
+        np.testing.assert_allclose(J_mj, pin.computeFrameJacobian(desc.model, pdata, q, fid, pin.LOCAL), atol=1e-9)
+        pin.framesForwardKinematics(desc.model, pdata, q)
+        np.testing.assert_allclose((wMb @ pdata.oMf[fid].homogeneous)[:3, 3], d.site_xpos[site], atol=1e-9)
+
+
 def _refusal(p: Path) -> str:
     with pytest.raises(ArmConfigError) as info:
         arm_plant(load_scenario(p, overrides=SMALL))
