@@ -57,6 +57,7 @@ def run_one(path: Path, periods: int) -> dict:
         plant.close()
     wall = time.perf_counter() - t0
     below = np.flatnonzero(result.error_norm < REACHED)
+    seen = result.error_norm[np.isfinite(result.error_norm)]  # a period without an observation has no error
     return {
         "scenario": path.stem,
         "arm": sc.section("arm").model,
@@ -66,7 +67,7 @@ def run_one(path: Path, periods: int) -> dict:
         "message": result.summary.get("message", ""),
         "periods": len(result.error_norm),
         "t_reached": float(result.t[below[0]]) if below.size else None,
-        "final_error": float(result.error_norm[-1]),
+        "final_error": float(seen[-1]) if seen.size else float("nan"),
         "cond_max": float(summary["cond_max"]),
         "margin_min": min(margins) if margins else float("nan"),
         "wall": wall,

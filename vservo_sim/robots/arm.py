@@ -158,40 +158,57 @@ class Arm:
     ) -> np.ndarray:
         """A configuration placing the camera at ``wMc`` (damped Newton on ``log6``, in the camera frame).
 
-        Starts from ``q_init`` (e.g. the world's configuration now), then from the middle of the joint ranges,
-        then from ``restarts`` seeded random configurations within the limits (each angle within [-pi, pi]):
-        the same seeds for any arm, and the same answer each time. Keeps the first solution within the joint
-        limits with a non-singular Jacobian.
+        A solution from ``q_init`` (the shipped UR5's home pose, say) is taken if there is one. Otherwise the
+        starts are the same for any arm: the middle of the joint ranges, then ``restarts`` configurations drawn
+        within the limits (each angle within [-pi, pi]) from ``seed``; of their solutions within the joint
+        limits with a non-singular Jacobian, the one farthest from every joint limit is kept (the same answer
+        each time).
 
         Raises:
             IKError: no solution to ``tol`` was found.
         """
         target = as_se3(np.linalg.solve(self.wMb, as_matrix(wMc)))
         rng = np.random.default_rng(seed)
-        starts = [self._check_q(q_init)] if q_init is not None else []
-        starts.append(self.middle())
-        best = np.inf
-        for k in range(restarts + len(starts)):
-            q = (
-                starts[k]
-                if k < len(starts)
-                else rng.uniform(np.maximum(self.q_lower, -np.pi), np.minimum(self.q_upper, np.pi))
+        lo, hi = np.maximum(self.q_lower, -np.pi), np.minimum(self.q_upper, np.pi)
+        best_residual, best_q, best_margin = np.inf, None, -np.inf
+        if q_init is not None:
+            q, residual = self._solve_from(self._check_q(q_init), target, tol, max_iter)
+            if q is not None:
+                return q
+            best_residual = residual
+        starts = [self.middle()] + [rng.uniform(lo, hi) for _ in range(restarts)]
+        for k, start in enumerate(starts):
+            q, residual = self._solve_from(start, target, tol, max_iter)
+            best_residual = min(best_residual, residual)
+            if q is not None:
+                margin = float(np.min(np.minimum(q - self.q_lower, self.q_upper - q)))
+                if margin > best_margin:
+                    log.debug("IK start %d: a solution %.3f rad from the limits", k, margin)
+                    best_q, best_margin = q, margin
+        if best_q is None:
+            raise IKError(
+                f"no IK solution for the camera pose within the joint limits (best residual {best_residual:.2e})"
             )
-            for _ in range(max_iter):
-                pin.framesForwardKinematics(self.model, self.data, q)
-                err = np.array(pin.log6(self.data.oMf[self._fid].actInv(target)).vector)
-                if np.linalg.norm(err) < tol:
-                    break
-                J = self.jacobian(q)
-                q = q + J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(6), err)
-            norm = float(np.linalg.norm(err))
-            best = min(best, norm)
-            q = self._wrap_into_limits(q)
-            if norm < tol and q is not None:
-                if np.linalg.svd(self.jacobian(q), compute_uv=False)[-1] > self.rate.sigma_damp:
-                    log.debug("IK converged from start %d to %.2e", k, norm)
-                    return q
-        raise IKError(f"no IK solution for the camera pose within the joint limits (best residual {best:.2e})")
+        return best_q
+
+    def _solve_from(
+        self, q: np.ndarray, target: pin.SE3, tol: float, max_iter: int
+    ) -> tuple[np.ndarray | None, float]:
+        """Damped Newton from ``q``: the solution (wrapped into the limits, non-singular) or None, and the residual."""
+        for _ in range(max_iter):
+            pin.framesForwardKinematics(self.model, self.data, q)
+            err = np.array(pin.log6(self.data.oMf[self._fid].actInv(target)).vector)
+            if np.linalg.norm(err) < tol:
+                break
+            J = self.jacobian(q)
+            q = q + J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(6), err)
+        residual = float(np.linalg.norm(err))
+        q = self._wrap_into_limits(q)
+        if residual >= tol or q is None:
+            return None, residual
+        if np.linalg.svd(self.jacobian(q), compute_uv=False)[-1] <= self.rate.sigma_damp:
+            return None, residual
+        return q, residual
 
     def middle(self) -> np.ndarray:
         """The middle of each joint's range, within [-pi, pi] (a generic start: no arm's own home pose)."""

@@ -1,4 +1,5 @@
-"""The UR5 plant: the loop closed on rendered images (docs/design.md, "one control period").
+"""The arm plant: the loop closed on rendered images (docs/design.md, "one control period"), on the shipped UR5
+or on the arm ``[arm] model`` names (docs/robots.md).
 
 Each control period (the scenario's ``task.dt``, the camera period):
 
@@ -9,8 +10,9 @@ Each control period (the scenario's ``task.dt``, the camera period):
   (:meth:`vservo_sim.robots.Arm.velocity`) and holds them for one period of physics.
 
 Scenario sections read here, as the schema validated them (``vservo_sim.scenario.schema.ArmSection``, all
-optional): ``[camera]`` width, height, fovy_deg; ``[arm]`` scene (models/scenes/<scene>.xml, default from the
-target), q0 (6 joint angles; default: IK of [start] cMo), physics_dt, joint_margin.
+optional): ``[camera]`` width, height, fovy_deg; ``[arm]`` model, camera_link, camera_mount, base (the arm and its
+camera: :func:`arm_description`), scene (models/scenes/<scene>.xml, default from the target), q0 (one angle per
+joint; default: IK of [start] cMo), physics_dt, joint_margin.
 """
 
 from __future__ import annotations
@@ -124,7 +126,11 @@ class ArmPlant(VisionPlant):
 
     def summary(self) -> dict[str, Any]:
         """Merged into the run summary's ``plant`` entry by the runner."""
+        desc = self.world.description
         return {
+            "arm": "ur5 (shipped)" if desc is None else f"{desc.name} ({desc.source.name})",
+            "joints": self.world.arm.nq,
+            "camera_link": "wrist_3_link" if desc is None else desc.camera_link,
             "scene": self.world.scene.stem,
             "image_size": [self.world.camera.width, self.world.camera.height],
             "fovy_deg": float(self.world.model.cam_fovy[self.world.camera.camera_id]),
@@ -202,7 +208,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             raise ArmConfigError(f"{sc.path}: arm.q0: expected {world.arm.nq} joint angles, got {q0.tolist()}")
         if q0 is not None and (problem := world.q_problem(q0)) is not None:
             raise ArmConfigError(f"{sc.path}: arm.q0: {problem}")
-        return ArmPlant(
+        plant = ArmPlant(
             world,
             sc.plant_features,
             sc.dt,
@@ -213,6 +219,8 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             perturbations=sc.perturbations,
             seed=sc.seed,
         )
+        plant.robot = sc.robot
+        return plant
     except IKError as exc:
         world.close()
         raise ArmConfigError(f"{sc.path}: start.cMo: the arm cannot reach the start pose: {exc}") from exc

@@ -193,7 +193,9 @@ class World(EyeInHandScene):
         Raises:
             vservo_sim.robots.IKError: the pose is out of reach.
         """
-        q0 = self.arm.ik(wMc, self._home() if q_init is None else q_init)
+        if q_init is None and self.description is None:
+            q_init = self._home()  # the shipped UR5: its home pose first
+        q0 = self.arm.ik(wMc, q_init)
         self.reset(q0)
         return q0
 
