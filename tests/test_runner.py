@@ -27,7 +27,7 @@ def robot_variant(tmp_path: Path, robot: str) -> Path:
 def test_list_prints_each_shipped_scenario_with_its_description(capsys):
     """One line per scenario file: its name, then its description."""
     assert cli.main(["list"]) == 0
-    lines = capsys.readouterr().out.strip().splitlines()
+    lines = capsys.readouterr().out.split("\n\n")[0].strip().splitlines()  # then the arms (tests/test_robots.py)
     assert len(lines) == len(list(SCENARIO_DIR.glob("*.toml")))
     cyl = next(line for line in lines if line.startswith("cylinder "))
     assert "5.1" in cyl

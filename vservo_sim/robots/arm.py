@@ -1,7 +1,8 @@
 """An eye-in-hand arm: camera Jacobian, resolved-rate control of the camera twist, inverse kinematics.
 
-The Pinocchio model is built from the same MJCF that MuJoCo simulates (``pin.buildModelFromMJCF``),
-so the kinematics agree by construction (tests/test_arm.py checks them against ``mj_jacSite``).
+The Pinocchio model is built from the same description that MuJoCo simulates: the shipped UR5's MJCF
+(``pin.buildModelFromMJCF``), or any arm's :class:`vservo_sim.robots.description.ArmDescription`; the kinematics
+agree by construction (tests/test_arm.py, tests/test_robots.py check them against ``mj_jacSite``).
 
 The camera Jacobian ``J_c(q)`` maps ``qdot`` to the camera's twist ``T_S = (v, omega)`` expressed in
 the camera's own (vision) frame: Pinocchio's ``LOCAL`` frame Jacobian of the ``camera`` site. The
