@@ -90,8 +90,9 @@ def test_every_robot_of_the_table_names_a_plant_function_and_its_own_table():
     for r in ROBOT_TABLE:
         module, _, name = r.plant.partition(":")
         assert callable(getattr(importlib.import_module(module), name)), r
-        if r.section is not None:
-            assert ScenarioFile.model_fields[r.section].description == f'read by robot = "{r.name}"'
+        if r.section is not None:  # a table several robots read (ur5 and arm read [arm]) names them all
+            readers = " or ".join(f'"{o.name}"' for o in ROBOT_TABLE if o.section == r.section)
+            assert ScenarioFile.model_fields[r.section].description == f"read by robot = {readers}"
 
 
 def test_plants_come_from_the_static_table(tmp_path, monkeypatch):
@@ -268,4 +269,4 @@ def test_a_new_robot_is_one_entry_of_the_robot_table(tmp_path):
     assert json.loads((out / "summary.json").read_text())["status"] == "converged"
     proc = subprocess.run([sys.executable, "-c", run, "run", str(robot_variant(tmp_path, "kuka")), "--quiet"],
                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 2 and "ideal, twin, ur5, cart" in proc.stderr, proc.stderr
+    assert proc.returncode == 2 and "ideal, twin, ur5, arm, cart" in proc.stderr, proc.stderr

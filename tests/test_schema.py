@@ -119,18 +119,21 @@ def test_every_tagged_union_of_the_schema_is_found():
     assert _UNION_KEYS == {"targets", "secondary", "target_motion", "phases", "metrics"}
 
 
-@pytest.mark.parametrize("robot", ["ur5", "cart"])
+@pytest.mark.parametrize("robot", ["ur5", "arm", "cart"])
 def test_a_robots_table_is_refused_for_another_robot(robot):
-    """Each robot's table is read by that robot only (robot = "ideal" may keep it, as --ideal does)."""
+    """Each robot's table is read by its robots only ([arm]: "ur5" and "arm"; robot = "ideal" may keep it, as
+    --ideal does)."""
     from vservo_sim.scenario.schema import ROBOT_TABLE
 
     for other in ROBOT_TABLE:
         if other.section is None:
             continue
+        readers = [o.name for o in ROBOT_TABLE if o.section == other.section]
         data = _with(robot=robot, **{other.section: {}})
-        if other.name == robot:
+        if robot in readers:
             ScenarioFile.model_validate(data)
             ScenarioFile.model_validate({**data, "robot": "ideal"})
         else:
-            assert _error(data) == (f'[{other.section}] is read only by robot = "{other.name}", and this scenario '
+            shown = " or ".join(f'"{r}"' for r in readers)
+            assert _error(data) == (f"[{other.section}] is read only by robot = {shown}, and this scenario "
                                     f'has robot = "{robot}"'), _error(data)

@@ -15,8 +15,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..geometry import as_se3, pose
+from ._arm_description import DEFAULT_VELOCITY, ArmDescription, DescriptionError
 from ._mjcf import custom_numeric
-from .description import DEFAULT_VELOCITY, ArmDescription, DescriptionError
 
 __all__ = ["load_mjcf_description"]
 
