@@ -220,20 +220,6 @@ class Perturbations(Section):
 class ArmSection(Section):
     """``[arm]``, read by the arm plant (``robot = "arm"``, or ``"ur5"``: docs/robots.md)."""
 
-    model: Annotated[str, Field(min_length=1)] | None = Field(
-        default=None,
-        description="the arm: a name of example-robot-data (vservo-sim list), or a .urdf or MJCF .xml file from "
-        'the scenario file\'s folder (default: the shipped UR5; robot = "arm" needs one)',
-    )
-    camera_link: Annotated[str, Field(min_length=1)] | None = Field(
-        default=None, description="the link carrying the camera (default: the named arm's, or the chain's last link)"
-    )
-    camera_mount: Pose | None = Field(
-        default=None,
-        description="the camera's (vision frame: z forward, y down) pose in camera_link's frame (default: the "
-        "named arm's, or the link's frame)",
-    )
-    base: Pose | None = Field(default=None, description="the arm base's pose in the scene (default: its origin)")
     scene: Annotated[str, Field(min_length=1)] | None = Field(
         default=None,
         description="a scene in models/scenes/, or a path (.xml) from the scenario file's folder (default: from "
@@ -248,6 +234,20 @@ class ArmSection(Section):
     joint_margin: _number("a margin in [0, 1] rad", 0.0, 1.0) | None = Field(
         default=None, description="the run stops this close to a joint limit (rad)"
     )
+    model: Annotated[str, Field(min_length=1)] | None = Field(
+        default=None,
+        description="the arm: a name of example-robot-data (vservo-sim list), or a .urdf or MJCF .xml file from "
+        'the scenario file\'s folder (default: the shipped UR5; robot = "arm" needs one)',
+    )
+    camera_link: Annotated[str, Field(min_length=1)] | None = Field(
+        default=None, description="the link carrying the camera (default: the named arm's, or the chain's last link)"
+    )
+    camera_mount: Pose | None = Field(
+        default=None,
+        description="the camera's (vision frame: z forward, y down) pose in camera_link's frame (default: the "
+        "named arm's, or the link's frame)",
+    )
+    base: Pose | None = Field(default=None, description="the arm base's pose in the scene (default: its origin)")
 
 
 class CartSection(Section):
