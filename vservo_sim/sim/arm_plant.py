@@ -46,7 +46,8 @@ class ArmConfigError(InputError):
 
 
 class ArmPlant(VisionPlant):
-    """A scenario's features, seen by the UR5's eye-in-hand camera in a MuJoCo scene.
+    """A scenario's features, seen by an arm's eye-in-hand camera (the shipped UR5's, or the ``[arm] model``'s) in a
+    MuJoCo scene.
 
     Args:
         world: the MuJoCo world (scene, arm, camera).
