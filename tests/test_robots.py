@@ -186,6 +186,24 @@ def test_a_seven_joint_arm_servos_the_rendered_sphere():
     assert errors[100] < errors[50] < errors[0]
 
 
+ROBOT_SCENARIOS = sorted((Path(__file__).parents[1] / "scenarios" / "robots").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", ROBOT_SCENARIOS, ids=lambda p: p.stem)
+def test_each_arm_scenario_starts_where_it_says(path):
+    """Each scenario of `make robots` names its arm, and that arm reaches the scenario's start pose (IK): the
+    simulated camera sees the target at [start] cMo, with the joints within their limits."""
+    sc = load_scenario(path, overrides=SMALL)
+    plant = arm_plant(sc)
+    try:
+        world = plant.world
+        assert world.description is not None and world.description.name == sc.section("arm").model
+        np.testing.assert_allclose(world.cMo_true, sc.start_cMo, atol=1e-6)
+        assert np.all(world.q > world.arm.q_lower) and np.all(world.q < world.arm.q_upper)
+    finally:
+        plant.close()
+
+
 # -- refusals ---------------------------------------------------------------------------------------------------
 
 
