@@ -4,10 +4,10 @@ A scene file (``models/scenes/*.xml``) holds a body (``target``) whose frame is 
 and the robot: the cart's scenes include its MJCF; an arm's scenes hold only the targets, floor and lights, and
 the arm is added at run time (:mod:`vservo_sim.sim.arm_model`). The robot's camera is both a MuJoCo
 ``<camera>`` (for rendering) and a ``<site>`` of the same name in the vision frame (z forward, x right, y down).
-Each actuated joint ``j`` has a position
-actuator ``j_pos`` tracking a reference configuration ``q_ref`` and a velocity actuator ``j_vel`` tracking
-its rate. :class:`EyeInHandScene` loads the scene, finds the camera and the target, reads the simulated
-joints, integrates ``q_ref`` over a control period, renders and gives the ground-truth poses (``cMo_true``).
+Each actuated joint ``j`` has a position actuator ``j_pos`` tracking a reference configuration ``q_ref`` and a
+velocity actuator ``j_vel`` tracking its rate. :class:`EyeInHandScene` loads the scene, finds the camera and the
+target, reads the simulated joints, integrates ``q_ref`` over a control period, renders and gives the ground-truth
+poses (``cMo_true``).
 Robot-specific worlds (:class:`vservo_sim.sim.world.World`, :class:`vservo_sim.sim.cart.CartWorld`) attach
 their kinematic model, joints and actuators in :meth:`EyeInHandScene._attach_robot`.
 """
