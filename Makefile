@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: setup setup-ray run test test-fast bench lint studies clean golden docs api-docs robustness estimated-terms figures
+.PHONY: setup setup-ray run test test-fast bench lint studies clean golden docs api-docs robustness estimated-terms figures robots
 
 setup: $(STAMP)
 
@@ -37,6 +37,9 @@ robustness: setup  ## run the robustness matrix (a few minutes) and rewrite docs
 
 estimated-terms: setup  ## estimated vs true 3D terms, ideal and rendered (a few minutes): docs/studies/estimated_terms.md
 	nice -n 10 $(BIN)/python studies/estimated_terms.py docs/studies/estimated_terms.md
+
+robots: setup  ## the cylinder and the sphere, rendered, on several arms (scenarios/robots/; CPU-minutes): docs/robots.md
+	nice -n 10 $(BIN)/python studies/robots.py docs/robots.md
 
 docs: setup api-docs  ## regenerate the key reference of docs/scenarios.md from the schema, and the API reference
 	$(BIN)/vservo-sim schema --update-docs docs/scenarios.md

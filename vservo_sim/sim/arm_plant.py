@@ -1,4 +1,5 @@
-"""The UR5 plant: the loop closed on rendered images (docs/design.md, "one control period").
+"""The arm plant: the loop closed on rendered images (docs/design.md, "one control period"), on the shipped UR5
+or on the arm ``[arm] model`` names (docs/robots.md).
 
 Each control period (the scenario's ``task.dt``, the camera period):
 
@@ -9,11 +10,12 @@ Each control period (the scenario's ``task.dt``, the camera period):
   (:meth:`vservo_sim.robots.Arm.velocity`) and holds them for one period of physics.
 
 Scenario sections read here, as the schema validated them (``vservo_sim.scenario.schema.ArmSection``, all
-optional): ``[camera]`` width, height, fovy_deg; ``[arm]`` scene (models/scenes/<scene>.xml, default from the
-target), q0 (6 joint angles; default: IK of [start] cMo), physics_dt, joint_margin; cond_stop, joint_limit_gain,
-manipulability_gain (the joint-space mapping, :func:`set_rate`). The task is checked against the arm's joints at
-the start (:func:`check_task`, docs/joint-space.md). ``[target_motion]``: the scene's target body is made a mocap
-body that follows that path (:mod:`vservo_sim.sim.motion`).
+optional): ``[camera]`` width, height, fovy_deg; ``[arm]`` model, camera_link, camera_mount, base (the arm and its
+camera: :func:`arm_description`), scene (models/scenes/<scene>.xml, default from the target), q0 (one angle per
+joint; default: IK of [start] cMo), physics_dt, joint_margin; cond_stop, joint_limit_gain, manipulability_gain
+(the joint-space mapping, :func:`set_rate`). The task is checked against the arm's joints at the start
+(:func:`check_task`, docs/joint-space.md). ``[target_motion]``: the scene's target body is made a mocap body that
+follows that path (:mod:`vservo_sim.sim.motion`).
 """
 
 from __future__ import annotations
@@ -25,7 +27,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..features import Cylinder, Feature, Sphere
+from ..geometry import pose
 from ..robots.arm import IKError, RestrictedTaskError
+from ..robots.description import ArmDescription, DescriptionError, load_description
 from .camera import CameraSizeError
 from .motion import target_motion_law
 from .plant import StepInfo
@@ -46,7 +50,8 @@ class ArmConfigError(InputError):
 
 
 class ArmPlant(VisionPlant):
-    """A scenario's features, seen by the UR5's eye-in-hand camera in a MuJoCo scene.
+    """A scenario's features, seen by an arm's eye-in-hand camera (the shipped UR5's, or the ``[arm] model``'s) in a
+    MuJoCo scene.
 
     Args:
         world: the MuJoCo world (scene, arm, camera).
@@ -130,7 +135,11 @@ class ArmPlant(VisionPlant):
 
     def summary(self) -> dict[str, Any]:
         """Merged into the run summary's ``plant`` entry by the runner."""
+        desc = self.world.description
         return {
+            "arm": "ur5 (shipped)" if desc is None else f"{desc.name} ({desc.source.name})",
+            "joints": self.world.arm.nq,
+            "camera_link": "wrist_3_link" if desc is None else desc.camera_link,
             "scene": self.world.scene.stem,
             "image_size": [self.world.camera.width, self.world.camera.height],
             "fovy_deg": float(self.world.model.cam_fovy[self.world.camera.camera_id]),
@@ -143,13 +152,40 @@ class ArmPlant(VisionPlant):
         }
 
 
+def arm_description(sc) -> ArmDescription | None:
+    """The arm ``[arm] model`` names (docs/robots.md), its camera mounted as ``[arm]`` says; None: the shipped UR5.
+
+    Raises:
+        ArmConfigError: no such arm or file, a camera link not in the chain, no joints (names the key).
+    """
+    arm_cfg = sc.section("arm")
+    if arm_cfg.model is None:
+        if sc.robot == "arm":
+            raise ArmConfigError(f'{sc.path}: arm.model: robot = "arm" needs [arm] model (an arm name or a file)')
+        if arm_cfg.camera_link is not None or arm_cfg.camera_mount is not None:
+            raise ArmConfigError(f"{sc.path}: arm.camera_link: the shipped UR5's camera is fixed: name an arm.model")
+        return None
+    mount = arm_cfg.camera_mount
+    try:
+        return load_description(
+            arm_cfg.model,
+            sc.path.parent,
+            camera_link=arm_cfg.camera_link,
+            camera_t=None if mount is None else tuple(mount.t),
+            camera_thetau_deg=None if mount is None else tuple(mount.thetau_deg),
+        )
+    except DescriptionError as exc:
+        raise ArmConfigError(f"{sc.path}: {exc}") from exc
+
+
 def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant:
-    """Build the UR5 plant of a scenario (``robot = "ur5"`` in ``vservo_sim.scenario.plants``).
+    """Build the arm plant of a scenario (``robot = "arm"`` or ``"ur5"`` in ``vservo_sim.scenario.plants``).
 
     Raises:
         ArmConfigError: an unknown or unusable scene, or a target the scene does not hold (names the key).
     """
     arm_cfg = sc.section("arm")
+    description = arm_description(sc)
     scene = arm_cfg.scene
     if scene is None:
         primitive = sc.targets[0].measured()
@@ -160,6 +196,8 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
         scene = scene_from(scene, sc.path.parent)
         world = World(
             scene,
+            description=description,
+            wMb=None if arm_cfg.base is None else pose(arm_cfg.base.t, arm_cfg.base.thetau_deg, degrees=True),
             **image_settings(sc.camera, DEFAULT_CAMERA),
             physics_dt=arm_cfg.physics_dt,
             moving_target=sc.target_motion is not None,
@@ -193,6 +231,7 @@ def arm_plant(sc, tracker_factory: Callable[..., Any] | None = None) -> ArmPlant
             seed=sc.seed,
             target_law=target_motion_law(sc.target_motion),
         )
+        plant.robot = sc.robot
         check_task(world.arm, sc, plant.q0)
         return plant
     except IKError as exc:

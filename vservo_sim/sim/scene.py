@@ -1,11 +1,13 @@
-"""A MuJoCo scene with an eye-in-hand camera and a target body: what the UR5's and the cart's worlds share.
+"""A MuJoCo scene with an eye-in-hand camera and a target body: what the arms' and the cart's worlds share.
 
-A scene file (``models/scenes/*.xml``) includes a robot MJCF whose camera is both a MuJoCo ``<camera>`` (for
-rendering) and a ``<site>`` of the same name in the vision frame (z forward, x right, y down), and holds a
-body (``target``) whose frame is the scenario's object frame. Each actuated joint ``j`` has a position
-actuator ``j_pos`` tracking a reference configuration ``q_ref`` and a velocity actuator ``j_vel`` tracking
-its rate. :class:`EyeInHandScene` loads the scene, finds the camera and the target, reads the simulated
-joints, integrates ``q_ref`` over a control period, renders and gives the ground-truth poses (``cMo_true``).
+A scene file (``models/scenes/*.xml``) holds a body (``target``) whose frame is the scenario's object frame,
+and the robot: the cart's scenes include its MJCF; an arm's scenes hold only the targets, floor and lights, and
+the arm is added at run time (:mod:`vservo_sim.sim.arm_model`). The robot's camera is both a MuJoCo
+``<camera>`` (for rendering) and a ``<site>`` of the same name in the vision frame (z forward, x right, y down).
+Each actuated joint ``j`` has a position actuator ``j_pos`` tracking a reference configuration ``q_ref`` and a
+velocity actuator ``j_vel`` tracking its rate. :class:`EyeInHandScene` loads the scene, finds the camera and the
+target, reads the simulated joints, integrates ``q_ref`` over a control period, renders and gives the ground-truth
+poses (``cMo_true``).
 Robot-specific worlds (:class:`vservo_sim.sim.world.World`, :class:`vservo_sim.sim.cart.CartWorld`) attach
 their kinematic model, joints and actuators in :meth:`EyeInHandScene._attach_robot`.
 """
@@ -106,10 +108,8 @@ class EyeInHandScene(ABC):
             raise SceneError(f"{type(self).__name__} needs a scene (scenes in {SCENES_DIR})")
         self._robot_mjcf = self.ROBOT_MJCF if robot_mjcf is None else robot_mjcf
         self.scene = scene_path(scene)
-        try:
-            self.model = self._load(target_body) if moving_target else mujoco.MjModel.from_xml_path(str(self.scene))
-        except ValueError as exc:
-            raise SceneError(f"MuJoCo cannot load {self.scene}: {exc}") from exc
+        self._moving_target, self._target_name = bool(moving_target), target_body
+        self.model = self._load_model(fovy_deg)
         self.data = mujoco.MjData(self.model)
         if physics_dt is not None:
             if not physics_dt > 0:
@@ -131,21 +131,33 @@ class EyeInHandScene(ABC):
         self._mocap = int(self.model.body_mocapid[self._target])
         self.reset(self._home())
 
-    def _load(self, target_body: str) -> mujoco.MjModel:
-        """The scene with ``target_body`` made a mocap body (it must be a child of the world body)."""
-        spec = mujoco.MjSpec.from_file(str(self.scene))
-        body = spec.body(target_body)
+    def _mark_moving_target(self, spec: mujoco.MjSpec) -> None:
+        """With ``moving_target``, make the target body of ``spec`` a mocap body (it must be a child of the world)."""
+        if not self._moving_target:
+            return
+        body = spec.body(self._target_name)
         if body is None:
-            raise SceneError(f"scene {self.scene.name} has no body named {target_body!r} ({self._target_role})")
+            raise SceneError(f"scene {self.scene.name} has no body named {self._target_name!r} ({self._target_role})")
         if body.parent.name != "world":
             raise SceneError(
-                f"scene {self.scene.name}: the body {target_body!r} must be a child of the world body to move "
+                f"scene {self.scene.name}: the body {self._target_name!r} must be a child of the world body to move "
                 f"([target_motion]), not of {body.parent.name!r}"
             )
         body.mocap = True
-        return spec.compile()
 
     # -- what a robot world provides ---------------------------------------------------------------------
+
+    def _load_model(self, fovy_deg: float | None) -> mujoco.MjModel:
+        """The compiled scene (a world whose scene lacks its robot composes the two here, and a moving target is
+        made a mocap body: :meth:`_mark_moving_target`); raise SceneError."""
+        try:
+            if not self._moving_target:
+                return mujoco.MjModel.from_xml_path(str(self.scene))
+            spec = mujoco.MjSpec.from_file(str(self.scene))
+            self._mark_moving_target(spec)
+            return spec.compile()
+        except ValueError as exc:
+            raise SceneError(f"MuJoCo cannot load {self.scene}: {exc}") from exc
 
     @abstractmethod
     def _attach_robot(self, camera: str) -> None:
