@@ -183,7 +183,7 @@ def test_sigint_during_replay_report_leaves_no_part_of_the_report(tmp_path, monk
     rrd, rep = tmp_path / "r.rrd", tmp_path / "rep"
     assert cli.main(["run", "rigid", "--quiet", "--max-iter", "3", "--rrd", str(rrd)]) == 0
 
-    def interrupted(data, path) -> None:
+    def interrupted(data, path, *_format) -> None:
         Path(path).write_bytes(b"half a png")
         os.kill(os.getpid(), signal.SIGINT)
 

@@ -82,7 +82,7 @@ class VisionPlant:
             raise ValueError("a moving target needs a world built with moving_target=True")
         self.world, self.features, self.dt = world, features, float(dt)
         self._target_law = target_law
-        self._wMo0 = world.wMo
+        self._wMo0 = None if target_law is None else world.wMo
         self.rendered, self.supply_terms = bool(rendered), bool(supply_terms)
         p = Perturbations() if perturbations is None else perturbations
         self.belief = CameraBelief.of(p)
