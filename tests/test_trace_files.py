@@ -106,3 +106,22 @@ def test_a_bad_trace_format_is_refused_before_anything_runs(tmp_path, capsys):
     assert exc.value.code == 2 and not out.exists()
     err = capsys.readouterr().err
     assert "--trace-format" in err and "parquet" in err
+
+
+def test_a_pose_estimated_from_the_image_has_its_error_against_the_truth_in_the_trace(tmp_path):
+    """PBVS on the rendered UR5 (issue 22): the trace carries, for each estimated component, the estimate minus the
+    exact value of the same frame; an image feature has no such column."""
+    import csv
+
+    from vservo_sim.app import cli
+
+    out = tmp_path / "pbvs"
+    assert cli.main(["run", "pbvs_ur5", "--quiet", "--max-iter", "4", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "trace.csv")))
+    est = [c for c in rows[0] if c.endswith(".estimate_error")]
+    assert est == [f"pose0.{c}.estimate_error" for c in ("tx", "ty", "tz", "tux", "tuy", "tuz")]
+    errors = [abs(float(rows[i][c])) for i in range(len(rows) - 1) for c in est]
+    assert 0 < max(errors) < 0.05  # an estimate: not exact, but within 5 cm / 0.05 rad on this scene
+    rigid = tmp_path / "rigid"
+    assert cli.main(["run", "rigid", "--quiet", "--max-iter", "2", "--out", str(rigid)]) == 0
+    assert not [c for c in next(csv.reader(open(rigid / "trace.csv"))) if c.endswith(".estimate_error")]

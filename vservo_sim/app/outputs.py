@@ -81,7 +81,8 @@ def trace_columns(result: RunResult) -> dict[str, np.ndarray | list[str]]:
     """The trace as named columns (docs/scenarios.md lists them): ``iter``, ``t``, ``s - s_d`` per feature
     component (named by :attr:`~vservo_sim.features.FeatureSet.labels`: ``cylinder0.rho1``; a phased run's
     after their phase: ``wall.line0.rho``), ``error_norm``, the twist ``vx .. wz``, the true pose ``tx .. tuz``
-    (theta-u, rad), ``limited``; a phased run adds ``phase`` (the phase's name); estimated 3D terms add
+    (theta-u, rad), ``limited``; a phased run adds ``phase`` (the phase's name); a feature estimated from the
+    image (a pose: PBVS, 2½-D) adds ``<component>.estimate_error`` (measured minus exact); estimated 3D terms add
     ``est_<term>`` and ``true_<term>`` (the estimate and its ground truth). NaN where there is no value: a
     feature its phase does not use, a joint-space period."""
     cols: dict[str, np.ndarray | list[str]] = {"iter": np.asarray(result.iters, dtype=np.int64), "t": result.t}
@@ -98,6 +99,9 @@ def trace_columns(result: RunResult) -> dict[str, np.ndarray | list[str]]:
     cols["limited"] = np.asarray(result.limited, dtype=np.int64)
     if result.phase is not None:
         cols["phase"] = [result.phase_names[int(k)] for k in result.phase]
+    if result.estimated is not None and result.s_true is not None:  # a pose estimated from the image: its error
+        for j in np.flatnonzero(result.estimated):
+            cols[f"{result.labels[j]}.estimate_error"] = result.s[:, j] - result.s_true[:, j]
     for j, lab in enumerate(result.terms_labels or []):  # 3D terms estimated on-line: each estimate, its truth
         cols[f"est_{lab}"] = result.terms_estimated[:, j]
     for j, lab in enumerate(result.terms_labels or []):

@@ -69,6 +69,12 @@ class RunResult:
     """(n, k) the features ``s`` the controller measured (from the image on a rendered plant)."""
     s_d: np.ndarray | None = None
     """(n, k) the desired features ``s_d`` the row's error was taken against."""
+    s_true: np.ndarray | None = None
+    """(n, k) the exact features of the same instants (ground truth: the projection of the true pose), for the
+    error of what the controller measured or estimated."""
+    estimated: np.ndarray | None = None
+    """(k,) which components are estimated from other measurements (a pose from the image points: PBVS, 2½-D);
+    the trace gives their error against ``s_true``."""
     q: np.ndarray | None = None
     """(n, nq) a robot's joint values at the end of the row's period (``StepInfo.q``); None on the ideal camera."""
     qdot: np.ndarray | None = None

@@ -187,7 +187,7 @@ class _Loop:
                 break
             self.terms_source = p.obs.terms_source
             norms.append(p.en)
-            trace.observed(step.index, p.cMo, sl, p.e, p.en, p.obs.s, vt.s_d)
+            trace.observed(step.index, p.cMo, sl, p.e, p.en, p.obs.s, vt.s_d, p.obs.s_true)
             if p.terms is not None:
                 self._terms(row, vt, p)
             if p.converged and self.converged_at is None:
@@ -400,7 +400,8 @@ class _Loop:
             trace.TS[:n], trace.CM[:n], trace.LIM[:n],
             phase=trace.PH[:n] if self.phased else None,
             phase_names=[s.name for s in self.steps] if self.phased else None,
-            s=trace.S[:n], s_d=trace.SD[:n],
+            s=trace.S[:n], s_d=trace.SD[:n], s_true=trace.ST[:n],
+            estimated=np.array([f.estimated for f in sc.features.features for _ in range(f.size)], dtype=bool),
             q=None if trace.Q is None else trace.Q[:n], qdot=None if trace.QD is None else trace.QD[:n],
             terms_labels=trace.terms_labels,
             terms_estimated=None if trace.terms_labels is None else trace.TE[:n],

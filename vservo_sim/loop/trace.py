@@ -23,6 +23,7 @@ class Trace:
         self.E = np.empty((cap, k))  # each row written whole when it is added: pages are touched as the run goes
         self.S = np.empty((cap, k))
         self.SD = np.empty((cap, k))
+        self.ST = np.empty((cap, k))  #: the exact features of the same instant (ground truth), for estimate errors
         self.Q: np.ndarray | None = None  #: (cap, nq), made at the first joint values a plant reports
         self.QD: np.ndarray | None = None  #: (cap, nqdot), made at the first joint velocities it reports
         self.EN = np.empty(cap)
@@ -37,21 +38,30 @@ class Trace:
         self.open = False  #: the last row has no twist yet
 
     def observed(
-        self, phase: int, cMo: np.ndarray, sl: slice | None = None, e=None, en: float = np.nan, s=None, s_d=None
+        self,
+        phase: int,
+        cMo: np.ndarray,
+        sl: slice | None = None,
+        e=None,
+        en: float = np.nan,
+        s=None,
+        s_d=None,
+        s_true=None,
     ) -> int:
-        """A new row: the pose (and ``s``, ``s_d``, the error) of an observation, or of a period without one; its
-        index."""
+        """A new row: the pose (and ``s``, ``s_d``, the error, the exact ``s_true``) of an observation, or of a
+        period without one; its index."""
         i = self.n
         self.CM[i], self.PH[i] = cMo, phase
         if sl is None:
-            self.E[i] = self.S[i] = self.SD[i] = np.nan
+            self.E[i] = self.S[i] = self.SD[i] = self.ST[i] = np.nan
             self.EN[i], self.OBS[i] = np.nan, False
         else:
             if sl.stop - sl.start != self.E.shape[1]:
-                self.E[i] = self.S[i] = self.SD[i] = np.nan
+                self.E[i] = self.S[i] = self.SD[i] = self.ST[i] = np.nan
             self.E[i, sl], self.EN[i], self.OBS[i] = e, en, True
             self.S[i, sl] = np.nan if s is None else s
             self.SD[i, sl] = np.nan if s_d is None else s_d
+            self.ST[i, sl] = np.nan if s_true is None else s_true
         self.n += 1
         self.open = True
         return i
