@@ -62,9 +62,11 @@ def ideal_run(sc, **kw):
 def trace_text(result, tmp_path: Path, name: str, drop_phase: bool) -> str:
     """The trace's CSV text; ``drop_phase``: less the phase column, and the columns' phase prefix (``main.``)."""
     lines = write_trace(result, tmp_path / name).read_text().splitlines()
-    if drop_phase:
-        lines = [lines[0].replace("main.", "")] + lines[1:]
-    return "\n".join(line.rsplit(",", 1)[0] if drop_phase else line for line in lines)
+    if not drop_phase:
+        return "\n".join(lines)
+    j = lines[0].split(",").index("phase")
+    rows = [line.split(",") for line in [lines[0].replace("main.", "")] + lines[1:]]
+    return "\n".join(",".join(r[:j] + r[j + 1 :]) for r in rows)
 
 
 def stable(summary: dict) -> dict:
