@@ -97,8 +97,10 @@ def test_installed_from_the_wheel_the_command_lists_and_runs_from_an_empty_folde
     where = json.loads(_run(str(py), "-c", ask, cwd=here, env=env).stdout)
     assert all(Path(p).is_relative_to(venv) for p in where), f"not the wheel's: {where}"
 
-    listed = [line.split()[0] for line in _run(cmd, "list", cwd=here, env=env).stdout.splitlines() if line.strip()]
+    scenarios, _, arms = _run(cmd, "list", cwd=here, env=env).stdout.partition("\n\n")
+    listed = [line.split()[0] for line in scenarios.splitlines() if line.strip()]
     assert listed == sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
+    assert "panda            7 joints" in arms
 
     _run(cmd, "run", "cylinder", "--ideal", "--quiet", "--out", "ideal", cwd=here, env=env)
     ideal = json.loads((here / "ideal" / "summary.json").read_text())
@@ -110,4 +112,16 @@ def test_installed_from_the_wheel_the_command_lists_and_runs_from_an_empty_folde
     assert (rendered["robot"], rendered["iterations"], rendered["plant"]["scene"]) == ("ur5", 5, "ur5_cylinder")
     assert rendered["plant"]["extraction_error"]["frames"] == 6  # features from 6 rendered images
     assert "complete: yes" in _run(cmd, "replay", "rendered/c.rrd", cwd=here, env=env).stdout
-    assert sorted(p.name for p in here.iterdir()) == ["ideal", "rendered"]
+
+    # an arm of example-robot-data, built at run time from its URDF, on a scenario shipped in the wheel
+    panda = str(Path(where[1]) / "robots" / "panda_sphere.toml")
+    _run(cmd, "run", panda, "--max-iter", "3", "--quiet", "--out", "panda", cwd=here, env=env)
+    assert json.loads((here / "panda" / "summary.json").read_text())["iterations"] == 3
+
+    # the README's Python section, as a notebook would run it: the top-level API of the installed package
+    api = ("import json, vservo_sim as vs; sc = vs.load('rigid').replace({'task.stop.max_iterations': 30}); "
+           "r = vs.run(sc, ideal=True); "
+           "print(json.dumps([r.labels[:2], list(r.s.shape), r.status]))")
+    labels, shape, status = json.loads(_run(str(py), "-c", api, cwd=here, env=env).stdout)
+    assert labels == ["point0.X", "point0.Y"] and shape == [31, 8] and status == "max_iterations"
+    assert sorted(p.name for p in here.iterdir()) == ["ideal", "panda", "rendered"]

@@ -12,6 +12,7 @@ kinematics.
 
 from __future__ import annotations
 
+import importlib.metadata
 import sysconfig
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -77,7 +78,14 @@ def example_robot_data_dir() -> Path:
         return Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")) / "robots"
     except (ImportError, AttributeError, ValueError):
         pass
-    return Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+    share = Path("cmeel.prefix") / "share" / "example-robot-data" / "robots"
+    try:  # where the distribution's files are, whichever site folder holds it
+        found = Path(str(importlib.metadata.distribution("example-robot-data").locate_file(share)))
+        if found.is_dir():
+            return found
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    return Path(sysconfig.get_paths()["purelib"]) / share
 
 
 def _vec(text: str | None, n: int = 3, default: float = 0.0) -> np.ndarray:
