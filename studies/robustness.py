@@ -390,13 +390,34 @@ camera, {eq_px} px RMS rendered); latency on the ideal camera: under the thresho
 `n_nominal / (1 + lambda dt)`.
 
 The same runs with `interaction = "current"` and the 3D terms estimated on-line (`task.terms = "estimated"`)
-against the simulator's: docs/studies/estimated_terms.md (`make estimated-terms`).
+against the simulator's are the last section (from docs/studies/estimated_terms.md, `make estimated-terms`).
 
 """
 
 
+#: The markers of the section that ``studies/estimated_terms.py`` writes into this page and :func:`main` keeps.
+TERMS_BEGIN, TERMS_END = "<!-- estimated-terms: begin -->", "<!-- estimated-terms: end -->"
+
+
+def terms_section(page: Path) -> str:
+    """The estimated-terms section of a robustness page (between the markers, markers included), or ``""``."""
+    text = page.read_text() if page.is_file() else ""
+    i, j = text.find(TERMS_BEGIN), text.find(TERMS_END)
+    return text[i : j + len(TERMS_END)] + "\n" if 0 <= i < j else ""
+
+
+def put_terms_section(page: Path, table: str) -> None:
+    """Write ``table`` (the estimated-terms rows) as the page's last section, replacing the one there."""
+    text = page.read_text()
+    old = terms_section(page)
+    if old:
+        text = text.replace(old, "")
+    section = f"{TERMS_BEGIN}\n## 3D terms estimated on-line (Eq. 43)\n\n{table.strip()}\n{TERMS_END}\n"
+    page.write_text(text.rstrip("\n") + "\n\n" + section)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the whole matrix and write the table (default docs/robustness.md)."""
+    """Run the whole matrix and write the table (default docs/robustness.md), keeping its estimated-terms section."""
     from vservo_sim.app.process import configure
 
     configure()
@@ -424,7 +445,8 @@ def main(argv: list[str] | None = None) -> int:
     nominal = {(o.case.task, o.case.mode): o for o in outcomes if o.case.perturbation == "nominal"}
     failing = [o for o in outcomes if not verdict(o, nominal.get((o.case.task, o.case.mode)))[0]]
     tail = f"\n{len(outcomes)} cases, {total:.0f} s of runs; {len(failing)} not as predicted.\n"
-    out.write_text(head + table(outcomes) + tail)
+    kept = terms_section(out)  # written by studies/estimated_terms.py
+    out.write_text(head + table(outcomes) + tail + ("\n" + kept if kept else ""))
     print(f"wrote {out}: {len(failing)} case(s) not as predicted")
     return 0
 
