@@ -31,6 +31,7 @@ perturbations the pose is exact; on the rendered robots it is the estimate from 
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
@@ -203,7 +204,41 @@ def estimated_noise_sigma(f: Feature, s: np.ndarray, sigma) -> np.ndarray:
     return out.reshape(s.shape)
 
 
-class PoseFeature(Feature):
+class FromModelPoints(Feature):
+    """A feature estimated from the image of the target's points (``self.model``, :class:`ModelPoints`): what the
+    image measures, draws and checks in view is the points; a calibration error acts through them. Subclasses give
+    ``pose_of(s)`` (the pose ``s`` stands for) and ``from_measured`` (the estimate from measured points)."""
+
+    estimated: ClassVar[bool] = True
+    model: ModelPoints
+
+    @abstractmethod
+    def pose_of(self, s: np.ndarray) -> np.ndarray:
+        """The pose ``cMo`` that ``s`` stands for."""
+
+    @abstractmethod
+    def from_measured(self, s_m: np.ndarray) -> np.ndarray:
+        """``s`` estimated from the measured points ``s_m``."""
+
+    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
+        """The feature as estimated from the points shifted by ``(dX, dY)``."""
+        m = self.model
+        return self.from_measured(m.shift_principal_point(m.project(self.pose_of(s)), dX, dY))
+
+    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
+        return self.model.image_shapes(self.to_measured(s))
+
+    def solids(self) -> list[Solid]:
+        return self.model.solids()
+
+    def measured(self) -> Feature:
+        return self.model
+
+    def to_measured(self, s: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+        return self.model.project(self.pose_of(s))
+
+
+class PoseFeature(FromModelPoints):
     """``s = (t, theta u(c*Rc))``, ``t = c*tc`` (``translation="camera"``) or ``ctO`` (``"object"``), estimated
     from the image of ``points`` (the module docstring gives the forms)."""
 
@@ -211,7 +246,6 @@ class PoseFeature(Feature):
     labels: ClassVar[tuple[str, ...]] = ("tx", "ty", "tz", "tux", "tuy", "tuz")
     angles: ClassVar[tuple[bool, ...]] = (False, False, False, True, True, True)
     dims: ClassVar[tuple[int, ...]] = (1, 1, 1, 0, 0, 0)
-    estimated: ClassVar[bool] = True
 
     def __init__(self, points, translation: str = "camera") -> None:
         if translation not in ("camera", "object"):
@@ -263,26 +297,9 @@ class PoseFeature(Feature):
         L[3:, 3:] = thetau_interaction(s[3:6])
         return L
 
-    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
-        """The pose as estimated from the points shifted by ``(dX, dY)``."""
-        m = self.model
-        return self.from_measured(m.shift_principal_point(m.project(self.pose_of(s)), dX, dY))
-
-    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
-        return self.model.image_shapes(self.to_measured(s))
-
-    def solids(self) -> list[Solid]:
-        return self.model.solids()
-
-    def measured(self) -> Feature:
-        return self.model
-
     def from_measured(self, s_m: np.ndarray) -> np.ndarray:
         """The pose estimated from the measured points (:func:`pose_from_points`), as ``s``."""
         return self.project(pose_from_points(self.model, s_m))
-
-    def to_measured(self, s: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
-        return self.model.project(self.pose_of(s))
 
     def noise_sigma(self, s: np.ndarray, sigma) -> np.ndarray:
         return estimated_noise_sigma(self, s, sigma)

@@ -32,21 +32,19 @@ from ..geometry import as_matrix, inverse, thetau
 from ..values import Vec3
 from .base import DegenerateGeometryError, Feature
 from .point import MIN_DEPTH, point_interaction
-from .pose import ModelPoints, estimated_noise_sigma, pose_from_points, thetau_interaction
-from .shapes import ImageShape, Solid
+from .pose import FromModelPoints, ModelPoints, estimated_noise_sigma, pose_from_points, thetau_interaction
 from .target import TargetModel
 
 __all__ = ["TwoHalfD"]
 
 
-class TwoHalfD(Feature):
+class TwoHalfD(FromModelPoints):
     """``s = (X, Y, log(Z/Z*), theta u(c*Rc))`` of the reference point ``points[reference]`` (module docstring)."""
 
     kind: ClassVar[str] = "twohalf_d"
     labels: ClassVar[tuple[str, ...]] = ("X", "Y", "logZ", "tux", "tuy", "tuz")
     angles: ClassVar[tuple[bool, ...]] = (False, False, False, True, True, True)
     dims: ClassVar[tuple[int, ...]] = (1, 1, 0, 0, 0, 0)
-    estimated: ClassVar[bool] = True
 
     def __init__(self, points, reference: int = 0) -> None:
         self.model = ModelPoints(points)
@@ -103,29 +101,12 @@ class TwoHalfD(Feature):
         L[3:, 3:] = thetau_interaction(s[3:6])
         return L
 
-    def shift_principal_point(self, s: np.ndarray, dX: float, dY: float) -> np.ndarray:
-        """As estimated from the points shifted by ``(dX, dY)``."""
-        m = self.model
-        return self.from_measured(m.shift_principal_point(m.project(self.pose_of(s)), dX, dY))
-
-    def image_shapes(self, s: np.ndarray) -> list[ImageShape]:
-        return self.model.image_shapes(self.to_measured(s))
-
-    def solids(self) -> list[Solid]:
-        return self.model.solids()
-
-    def measured(self) -> Feature:
-        return self.model
-
     def from_measured(self, s_m: np.ndarray) -> np.ndarray:
         """The reference point as measured; the depth ratio and rotation of the pose estimated from all points."""
         s_m = np.asarray(s_m, dtype=float)
         s = self.project(pose_from_points(self.model, s_m))
         s[0:2] = s_m[2 * self.reference : 2 * self.reference + 2]
         return s
-
-    def to_measured(self, s: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
-        return self.model.project(self.pose_of(s))
 
     def noise_sigma(self, s: np.ndarray, sigma) -> np.ndarray:
         """First order (:func:`.pose.estimated_noise_sigma`); ``sigma`` itself on the measured ``(X, Y)``."""
