@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_sim.geometry import inverse, pose, thetau
+from vservo_sim.geometry import pose
+from vservo_sim.linkage.pose_error import PoseTolerance, pose_verdicts
 from vservo_sim.scenario.scenario import load_scenario
 from vservo_sim.scenario.task import make_task
 from vservo_sim.sim.batch import run_batch
@@ -42,16 +43,26 @@ OFFSETS = (
     ((0.0, 0.0, 1.2), (0.0, 60.0)),
     ((0.0, 0.0, 1.2), (0.0, 75.0)),
 )
-#: Reached the desired pose: within 1 mm and 0.1 degree (ground truth).
+#: Reached the desired pose: within 1 mm and 0.1 degree outside ker L(s_d) (the runs' pose verdict, ground truth;
+#: the four points are a rigid linkage, so that is the whole pose error).
 TOL_M, TOL_DEG = 1e-3, 0.1
+TOLERANCE = PoseTolerance(translation_m=TOL_M, rotation_deg=TOL_DEG)
 MAX_ITERATIONS = 1500
 FIGURE_START = (1, 150.0)  # (offset, roll) whose camera paths the figure draws
 
 
-def pose_error(cMo: np.ndarray, cdMo: np.ndarray) -> tuple[float, float]:
-    """Ground truth: the camera's distance to its desired position (m) and the angle of ``c*Rc`` (degrees)."""
-    cdMc = cdMo @ inverse(cMo)
-    return float(np.linalg.norm(cdMc[:3, 3])), float(np.degrees(np.linalg.norm(thetau(cdMc))))
+def at_desired_pose(cMos: np.ndarray, sc) -> np.ndarray:
+    """Whether each pose of ``cMos`` (N x 4 x 4) is the desired one: the pose verdict of a run that ended there
+    (:func:`vservo_sim.linkage.pose_error.pose_verdicts`, the one home of the verdict)."""
+    verdicts = pose_verdicts(cMos, sc.desired_cMo, sc.L_desired(), TOLERANCE)
+    return np.array([bool(v["reached_desired_pose"]) for v in verdicts])
+
+
+def pose_error(cMo: np.ndarray, sc) -> tuple[float, float]:
+    """Ground truth: the camera's distance to its desired position (m) and the angle between them (degrees), the
+    verdict's total error."""
+    e = pose_verdicts(cMo, sc.desired_cMo, sc.L_desired(), TOLERANCE)[0]["pose_error"]
+    return e["translation_m"], e["rotation_deg"]
 
 
 def _starts() -> tuple[np.ndarray, list[tuple[int, float]]]:
@@ -102,8 +113,8 @@ def main() -> None:
         reached, lost, cam, img, times, max_dist, reached_pi = [], [], [], [], [], [], []
         for i in range(len(keys)):
             cMos = np.concatenate([res.traces[i]["cMo"], res.final_cMo[i][None]])
-            errs = np.array([pose_error(M, sc.desired_cMo) for M in cMos])
-            ok = bool(errs[-1, 0] < TOL_M and errs[-1, 1] < TOL_DEG)
+            at_desired = at_desired_pose(cMos, sc)
+            ok = bool(at_desired[-1])
             reached.append(ok)
             lost.append(res.status[i] == "lost")
             max_dist.append(float(res.max_distance[i]))
@@ -113,7 +124,7 @@ def main() -> None:
                 cam.append(_path_ratio(_camera_centres(cMos)))
                 ip = _image_points(cMos, xyz)
                 img.append(float(np.mean([_path_ratio(ip[:, j]) for j in range(len(xyz))])))
-                near = np.flatnonzero((errs[:, 0] < TOL_M) & (errs[:, 1] < TOL_DEG))
+                near = np.flatnonzero(at_desired)
                 times.append(float(near[0] * sc.dt))
             if i == fig_i:
                 paths[label] = _camera_centres(cMos).tolist()
@@ -142,7 +153,9 @@ def main() -> None:
 #: The rendered runs: the UR5 above the four dots of ur5_points, from rigid's start turned to a roll of 90 degrees,
 #: 320 x 240 images.
 RENDERED = (("IBVS, current L", "rigid"), ("PBVS (c*tc, theta u)", "pbvs_ur5"), ("2½-D", "twohalf_d_ur5"))
-RENDERED_OVERRIDES = {"robot": "ur5", "arm.scene": "ur5_points", "task.interaction": "current",
+#: ``arm.cond_stop`` lifted from its 1e3: IBVS's retreat under the roll takes the UR5 past cond(J) = 3.8e3 on the
+#: way (its default stops the run there, status singular); the study compares the schemes, not the arm.
+RENDERED_OVERRIDES = {"robot": "ur5", "arm.scene": "ur5_points", "task.interaction": "current", "arm.cond_stop": 1e5,
                       "camera.width": 320, "camera.height": 240, "task.stop.max_iterations": 150,
                       "start.cMo": {"t": [0.05, -0.04, 1.3], "thetau_deg": [8.0, -6.0, 90.0]}}
 
@@ -156,7 +169,7 @@ def _rendered() -> dict:
     for label, name in RENDERED:
         sc = load_scenario(name, RENDERED_OVERRIDES)
         res = run(sc)
-        dist, angle = pose_error(res.cMo[-1], sc.desired_cMo)
+        dist, angle = pose_error(res.cMo[-1], sc)
         out[label] = {"status": res.status, "periods": int(len(res.cMo)), "final_error_mm": 1e3 * dist,
                       "final_error_deg": angle, "camera_path_over_straight": _path_ratio(_camera_centres(res.cMo))}
         out["paths"][label] = _camera_centres(res.cMo).tolist()
@@ -246,7 +259,10 @@ def _markdown(rows, path: Path, n: int, rendered: dict) -> None:
         "roll of 90 degrees, 320 x 240 images, 150 periods: IBVS with the current L (`rigid` on the UR5), "
         "`scenarios/pbvs_ur5.toml` and "
         "`scenarios/twohalf_d_ur5.toml` (the pose estimated from the tracked dots). Final pose error on the ground "
-        "truth.\n\n| scheme | status | final error (mm) | final error (deg) | camera path / straight |\n"
+        "truth. The arm's singular stop (`arm.cond_stop`, default 1e3) is lifted to 1e5 here: IBVS's retreat "
+        "takes the UR5 past cond(J) = 3.8e3 on the way, where the default stops it (status `singular`, 0.43 m "
+        "from the desired pose).\n\n"
+        "| scheme | status | final error (mm) | final error (deg) | camera path / straight |\n"
         "|---|---|---|---|---|\n"
         + "\n".join(
             f"| {label} | {e['status']} | {e['final_error_mm']:.2f} | {e['final_error_deg']:.3f} | "
