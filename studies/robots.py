@@ -112,7 +112,8 @@ def main() -> None:
     note = (
         f"Rendered at 640x480, {PERIODS['cylinder']} periods of the cylinder and {PERIODS['sphere']} of the sphere "
         f"(dt = 0.04 s), from scenarios/robots/*.toml; status `max_iterations` is a run that went to its end "
-        "(the cylinder's secondary task keeps the camera moving). Wall times: one core of a shared 2-core machine."
+        "(the cylinder's secondary task, where the scenario has one, keeps the camera moving). "
+        "Wall times: one core of a shared 2-core machine."
     )
     if short:
         print(f"VSERVO_ROBOTS_PERIODS={short}: {doc} not written")
