@@ -306,3 +306,16 @@ def test_the_settings_of_a_sweep_are_written_new_each_part_names_its_sweep(finis
     meta = json.loads(pq.read_schema(finished / "parts" / "chunk-00004.parquet").metadata[b"vservo_sim.sweep"])
     assert meta["sweep"] == sweep_output.settings_hash(settings)
     assert (meta["chunk"], meta["runs"]) == (4, [8, 10])
+
+
+def test_a_sweep_the_batch_cannot_run_is_refused_before_its_folder_is_made(tmp_path, capsys):
+    """A scenario option the batch refuses (here a frame of latency) is one line and exit 2, with nothing printed
+    on stdout and no --out folder left behind (no lock, no sweep.json)."""
+    from vservo_sim.app import cli
+
+    out = tmp_path / "sw"
+    code = cli.main(["sweep", "rigid", "--grid", "azimuth_deg=-10:10:3", "--set", "perturbations.latency_frames=1",
+                     "--set", 'camera={"width": 640, "height": 480, "fovy_deg": 45}', "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 2 and "latency_frames" in captured.err and len(captured.err.strip().splitlines()) == 1
+    assert captured.out == "" and not out.exists()

@@ -271,3 +271,14 @@ def test_on_the_rendered_ur5_the_four_points_depths_converge_from_a_guess_50_per
     assert r.summary["plant"]["terms_source"] == "ground_truth"  # for the comparison only; L used the estimate
     assert r.summary["terms"]["max_relative_error"] < 0.03
     assert r.error_norm[-1] < 0.05 * r.error_norm[0]
+
+
+def test_estimated_terms_with_latency_are_refused_in_one_line():
+    """The filter pairs each image with its own period's twist: an older image would bias it, so the pair is
+    refused (naming both keys)."""
+    from vservo_sim.scenario.scenario import ScenarioError, load_scenario
+
+    with pytest.raises(ScenarioError, match=r"task.terms.*latency_frames"):
+        load_scenario("rigid", {"task.interaction": "current", "task.terms": "estimated",
+                                "perturbations.latency_frames": 1,
+                                "camera": {"width": 640, "height": 480, "fovy_deg": 45.0}})

@@ -41,7 +41,7 @@ from ..scenario.verdict import scenario_pose_verdicts
 from . import batch_lie
 from .perception import noise_sigma
 
-__all__ = ["BatchError", "BatchResult", "run_batch", "MODES"]
+__all__ = ["BatchError", "BatchResult", "check_batchable", "run_batch", "MODES"]
 
 #: Interaction-matrix choices, in the order of their codes in :attr:`BatchResult.interaction`.
 MODES = ("desired", "current", "mean")
@@ -95,7 +95,9 @@ def _param(value, n: int, name: str, dtype) -> np.ndarray:
     return a
 
 
-def _refuse(sc: Scenario) -> None:
+def check_batchable(sc: Scenario) -> None:
+    """Refuse (:class:`BatchError`, naming the option) a scenario whose options the batch cannot reproduce; a sweep
+    calls it before it makes its folder."""
     if sc.phases is not None:
         raise BatchError(f"{sc.name}: a scenario with [[phases]] is not supported by the batch (one task per run)")
     if sc.feedforward is not None:
@@ -146,7 +148,7 @@ def run_batch(
     Raises:
         BatchError: an option the batch refuses, a bad parameter shape, or no task given.
     """
-    _refuse(sc)
+    check_batchable(sc)
     if task is None:
         raise BatchError("run_batch needs the scenario's task function (vservo_sim.scenario.task.make_task(sc))")
     if task.estimator is not None:

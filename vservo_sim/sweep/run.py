@@ -130,6 +130,10 @@ def sweep(
     sc = _validate(str(scenario), overrides, spec.checks, max_iterations)
     if rendered:
         chunk = 1
+    else:  # what the batch cannot run is refused now, before the folder is made (nothing is left behind)
+        from ..sim.batch import check_batchable
+
+        check_batchable(sc)
     out = Path(out)
     settings = {"scenario": str(scenario), "overrides": overrides, "grid": list(grid), "samples": list(samples),
                 "count": count, "sample_seed": sample_seed, "max_iterations": max_iterations, "chunk": chunk,

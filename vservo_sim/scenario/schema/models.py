@@ -557,6 +557,12 @@ class ScenarioFile(_RobotSections):
             raise PydanticCustomError(
                 "vs_terms", "task.terms: 'estimated' assumes a static target (s_dot = L T_S); remove [target_motion]"
             )
+        if self.task.terms == "estimated" and self.perturbations.latency_frames > 0:
+            raise PydanticCustomError(
+                "vs_terms",
+                "task.terms: 'estimated' pairs each image with the twist of its own period; with "
+                "perturbations.latency_frames > 0 the image is older and the estimate biased: refused",
+            )
         p = self.perturbations
         if (p.noise_px > 0 or p.intrinsics_error) and not (self.camera is not None and self.camera.complete):
             raise PydanticCustomError(
