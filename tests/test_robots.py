@@ -171,19 +171,24 @@ def test_a_users_urdf_runs_the_cylinder_task(tmp_path):
 
 @pytest.mark.slow
 def test_a_seven_joint_arm_servos_the_rendered_sphere():
-    """The Panda (7 joints, example-robot-data) on the sphere task from a start pose it reaches: over 150 rendered
-    periods the error falls fivefold, steadily (each third below the one before), the run never stopping."""
+    """The Panda (7 joints, example-robot-data) on the sphere task from a start pose it reaches: over 300 rendered
+    periods the error falls fiftyfold, steadily, the run never stopping; the null-space terms keep every joint
+    clear of its limits and cond(J) low while the camera holds its task."""
     sc = load_scenario(Path(__file__).parents[1] / "scenarios" / "robots" / "panda_sphere.toml", overrides=SMALL)
     plant = arm_plant(sc)
     try:
-        result = runner.run(sc, plant=plant, max_iterations=150)
+        result = runner.run(sc, plant=plant, max_iterations=300)
     finally:
         plant.close()
     errors = result.error_norm
-    assert plant.world.arm.nq == 7
+    arm = plant.world.arm
+    assert arm.nq == 7
     assert result.status == "max_iterations", result.message
-    assert errors[-1] < errors[0] / 5
-    assert errors[100] < errors[50] < errors[0]
+    assert errors[-1] < errors[0] / 50
+    assert errors[200] < errors[100] < errors[50] < errors[0]
+    q = result.q[:-1]  # the joints after each period (the final row has none)
+    assert np.min(np.minimum(q - arm.q_lower, arm.q_upper - q)) > 0.1
+    assert result.summary["plant"]["cond_max"] < 100
 
 
 ROBOT_SCENARIOS = sorted((Path(__file__).parents[1] / "scenarios" / "robots").glob("*.toml"))
