@@ -141,3 +141,17 @@ def test_robot_sections_are_validated_objects():
     """Sections for robot plants ([arm], [camera]) are typed objects the plants read, not raw dicts."""
     sc = load_scenario("cylinder", {"arm.q0": [0.0] * 6, "camera.width": 320})
     assert sc.section("arm").q0 == [0.0] * 6 and sc.camera.width == 320 and sc.section("arm").scene == "ur5_cylinder"
+
+
+def test_a_shipped_scenario_of_a_subfolder_is_named_by_its_folder_and_stem(tmp_path, monkeypatch):
+    """`robots/panda_cylinder` is scenarios/robots/panda_cylinder.toml wherever the command runs; a folder path that
+    names no shipped scenario stays a path (and is refused as missing, naming it)."""
+    from vservo_sim.scenario.scenario import list_scenarios, scenario_path
+
+    monkeypatch.chdir(tmp_path)
+    assert scenario_path("robots/panda_cylinder") == SCENARIO_DIR / "robots" / "panda_cylinder.toml"
+    assert load_scenario("robots/z1_sphere").name == "z1_sphere"
+    assert ("robots/so100_cylinder" in dict(list_scenarios("robots")))
+    assert scenario_path("mine/task") == Path("mine/task")
+    with pytest.raises(ScenarioError, match="mine/task"):
+        load_scenario("mine/task")

@@ -97,10 +97,12 @@ def test_installed_from_the_wheel_the_command_lists_and_runs_from_an_empty_folde
     where = json.loads(_run(str(py), "-c", ask, cwd=here, env=env).stdout)
     assert all(Path(p).is_relative_to(venv) for p in where), f"not the wheel's: {where}"
 
-    scenarios, _, arms = _run(cmd, "list", cwd=here, env=env).stdout.partition("\n\n")
+    scenarios, on_arms, arms = _run(cmd, "list", cwd=here, env=env).stdout.split("\n\n")
     listed = [line.split()[0] for line in scenarios.splitlines() if line.strip()]
     assert listed == sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
-    assert "panda            7 joints" in arms
+    listed = [line.split()[0] for line in on_arms.splitlines()[1:] if line.strip()]
+    assert listed == sorted(f"robots/{p.stem}" for p in (ROOT / "scenarios" / "robots").glob("*.toml"))
+    assert any(line.split()[:3] == ["panda", "7", "joints"] for line in arms.splitlines())
 
     _run(cmd, "run", "cylinder", "--ideal", "--quiet", "--out", "ideal", cwd=here, env=env)
     ideal = json.loads((here / "ideal" / "summary.json").read_text())
@@ -114,8 +116,7 @@ def test_installed_from_the_wheel_the_command_lists_and_runs_from_an_empty_folde
     assert "complete: yes" in _run(cmd, "replay", "rendered/c.rrd", cwd=here, env=env).stdout
 
     # an arm of example-robot-data, built at run time from its URDF, on a scenario shipped in the wheel
-    panda = str(Path(where[1]) / "robots" / "panda_sphere.toml")
-    _run(cmd, "run", panda, "--max-iter", "3", "--quiet", "--out", "panda", cwd=here, env=env)
+    _run(cmd, "run", "robots/panda_sphere", "--max-iter", "3", "--quiet", "--out", "panda", cwd=here, env=env)
     assert json.loads((here / "panda" / "summary.json").read_text())["iterations"] == 3
 
     # the README's Python section, as a notebook would run it: the top-level API of the installed package

@@ -280,25 +280,30 @@ def _features_of(entry: TargetModel, name: str, where: str) -> list[Feature]:
 
 def scenario_path(name_or_path: str | Path) -> Path:
     """A shipped scenario's file for a bare name (even when the current folder holds something of that name),
-    else the given path. A name with a ``.toml`` suffix or a folder part is always a path."""
+    else the given path. A name with a ``.toml`` suffix is always a path; so is one with a folder part, unless it
+    names a shipped scenario of a subfolder (``robots/panda_cylinder``: ``scenarios/robots/panda_cylinder.toml``)."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or len(p.parts) > 1 or str(name_or_path).startswith("."):
+    if p.suffix == ".toml" or str(name_or_path).startswith(".") or p.is_absolute():
         return p
+    if len(p.parts) > 1:
+        shipped = SCENARIO_DIR / p.parent / f"{p.name}.toml"
+        return shipped if shipped.is_file() else p
     shipped = SCENARIO_DIR / f"{name_or_path}.toml"
     if shipped.is_file() or not p.is_file():
         return shipped
     return p
 
 
-def list_scenarios() -> list[tuple[str, str]]:
-    """``(name, description)`` of each shipped scenario, sorted by name."""
+def list_scenarios(folder: str | None = None) -> list[tuple[str, str]]:
+    """``(name, description)`` of each shipped scenario, sorted by name; with ``folder``, those of that subfolder of
+    ``scenarios/``, named ``folder/stem`` (``robots/panda_cylinder``, as :func:`load_scenario` takes them)."""
     out = []
-    for p in sorted(SCENARIO_DIR.glob("*.toml")):
+    for p in sorted((SCENARIO_DIR if folder is None else SCENARIO_DIR / folder).glob("*.toml")):
         try:
             desc = str(read_toml(p, p.name).get("description", ""))
         except ScenarioError as exc:
             desc = f"(unreadable: {exc})"
-        out.append((p.stem, desc))
+        out.append((p.stem if folder is None else f"{folder}/{p.stem}", desc))
     return out
 
 

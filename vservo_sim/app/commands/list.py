@@ -11,11 +11,15 @@ __all__ = ["cmd_list"]
 
 
 def cmd_list(args) -> int:
-    """``vservo-sim list``: one line per shipped scenario, ``name  description``; then one line per nameable arm,
-    ``name  joints  URDF`` (docs/robots.md)."""
+    """``vservo-sim list``: one line per shipped scenario, ``name  description``; then those of
+    ``scenarios/robots/`` (``robots/NAME``); then one line per nameable arm, ``name  joints  URDF`` (docs/robots.md)."""
     items = list_scenarios()
-    width = max((len(n) for n, _ in items), default=0)
+    arms = list_scenarios("robots")
+    width = max((len(n) for n, _ in items + arms), default=0)
     for name, desc in items:
+        sys.stdout.write(f"{name:<{width}}  {desc}\n")
+    sys.stdout.write("\nthe paper's tasks on other arms (make robots, docs/robots.md):\n")
+    for name, desc in arms:
         sys.stdout.write(f"{name:<{width}}  {desc}\n")
     sys.stdout.write("\narms for [arm] model (example-robot-data; or a .urdf / MJCF .xml path):\n")
     for name, joints, source in arm_table():
