@@ -119,6 +119,9 @@ def main() -> None:
         print(f"VSERVO_ROBOTS_PERIODS={short}: {doc} not written")
         return
     write(doc, rows, note)
+    readme = ROOT / "README.md"  # the README shows the same table, between the same markers
+    if BEGIN in readme.read_text():
+        write(readme, rows, note)
 
 
 if __name__ == "__main__":
